@@ -1,0 +1,176 @@
+//! A Grid2Op environment folder: `grid.json`, `prods_charac.csv`, and the thermal limits of
+//! `config.py`.
+
+use std::path::{Path, PathBuf};
+
+use super::pandapower::read_grid_json;
+use super::{Layout, Network};
+use crate::error::EnvError;
+
+/// The files [`Network::from_env_dir`] reads.
+pub const ENV_FILES: [&str; 3] = ["grid.json", "prods_charac.csv", "config.py"];
+
+impl Network {
+    /// Read the grid of a Grid2Op environment folder: element order, names and layout as
+    /// Grid2Op builds them, thermal limits from `config.py` (else the backend defaults),
+    /// generator characteristics from `prods_charac.csv`.
+    pub fn from_env_dir(dir: impl AsRef<Path>) -> Result<Network, EnvError> {
+        let dir = dir.as_ref();
+        if !dir.is_dir() {
+            return Err(EnvError::io(dir, std::io::Error::new(std::io::ErrorKind::NotFound, "not a directory")));
+        }
+        let grid_path = dir.join("grid.json");
+        let pp = read_grid_json(&grid_path)?;
+        let n_sub = pp.bus_vn_kv.len();
+        let slack: Vec<usize> = pp.gens.iter().enumerate().filter(|(_, g)| g.slack).map(|(i, _)| i).collect();
+        let slack_gen = match slack.as_slice() {
+            [s, ..] => *s,
+            [] => {
+                return Err(EnvError::format(
+                    &grid_path,
+                    "gen.slack",
+                    "no generator is marked as slack (an ext_grid alone is not supported)",
+                ))
+            }
+        };
+        let name = dir
+            .canonicalize()
+            .ok()
+            .and_then(|p| p.file_name().map(|s| s.to_string_lossy().into_owned()))
+            .unwrap_or_else(|| dir.display().to_string());
+        let mut net = Network {
+            name,
+            sn_mva: pp.sn_mva,
+            f_hz: pp.f_hz,
+            sub_names: (0..n_sub).map(|i| format!("sub_{i}")).collect(),
+            sub_vn_kv: pp.bus_vn_kv,
+            lines: pp.lines,
+            gens: pp.gens,
+            loads: pp.loads,
+            shunts: pp.shunts,
+            slack_gen,
+            thermal_limit_a: pp.default_thermal_limit_a,
+            layout: Layout::build(0, &[], &[], &[]),
+            topo_elements: Vec::new(),
+        }
+        .finish();
+        read_prods_charac(&dir.join("prods_charac.csv"), &mut net)?;
+        let config = dir.join("config.py");
+        if config.exists() {
+            let text = std::fs::read_to_string(&config).map_err(|e| EnvError::io(&config, e))?;
+            if let Some(limits) = parse_thermal_limits(&text, &net).map_err(|msg| EnvError::format(&config, "thermal_limits", msg))? {
+                net.thermal_limit_a = limits;
+            }
+        }
+        if let Some((l, v)) = net.thermal_limit_a.iter().enumerate().find(|(_, v)| !(**v > 0.0)) {
+            return Err(EnvError::format(dir.join("config.py"), "thermal_limits", format!("line {l}: limit {v} must be positive")));
+        }
+        Ok(net)
+    }
+}
+
+fn read_prods_charac(path: &PathBuf, net: &mut Network) -> Result<(), EnvError> {
+    let file = std::fs::File::open(path).map_err(|e| EnvError::io(path, e))?;
+    let mut rdr = csv::ReaderBuilder::new().trim(csv::Trim::All).from_reader(file);
+    let headers = rdr.headers().map_err(|e| EnvError::format(path, "(header)", e.to_string()))?.clone();
+    let col = |name: &str| headers.iter().position(|h| h == name);
+    let need = |name: &str| col(name).ok_or_else(|| EnvError::format(path, name, "missing column"));
+    let c_name = need("name")?;
+    let c_type = need("type")?;
+    let c_pmax = need("Pmax")?;
+    let c_pmin = need("Pmin")?;
+    let optional = ["max_ramp_up", "max_ramp_down", "min_up_time", "min_down_time", "marginal_cost", "start_cost", "shut_down_cost"];
+    let c_opt: Vec<Option<usize>> = optional.iter().map(|n| col(n)).collect();
+    let mut seen = vec![false; net.gens.len()];
+    for (row, rec) in rdr.records().enumerate() {
+        let rec = rec.map_err(|e| EnvError::format(path, format!("row {}", row + 1), e.to_string()))?;
+        let gname = rec.get(c_name).unwrap_or("");
+        let Some(g) = net.gens.iter().position(|g| g.name == gname) else {
+            return Err(EnvError::format(path, "name", format!("row {}: generator `{gname}` is not in grid.json", row + 1)));
+        };
+        let num = |c: usize, field: &str| -> Result<f64, EnvError> {
+            let s = rec.get(c).unwrap_or("");
+            if s.is_empty() {
+                return Ok(f64::NAN);
+            }
+            s.parse::<f64>().map_err(|_| EnvError::format(path, field, format!("row {}: `{s}` is not a number", row + 1)))
+        };
+        let gen = &mut net.gens[g];
+        gen.gen_type = rec.get(c_type).unwrap_or("").to_string();
+        gen.pmax = num(c_pmax, "Pmax")?;
+        gen.pmin = num(c_pmin, "Pmin")?;
+        let mut vals = [f64::NAN; 7];
+        for (k, c) in c_opt.iter().enumerate() {
+            if let Some(c) = c {
+                vals[k] = num(*c, optional[k])?;
+            }
+        }
+        // Grid2Op fills missing ramps / times / costs with 0
+        let z = |v: f64| if v.is_finite() { v } else { 0.0 };
+        gen.max_ramp_up = z(vals[0]);
+        gen.max_ramp_down = z(vals[1]);
+        gen.min_up_time = z(vals[2]);
+        gen.min_down_time = z(vals[3]);
+        gen.marginal_cost = z(vals[4]);
+        gen.start_cost = z(vals[5]);
+        gen.shut_down_cost = z(vals[6]);
+        seen[g] = true;
+    }
+    if let Some(g) = seen.iter().position(|s| !s) {
+        return Err(EnvError::format(path, "name", format!("generator `{}` has no row", net.gens[g].name)));
+    }
+    Ok(())
+}
+
+/// The `"thermal_limits"` entry of a Grid2Op `config.py`: `None`, a list of numbers in line
+/// order, or a dict from line name to limit. `Ok(None)` when absent or `None`.
+pub(crate) fn parse_thermal_limits(text: &str, net: &Network) -> Result<Option<Vec<f64>>, String> {
+    let key = ["\"thermal_limits\"", "'thermal_limits'"].iter().find_map(|k| text.find(k).map(|i| i + k.len()));
+    let Some(mut i) = key else { return Ok(None) };
+    let bytes = text.as_bytes();
+    while i < bytes.len() && (bytes[i] as char).is_whitespace() {
+        i += 1;
+    }
+    if i >= bytes.len() || bytes[i] != b':' {
+        return Err("expected `:` after the key".into());
+    }
+    i += 1;
+    while i < bytes.len() && (bytes[i] as char).is_whitespace() {
+        i += 1;
+    }
+    let rest = &text[i..];
+    if rest.starts_with("None") {
+        return Ok(None);
+    }
+    let (open, close) = match rest.chars().next() {
+        Some('[') => ('[', ']'),
+        Some('{') => ('{', '}'),
+        _ => return Err("expected a list, a dict or None".into()),
+    };
+    let end = rest.find(close).ok_or("unterminated literal")?;
+    let body = &rest[1..end];
+    let strip = |s: &str| -> String { s.lines().map(|l| l.split('#').next().unwrap_or("")).collect::<Vec<_>>().join("\n") };
+    let body = strip(body);
+    let items: Vec<&str> = body.split(',').map(str::trim).filter(|s| !s.is_empty()).collect();
+    let parse = |s: &str| s.parse::<f64>().map_err(|_| format!("`{s}` is not a number"));
+    let limits = if open == '[' {
+        let v = items.iter().map(|s| parse(s)).collect::<Result<Vec<_>, _>>()?;
+        if v.len() != net.n_line() {
+            return Err(format!("{} values for {} lines", v.len(), net.n_line()));
+        }
+        v
+    } else {
+        let mut v = vec![f64::NAN; net.n_line()];
+        for item in items {
+            let (k, val) = item.split_once(':').ok_or_else(|| format!("`{item}` is not `name: value`"))?;
+            let k = k.trim().trim_matches(|c| c == '"' || c == '\'');
+            let l = net.lines.iter().position(|l| l.name == k).ok_or_else(|| format!("unknown line `{k}`"))?;
+            v[l] = parse(val.trim())?;
+        }
+        if let Some(l) = v.iter().position(|x| x.is_nan()) {
+            return Err(format!("no limit for line `{}`", net.lines[l].name));
+        }
+        v
+    };
+    Ok(Some(limits))
+}
