@@ -17,7 +17,6 @@ use num_complex::Complex64;
 
 use crate::error::PowerFlowError;
 use crate::network::Network;
-use sparse::SparseLu;
 use structure::Structure;
 
 /// Power-flow inputs that change from step to step: loads and generator set-points.
@@ -111,16 +110,20 @@ impl PfResults {
     }
 }
 
-/// Newton–Raphson settings (LightSimBackend's defaults).
+/// Newton–Raphson settings (LightSimBackend's defaults) and the structure cache size.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PfOptions {
     pub tol: f64,
     pub max_iter: usize,
+    /// How many topologies keep their structure (admittance matrix, Jacobian pattern,
+    /// orderings): an agent that simulates a set of candidate actions every step meets the
+    /// same topologies again and again. At least 1.
+    pub cached_topologies: usize,
 }
 
 impl Default for PfOptions {
     fn default() -> Self {
-        PfOptions { tol: 1e-8, max_iter: 10 }
+        PfOptions { tol: 1e-8, max_iter: 10, cached_topologies: 32 }
     }
 }
 
@@ -129,7 +132,8 @@ impl Default for PfOptions {
 pub struct PowerFlow {
     net: Arc<Network>,
     pub options: PfOptions,
-    structure: Option<Structure>,
+    /// Structures of recently seen topologies, most recent last.
+    cache: Vec<Structure>,
     /// Working memory.
     v: Vec<Complex64>,
     sbus: Vec<Complex64>,
@@ -139,26 +143,41 @@ pub struct PowerFlow {
 
 impl PowerFlow {
     pub fn new(net: Arc<Network>) -> PowerFlow {
-        PowerFlow { net, options: PfOptions::default(), structure: None, v: Vec::new(), sbus: Vec::new(), rhs: Vec::new(), symbolic_analyses: 0 }
+        PowerFlow { net, options: PfOptions::default(), cache: Vec::new(), v: Vec::new(), sbus: Vec::new(), rhs: Vec::new(), symbolic_analyses: 0 }
     }
 
     pub fn network(&self) -> &Arc<Network> {
         &self.net
     }
 
-    /// How many symbolic LU analyses were run so far (one per new topology and matrix kind).
+    /// How many symbolic analyses (structure builds with their fill-reducing order) ran so
+    /// far: one per topology not in the cache.
     pub fn symbolic_analyses(&self) -> usize {
         self.symbolic_analyses
     }
 
-    /// The structure for `topo`, rebuilt only when the topology changed.
+    /// Forget every cached structure.
+    pub fn clear_cache(&mut self) {
+        self.cache.clear();
+    }
+
+    /// Make the structure of `topo` the last one of the cache, building it if needed.
     fn prepare(&mut self, topo: &[i32]) -> Result<(), PowerFlowError> {
-        if self.structure.as_ref().is_some_and(|s| s.topo == topo) {
+        let cap = self.options.cached_topologies.max(1);
+        if self.cache.len() > cap {
+            self.cache.drain(..self.cache.len() - cap);
+        }
+        if let Some(i) = self.cache.iter().rposition(|s| s.topo == topo) {
+            let s = self.cache.remove(i);
+            self.cache.push(s);
             return Ok(());
         }
-        self.structure = None;
         let s = Structure::build(&self.net, topo)?;
-        self.structure = Some(s);
+        self.symbolic_analyses += 1;
+        if self.cache.len() >= cap {
+            self.cache.remove(0);
+        }
+        self.cache.push(s);
         Ok(())
     }
 
@@ -197,8 +216,8 @@ impl PowerFlow {
 
     /// Fills `self.v` with |V| = set-point on PV / slack buses, 1 elsewhere, and the DC angles.
     fn solve_dc_angles(&mut self, inj: &Injections) -> Result<(), PowerFlowError> {
-        let net = &*self.net;
-        let s = self.structure.as_mut().expect("prepared");
+        let net = self.net.clone();
+        let s = self.cache.last_mut().expect("prepared");
         let nb = s.nb;
         // complex injections per bus, pu
         self.sbus.clear();
@@ -222,21 +241,15 @@ impl PowerFlow {
             }
         }
         // DC angles: B' θ = P - P_shift - P_shunt, slack angle 0
-        if s.dc_lu.is_none() {
-            let mut lu = SparseLu::analyze(&s.bdc).map_err(PowerFlowError::Singular)?;
-            self.symbolic_analyses += 1;
-            lu.factorize(&s.bdc).map_err(|e| PowerFlowError::Singular(format!("DC matrix: {e}")))?;
-            s.dc_lu = Some(lu);
-        }
         self.rhs.clear();
-        self.rhs.resize(s.bdc.n, 0.0);
+        self.rhs.resize(s.pvpq.len(), 0.0);
         for b in 0..nb {
             let r = s.nonslack_pos[b];
             if r != usize::MAX {
                 self.rhs[r] = self.sbus[b].re - s.p_dc_fixed[b];
             }
         }
-        s.dc_lu.as_mut().unwrap().solve_in_place(&mut self.rhs).map_err(|e| PowerFlowError::Singular(format!("DC matrix: {e}")))?;
+        s.dc_lu.solve_in_place(&mut self.rhs).map_err(|e| PowerFlowError::Singular(format!("DC matrix: {e}")))?;
         for b in 0..nb {
             let r = s.nonslack_pos[b];
             let va = if r == usize::MAX { 0.0 } else { self.rhs[r] };
@@ -248,7 +261,7 @@ impl PowerFlow {
     /// Newton–Raphson from `self.v`; returns the number of iterations.
     fn newton(&mut self) -> Result<usize, PowerFlowError> {
         let opts = self.options;
-        let s = self.structure.as_mut().expect("prepared");
+        let s = self.cache.last_mut().expect("prepared");
         let n_pvpq = s.pvpq.len();
         let n = n_pvpq + s.pq.len();
         let mut vm: Vec<f64> = self.v.iter().map(|v| v.norm()).collect();
@@ -260,12 +273,7 @@ impl PowerFlow {
         while !(norm < opts.tol) && iter < opts.max_iter {
             iter += 1;
             s.fill_jacobian(&self.v);
-            if s.jac_lu.is_none() {
-                s.jac_lu = Some(SparseLu::analyze(&s.jac).map_err(PowerFlowError::Singular)?);
-                self.symbolic_analyses += 1;
-            }
-            let lu = s.jac_lu.as_mut().unwrap();
-            if lu.factorize(&s.jac).is_err() || lu.solve_in_place(&mut f).is_err() {
+            if s.jac_lu.factorize(&s.jac).is_err() || s.jac_lu.solve_in_place(&mut f).is_err() {
                 self.rhs = f;
                 return Err(PowerFlowError::Diverged { iterations: iter, mismatch: norm });
             }
@@ -293,7 +301,7 @@ impl PowerFlow {
 
     fn write_results(&self, inj: &Injections, dc: bool, iterations: usize, out: &mut PfResults) {
         let net = &*self.net;
-        let s = self.structure.as_ref().expect("prepared");
+        let s = self.cache.last().expect("prepared");
         let sn = net.sn_mva;
         let n_sub = net.n_sub();
         let reset = |v: &mut Vec<f64>, n: usize| {

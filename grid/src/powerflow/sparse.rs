@@ -1,12 +1,16 @@
-//! A real sparse matrix in CSC form with a fixed pattern, and faer's sparse LU over it: the
-//! symbolic analysis (fill-reducing ordering, elimination tree) runs once per pattern, every
-//! later factorisation only redoes the numeric part into reused memory.
+//! A real sparse matrix in CSC form with a fixed pattern, and faer's sparse LU over it.
+//!
+//! The symbolic part of the factorisation, the fill-reducing column order, is computed once
+//! per pattern: by AMD on the bus graph (the Ybus pattern) rather than by COLAMD on every
+//! matrix, since the Jacobian is that graph with two unknowns per bus and the DC matrix is
+//! that graph itself. Each numeric factorisation then runs faer's simplicial (left-looking,
+//! partial pivoting) LU in that order, into reused memory.
 
 use dyn_stack::{MemBuffer, MemStack, StackReq};
-use faer::linalg::lu::partial_pivoting::factor::PartialPivLuParams;
-use faer::sparse::linalg::lu::{factorize_symbolic_lu, LuSymbolicParams, NumericLu, SymbolicLu};
+use faer::perm::PermRef;
+use faer::sparse::linalg::lu::simplicial::{self, SimplicialLu};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
-use faer::{Conj, MatMut, Par, Spec};
+use faer::{Conj, MatMut, Par};
 
 /// Column-compressed pattern plus values.
 #[derive(Debug, Clone, Default)]
@@ -52,33 +56,79 @@ impl CscMatrix {
     }
 }
 
-/// Sparse LU with the symbolic factorisation kept for as long as the pattern lives.
+/// Approximate-minimum-degree order of a square pattern (symmetrised), as a permutation
+/// `perm[k]` = index eliminated k-th.
+pub(crate) fn amd_order(a: &CscMatrix) -> Vec<usize> {
+    let n = a.n;
+    if n == 0 {
+        return Vec::new();
+    }
+    let mut perm = vec![0usize; n];
+    let mut perm_inv = vec![0usize; n];
+    let req = faer::sparse::linalg::amd::order_maybe_unsorted_scratch::<usize>(n, a.nnz());
+    let mut mem = MemBuffer::new(req);
+    let ok = faer::sparse::linalg::amd::order_maybe_unsorted(
+        &mut perm,
+        &mut perm_inv,
+        a.symbolic(),
+        Default::default(),
+        MemStack::new(&mut mem),
+    );
+    if ok.is_err() {
+        // natural order: still correct, only more fill-in
+        perm = (0..n).collect();
+    }
+    perm
+}
+
+/// Sparse LU with a fixed fill-reducing column order.
 pub(crate) struct SparseLu {
-    symbolic: SymbolicLu<usize>,
-    numeric: NumericLu<usize, f64>,
+    col_fwd: Vec<usize>,
+    col_inv: Vec<usize>,
+    row_fwd: Vec<usize>,
+    row_inv: Vec<usize>,
+    lu: SimplicialLu<usize, f64>,
     mem: MemBuffer,
     factorized: bool,
 }
 
 impl SparseLu {
-    /// Symbolic analysis of `a`'s pattern.
-    pub fn analyze(a: &CscMatrix) -> Result<SparseLu, String> {
-        let symbolic = factorize_symbolic_lu(a.symbolic(), LuSymbolicParams::default()).map_err(|e| format!("{e:?}"))?;
+    /// Prepare a factorisation of `n × n` matrices eliminating columns in `col_order`.
+    pub fn with_order(col_order: Vec<usize>) -> SparseLu {
+        let n = col_order.len();
+        let mut col_inv = vec![0usize; n];
+        for (k, &c) in col_order.iter().enumerate() {
+            col_inv[c] = k;
+        }
         let req = StackReq::any_of(&[
-            symbolic.factorize_numeric_lu_scratch::<f64>(Par::Seq, Spec::<PartialPivLuParams, f64>::default()),
-            symbolic.solve_in_place_scratch::<f64>(1, Par::Seq),
+            simplicial::factorize_simplicial_numeric_lu_scratch::<usize, f64>(n, n),
+            simplicial::solve_in_place_scratch::<usize, f64>(n, 1, Par::Seq),
         ]);
-        Ok(SparseLu { symbolic, numeric: NumericLu::new(), mem: MemBuffer::new(req), factorized: false })
+        SparseLu {
+            col_fwd: col_order,
+            col_inv,
+            row_fwd: vec![0; n],
+            row_inv: vec![0; n],
+            lu: SimplicialLu::new(),
+            mem: MemBuffer::new(req),
+            factorized: false,
+        }
     }
 
-    /// Numeric factorisation of `a` (same pattern as at `analyze`).
+    /// Numeric factorisation of `a`.
     pub fn factorize(&mut self, a: &CscMatrix) -> Result<(), String> {
         self.factorized = false;
         let mat = SparseColMatRef::new(a.symbolic(), &a.values);
-        let stack = MemStack::new(&mut self.mem);
-        self.symbolic
-            .factorize_numeric_lu(&mut self.numeric, mat, Par::Seq, stack, Spec::<PartialPivLuParams, f64>::default())
-            .map_err(|e| format!("{e:?}"))?;
+        let col_perm = PermRef::new_checked(&self.col_fwd, &self.col_inv, self.col_fwd.len());
+        simplicial::factorize_simplicial_numeric_lu(
+            &mut self.row_fwd,
+            &mut self.row_inv,
+            &mut self.lu,
+            mat,
+            col_perm,
+            MemStack::new(&mut self.mem),
+        )
+        .map_err(|e| format!("{e:?}"))?;
         self.factorized = true;
         Ok(())
     }
@@ -88,11 +138,11 @@ impl SparseLu {
         if !self.factorized {
             return Err("solve before a successful factorisation".into());
         }
-        let lu = faer::sparse::linalg::lu::LuRef::new_unchecked(&self.symbolic, &self.numeric);
         let n = rhs.len();
         let x = MatMut::from_column_major_slice_mut(rhs, n, 1);
-        let stack = MemStack::new(&mut self.mem);
-        lu.solve_in_place_with_conj(Conj::No, x, Par::Seq, stack);
+        let row_perm = PermRef::new_checked(&self.row_fwd, &self.row_inv, n);
+        let col_perm = PermRef::new_checked(&self.col_fwd, &self.col_inv, n);
+        self.lu.solve_in_place_with_conj(row_perm, col_perm, Conj::No, x, Par::Seq, MemStack::new(&mut self.mem));
         if rhs.iter().all(|v| v.is_finite()) {
             Ok(())
         } else {
@@ -105,23 +155,30 @@ impl SparseLu {
 mod tests {
     use super::*;
 
-    #[test]
-    fn solves_a_small_system_and_reuses_the_symbolic_part() {
+    fn tridiagonal() -> CscMatrix {
         // [[4, 1, 0], [1, 3, 1], [0, 1, 2]]
         let entries = [(0, 0), (1, 0), (0, 1), (1, 1), (2, 1), (1, 2), (2, 2)];
         let (mut a, slot) = CscMatrix::from_pattern(3, &entries);
-        let vals = [4.0, 1.0, 1.0, 3.0, 1.0, 1.0, 2.0];
-        for (k, v) in vals.iter().enumerate() {
+        for (k, v) in [4.0, 1.0, 1.0, 3.0, 1.0, 1.0, 2.0].iter().enumerate() {
             a.values[slot[k]] += v;
         }
-        let mut lu = SparseLu::analyze(&a).unwrap();
+        a
+    }
+
+    #[test]
+    fn solves_a_small_system_with_the_order_reused() {
+        let mut a = tridiagonal();
+        let order = amd_order(&a);
+        let mut sorted = order.clone();
+        sorted.sort();
+        assert_eq!(sorted, vec![0, 1, 2]);
+        let mut lu = SparseLu::with_order(order);
         lu.factorize(&a).unwrap();
         let mut b = vec![5.0, 5.0, 3.0]; // x = [1, 1, 1]
         lu.solve_in_place(&mut b).unwrap();
         for v in &b {
             assert!((v - 1.0).abs() < 1e-12);
         }
-        // new values, same pattern
         for v in a.values.iter_mut() {
             *v *= 2.0;
         }
@@ -147,7 +204,7 @@ mod tests {
         for (k, v) in [1.0, 1.0, 1.0, 1.0].iter().enumerate() {
             a.values[slot[k]] = *v;
         }
-        let mut lu = SparseLu::analyze(&a).unwrap();
+        let mut lu = SparseLu::with_order(vec![0, 1]);
         let failed = lu.factorize(&a).is_err() || lu.solve_in_place(&mut [1.0, 2.0]).is_err();
         assert!(failed);
     }

@@ -4,7 +4,7 @@
 
 use num_complex::Complex64;
 
-use super::sparse::{CscMatrix, SparseLu};
+use super::sparse::{amd_order, CscMatrix, SparseLu};
 use crate::error::{ElementKind, PowerFlowError};
 use crate::network::Network;
 
@@ -49,11 +49,12 @@ pub(super) struct Structure {
     ibus: Vec<Complex64>,
     pub jac: CscMatrix,
     jac_src: Vec<(usize, JacPart)>,
-    pub jac_lu: Option<SparseLu>,
-    /// DC matrix without the slack row and column, and each bus' row in it.
-    pub bdc: CscMatrix,
+    pub jac_lu: SparseLu,
+    /// Row of each solver bus in the DC matrix (the slack bus has none); also the column
+    /// of its angle in the Jacobian.
     pub nonslack_pos: Vec<usize>,
-    pub dc_lu: Option<SparseLu>,
+    /// The DC matrix without the slack row and column, factorised once.
+    pub dc_lu: SparseLu,
     /// Fixed DC injections (phase shifters, shunt conductance), pu, per solver bus.
     pub p_dc_fixed: Vec<f64>,
     /// Full DC matrix rows of the slack bus: (column, value), for its injection.
@@ -248,6 +249,21 @@ impl Structure {
             bdc.values[dslots[e]] += v;
         }
 
+        // the symbolic step: one fill-reducing order of the buses, for both matrices; the
+        // Jacobian eliminates each bus' angle then its magnitude
+        let bus_order = amd_order(&bdc);
+        let mut jac_order = Vec::with_capacity(n);
+        for &k in &bus_order {
+            jac_order.push(k);
+            let q = pq_pos[pvpq[k]];
+            if q != NONE {
+                jac_order.push(n_pvpq + q);
+            }
+        }
+        let mut dc_lu = SparseLu::with_order(bus_order);
+        dc_lu.factorize(&bdc).map_err(|e| PowerFlowError::Singular(format!("DC matrix: {e}")))?;
+        let jac_lu = SparseLu::with_order(jac_order);
+
         let nnz_y = ypat.nnz();
         Ok(Structure {
             topo: topo.to_vec(),
@@ -271,10 +287,9 @@ impl Structure {
             ibus: vec![Complex64::new(0.0, 0.0); nb],
             jac,
             jac_src,
-            jac_lu: None,
-            bdc,
+            jac_lu,
             nonslack_pos,
-            dc_lu: None,
+            dc_lu,
             p_dc_fixed,
             slack_dc_row,
         })

@@ -1,0 +1,115 @@
+//! A folder that is not a valid Grid2Op environment gets an error naming the file and field.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+
+use grid::{EnvError, Network};
+
+/// A scratch copy of a bundled env that a test can break.
+struct Scratch(PathBuf);
+
+impl Scratch {
+    fn of(name: &str, tag: &str) -> Scratch {
+        let dir = std::env::temp_dir().join(format!("gridagent-{}-{}-{}", name, tag, std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        for f in grid::network::ENV_FILES {
+            let src = common::env_dir(name).join(f);
+            if src.exists() {
+                std::fs::copy(src, dir.join(f)).unwrap();
+            }
+        }
+        Scratch(dir)
+    }
+    fn path(&self) -> &Path {
+        &self.0
+    }
+    fn edit(&self, file: &str, f: impl FnOnce(String) -> String) {
+        let p = self.0.join(file);
+        let text = std::fs::read_to_string(&p).unwrap();
+        std::fs::write(p, f(text)).unwrap();
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+fn message(dir: &Path) -> String {
+    let err = Network::from_env_dir(dir).expect_err("should fail");
+    err.to_string()
+}
+
+#[test]
+fn missing_folder_or_file() {
+    let msg = message(Path::new("/nonexistent/env"));
+    assert!(msg.contains("/nonexistent/env"), "{msg}");
+    let s = Scratch::of("rte_case5_example", "nogrid");
+    std::fs::remove_file(s.path().join("grid.json")).unwrap();
+    let msg = message(s.path());
+    assert!(msg.contains("grid.json") && msg.contains("cannot read"), "{msg}");
+    let s = Scratch::of("rte_case5_example", "nochar");
+    std::fs::remove_file(s.path().join("prods_charac.csv")).unwrap();
+    assert!(message(s.path()).contains("prods_charac.csv"));
+}
+
+#[test]
+fn broken_grid_json_names_the_field() {
+    let s = Scratch::of("l2rpn_case14_sandbox", "vk");
+    s.edit("grid.json", |t| t.replace("\\\"vk_percent\\\"", "\\\"vk_pct\\\""));
+    let err = Network::from_env_dir(s.path()).unwrap_err();
+    match &err {
+        EnvError::Format { path, field, .. } => {
+            assert!(path.ends_with("grid.json"));
+            assert_eq!(field, "trafo.vk_percent");
+        }
+        other => panic!("{other}"),
+    }
+    let s = Scratch::of("rte_case5_example", "json");
+    s.edit("grid.json", |t| t[..t.len() / 2].to_string());
+    let msg = message(s.path());
+    assert!(msg.contains("grid.json"), "{msg}");
+    let s = Scratch::of("rte_case5_example", "slack");
+    s.edit("grid.json", |t| t.replace("true,true,null", "false,true,null"));
+    // the case5 slack flag is the 9th column of gen: rewrite it through serde to be sure
+    let text = std::fs::read_to_string(s.path().join("grid.json")).unwrap();
+    let mut doc: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let gen = doc["_object"]["gen"]["_object"].as_str().unwrap().to_string();
+    let mut table: serde_json::Value = serde_json::from_str(&gen).unwrap();
+    let col = table["columns"].as_array().unwrap().iter().position(|c| c == "slack").unwrap();
+    for row in table["data"].as_array_mut().unwrap() {
+        row[col] = serde_json::Value::Bool(false);
+    }
+    doc["_object"]["gen"]["_object"] = serde_json::Value::String(table.to_string());
+    std::fs::write(s.path().join("grid.json"), doc.to_string()).unwrap();
+    let msg = message(s.path());
+    assert!(msg.contains("gen.slack"), "{msg}");
+}
+
+#[test]
+fn bad_thermal_limits_and_prods_charac() {
+    let s = Scratch::of("l2rpn_case14_sandbox", "limits");
+    s.edit("config.py", |t| t.replace("541.0,", ""));
+    let msg = message(s.path());
+    assert!(msg.contains("config.py") && msg.contains("thermal_limits") && msg.contains("19 values for 20 lines"), "{msg}");
+    let s = Scratch::of("l2rpn_case14_sandbox", "pmax");
+    s.edit("prods_charac.csv", |t| t.replacen("140,", "lots,", 1));
+    let msg = message(s.path());
+    assert!(msg.contains("prods_charac.csv") && msg.contains("Pmax"), "{msg}");
+    let s = Scratch::of("l2rpn_case14_sandbox", "gname");
+    s.edit("prods_charac.csv", |t| t.replacen("gen_1_0", "gen_nope", 1));
+    let msg = message(s.path());
+    assert!(msg.contains("gen_nope"), "{msg}");
+}
+
+#[test]
+fn every_bundled_env_loads() {
+    for name in common::ENVS {
+        let net = Network::from_env_dir(common::env_dir(name)).unwrap();
+        assert_eq!(net.name, name);
+        assert_eq!(net.thermal_limit_a.len(), net.n_line());
+    }
+}
