@@ -3,13 +3,28 @@
 //! - [`network`]: the static grid read from a Grid2Op environment folder (pandapower
 //!   `grid.json`, `prods_charac.csv`, thermal limits), in Grid2Op's element order.
 //! - [`powerflow`]: AC Newton–Raphson and DC power flow on faer's sparse LU.
+//! - [`chronics`], [`params`]: an episode's time series and the rules' parameters.
+//! - [`action`], [`observation`]: Grid2Op's topology actions and observations, with their
+//!   dict / JSON forms.
+//! - [`env`]: `reset`, `step` and `simulate` with Grid2Op 1.12's rules.
+//! - [`score`]: the L2RPN 2020 score and SMAAC's training reward.
 //!
-//! The crate knows nothing of agents or networks (the neural kind).
+//! The crate knows nothing of agents or neural networks.
 
+pub mod action;
+pub mod chronics;
+pub mod env;
 pub mod error;
 pub mod network;
+pub mod observation;
+pub mod params;
 pub mod powerflow;
+pub mod score;
 
+pub use action::{Action, ActionError};
+pub use env::{simulate, Env, EnvSpec, GameOver, ResetError, ResetOptions, Scenario, StepInfo, StepResult};
 pub use error::{ElementKind, EnvError, PowerFlowError};
 pub use network::{BranchKind, Layout, Network, TopoElement};
+pub use observation::{ObsSchema, Observation};
+pub use params::Parameters;
 pub use powerflow::{Injections, PfOptions, PfResults, PowerFlow};
