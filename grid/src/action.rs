@@ -57,6 +57,23 @@ impl Action {
         Action::default()
     }
 
+    /// The same action with unused parts as empty vectors (for comparisons).
+    pub fn normalized(mut self) -> Action {
+        if self.set_bus.iter().all(|b| *b == 0) {
+            self.set_bus.clear();
+        }
+        if !self.change_bus.iter().any(|b| *b) {
+            self.change_bus.clear();
+        }
+        if self.set_line_status.iter().all(|s| *s == 0) {
+            self.set_line_status.clear();
+        }
+        if !self.change_line_status.iter().any(|b| *b) {
+            self.change_line_status.clear();
+        }
+        self
+    }
+
     pub fn is_do_nothing(&self) -> bool {
         self.set_bus.iter().all(|b| *b == 0)
             && !self.change_bus.iter().any(|b| *b)
@@ -180,55 +197,38 @@ impl Action {
     /// modifies, `{}` for do-nothing.
     pub fn to_grid2op_dict(&self, net: &Network) -> Value {
         let mut out = Map::new();
-        let name_of = |pos: usize| -> (&'static str, &str) {
+        let name_of = |pos: usize| -> &str {
             match net.topo_elements[pos] {
-                TopoElement::Load(i) => ("loads_id", net.loads[i].name.as_str()),
-                TopoElement::Gen(i) => ("generators_id", net.gens[i].name.as_str()),
-                TopoElement::LineOr(i) => ("lines_or_id", net.lines[i].name.as_str()),
-                TopoElement::LineEx(i) => ("lines_ex_id", net.lines[i].name.as_str()),
+                TopoElement::Load(i) => net.loads[i].name.as_str(),
+                TopoElement::Gen(i) => net.gens[i].name.as_str(),
+                TopoElement::LineOr(i) | TopoElement::LineEx(i) => net.lines[i].name.as_str(),
             }
         };
-        const GROUPS: [&str; 4] = ["loads_id", "generators_id", "lines_or_id", "lines_ex_id"];
         // Grid2Op lists elements per type in element order, not topology order
-        let positions_by_type = |pred: &dyn Fn(usize) -> bool| -> Map<String, Value> {
+        let positions_by_type = |pred: &dyn Fn(usize) -> bool| -> Vec<(&'static str, Vec<usize>)> {
             let lay = &net.layout;
-            let mut m = Map::new();
-            for (group, positions) in [
+            [
                 ("loads_id", &lay.load_pos_topo_vect),
                 ("generators_id", &lay.gen_pos_topo_vect),
                 ("lines_or_id", &lay.line_or_pos_topo_vect),
                 ("lines_ex_id", &lay.line_ex_pos_topo_vect),
-            ] {
-                let items: Vec<usize> = positions.iter().copied().filter(|p| pred(*p)).collect();
-                if !items.is_empty() {
-                    m.insert(group.to_string(), Value::Array(items.into_iter().map(|p| json!(p)).collect()));
-                }
-            }
-            let _ = GROUPS;
-            m
+            ]
+            .into_iter()
+            .map(|(group, positions)| (group, positions.iter().copied().filter(|p| pred(*p)).collect::<Vec<usize>>()))
+            .filter(|(_, items)| !items.is_empty())
+            .collect()
         };
         if self.set_bus.iter().any(|b| *b != 0) {
-            let m = positions_by_type(&|p| self.set_bus[p] != 0);
-            let m: Map<String, Value> = m
+            let m: Map<String, Value> = positions_by_type(&|p| self.set_bus[p] != 0)
                 .into_iter()
-                .map(|(k, v)| {
-                    let items = v.as_array().unwrap().iter().map(|p| {
-                        let p = p.as_u64().unwrap() as usize;
-                        json!([name_of(p).1, self.set_bus[p]])
-                    });
-                    (k, Value::Array(items.collect()))
-                })
+                .map(|(k, ps)| (k.to_string(), ps.iter().map(|&p| json!([name_of(p), self.set_bus[p]])).collect()))
                 .collect();
             out.insert("set_bus".into(), Value::Object(m));
         }
         if self.change_bus.iter().any(|b| *b) {
-            let m = positions_by_type(&|p| self.change_bus[p]);
-            let m: Map<String, Value> = m
+            let m: Map<String, Value> = positions_by_type(&|p| self.change_bus[p])
                 .into_iter()
-                .map(|(k, v)| {
-                    let items = v.as_array().unwrap().iter().map(|p| json!(name_of(p.as_u64().unwrap() as usize).1));
-                    (k, Value::Array(items.collect()))
-                })
+                .map(|(k, ps)| (k.to_string(), ps.iter().map(|&p| json!(name_of(p))).collect()))
                 .collect();
             out.insert("change_bus".into(), Value::Object(m));
         }

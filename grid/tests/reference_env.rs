@@ -244,3 +244,65 @@ fn l2rpn_2020_score_on_wcci_april_000() {
     assert!((s_dn - fx["do_nothing"]["score"].as_f64().unwrap()).abs() < 1e-3);
     assert!((s_rp - fx["reconnect"]["score"].as_f64().unwrap()).abs() < 1e-3, "reconnect score {s_rp}");
 }
+
+fn check_simulate(name: &str) {
+    let fx = fixture(&format!("simulate_{name}.json.bz2"));
+    let spec = spec(name);
+    let net = spec.network.clone();
+    let mut env = Env::new(spec);
+    let run = &fx;
+    env.reset(&reset_options(run)).unwrap();
+    let mut step = 0;
+    for c in fx["cases"].as_array().unwrap() {
+        let at = c["step"].as_u64().unwrap() as usize;
+        while step < at {
+            assert!(!env.step(&Action::do_nothing()).done);
+            step += 1;
+        }
+        let label = format!("{name} step {at} simulate {}", c["action"]);
+        let before = env.observation().clone();
+        let act = Action::from_grid2op_dict(&net, &c["action"]).unwrap();
+        let r = env.simulate(&act);
+        assert_eq!(env.observation(), &before, "{label}: simulate changed the state");
+        assert_eq!(r.done, c["done"].as_bool().unwrap(), "{label}: done ({:?})", r.info.game_over);
+        assert_eq!(r.info.is_illegal, c["is_illegal"].as_bool().unwrap(), "{label}: illegal ({:?})", r.info.reason);
+        assert_eq!(r.info.is_ambiguous, c["is_ambiguous"].as_bool().unwrap(), "{label}: ambiguous");
+        if r.done {
+            continue;
+        }
+        let o = &r.obs;
+        assert_eq!(o.topo_vect, i32s(&c["topo_vect"]), "{label}: topo_vect");
+        let status: Vec<bool> = c["line_status"].as_array().unwrap().iter().map(|v| v.as_bool().unwrap()).collect();
+        assert_eq!(o.line_status, status, "{label}: line_status");
+        for (field, ours) in [
+            ("time_before_cooldown_line", &o.time_before_cooldown_line),
+            ("time_before_cooldown_sub", &o.time_before_cooldown_sub),
+            ("time_next_maintenance", &o.time_next_maintenance),
+            ("duration_next_maintenance", &o.duration_next_maintenance),
+            ("timestep_overflow", &o.timestep_overflow),
+        ] {
+            assert_eq!(ours, &i32s(&c[field]), "{label}: {field}");
+        }
+        let (d, l) = max_abs_diff(&o.rho, &f64s(&c["rho"]));
+        assert!(d <= 1e-4, "{label}: rho[{l}] {} vs Grid2Op {} ({d:.2e})", o.rho[l], c["rho"][l]);
+        let (d, l) = max_abs_diff(&o.load_p, &f64s(&c["load_p"]));
+        assert!(d <= 1e-3, "{label}: load_p[{l}] (forecast) differs by {d:.2e}");
+        let (d, l) = max_abs_diff(&o.gen_p, &f64s(&c["gen_p"]));
+        assert!(d <= 1e-3, "{label}: gen_p[{l}] differs by {d:.2e}");
+    }
+}
+
+#[test]
+fn simulate_matches_grid2op_case5() {
+    check_simulate("rte_case5_example");
+}
+
+#[test]
+fn simulate_matches_grid2op_case14() {
+    check_simulate("l2rpn_case14_sandbox");
+}
+
+#[test]
+fn simulate_matches_grid2op_wcci_with_maintenance() {
+    check_simulate("l2rpn_wcci_2020");
+}

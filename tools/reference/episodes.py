@@ -231,6 +231,51 @@ def obs_json(name):
     return res
 
 
+def simulate_fixture(name):
+    """obs.simulate of a few actions from a few states (do-nothing played up to each)."""
+    env = make_env(name)
+    cls = type(env)
+    env.set_id(0)
+    obs = env.reset(seed=0)
+    maint_file = export_maintenance(env, name, scenario_name(env))
+    (sub_a, split_a), (sub_b, split_b) = safe_splits(env, obs)
+    line = next(l for l in range(cls.n_line) if not obs.simulate(env.action_space({"set_line_status": [(l, -1)]}))[2])
+    actions = [
+        {},
+        {"set_bus": {"substations_id": [(sub_a, split_a)]}},
+        {"set_line_status": [(line, -1)]},
+        {"set_bus": {"substations_id": [(sub_a, split_a), (sub_b, split_b)]}},
+        {"set_line_status": [(line, 1)]},
+        {"set_bus": {"lines_or_id": [(0, 2)]}, "change_bus": {"lines_or_id": [0]}},
+    ]
+    stops = [0, 3, 10]
+    if name == "l2rpn_wcci_2020":
+        stops.append(int(obs.time_next_maintenance[27]) - 1)  # line 27's maintenance starts next step
+        stops.append(int(obs.time_next_maintenance[27]) + 2)  # and goes on
+    out = {"scenario": scenario_name(env), "seed": 0, "maintenance_file": maint_file, "cases": []}
+    step = 0
+    for stop in stops:
+        while step < stop:
+            obs, _, done, _ = env.step(env.action_space({}))
+            step += 1
+            assert not done
+        for d in actions:
+            sim, _, done, info = obs.simulate(env.action_space(d))
+            case = {"step": step, "action": d, "done": bool(done), "is_illegal": bool(info["is_illegal"]),
+                    "is_ambiguous": bool(info["is_ambiguous"])}
+            if not done:
+                case.update({"rho": num(sim.rho, 7), "topo_vect": ints(sim.topo_vect), "line_status": [bool(x) for x in sim.line_status],
+                             "time_before_cooldown_line": ints(sim.time_before_cooldown_line),
+                             "time_before_cooldown_sub": ints(sim.time_before_cooldown_sub),
+                             "time_next_maintenance": ints(sim.time_next_maintenance),
+                             "duration_next_maintenance": ints(sim.duration_next_maintenance),
+                             "timestep_overflow": ints(sim.timestep_overflow),
+                             "gen_p": num(sim.gen_p, 8), "load_p": num(sim.load_p, 8)})
+            out["cases"].append(case)
+    print(f"simulate {name}: {len(out['cases'])} cases")
+    return out
+
+
 def score_fixture():
     from grid2op.utils import ScoreL2RPN2020
     from grid2op.Agent import RecoPowerlineAgent, DoNothingAgent
@@ -269,6 +314,7 @@ def main():
         write_fixture(f"traces_{name}.json.bz2", {"env": name, "provenance": provenance("episodes.py"), "traces": tr})
     for name in ["l2rpn_case14_sandbox", "l2rpn_wcci_2020", "rte_case5_example"]:
         write_fixture(f"obs_json_{name}.json.bz2", {"env": name, "provenance": provenance("episodes.py"), "observations": obs_json(name)})
+        write_fixture(f"simulate_{name}.json.bz2", {"env": name, "provenance": provenance("episodes.py"), **simulate_fixture(name)})
     write_fixture("score_l2rpn_wcci_2020.json.bz2", {"provenance": provenance("episodes.py"), **score_fixture()})
 
 

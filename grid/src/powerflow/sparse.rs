@@ -6,11 +6,11 @@
 //! that graph itself. Each numeric factorisation then runs faer's simplicial (left-looking,
 //! partial pivoting) LU in that order, into reused memory.
 
-use dyn_stack::{MemBuffer, MemStack, StackReq};
+use dyn_stack::{MemBuffer, MemStack};
 use faer::perm::PermRef;
 use faer::sparse::linalg::lu::simplicial::{self, SimplicialLu};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
-use faer::{Conj, MatMut, Par};
+
 
 /// Column-compressed pattern plus values.
 #[derive(Debug, Clone, Default)]
@@ -82,15 +82,40 @@ pub(crate) fn amd_order(a: &CscMatrix) -> Vec<usize> {
 }
 
 /// Sparse LU with a fixed fill-reducing column order.
+///
+/// The first factorisation of a pattern runs faer's simplicial LU (partial pivoting, the
+/// fill pattern found by depth-first search). Later ones reuse its pivot sequence and the
+/// patterns of L and U, and only redo the arithmetic (what KLU calls a refactorisation):
+/// the Jacobian of the next Newton iteration, or of the next step on the same topology, has
+/// the same structure and close values. A pivot that becomes too small sends it back to a
+/// pivoting factorisation. faer has no such refactorisation, hence the code below.
 pub(crate) struct SparseLu {
     col_fwd: Vec<usize>,
     col_inv: Vec<usize>,
+    faer_lu: SimplicialLu<usize, f64>,
+    faer_row_fwd: Vec<usize>,
+    faer_row_inv: Vec<usize>,
+    mem: MemBuffer,
+    factors: Option<Factors>,
+    work: Vec<f64>,
+}
+
+/// L (unit lower, its diagonal stored first in each column) and U (rows ascending, its
+/// diagonal last), both in pivot order, and the row permutation.
+struct Factors {
+    l_ptr: Vec<usize>,
+    l_idx: Vec<usize>,
+    l_val: Vec<f64>,
+    u_ptr: Vec<usize>,
+    u_idx: Vec<usize>,
+    u_val: Vec<f64>,
+    /// pivot step -> original row, and back
     row_fwd: Vec<usize>,
     row_inv: Vec<usize>,
-    lu: SimplicialLu<usize, f64>,
-    mem: MemBuffer,
-    factorized: bool,
 }
+
+/// Below this fraction of its column's largest entry a reused pivot is refused.
+const PIVOT_TOLERANCE: f64 = 1e-10;
 
 impl SparseLu {
     /// Prepare a factorisation of `n × n` matrices eliminating columns in `col_order`.
@@ -100,49 +125,155 @@ impl SparseLu {
         for (k, &c) in col_order.iter().enumerate() {
             col_inv[c] = k;
         }
-        let req = StackReq::any_of(&[
-            simplicial::factorize_simplicial_numeric_lu_scratch::<usize, f64>(n, n),
-            simplicial::solve_in_place_scratch::<usize, f64>(n, 1, Par::Seq),
-        ]);
+        let req = simplicial::factorize_simplicial_numeric_lu_scratch::<usize, f64>(n, n);
         SparseLu {
             col_fwd: col_order,
             col_inv,
-            row_fwd: vec![0; n],
-            row_inv: vec![0; n],
-            lu: SimplicialLu::new(),
+            faer_lu: SimplicialLu::new(),
+            faer_row_fwd: vec![0; n],
+            faer_row_inv: vec![0; n],
             mem: MemBuffer::new(req),
-            factorized: false,
+            factors: None,
+            work: vec![0.0; n],
         }
     }
 
-    /// Numeric factorisation of `a`.
+    /// Numeric factorisation of `a` (always the same pattern for one `SparseLu`).
     pub fn factorize(&mut self, a: &CscMatrix) -> Result<(), String> {
-        self.factorized = false;
+        if self.factors.is_some() && self.refactorize(a) {
+            return Ok(());
+        }
+        self.factors = None;
         let mat = SparseColMatRef::new(a.symbolic(), &a.values);
         let col_perm = PermRef::new_checked(&self.col_fwd, &self.col_inv, self.col_fwd.len());
         simplicial::factorize_simplicial_numeric_lu(
-            &mut self.row_fwd,
-            &mut self.row_inv,
-            &mut self.lu,
+            &mut self.faer_row_fwd,
+            &mut self.faer_row_inv,
+            &mut self.faer_lu,
             mat,
             col_perm,
             MemStack::new(&mut self.mem),
         )
         .map_err(|e| format!("{e:?}"))?;
-        self.factorized = true;
+        self.factors = Some(self.extract());
+        let f = self.factors.as_ref().unwrap();
+        for j in 0..a.n {
+            let d = f.u_val[f.u_ptr[j + 1] - 1];
+            if !d.is_finite() || d == 0.0 {
+                self.factors = None;
+                return Err("singular matrix (zero pivot)".into());
+            }
+        }
         Ok(())
+    }
+
+    /// Copy faer's factors, sorting U's rows so a column can be computed in one sweep.
+    fn extract(&self) -> Factors {
+        let l = self.faer_lu.l_factor_unsorted();
+        let u = self.faer_lu.u_factor_unsorted();
+        let n = self.col_fwd.len();
+        let (mut l_ptr, mut l_idx, mut l_val) = (vec![0usize], Vec::new(), Vec::new());
+        let (mut u_ptr, mut u_idx, mut u_val) = (vec![0usize], Vec::new(), Vec::new());
+        let (l_sym, l_v) = (l.symbolic(), l.val());
+        let (u_sym, u_v) = (u.symbolic(), u.val());
+        for j in 0..n {
+            let mut col: Vec<(usize, f64)> = l_sym.col_range(j).map(|p| (l_sym.row_idx()[p], l_v[p])).collect();
+            // diagonal (the pivot) first
+            col.sort_by_key(|&(i, _)| (i != j, i));
+            for (i, v) in col {
+                l_idx.push(i);
+                l_val.push(v);
+            }
+            l_ptr.push(l_idx.len());
+            let mut col: Vec<(usize, f64)> = u_sym.col_range(j).map(|p| (u_sym.row_idx()[p], u_v[p])).collect();
+            col.sort_by_key(|&(i, _)| i);
+            for (i, v) in col {
+                u_idx.push(i);
+                u_val.push(v);
+            }
+            u_ptr.push(u_idx.len());
+        }
+        let row_fwd = self.faer_row_fwd.clone();
+        let mut row_inv = vec![0usize; n];
+        for (k, &r) in row_fwd.iter().enumerate() {
+            row_inv[r] = k;
+        }
+        Factors { l_ptr, l_idx, l_val, u_ptr, u_idx, u_val, row_fwd, row_inv }
+    }
+
+    /// Left-looking LU with the stored pivots and patterns; false if a pivot is unusable.
+    fn refactorize(&mut self, a: &CscMatrix) -> bool {
+        let f = self.factors.as_mut().unwrap();
+        let w = &mut self.work;
+        let n = a.n;
+        for j in 0..n {
+            let c = self.col_fwd[j];
+            let mut col_max = 0.0f64;
+            for p in a.col_ptr[c]..a.col_ptr[c + 1] {
+                w[f.row_inv[a.row_idx[p]]] += a.values[p];
+                col_max = col_max.max(a.values[p].abs());
+            }
+            let (ub, ue) = (f.u_ptr[j], f.u_ptr[j + 1] - 1);
+            for q in ub..ue {
+                let k = f.u_idx[q];
+                let ukj = w[k];
+                w[k] = 0.0;
+                f.u_val[q] = ukj;
+                if ukj != 0.0 {
+                    for r in f.l_ptr[k] + 1..f.l_ptr[k + 1] {
+                        w[f.l_idx[r]] -= f.l_val[r] * ukj;
+                    }
+                }
+            }
+            let pivot = w[j];
+            w[j] = 0.0;
+            f.u_val[ue] = pivot;
+            let (lb, le) = (f.l_ptr[j], f.l_ptr[j + 1]);
+            if !(pivot.abs() > PIVOT_TOLERANCE * col_max) || !pivot.is_finite() {
+                for r in lb + 1..le {
+                    w[f.l_idx[r]] = 0.0;
+                }
+                return false;
+            }
+            for r in lb + 1..le {
+                let i = f.l_idx[r];
+                f.l_val[r] = w[i] / pivot;
+                w[i] = 0.0;
+            }
+        }
+        true
     }
 
     /// Solve `A x = rhs` in place with the last factorisation.
     pub fn solve_in_place(&mut self, rhs: &mut [f64]) -> Result<(), String> {
-        if !self.factorized {
-            return Err("solve before a successful factorisation".into());
-        }
+        let f = self.factors.as_ref().ok_or("solve before a successful factorisation")?;
         let n = rhs.len();
-        let x = MatMut::from_column_major_slice_mut(rhs, n, 1);
-        let row_perm = PermRef::new_checked(&self.row_fwd, &self.row_inv, n);
-        let col_perm = PermRef::new_checked(&self.col_fwd, &self.col_inv, n);
-        self.lu.solve_in_place_with_conj(row_perm, col_perm, Conj::No, x, Par::Seq, MemStack::new(&mut self.mem));
+        let y = &mut self.work;
+        for k in 0..n {
+            y[k] = rhs[f.row_fwd[k]];
+        }
+        for k in 0..n {
+            let yk = y[k];
+            if yk != 0.0 {
+                for r in f.l_ptr[k] + 1..f.l_ptr[k + 1] {
+                    y[f.l_idx[r]] -= f.l_val[r] * yk;
+                }
+            }
+        }
+        for k in (0..n).rev() {
+            let d = f.u_ptr[k + 1] - 1;
+            let yk = y[k] / f.u_val[d];
+            y[k] = yk;
+            if yk != 0.0 {
+                for q in f.u_ptr[k]..d {
+                    y[f.u_idx[q]] -= f.u_val[q] * yk;
+                }
+            }
+        }
+        for k in 0..n {
+            rhs[self.col_fwd[k]] = y[k];
+            y[k] = 0.0;
+        }
         if rhs.iter().all(|v| v.is_finite()) {
             Ok(())
         } else {
@@ -187,6 +318,46 @@ mod tests {
         lu.solve_in_place(&mut b).unwrap();
         for v in &b {
             assert!((v - 0.5).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn refactorisation_matches_a_fresh_factorisation() {
+        // a 4x4 unsymmetric matrix that needs row pivoting
+        let entries = [(0, 0), (1, 0), (3, 0), (0, 1), (1, 1), (2, 1), (1, 2), (2, 2), (3, 2), (0, 3), (2, 3), (3, 3)];
+        let (mut a, slot) = CscMatrix::from_pattern(4, &entries);
+        let fill = |a: &mut CscMatrix, t: f64| {
+            a.values.iter_mut().for_each(|v| *v = 0.0);
+            let vals = [1e-3 + t, 4.0, 1.0, 2.0, 1.0 + t, 3.0, 5.0, -1.0, 2.0 - t, 1.0, 1.0, 6.0 + t];
+            for (k, v) in vals.iter().enumerate() {
+                a.values[slot[k]] += v;
+            }
+        };
+        let order = amd_order(&a);
+        let mut lu = SparseLu::with_order(order.clone());
+        let b = [1.0, 2.0, 3.0, 4.0];
+        for t in [0.0, 0.1, 0.5, -0.3] {
+            fill(&mut a, t);
+            lu.factorize(&a).unwrap();
+            let mut x = b;
+            lu.solve_in_place(&mut x).unwrap();
+            let mut fresh = SparseLu::with_order(order.clone());
+            fresh.factorize(&a).unwrap();
+            let mut y = b;
+            fresh.solve_in_place(&mut y).unwrap();
+            for (p, q) in x.iter().zip(&y) {
+                assert!((p - q).abs() < 1e-12, "t={t}: {x:?} vs {y:?}");
+            }
+            // and A x = b
+            let mut ax = [0.0; 4];
+            for c in 0..4 {
+                for p in a.col_ptr[c]..a.col_ptr[c + 1] {
+                    ax[a.row_idx[p]] += a.values[p] * x[c];
+                }
+            }
+            for (p, q) in ax.iter().zip(&b) {
+                assert!((p - q).abs() < 1e-12);
+            }
         }
     }
 
