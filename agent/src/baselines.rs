@@ -1,0 +1,228 @@
+//! Baseline agents: do-nothing, the reconnection rule alone, and a greedy search over a
+//! reduced action set with `simulate`.
+
+use grid::{simulate, Action, Network, Observation, PowerFlow};
+
+use crate::features::FeatureSpec;
+use crate::goal::GoalSpace;
+use crate::{Agent, AgentError, Decision, DecisionKind, GridContext, Reason};
+
+fn plain_reason(kind: DecisionKind, obs: &Observation, hazard: bool) -> Reason {
+    Reason { kind, hazard, max_rho: obs.max_rho(), goal_active: false, new_goal: false, queue_len: 0, simulated_max_rho: None, note: None }
+}
+
+/// Never acts.
+#[derive(Debug, Default)]
+pub struct DoNothing {
+    features: Option<FeatureSpec>,
+}
+
+impl DoNothing {
+    pub fn new(net: &Network) -> DoNothing {
+        DoNothing { features: Some(FeatureSpec::unnormalised(net)) }
+    }
+}
+
+impl Agent for DoNothing {
+    fn name(&self) -> &str {
+        "do-nothing"
+    }
+    fn reset(&mut self) {}
+    fn act(&mut self, obs: &Observation) -> Result<Decision, AgentError> {
+        let hazard = self.features.as_ref().is_some_and(|f| f.hazard(obs));
+        Ok(Decision { action: Action::do_nothing(), reason: plain_reason(DecisionKind::DoNothing, obs, hazard) })
+    }
+}
+
+/// SMAAC's reconnection rule alone: a line out, not in maintenance, out of cooldown, goes
+/// back to its last buses (one per step). Every line is eligible here.
+pub struct Reconnect {
+    net: std::sync::Arc<Network>,
+    features: FeatureSpec,
+    last_topo: Vec<i32>,
+}
+
+impl Reconnect {
+    pub fn new(net: std::sync::Arc<Network>) -> Reconnect {
+        Reconnect { features: FeatureSpec::unnormalised(&net), last_topo: vec![1; net.dim_topo()], net }
+    }
+
+    /// The reconnection to make now, if any.
+    pub fn reconnection(&mut self, obs: &Observation) -> Option<Action> {
+        for (p, b) in obs.topo_vect.iter().enumerate() {
+            if *b > 0 {
+                self.last_topo[p] = *b;
+            }
+        }
+        let lay = &self.net.layout;
+        let l = (0..self.net.n_line()).find(|&l| !obs.line_status[l] && obs.time_next_maintenance[l] != 0 && obs.time_before_cooldown_line[l] == 0)?;
+        let last = obs.last_topo.as_deref().unwrap_or(&self.last_topo);
+        let (o, e) = (lay.line_or_pos_topo_vect[l], lay.line_ex_pos_topo_vect[l]);
+        let bus = |p: usize| if last[p] > 0 { last[p] } else { 1 };
+        Some(Action::do_nothing().set_pos(&self.net, o, bus(o)).set_pos(&self.net, e, bus(e)))
+    }
+}
+
+impl Agent for Reconnect {
+    fn name(&self) -> &str {
+        "reconnect"
+    }
+    fn reset(&mut self) {
+        self.last_topo.iter_mut().for_each(|b| *b = 1);
+    }
+    fn act(&mut self, obs: &Observation) -> Result<Decision, AgentError> {
+        let hazard = self.features.hazard(obs);
+        Ok(match self.reconnection(obs) {
+            Some(a) => Decision { action: a, reason: plain_reason(DecisionKind::Reconnect, obs, hazard) },
+            None => Decision { action: Action::do_nothing(), reason: plain_reason(DecisionKind::DoNothing, obs, hazard) },
+        })
+    }
+}
+
+/// In hazard, `simulate` every candidate of a reduced action set and take the one with the
+/// lowest max rho if it beats doing nothing. Candidates: for each controllable substation,
+/// the splits (first element on bus 1, at least one line end on each bus) with the fewest
+/// elements moved first, at most `cap` per substation, plus "all on bus 1"; and the
+/// reconnection of each line that is out.
+pub struct GreedyTopology {
+    ctx: GridContext,
+    features: FeatureSpec,
+    /// Per controllable substation, its candidate buses (full substation vectors).
+    splits: Vec<(usize, Vec<Vec<i32>>)>,
+    pf: PowerFlow,
+    last_topo: Vec<i32>,
+}
+
+impl GreedyTopology {
+    pub fn new(ctx: GridContext, mask: usize, cap: usize, features: FeatureSpec) -> GreedyTopology {
+        let net = &ctx.network;
+        let space = GoalSpace::new(net, mask, usize::MAX, 0.0);
+        let splits: Vec<(usize, Vec<Vec<i32>>)> = space.subs.iter().map(|&s| (s, substation_splits(net, s, cap))).collect();
+        let n_candidates: usize = splits.iter().map(|(_, v)| v.len()).sum::<usize>() + net.n_line();
+        let mut pf = PowerFlow::new(net.clone());
+        // keep every candidate's structure: the same candidates come back at the next step
+        pf.options.cached_topologies = (n_candidates + 8).min(512);
+        GreedyTopology { last_topo: vec![1; net.dim_topo()], ctx, features, splits, pf }
+    }
+
+    pub fn reset(&mut self) {
+        self.last_topo.iter_mut().for_each(|b| *b = 1);
+    }
+
+    /// Number of topology candidates (before the per-step reconnections).
+    pub fn n_candidates(&self) -> usize {
+        self.splits.iter().map(|(_, v)| v.len()).sum()
+    }
+
+    /// Max rho after simulating `action` (infinite when it ends the game or is refused).
+    pub fn evaluate(&mut self, obs: &Observation, action: &Action) -> f64 {
+        let r = simulate(&self.ctx.network, &self.ctx.params, obs, action, &mut self.pf);
+        if r.done || r.info.is_illegal || r.info.is_ambiguous {
+            f64::INFINITY
+        } else {
+            r.obs.max_rho()
+        }
+    }
+
+    /// The best candidate if it beats `baseline` (do-nothing's simulated max rho), else do-nothing.
+    pub fn search(&mut self, obs: &Observation, baseline: f64) -> Decision {
+        let net = self.ctx.network.clone();
+        for (p, b) in obs.topo_vect.iter().enumerate() {
+            if *b > 0 {
+                self.last_topo[p] = *b;
+            }
+        }
+        let mut candidates: Vec<Action> = Vec::new();
+        let lay = &net.layout;
+        for (sub, options) in &self.splits {
+            if obs.time_before_cooldown_sub[*sub] > 0 {
+                continue;
+            }
+            let r = lay.sub_range(*sub);
+            let current = &obs.topo_vect[r.clone()];
+            for buses in options {
+                // leave disconnected line ends alone, skip what is already in place
+                let b: Vec<i32> = buses.iter().zip(current).map(|(t, c)| if *c < 0 { 0 } else { *t }).collect();
+                if b.iter().zip(current).all(|(t, c)| *t == 0 || t == c) {
+                    continue;
+                }
+                candidates.push(Action::do_nothing().set_sub(&net, *sub, &b));
+            }
+        }
+        let last = obs.last_topo.clone().unwrap_or_else(|| self.last_topo.clone());
+        for l in 0..net.n_line() {
+            if !obs.line_status[l] && obs.time_before_cooldown_line[l] == 0 && obs.time_next_maintenance[l] != 0 {
+                let (o, e) = (lay.line_or_pos_topo_vect[l], lay.line_ex_pos_topo_vect[l]);
+                let bus = |p: usize| if last[p] > 0 { last[p] } else { 1 };
+                candidates.push(Action::do_nothing().set_pos(&net, o, bus(o)).set_pos(&net, e, bus(e)));
+            }
+        }
+        let mut best: Option<(f64, usize)> = None;
+        for (k, a) in candidates.iter().enumerate() {
+            let v = self.evaluate(obs, a);
+            if v < best.map_or(f64::INFINITY, |b| b.0) {
+                best = Some((v, k));
+            }
+        }
+        let hazard = self.features.hazard(obs);
+        let n = candidates.len();
+        match best {
+            Some((v, k)) if v < baseline => {
+                let mut r = plain_reason(DecisionKind::Greedy, obs, hazard);
+                r.simulated_max_rho = Some(v);
+                r.note = Some(format!("best of {n} candidates"));
+                Decision { action: candidates.swap_remove(k), reason: r }
+            }
+            _ => {
+                let mut r = plain_reason(DecisionKind::DoNothing, obs, hazard);
+                r.simulated_max_rho = Some(baseline);
+                r.note = Some(format!("none of {n} candidates beats doing nothing"));
+                Decision { action: Action::do_nothing(), reason: r }
+            }
+        }
+    }
+}
+
+impl Agent for GreedyTopology {
+    fn name(&self) -> &str {
+        "greedy"
+    }
+    fn reset(&mut self) {
+        GreedyTopology::reset(self);
+    }
+    fn act(&mut self, obs: &Observation) -> Result<Decision, AgentError> {
+        if !self.features.hazard(obs) {
+            return Ok(Decision { action: Action::do_nothing(), reason: plain_reason(DecisionKind::DoNothing, obs, false) });
+        }
+        let baseline = self.evaluate(obs, &Action::do_nothing());
+        Ok(self.search(obs, baseline))
+    }
+}
+
+/// Bus vectors of a substation: all on bus 1, then splits with at least one line end on
+/// each bus (no load or generator left alone), fewest elements on bus 2 first, at most `cap`.
+pub fn substation_splits(net: &Network, sub: usize, cap: usize) -> Vec<Vec<i32>> {
+    let n = net.layout.sub_info[sub];
+    let lines = net.layout.line_or_to_subid.iter().filter(|s| **s == sub).count() + net.layout.line_ex_to_subid.iter().filter(|s| **s == sub).count();
+    let mut out: Vec<Vec<i32>> = vec![vec![1; n]];
+    if n < 2 || n > 24 {
+        return out;
+    }
+    let mut masks: Vec<u32> = (1u32..(1u32 << (n - 1))).collect();
+    masks.sort_by_key(|m| (m.count_ones(), *m));
+    for m in masks {
+        if out.len() > cap {
+            break;
+        }
+        // element k (k >= 1) on bus 2 when bit k-1 is set; line ends are elements 0..lines
+        let on2 = |k: usize| k >= 1 && m & (1 << (k - 1)) != 0;
+        let lines_on2 = (0..lines).filter(|&k| on2(k)).count();
+        let lines_on1 = lines - lines_on2;
+        let n_on2 = (0..n).filter(|&k| on2(k)).count();
+        if lines_on1 == 0 || lines_on2 == 0 || n_on2 < 2 || n - n_on2 < 2 {
+            continue;
+        }
+        out.push((0..n).map(|k| if on2(k) { 2 } else { 1 }).collect());
+    }
+    out
+}

@@ -1,0 +1,178 @@
+//! A model folder (`models/<env>/`): `policy.onnx`, `model.json` (grid identity, feature
+//! spec, goal space, thresholds, ONNX contract, provenance), `README.md`, `parity.json`.
+
+use std::path::{Path, PathBuf};
+
+use grid::Network;
+use serde::{Deserialize, Serialize};
+
+use crate::features::FeatureSpec;
+use crate::goal::GoalSpace;
+use crate::AgentError;
+
+/// Format tag written in every `model.json`.
+pub const MODEL_FORMAT: &str = "gridagent-smaac/1";
+
+/// The grid a model was trained for: a model used on another grid is refused.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GridIdentity {
+    pub env_name: String,
+    /// [`Network::fingerprint`]: element names and substation layout.
+    pub fingerprint: String,
+    pub dim_topo: usize,
+    pub n_sub: usize,
+    pub n_line: usize,
+}
+
+impl GridIdentity {
+    pub fn of(net: &Network) -> GridIdentity {
+        GridIdentity { env_name: net.name.clone(), fingerprint: net.fingerprint(), dim_topo: net.dim_topo(), n_sub: net.n_sub(), n_line: net.n_line() }
+    }
+
+    /// Refuse a grid that is not this one.
+    pub fn check(&self, net: &Network) -> Result<(), AgentError> {
+        let other = GridIdentity::of(net);
+        if other.dim_topo != self.dim_topo || other.fingerprint != self.fingerprint {
+            return Err(AgentError::WrongGrid {
+                model: format!("{} (dim_topo {}, fingerprint {})", self.env_name, self.dim_topo, self.fingerprint),
+                grid: format!("{} (dim_topo {}, fingerprint {})", other.env_name, other.dim_topo, other.fingerprint),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// When the agent thinks and how it acts (SMAAC's hyper-parameters of the rule layer).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Thresholds {
+    /// δh: hazard when a line's rho reaches this (0.9; 0.85 on small lines, see features).
+    pub hazard_rho: f64,
+    /// δτ: an element goes to bus 2 when its goal entry is above this.
+    pub bus: f64,
+    /// A goal is dropped after this many low-level steps.
+    pub max_low_steps: usize,
+}
+
+/// ONNX tensor names and shapes (batch first, always 1 at serving time).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TensorSpec {
+    pub name: String,
+    pub shape: Vec<usize>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OnnxSpec {
+    /// features [1, N, 5 × history], adjacency [1, N, N], topology [1, N]
+    pub inputs: Vec<TensorSpec>,
+    /// goal [1, goal_dim], tanh(mu)
+    pub output: TensorSpec,
+    pub opset: i64,
+}
+
+/// Where a model comes from.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Provenance {
+    pub trainer: String,
+    #[serde(default)]
+    pub commit: String,
+    #[serde(default)]
+    pub updates: u64,
+    #[serde(default)]
+    pub env_steps: u64,
+    #[serde(default)]
+    pub seed: u64,
+    #[serde(default)]
+    pub notes: String,
+}
+
+/// The content of `model.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ModelMeta {
+    pub format: String,
+    pub grid: GridIdentity,
+    pub features: FeatureSpec,
+    pub goal: GoalSpace,
+    pub thresholds: Thresholds,
+    pub low_level_rule: String,
+    pub onnx: OnnxSpec,
+    pub provenance: Provenance,
+}
+
+impl ModelMeta {
+    /// Read and check `dir/model.json` against grid `net`.
+    pub fn load(dir: &Path, net: &Network) -> Result<ModelMeta, AgentError> {
+        let path = dir.join("model.json");
+        let text = std::fs::read_to_string(&path).map_err(|e| AgentError::Model { path: path.clone(), msg: e.to_string() })?;
+        let meta: ModelMeta = serde_json::from_str(&text).map_err(|e| AgentError::Model { path: path.clone(), msg: e.to_string() })?;
+        meta.validate(&path, net)?;
+        Ok(meta)
+    }
+
+    fn validate(&self, path: &Path, net: &Network) -> Result<(), AgentError> {
+        let bad = |msg: String| AgentError::Model { path: path.to_path_buf(), msg };
+        if self.format != MODEL_FORMAT {
+            return Err(bad(format!("format `{}` (expected `{MODEL_FORMAT}`)", self.format)));
+        }
+        self.grid.check(net)?;
+        let n = net.dim_topo();
+        if self.features.p_mean.len() != n || self.features.p_std.len() != n {
+            return Err(bad(format!("features.p_mean / p_std need {n} values")));
+        }
+        if self.features.history == 0 {
+            return Err(bad("features.history must be at least 1".into()));
+        }
+        let expected = GoalSpace::new(net, self.goal.mask, self.goal.mask_hi, self.goal.bus_threshold);
+        if expected.subs != self.goal.subs || expected.dim != self.goal.dim {
+            return Err(bad(format!("goal space does not match the grid for mask {} (expected subs {:?}, dim {})", self.goal.mask, expected.subs, expected.dim)));
+        }
+        if self.low_level_rule != "capa" {
+            return Err(bad(format!("low_level_rule `{}` is not supported (capa)", self.low_level_rule)));
+        }
+        if self.onnx.inputs.len() != 3 {
+            return Err(bad("onnx.inputs must list features, adjacency, topology".into()));
+        }
+        let f = self.features.features_per_node();
+        let want = [vec![1, n, f], vec![1, n, n], vec![1, n]];
+        for (t, w) in self.onnx.inputs.iter().zip(&want) {
+            if &t.shape != w {
+                return Err(bad(format!("onnx input `{}` has shape {:?}, the grid needs {:?}", t.name, t.shape, w)));
+            }
+        }
+        if self.onnx.output.shape != [1, self.goal.dim] {
+            return Err(bad(format!("onnx output shape {:?}, the goal needs [1, {}]", self.onnx.output.shape, self.goal.dim)));
+        }
+        Ok(())
+    }
+
+    pub fn save(&self, dir: &Path) -> std::io::Result<PathBuf> {
+        let path = dir.join("model.json");
+        std::fs::write(&path, serde_json::to_string_pretty(self).expect("serialisable"))?;
+        Ok(path)
+    }
+
+    /// A fresh description for grid `net` with the SMAAC defaults (mask 5, δh 0.9, δτ 0.1,
+    /// 19 low-level steps, history 6).
+    pub fn smaac_defaults(net: &Network, features: FeatureSpec, mask: usize) -> ModelMeta {
+        let goal = GoalSpace::new(net, mask, 19, 0.1);
+        let n = net.dim_topo();
+        let f = features.features_per_node();
+        ModelMeta {
+            format: MODEL_FORMAT.into(),
+            grid: GridIdentity::of(net),
+            thresholds: Thresholds { hazard_rho: features.danger_rho, bus: goal.bus_threshold, max_low_steps: 19 },
+            onnx: OnnxSpec {
+                inputs: vec![
+                    TensorSpec { name: "features".into(), shape: vec![1, n, f] },
+                    TensorSpec { name: "adjacency".into(), shape: vec![1, n, n] },
+                    TensorSpec { name: "topology".into(), shape: vec![1, n] },
+                ],
+                output: TensorSpec { name: "goal".into(), shape: vec![1, goal.dim] },
+                opset: 17,
+            },
+            features,
+            goal,
+            low_level_rule: "capa".into(),
+            provenance: Provenance::default(),
+        }
+    }
+}

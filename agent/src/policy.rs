@@ -1,0 +1,135 @@
+//! The goal policy behind a trait, and its ONNX Runtime backend (`ort`, ONNX Runtime loaded
+//! at run time from the library the `onnxruntime` PyPI wheel ships).
+
+use std::path::{Path, PathBuf};
+use std::sync::{Mutex, OnceLock};
+
+use ort::session::Session;
+use ort::value::TensorRef;
+
+use crate::features::PolicyInput;
+use crate::model::ModelMeta;
+use crate::AgentError;
+
+/// Maps the policy input to a goal in [-1, 1]^goal_dim (deterministic at serving time).
+pub trait Policy: Send + Sync {
+    fn goal(&self, input: &PolicyInput) -> Result<Vec<f32>, AgentError>;
+}
+
+static ORT_ENV: OnceLock<Result<ort::environment::Environment, String>> = OnceLock::new();
+
+/// Where the ONNX Runtime library is looked for: `ORT_DYLIB_PATH`, then the wheel installed
+/// in `./.venv` (the README's set-up), then the folder of the executable (the Docker image).
+pub fn find_onnxruntime() -> Option<PathBuf> {
+    if let Some(p) = std::env::var_os("ORT_DYLIB_PATH") {
+        return Some(PathBuf::from(p));
+    }
+    let mut roots: Vec<PathBuf> = vec![PathBuf::from(".venv")];
+    if let Ok(exe) = std::env::current_exe() {
+        if let Some(dir) = exe.parent() {
+            roots.push(dir.to_path_buf());
+            // target/{debug,release}/deps/.. -> repo root
+            for up in dir.ancestors().take(4) {
+                roots.push(up.join(".venv"));
+            }
+        }
+    }
+    for root in roots {
+        if let Some(found) = search_lib(&root) {
+            return Some(found);
+        }
+    }
+    None
+}
+
+fn search_lib(root: &Path) -> Option<PathBuf> {
+    let direct = root.join("libonnxruntime.so");
+    if direct.exists() {
+        return Some(direct);
+    }
+    let lib = root.join("lib");
+    for py in std::fs::read_dir(&lib).ok()?.flatten() {
+        let capi = py.path().join("site-packages/onnxruntime/capi");
+        if let Ok(entries) = std::fs::read_dir(&capi) {
+            for e in entries.flatten() {
+                let name = e.file_name().to_string_lossy().into_owned();
+                if name.starts_with("libonnxruntime.so") {
+                    return Some(e.path());
+                }
+            }
+        }
+    }
+    None
+}
+
+/// The process-wide ONNX Runtime environment.
+pub fn ort_environment() -> Result<&'static ort::environment::Environment, AgentError> {
+    let r = ORT_ENV.get_or_init(|| {
+        let path = find_onnxruntime().ok_or_else(|| {
+            "ONNX Runtime library not found: run `python3 -m venv .venv && .venv/bin/pip install onnxruntime==1.32.0` \
+             or set ORT_DYLIB_PATH to libonnxruntime.so"
+                .to_string()
+        })?;
+        let builder = ort::init_from(&path).map_err(|e| format!("cannot load ONNX Runtime from {}: {e}", path.display()))?;
+        builder.with_name("gridagent").build().map_err(|e| format!("cannot start ONNX Runtime: {e}"))
+    });
+    r.as_ref().map_err(|e| AgentError::Runtime(e.clone()))
+}
+
+/// A policy in an ONNX file run by ONNX Runtime on one intra-op thread.
+pub struct OnnxPolicy {
+    session: Mutex<Session>,
+    names: [String; 3],
+    shapes: [Vec<usize>; 3],
+    output: String,
+    goal_dim: usize,
+}
+
+impl OnnxPolicy {
+    pub fn load(path: &Path, meta: &ModelMeta) -> Result<OnnxPolicy, AgentError> {
+        let env = ort_environment()?;
+        let model_err = |msg: String| AgentError::Model { path: path.to_path_buf(), msg };
+        if !path.exists() {
+            return Err(model_err("no such file".into()));
+        }
+        let builder = Session::builder(env).map_err(|e| model_err(e.to_string()))?;
+        let mut builder = builder.with_intra_threads(1).map_err(|e| model_err(e.to_string()))?;
+        let session = builder.commit_from_file(path).map_err(|e| model_err(e.to_string()))?;
+        let ins: Vec<String> = session.inputs().iter().map(|i| i.name().to_string()).collect();
+        for t in &meta.onnx.inputs {
+            if !ins.contains(&t.name) {
+                return Err(model_err(format!("no input `{}` in the ONNX graph (it has {ins:?})", t.name)));
+            }
+        }
+        let outs: Vec<String> = session.outputs().iter().map(|o| o.name().to_string()).collect();
+        if !outs.contains(&meta.onnx.output.name) {
+            return Err(model_err(format!("no output `{}` in the ONNX graph (it has {outs:?})", meta.onnx.output.name)));
+        }
+        let i = &meta.onnx.inputs;
+        Ok(OnnxPolicy {
+            session: Mutex::new(session),
+            names: [i[0].name.clone(), i[1].name.clone(), i[2].name.clone()],
+            shapes: [i[0].shape.clone(), i[1].shape.clone(), i[2].shape.clone()],
+            output: meta.onnx.output.name.clone(),
+            goal_dim: meta.goal.dim,
+        })
+    }
+}
+
+impl Policy for OnnxPolicy {
+    fn goal(&self, input: &PolicyInput) -> Result<Vec<f32>, AgentError> {
+        let rt = |e: ort::Error| AgentError::Runtime(e.to_string());
+        let x = TensorRef::from_array_view((self.shapes[0].clone(), input.features.as_slice())).map_err(rt)?;
+        let a = TensorRef::from_array_view((self.shapes[1].clone(), input.adjacency.as_slice())).map_err(rt)?;
+        let t = TensorRef::from_array_view((self.shapes[2].clone(), input.topology.as_slice())).map_err(rt)?;
+        let mut session = self.session.lock().map_err(|_| AgentError::Runtime("policy session poisoned".into()))?;
+        let outputs = session
+            .run(ort::inputs![self.names[0].as_str() => x, self.names[1].as_str() => a, self.names[2].as_str() => t])
+            .map_err(rt)?;
+        let (_, goal) = outputs[self.output.as_str()].try_extract_tensor::<f32>().map_err(rt)?;
+        if goal.len() != self.goal_dim {
+            return Err(AgentError::Runtime(format!("the policy returned {} values, the goal has {}", goal.len(), self.goal_dim)));
+        }
+        Ok(goal.to_vec())
+    }
+}

@@ -1,0 +1,265 @@
+//! SMAAC's decision pipeline: history of observations, goal from the policy when the grid is
+//! in hazard and no goal is pending, CAPA to play the goal one substation per step, line
+//! reconnection first. [`SmaacCore`] holds everything but the policy, so that training
+//! (through the Python bindings) and serving run the same rules.
+
+use std::sync::Arc;
+
+use grid::{Action, Network, Observation};
+
+use crate::baselines::GreedyTopology;
+use crate::features::{adjacency, topology_input, FeatureSpec, History, PolicyInput};
+use crate::goal::{capa, sub_action, GoalSpace, SubTarget};
+use crate::model::{ModelMeta, Thresholds};
+use crate::policy::Policy;
+use crate::{Agent, AgentError, Decision, DecisionKind, GridContext, Reason};
+
+/// What the core needs after seeing an observation.
+#[derive(Debug)]
+pub enum Observed {
+    /// Act now (reconnection, a pending goal's next step, or do-nothing).
+    Act(Decision),
+    /// Ask the policy for a goal and pass it to [`SmaacCore::act_with_goal`].
+    NeedGoal(PolicyInput),
+}
+
+/// The SMAAC rule layer of one episode.
+#[derive(Debug, Clone)]
+pub struct SmaacCore {
+    net: Arc<Network>,
+    pub features: FeatureSpec,
+    pub goal_space: GoalSpace,
+    pub thresholds: Thresholds,
+    history: History,
+    /// Last bus of every topology position (reconnections go back there).
+    last_topo: Vec<i32>,
+    goal: Option<Vec<f32>>,
+    queue: Vec<SubTarget>,
+    /// Low-level steps of the goal in progress, -1 when none.
+    low_len: i32,
+    hazard: bool,
+    /// Lines whose ends are both outside the controllable substations.
+    lonely_lines: Vec<usize>,
+}
+
+impl SmaacCore {
+    pub fn new(net: Arc<Network>, meta: &ModelMeta) -> SmaacCore {
+        let goal_space = meta.goal.clone();
+        let lay = &net.layout;
+        let lonely_lines = (0..net.n_line()).filter(|&l| !goal_space.is_controllable(lay.line_or_to_subid[l]) && !goal_space.is_controllable(lay.line_ex_to_subid[l])).collect();
+        SmaacCore {
+            last_topo: vec![1; net.dim_topo()],
+            net,
+            features: meta.features.clone(),
+            goal_space,
+            thresholds: meta.thresholds.clone(),
+            history: History::default(),
+            goal: None,
+            queue: Vec::new(),
+            low_len: -1,
+            hazard: false,
+            lonely_lines,
+        }
+    }
+
+    pub fn network(&self) -> &Arc<Network> {
+        &self.net
+    }
+
+    /// New episode.
+    pub fn reset(&mut self) {
+        self.history.clear();
+        self.last_topo.iter_mut().for_each(|b| *b = 1);
+        self.goal = None;
+        self.queue.clear();
+        self.low_len = -1;
+        self.hazard = false;
+    }
+
+    /// Drop the goal in progress.
+    pub fn abandon_goal(&mut self) {
+        self.queue.clear();
+        self.low_len = -1;
+    }
+
+    pub fn queue_len(&self) -> usize {
+        self.queue.len()
+    }
+
+    pub fn goal_active(&self) -> bool {
+        self.low_len != -1
+    }
+
+    /// The policy input for the current history and observation.
+    pub fn policy_input(&self, obs: &Observation) -> PolicyInput {
+        let n = self.net.dim_topo();
+        PolicyInput { features: self.history.stacked(n), adjacency: adjacency(&self.net, obs), topology: topology_input(obs) }
+    }
+
+    /// The policy input this observation would give, without recording it (the state an
+    /// episode ends in, for training).
+    pub fn peek_input(&self, obs: &Observation) -> PolicyInput {
+        let mut history = self.history.clone();
+        history.push(&self.features, self.features.frame(&self.net, obs));
+        PolicyInput { features: history.stacked(self.net.dim_topo()), adjacency: adjacency(&self.net, obs), topology: topology_input(obs) }
+    }
+
+    fn reason(&self, kind: DecisionKind, obs: &Observation, new_goal: bool) -> Reason {
+        Reason {
+            kind,
+            hazard: self.hazard,
+            max_rho: obs.max_rho(),
+            goal_active: self.goal_active(),
+            new_goal,
+            queue_len: self.queue.len(),
+            simulated_max_rho: None,
+            note: None,
+        }
+    }
+
+    /// The reconnection rule: a line out, not in maintenance, out of cooldown, with both
+    /// ends outside the controllable substations, goes back to its last buses.
+    pub fn reconnection(&self, obs: &Observation) -> Option<Action> {
+        let lay = &self.net.layout;
+        let l = self.lonely_lines.iter().copied().find(|&l| !obs.line_status[l] && obs.time_next_maintenance[l] != 0 && obs.time_before_cooldown_line[l] == 0)?;
+        let (o, e) = (lay.line_or_pos_topo_vect[l], lay.line_ex_pos_topo_vect[l]);
+        let last = obs.last_topo.as_deref().unwrap_or(&self.last_topo);
+        let bus = |p: usize| if last[p] > 0 { last[p] } else { 1 };
+        Some(Action::do_nothing().set_pos(&self.net, o, bus(o)).set_pos(&self.net, e, bus(e)))
+    }
+
+    /// See an observation (every step, the history needs them all).
+    pub fn observe(&mut self, obs: &Observation) -> Observed {
+        let frame = self.features.frame(&self.net, obs);
+        self.history.push(&self.features, frame);
+        for (p, b) in obs.topo_vect.iter().enumerate() {
+            if *b > 0 {
+                self.last_topo[p] = *b;
+            }
+        }
+        self.hazard = self.features.hazard(obs);
+        if obs.line_status.iter().any(|s| !s) {
+            if let Some(a) = self.reconnection(obs) {
+                return Observed::Act(Decision { action: a, reason: self.reason(DecisionKind::Reconnect, obs, false) });
+            }
+        }
+        if self.goal.is_none() || (self.hazard && self.low_len == -1) {
+            return Observed::NeedGoal(self.policy_input(obs));
+        }
+        Observed::Act(self.low_level_step(obs, false))
+    }
+
+    /// Continue after [`Observed::NeedGoal`] with the policy's goal.
+    pub fn act_with_goal(&mut self, obs: &Observation, goal: Vec<f32>) -> Decision {
+        let plan = self.goal_space.plan(&self.net, &goal, &obs.topo_vect);
+        let plan = capa(&self.net, obs, &plan);
+        if plan.is_empty() {
+            let new_goal = self.goal.is_none();
+            if new_goal {
+                self.goal = Some(goal);
+                self.queue.clear();
+                self.low_len = 0;
+            }
+            return Decision { action: Action::do_nothing(), reason: self.reason(DecisionKind::DoNothing, obs, new_goal) };
+        }
+        self.goal = Some(goal);
+        self.queue = plan;
+        self.low_len = 0;
+        self.low_level_step(obs, true)
+    }
+
+    /// SMAAC's `pick_low_action`.
+    fn low_level_step(&mut self, obs: &Observation, new_goal: bool) -> Decision {
+        if !self.hazard && self.low_len == -1 {
+            return Decision { action: Action::do_nothing(), reason: self.reason(DecisionKind::DoNothing, obs, new_goal) };
+        }
+        self.queue = capa(&self.net, obs, &self.queue);
+        self.low_len += 1;
+        let (action, kind) = if self.queue.is_empty() {
+            self.low_len = -1;
+            (Action::do_nothing(), DecisionKind::DoNothing)
+        } else {
+            let t = self.queue.remove(0);
+            (sub_action(&self.net, obs, &t), DecisionKind::GoalStep)
+        };
+        if self.thresholds.max_low_steps as i32 <= self.low_len {
+            self.low_len = -1;
+        }
+        Decision { action, reason: self.reason(kind, obs, new_goal) }
+    }
+}
+
+/// SMAAC with its ONNX (or any) policy.
+pub struct SmaacAgent {
+    core: SmaacCore,
+    policy: Arc<dyn Policy>,
+}
+
+impl SmaacAgent {
+    pub fn new(net: Arc<Network>, meta: &ModelMeta, policy: Arc<dyn Policy>) -> SmaacAgent {
+        SmaacAgent { core: SmaacCore::new(net, meta), policy }
+    }
+    pub fn core(&self) -> &SmaacCore {
+        &self.core
+    }
+}
+
+impl Agent for SmaacAgent {
+    fn name(&self) -> &str {
+        "smaac"
+    }
+    fn reset(&mut self) {
+        self.core.reset();
+    }
+    fn act(&mut self, obs: &Observation) -> Result<Decision, AgentError> {
+        match self.core.observe(obs) {
+            Observed::Act(d) => Ok(d),
+            Observed::NeedGoal(input) => {
+                let goal = self.policy.goal(&input)?;
+                Ok(self.core.act_with_goal(obs, goal))
+            }
+        }
+    }
+}
+
+/// SMAAC as the competition build ran it: the first action of every new goal is simulated
+/// first; if it ends the game or raises the max rho above doing nothing, the greedy search
+/// picks the action instead (or nothing) and the goal is dropped.
+pub struct SmaacGuarded {
+    inner: SmaacAgent,
+    greedy: GreedyTopology,
+}
+
+impl SmaacGuarded {
+    pub fn new(ctx: GridContext, meta: &ModelMeta, policy: Arc<dyn Policy>, greedy_cap: usize) -> SmaacGuarded {
+        let greedy = GreedyTopology::new(ctx.clone(), meta.goal.mask, greedy_cap, meta.features.clone());
+        SmaacGuarded { inner: SmaacAgent::new(ctx.network.clone(), meta, policy), greedy }
+    }
+}
+
+impl Agent for SmaacGuarded {
+    fn name(&self) -> &str {
+        "smaac-guarded"
+    }
+    fn reset(&mut self) {
+        self.inner.reset();
+        self.greedy.reset();
+    }
+    fn act(&mut self, obs: &Observation) -> Result<Decision, AgentError> {
+        let mut d = self.inner.act(obs)?;
+        if !(d.reason.new_goal && d.reason.kind == DecisionKind::GoalStep) {
+            return Ok(d);
+        }
+        let candidate = self.greedy.evaluate(obs, &d.action);
+        let baseline = self.greedy.evaluate(obs, &Action::do_nothing());
+        d.reason.simulated_max_rho = Some(candidate);
+        if candidate <= baseline {
+            return Ok(d);
+        }
+        self.inner.core.abandon_goal();
+        let mut fallback = self.greedy.search(obs, baseline);
+        fallback.reason.kind = DecisionKind::Fallback;
+        fallback.reason.note = Some(format!("goal's first action simulated at max rho {candidate:.3} > do-nothing {baseline:.3}"));
+        Ok(fallback)
+    }
+}

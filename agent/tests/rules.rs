@@ -1,0 +1,243 @@
+//! SMAAC's rules on crafted observations: hazard thresholds, goal → topology, mask, CAPA's
+//! order, isolation guard and cooldown abandonment, reconnection eligibility.
+
+mod common;
+
+use std::sync::Arc;
+
+use agent::features::{adjacency, topology_input, FeatureSpec, History};
+use agent::goal::{capa, isolation_guard, sub_action, GoalSpace, SubTarget};
+use agent::smaac::{Observed, SmaacCore};
+use agent::{DecisionKind, ModelMeta};
+use common::*;
+
+fn meta(net: &grid::Network, mask: usize) -> ModelMeta {
+    ModelMeta::smaac_defaults(net, FeatureSpec::unnormalised(net), mask)
+}
+
+#[test]
+fn hazard_thresholds() {
+    let spec = spec("l2rpn_wcci_2020");
+    let f = FeatureSpec::unnormalised(&spec.network);
+    let mut obs = first_obs(&spec, 0);
+    obs.rho.iter_mut().for_each(|r| *r = 0.5);
+    assert!(!f.hazard(&obs));
+    // a big line (>= 400 A) at 0.89: safe; at 0.9: hazard
+    let big = (0..obs.rho.len()).find(|&l| obs.thermal_limit[l] >= 400.0).unwrap();
+    obs.rho[big] = 0.89;
+    assert!(!f.hazard(&obs));
+    obs.rho[big] = 0.9;
+    assert!(f.hazard(&obs));
+    // a small line (< 400 A) is in danger from 0.85
+    obs.rho[big] = 0.5;
+    let small = (0..obs.rho.len()).find(|&l| obs.thermal_limit[l] < 400.0).unwrap();
+    obs.rho[small] = 0.84;
+    assert!(!f.hazard(&obs));
+    obs.rho[small] = 0.85;
+    assert!(f.hazard(&obs));
+    assert!(f.line_in_danger(&obs, small) && !f.line_in_danger(&obs, big));
+}
+
+#[test]
+fn mask_selects_substations_and_goal_dimension() {
+    let spec = spec("l2rpn_wcci_2020");
+    let g = GoalSpace::new(&spec.network, 5, 19, 0.1);
+    assert_eq!(g.subs.len(), 11);
+    assert_eq!(g.dim, 79);
+    assert_eq!(g.subs, vec![1, 4, 7, 9, 16, 21, 23, 26, 29, 33, 35]);
+    for (&s, &off) in g.subs.iter().zip(&g.offsets) {
+        assert!(spec.network.layout.sub_info[s] > 5);
+        let _ = off;
+    }
+    let g2 = GoalSpace::new(&spec.network, 2, 19, 0.1);
+    assert_eq!((g2.subs.len(), g2.dim), (35, 140));
+}
+
+#[test]
+fn goal_to_topology_keeps_the_first_element_on_bus_one() {
+    let spec = spec("l2rpn_case14_sandbox");
+    let net = &spec.network;
+    let g = GoalSpace::new(net, 4, 19, 0.1);
+    let mut goal = vec![-1.0f32; g.dim];
+    // first controllable substation: its second and fourth elements above the threshold
+    goal[g.offsets[0]] = 0.5;
+    goal[g.offsets[0] + 2] = 0.11;
+    goal[g.offsets[0] + 1] = 0.1; // not above
+    let t = g.targets(net, &goal);
+    assert_eq!(t[0].buses[..3], [2, 1, 2]);
+    assert!(t[1..].iter().all(|t| t.buses.iter().all(|b| *b == 1)));
+    let obs = first_obs(&spec, 0);
+    let plan = g.plan(net, &goal, &obs.topo_vect);
+    assert_eq!(plan.len(), 1);
+    assert_eq!(plan[0].sub, g.subs[0]);
+    let act = sub_action(net, &obs, &plan[0]);
+    let r = net.layout.sub_range(g.subs[0]);
+    assert_eq!(act.set_bus[r.start], 1);
+    assert_eq!(&act.set_bus[r.start + 1..r.start + 4], &[2, 1, 2]);
+}
+
+#[test]
+fn isolation_guard_resets_a_target_that_strands_a_load() {
+    let spec = spec("l2rpn_case14_sandbox");
+    let net = &spec.network;
+    let sub = 1; // 6 elements: 4 line ends, 1 gen, 1 load
+    let n = net.layout.sub_info[sub];
+    let lines = net.layout.line_or_to_subid.iter().filter(|s| **s == sub).count() + net.layout.line_ex_to_subid.iter().filter(|s| **s == sub).count();
+    assert_eq!((n, lines), (6, 4));
+    // all other line ends on bus 1, the generator on bus 2: the generator would be alone
+    let t = SubTarget { sub, buses: vec![1, 1, 1, 2, 1] };
+    assert_eq!(isolation_guard(net, &t).buses, vec![1; 5]);
+    // one line end on bus 2 with it: fine
+    let t = SubTarget { sub, buses: vec![1, 2, 1, 2, 1] };
+    assert_eq!(isolation_guard(net, &t).buses, t.buses);
+}
+
+#[test]
+fn capa_orders_by_rho_then_cooldown_and_abandons_in_cooldown() {
+    let spec = spec("l2rpn_case14_sandbox");
+    let net = &spec.network;
+    let lay = &net.layout;
+    let mut obs = first_obs(&spec, 0);
+    obs.rho.iter_mut().for_each(|r| *r = 0.3);
+    let lines_of = |s: usize| -> Vec<usize> { (0..net.n_line()).filter(|&l| lay.line_or_to_subid[l] == s || lay.line_ex_to_subid[l] == s).collect() };
+    // substation 3's line at 0.95, substation 5 untouched
+    let hot = *lines_of(3).iter().find(|l| !lines_of(5).contains(l) && !lines_of(1).contains(l)).unwrap();
+    obs.rho[hot] = 0.95;
+    let split = |s: usize| {
+        let n = lay.sub_info[s] - 1;
+        let mut b = vec![1; n];
+        b[0] = 2;
+        b[1] = 2;
+        SubTarget { sub: s, buses: b }
+    };
+    let pending = vec![split(5), split(3)];
+    let out = capa(net, &obs, &pending);
+    assert_eq!(out.iter().map(|t| t.sub).collect::<Vec<_>>(), vec![3, 5], "highest rho first");
+    // a disconnected line counts as rho 3
+    let mut obs2 = obs.clone();
+    let cut = *lines_of(5).iter().find(|l| !lines_of(3).contains(l)).unwrap();
+    obs2.rho[cut] = 0.0;
+    let out = capa(net, &obs2, &pending);
+    assert_eq!(out[0].sub, 5);
+    // substation 3 in cooldown: sorted after 5
+    let mut obs3 = obs.clone();
+    obs3.time_before_cooldown_sub[3] = 2;
+    let out = capa(net, &obs3, &pending);
+    assert_eq!(out.iter().map(|t| t.sub).collect::<Vec<_>>(), vec![5, 3]);
+    // both in cooldown: the goal is abandoned
+    obs3.time_before_cooldown_sub[5] = 1;
+    assert!(capa(net, &obs3, &pending).is_empty());
+    // a target already in place is dropped
+    let same = SubTarget { sub: 5, buses: vec![1; lay.sub_info[5] - 1] };
+    assert_eq!(capa(net, &obs, &[same, split(3)]).len(), 1);
+}
+
+#[test]
+fn reconnection_only_for_lonely_lines_out_of_cooldown_and_maintenance() {
+    let spec = spec("l2rpn_wcci_2020");
+    let net = spec.network.clone();
+    let m = meta(&net, 5);
+    let mut core = SmaacCore::new(net.clone(), &m);
+    let g = &m.goal;
+    let lay = &net.layout;
+    let lonely = (0..net.n_line()).find(|&l| !g.is_controllable(lay.line_or_to_subid[l]) && !g.is_controllable(lay.line_ex_to_subid[l])).unwrap();
+    let touching = (0..net.n_line()).find(|&l| g.is_controllable(lay.line_or_to_subid[l])).unwrap();
+    let base = first_obs(&spec, 0);
+    let cut = |obs: &mut grid::Observation, l: usize| {
+        obs.line_status[l] = false;
+        obs.topo_vect[lay.line_or_pos_topo_vect[l]] = -1;
+        obs.topo_vect[lay.line_ex_pos_topo_vect[l]] = -1;
+        obs.rho[l] = 0.0;
+    };
+    let mut obs = base.clone();
+    cut(&mut obs, lonely);
+    let a = core.reconnection(&obs).expect("lonely line out of cooldown is reconnected");
+    assert_eq!(a.set_bus[lay.line_or_pos_topo_vect[lonely]], 1);
+    assert_eq!(a.set_bus[lay.line_ex_pos_topo_vect[lonely]], 1);
+    obs.time_before_cooldown_line[lonely] = 3;
+    assert!(core.reconnection(&obs).is_none(), "cooldown");
+    obs.time_before_cooldown_line[lonely] = 0;
+    obs.time_next_maintenance[lonely] = 0;
+    assert!(core.reconnection(&obs).is_none(), "in maintenance");
+    let mut obs = base.clone();
+    cut(&mut obs, touching);
+    assert!(core.reconnection(&obs).is_none(), "a line of a controllable substation is left to the goal");
+    // and the core returns it first, before any goal
+    let mut obs = base.clone();
+    cut(&mut obs, lonely);
+    core.reset();
+    match core.observe(&obs) {
+        Observed::Act(d) => assert_eq!(d.reason.kind, DecisionKind::Reconnect),
+        Observed::NeedGoal(_) => panic!("reconnection comes first"),
+    }
+}
+
+#[test]
+fn when_to_think() {
+    let spec = spec("l2rpn_case14_sandbox");
+    let net = spec.network.clone();
+    let m = meta(&net, 4);
+    let mut core = SmaacCore::new(net.clone(), &m);
+    let mut obs = first_obs(&spec, 0);
+    obs.rho.iter_mut().for_each(|r| *r = 0.3);
+    // first step: always a goal
+    assert!(matches!(core.observe(&obs), Observed::NeedGoal(_)));
+    let d = core.act_with_goal(&obs, vec![-1.0; m.goal.dim]);
+    assert!(d.reason.new_goal && d.action.is_do_nothing());
+    // safe, nothing pending: do nothing, no thinking
+    match core.observe(&obs) {
+        Observed::Act(d) => assert!(d.action.is_do_nothing()),
+        Observed::NeedGoal(_) => panic!("safe grid"),
+    }
+    // hazard, nothing pending: think
+    obs.rho[0] = 0.95;
+    assert!(matches!(core.observe(&obs), Observed::NeedGoal(_)));
+    // a goal changing two substations: the first step now, the second next step even if safe
+    let mut goal = vec![-1.0f32; m.goal.dim];
+    goal[m.goal.offsets[0]] = 1.0;
+    goal[m.goal.offsets[0] + 1] = 1.0;
+    goal[m.goal.offsets[1]] = 1.0;
+    goal[m.goal.offsets[1] + 1] = 1.0;
+    let d = core.act_with_goal(&obs, goal);
+    assert_eq!(d.reason.kind, DecisionKind::GoalStep);
+    assert_eq!(d.reason.queue_len, 1);
+    obs.rho[0] = 0.3;
+    match core.observe(&obs) {
+        Observed::Act(d) => {
+            assert_eq!(d.reason.kind, DecisionKind::GoalStep, "a pending goal goes on after the hazard clears");
+            assert!(!d.reason.goal_active || d.reason.queue_len == 0);
+        }
+        Observed::NeedGoal(_) => panic!("a goal is pending"),
+    }
+}
+
+#[test]
+fn features_adjacency_and_history() {
+    let spec = spec("rte_case5_example");
+    let net = spec.network.clone();
+    let f = FeatureSpec::unnormalised(&net);
+    let obs = first_obs(&spec, 0);
+    let frame = f.frame(&net, &obs);
+    assert_eq!(frame.len(), net.dim_topo() * 5);
+    let lay = &net.layout;
+    let l = 0;
+    let o = lay.line_or_pos_topo_vect[l];
+    assert!((frame[o * 5] - obs.p_or[l] as f32).abs() < 1e-4);
+    assert!((frame[o * 5 + 1] - obs.rho[l] as f32).abs() < 1e-6);
+    let g = lay.gen_pos_topo_vect[0];
+    assert_eq!(&frame[g * 5 + 1..g * 5 + 5], &[0.0; 4], "no line features on a generator");
+    let mut h = History::default();
+    h.push(&f, frame.clone());
+    let stacked = h.stacked(net.dim_topo());
+    assert_eq!(stacked.len(), net.dim_topo() * 30);
+    assert_eq!(&stacked[0..5], &stacked[25..30], "the first frame fills the history");
+    let a = adjacency(&net, &obs);
+    let n = net.dim_topo();
+    for i in 0..n {
+        assert_eq!(a[i * n + i], 1.0);
+    }
+    let e = lay.line_ex_pos_topo_vect[l];
+    assert_eq!(a[o * n + e], 1.0);
+    assert_eq!(topology_input(&obs), vec![0.0; n]);
+    let _ = Arc::clone(&net);
+}

@@ -1,0 +1,349 @@
+//! `grid-eval`: plays episodes with an agent (in-process, or a running `grid-agent` over
+//! HTTP or gRPC) and scores them with the L2RPN 2020 score.
+//!
+//! The agent always sees an observation as a remote agent would: the Grid2Op JSON of the
+//! environment's observation, read back (no forecasts, no internal history). That is what
+//! makes in-process and remote runs give the same actions.
+
+pub mod plot;
+pub mod remote;
+
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+use agent::{make_agent, Agent, AgentKind, GridContext, LoadedModel};
+use anyhow::{bail, Context, Result};
+use grid::chronics::MaintenanceSource;
+use grid::score::{EpisodeCosts, ScoreReference};
+use grid::{Action, Env, EnvSpec, Observation, ResetOptions, Scenario};
+use serde::Serialize;
+use serde_json::json;
+
+/// One episode to play.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EpisodeSpec {
+    pub scenario: String,
+    pub seed: u64,
+    pub start: usize,
+    pub max_steps: Option<usize>,
+    pub stress: f64,
+}
+
+impl EpisodeSpec {
+    pub fn reset_options(&self) -> ResetOptions {
+        ResetOptions {
+            scenario: Scenario::Name(self.scenario.clone()),
+            seed: self.seed,
+            start: self.start,
+            max_steps: self.max_steps,
+            maintenance: MaintenanceSource::FromScenario,
+            stress: self.stress,
+        }
+    }
+}
+
+/// The episodes of a run: every selected scenario in turn, the seed increasing by one at
+/// each pass over them, `n_episodes` in all (default: one per scenario).
+pub fn episode_list(spec: &EnvSpec, scenarios: &[String], n_episodes: Option<usize>, seed: u64, start: usize, max_steps: Option<usize>, stress: f64) -> Vec<EpisodeSpec> {
+    let n = n_episodes.unwrap_or(scenarios.len());
+    let _ = spec;
+    (0..n)
+        .map(|i| EpisodeSpec { scenario: scenarios[i % scenarios.len()].clone(), seed: seed + (i / scenarios.len()) as u64, start, max_steps, stress })
+        .collect()
+}
+
+/// Episodes of a named split of `train/splits.json` for this environment.
+pub fn split_episodes(splits_file: &Path, env_name: &str, split: &str) -> Result<Vec<EpisodeSpec>> {
+    let text = std::fs::read_to_string(splits_file).with_context(|| format!("{}: cannot read", splits_file.display()))?;
+    let doc: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("{}: invalid JSON", splits_file.display()))?;
+    let entries = doc.get(env_name).and_then(|e| e.get(split)).and_then(|s| s.as_array()).with_context(|| format!("{}: no `{split}` split for {env_name}", splits_file.display()))?;
+    entries
+        .iter()
+        .map(|e| {
+            Ok(EpisodeSpec {
+                scenario: e["scenario"].as_str().context("split entry without scenario")?.to_string(),
+                seed: e["seed"].as_u64().unwrap_or(0),
+                start: e["start"].as_u64().unwrap_or(0) as usize,
+                max_steps: e["max_steps"].as_u64().map(|m| m as usize),
+                stress: e["stress"].as_f64().unwrap_or(1.0),
+            })
+        })
+        .collect()
+}
+
+/// Who decides: an in-process agent, or a running server.
+pub trait Driver: Send {
+    /// A new episode starts.
+    fn begin(&mut self) -> Result<()>;
+    /// The action for this observation (Grid2Op JSON of it is what a remote agent gets).
+    fn act(&mut self, obs: &Observation, obs_json: &serde_json::Value) -> Result<Action>;
+    /// The episode is over (release server-side state).
+    fn end(&mut self);
+}
+
+/// An agent of the `agent` crate, in this process.
+pub struct InProcess {
+    pub agent: Box<dyn Agent>,
+    pub net: Arc<grid::Network>,
+}
+
+impl Driver for InProcess {
+    fn begin(&mut self) -> Result<()> {
+        self.agent.reset();
+        Ok(())
+    }
+    fn act(&mut self, _obs: &Observation, obs_json: &serde_json::Value) -> Result<Action> {
+        // exactly what a server would parse
+        let seen = Observation::from_grid2op_json(&self.net, obs_json)?;
+        Ok(self.agent.act(&seen)?.action)
+    }
+    fn end(&mut self) {}
+}
+
+/// How to build a driver for each episode.
+pub trait DriverFactory: Sync {
+    fn make(&self) -> Result<Box<dyn Driver>>;
+    fn describe(&self) -> String;
+}
+
+pub struct InProcessFactory {
+    pub kind: AgentKind,
+    pub ctx: GridContext,
+    pub model: Option<Arc<LoadedModel>>,
+}
+
+impl DriverFactory for InProcessFactory {
+    fn make(&self) -> Result<Box<dyn Driver>> {
+        let agent = make_agent(self.kind, &self.ctx, self.model.as_deref())?;
+        Ok(Box::new(InProcess { agent, net: self.ctx.network.clone() }))
+    }
+    fn describe(&self) -> String {
+        format!("{} (in-process)", self.kind)
+    }
+}
+
+/// What one episode gave.
+#[derive(Debug, Clone, Serialize)]
+pub struct EpisodeResult {
+    pub scenario: String,
+    pub seed: u64,
+    pub start: usize,
+    pub stress: f64,
+    pub steps_played: usize,
+    pub max_steps: usize,
+    /// `null` when the episode reached its end.
+    pub game_over: Option<String>,
+    pub score: f64,
+    pub n_actions: usize,
+    pub n_illegal: usize,
+    pub max_rho: f64,
+    pub env_step_s: f64,
+    pub agent_s: f64,
+    pub wall_s: f64,
+    #[serde(skip)]
+    pub max_rho_per_step: Vec<f64>,
+}
+
+/// Play one episode with `driver`; write its trace (JSON lines) if asked.
+pub fn run_episode(spec: &Arc<EnvSpec>, ep: &EpisodeSpec, driver: &mut dyn Driver, reference: &ScoreReference, trace: Option<&Path>, on_step: &dyn Fn(usize, usize)) -> Result<EpisodeResult> {
+    let t0 = Instant::now();
+    let net = spec.network.clone();
+    let mut env = Env::new(spec.clone());
+    env.reset(&ep.reset_options()).with_context(|| format!("scenario {}", ep.scenario))?;
+    let max_steps = env.max_steps();
+    let mut trace_out = match trace {
+        Some(p) => Some(std::io::BufWriter::new(std::fs::File::create(p).with_context(|| format!("{}: cannot create", p.display()))?)),
+        None => None,
+    };
+    driver.begin()?;
+    let (mut env_s, mut agent_s) = (0.0, 0.0);
+    let mut costs = EpisodeCosts::default();
+    let (mut n_actions, mut n_illegal) = (0, 0);
+    let mut max_rho_per_step = vec![env.observation().max_rho()];
+    let mut game_over = None;
+    loop {
+        let obs = env.observation().clone();
+        let obs_json = obs.to_grid2op_json(&net, spec.obs_schema);
+        let ta = Instant::now();
+        let action = driver.act(&obs, &obs_json);
+        agent_s += ta.elapsed().as_secs_f64();
+        let action = match action {
+            Ok(a) => a,
+            Err(e) => {
+                driver.end();
+                return Err(e.context(format!("scenario {} step {}", ep.scenario, env.steps_played() + 1)));
+            }
+        };
+        if !action.is_do_nothing() {
+            n_actions += 1;
+        }
+        let te = Instant::now();
+        let r = env.step(&action);
+        env_s += te.elapsed().as_secs_f64();
+        n_illegal += (r.info.is_illegal || r.info.is_ambiguous) as usize;
+        costs.push(r.score_cost, &r.obs.load_p);
+        max_rho_per_step.push(r.obs.max_rho());
+        on_step(env.steps_played(), max_steps);
+        if let Some(w) = trace_out.as_mut() {
+            let line = json!({
+                "step": env.steps_played(),
+                "action": action.to_grid2op_dict(&net),
+                "rho": r.obs.rho,
+                "line_status": r.obs.line_status,
+                "topo_vect": r.obs.topo_vect,
+                "reward": r.reward,
+                "done": r.done,
+                "info": r.info,
+            });
+            writeln!(w, "{line}")?;
+        }
+        if r.done {
+            if let Some(g) = r.info.game_over.filter(|g| g.is_failure()) {
+                game_over = Some(g.to_string());
+            }
+            break;
+        }
+    }
+    driver.end();
+    if let Some(mut w) = trace_out {
+        w.flush()?;
+    }
+    let played = env.steps_played();
+    Ok(EpisodeResult {
+        scenario: ep.scenario.clone(),
+        seed: ep.seed,
+        start: ep.start,
+        stress: ep.stress,
+        steps_played: played,
+        max_steps,
+        game_over,
+        score: reference.score(&costs),
+        n_actions,
+        n_illegal,
+        max_rho: max_rho_per_step[..max_rho_per_step.len() - (played < max_steps) as usize].iter().copied().fold(0.0, f64::max),
+        env_step_s: env_s,
+        agent_s,
+        wall_s: t0.elapsed().as_secs_f64(),
+        max_rho_per_step,
+    })
+}
+
+/// A whole evaluation of one agent.
+#[derive(Debug, Clone, Serialize)]
+pub struct Report {
+    pub env: String,
+    pub agent: String,
+    pub mode: String,
+    pub model: Option<String>,
+    pub mean_score: f64,
+    pub mean_survival: f64,
+    pub wall_s: f64,
+    pub episodes: Vec<EpisodeResult>,
+}
+
+/// Observer of a run's progress (the CLI draws progress bars with it).
+pub trait Progress: Sync {
+    fn started(&self, _index: usize, _ep: &EpisodeSpec) {}
+    fn step(&self, _index: usize, _steps: usize, _max: usize) {}
+    fn finished(&self, _index: usize, _r: &EpisodeResult) {}
+}
+
+pub struct NoProgress;
+impl Progress for NoProgress {}
+
+/// Score `episodes` with drivers from `factory`, `jobs` at a time. Results are in episode
+/// order and do not depend on `jobs`.
+#[allow(clippy::too_many_arguments)]
+pub fn evaluate(spec: &Arc<EnvSpec>, episodes: &[EpisodeSpec], factory: &dyn DriverFactory, jobs: usize, cache_dir: &Path, trace_dir: Option<&Path>, progress: &dyn Progress, agent_label: &str, model: Option<String>) -> Result<Report> {
+    let t0 = Instant::now();
+    if let Some(d) = trace_dir {
+        std::fs::create_dir_all(d).with_context(|| format!("{}: cannot create", d.display()))?;
+    }
+    let next = AtomicUsize::new(0);
+    let results: Mutex<Vec<Option<Result<EpisodeResult>>>> = Mutex::new((0..episodes.len()).map(|_| None).collect());
+    let worker = || {
+        loop {
+            let i = next.fetch_add(1, Ordering::SeqCst);
+            if i >= episodes.len() {
+                break;
+            }
+            let ep = &episodes[i];
+            progress.started(i, ep);
+            let r = (|| -> Result<EpisodeResult> {
+                let reference = ScoreReference::cached(cache_dir, spec, &ep.reset_options()).with_context(|| format!("reference runs for scenario {}", ep.scenario))?;
+                let mut driver = factory.make()?;
+                let trace = trace_dir.map(|d| d.join(format!("{:03}_{}_seed{}.jsonl", i, ep.scenario, ep.seed)));
+                run_episode(spec, ep, driver.as_mut(), &reference, trace.as_deref(), &|s, m| progress.step(i, s, m))
+            })();
+            if let Ok(res) = &r {
+                progress.finished(i, res);
+            }
+            let failed = r.is_err();
+            results.lock().unwrap()[i] = Some(r);
+            if failed {
+                // no point starting more episodes
+                next.store(episodes.len(), Ordering::SeqCst);
+            }
+        }
+    };
+    std::thread::scope(|s| {
+        for _ in 0..jobs.max(1).min(episodes.len().max(1)) {
+            s.spawn(worker);
+        }
+    });
+    let mut out = Vec::with_capacity(episodes.len());
+    for r in results.into_inner().unwrap().into_iter().flatten() {
+        out.push(r?);
+    }
+    if out.is_empty() {
+        bail!("no episode was played");
+    }
+    let mean_score = out.iter().map(|r| r.score).sum::<f64>() / out.len() as f64;
+    let mean_survival = out.iter().map(|r| r.steps_played as f64 / r.max_steps.max(1) as f64).sum::<f64>() / out.len() as f64;
+    Ok(Report {
+        env: spec.network.name.clone(),
+        agent: agent_label.to_string(),
+        mode: factory.describe(),
+        model,
+        mean_score,
+        mean_survival,
+        wall_s: t0.elapsed().as_secs_f64(),
+        episodes: out,
+    })
+}
+
+/// The per-episode table the CLI prints.
+pub fn table(report: &Report) -> String {
+    let mut s = String::new();
+    s.push_str(&format!("{} — {} on {}\n", report.agent, report.mode, report.env));
+    s.push_str(&format!(
+        "{:<22} {:>5} {:>12} {:>8} {:>8} {:>8} {:>8} {:>8}  {}\n",
+        "scenario", "seed", "steps", "score", "actions", "illegal", "max rho", "wall s", "game over"
+    ));
+    for e in &report.episodes {
+        s.push_str(&format!(
+            "{:<22} {:>5} {:>5} / {:<5} {:>8.2} {:>8} {:>8} {:>8.3} {:>8.2}  {}\n",
+            e.scenario,
+            e.seed,
+            e.steps_played,
+            e.max_steps,
+            e.score,
+            e.n_actions,
+            e.n_illegal,
+            e.max_rho,
+            e.wall_s,
+            e.game_over.as_deref().unwrap_or("-")
+        ));
+    }
+    s.push_str(&format!("mean score {:.2} over {} episode(s), mean survival {:.1} %, {:.1} s\n", report.mean_score, report.episodes.len(), 100.0 * report.mean_survival, report.wall_s));
+    s
+}
+
+/// Default cache of the reference runs.
+pub fn default_cache_dir() -> PathBuf {
+    grid::score::default_cache_dir()
+}

@@ -1,0 +1,221 @@
+//! grid-eval: score an agent on a Grid2Op environment with the L2RPN 2020 score.
+//!
+//!     grid-eval                                  # SMAAC on the bundled WCCI env, its scenarios
+//!     grid-eval --agent greedy --env data/rte_case5_example --jobs 2 --report out.json
+//!     grid-eval compare --agents smaac,greedy,reconnect,do-nothing --episodes 10
+
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
+
+use agent::{AgentKind, GridContext, LoadedModel};
+use anyhow::{bail, Context, Result};
+use clap::{Args, Parser, Subcommand};
+use grid::EnvSpec;
+use grid_eval::{episode_list, evaluate, plot, split_episodes, table, DriverFactory, EpisodeResult, EpisodeSpec, InProcessFactory, Progress, Report};
+use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
+
+#[derive(Parser, Debug)]
+#[command(name = "grid-eval", version, about = "Score agents on Grid2Op environments (L2RPN 2020 score)")]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+    #[command(flatten)]
+    run: RunArgs,
+    /// Agent to score.
+    #[arg(long, default_value = "smaac", global = true)]
+    agent: String,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Run several agents on the same episodes and print them side by side.
+    Compare {
+        /// Comma-separated agents, e.g. smaac,greedy,reconnect,do-nothing
+        #[arg(long, value_delimiter = ',')]
+        agents: Vec<String>,
+    },
+}
+
+#[derive(Args, Debug, Clone)]
+struct RunArgs {
+    /// Grid2Op environment folder.
+    #[arg(long, default_value = "data/l2rpn_wcci_2020", global = true, env = "GRIDAGENT_ENV")]
+    env: PathBuf,
+    /// Model folder for the SMAAC agents (default models/<env name>).
+    #[arg(long, global = true)]
+    model: Option<PathBuf>,
+    /// Scenarios: `all` or comma-separated names.
+    #[arg(long, default_value = "all", global = true)]
+    scenarios: String,
+    /// Episodes from a split of train/splits.json (train, valid or test) instead of --scenarios.
+    #[arg(long, global = true)]
+    split: Option<String>,
+    #[arg(long, default_value = "train/splits.json", global = true)]
+    splits_file: PathBuf,
+    /// Seed of the first pass over the scenarios (random maintenance), +1 each pass.
+    #[arg(long, default_value_t = 0, global = true)]
+    seed: u64,
+    /// Number of episodes (default: one per scenario).
+    #[arg(long, global = true)]
+    episodes: Option<usize>,
+    /// First row of each scenario.
+    #[arg(long, default_value_t = 0, global = true)]
+    start: usize,
+    /// Cap on the steps of an episode.
+    #[arg(long, global = true)]
+    max_steps: Option<usize>,
+    /// Scale loads and productions.
+    #[arg(long, default_value_t = 1.0, global = true)]
+    stress: f64,
+    /// Episodes played at once.
+    #[arg(long, default_value_t = 1, global = true)]
+    jobs: usize,
+    /// Grid2Op parameter override NAME=VALUE (repeatable).
+    #[arg(long = "param", global = true)]
+    params: Vec<String>,
+    /// Write the results as JSON.
+    #[arg(long, global = true)]
+    report: Option<PathBuf>,
+    /// Write one JSON-lines trace per episode in this folder.
+    #[arg(long, global = true)]
+    trace_dir: Option<PathBuf>,
+    /// Draw max rho per step and survival per episode (PNG).
+    #[arg(long, global = true)]
+    plot: Option<PathBuf>,
+    /// Send observations to a running grid-agent over HTTP (e.g. http://127.0.0.1:8080).
+    #[arg(long, global = true, conflicts_with = "grpc")]
+    server: Option<String>,
+    /// ... or over gRPC (e.g. http://127.0.0.1:50051).
+    #[arg(long, global = true)]
+    grpc: Option<String>,
+    /// Cache of the score's reference runs.
+    #[arg(long, global = true, env = "GRIDAGENT_CACHE")]
+    cache_dir: Option<PathBuf>,
+    /// No progress bars.
+    #[arg(long, global = true)]
+    quiet: bool,
+}
+
+struct Bars {
+    multi: MultiProgress,
+    bars: Mutex<Vec<Option<ProgressBar>>>,
+    quiet: bool,
+}
+
+impl Bars {
+    fn new(n: usize, quiet: bool) -> Bars {
+        Bars { multi: MultiProgress::new(), bars: Mutex::new(vec![None; n]), quiet }
+    }
+}
+
+impl Progress for Bars {
+    fn started(&self, i: usize, ep: &EpisodeSpec) {
+        if self.quiet {
+            return;
+        }
+        let pb = self.multi.add(ProgressBar::new(1));
+        pb.set_style(ProgressStyle::with_template("{prefix:<32} [{bar:40}] {pos}/{len} steps {msg}").unwrap().progress_chars("=> "));
+        pb.set_prefix(format!("{} seed {}", ep.scenario, ep.seed));
+        self.bars.lock().unwrap()[i] = Some(pb);
+    }
+    fn step(&self, i: usize, steps: usize, max: usize) {
+        if let Some(pb) = &self.bars.lock().unwrap()[i] {
+            pb.set_length(max as u64);
+            pb.set_position(steps as u64);
+        }
+    }
+    fn finished(&self, i: usize, r: &EpisodeResult) {
+        if let Some(pb) = self.bars.lock().unwrap()[i].take() {
+            pb.finish_with_message(format!("score {:.2}", r.score));
+        }
+    }
+}
+
+fn factory(kind: AgentKind, ctx: &GridContext, model: &Option<Arc<LoadedModel>>, run: &RunArgs) -> Result<Box<dyn DriverFactory>> {
+    if run.server.is_some() || run.grpc.is_some() {
+        return grid_eval::remote::factory(kind, ctx, run.server.as_deref(), run.grpc.as_deref());
+    }
+    if kind.needs_model() && model.is_none() {
+        bail!("agent {kind} needs a model (--model)");
+    }
+    Ok(Box::new(InProcessFactory { kind, ctx: ctx.clone(), model: if kind.needs_model() { model.clone() } else { None } }))
+}
+
+fn run(cli: Cli) -> Result<()> {
+    let run = cli.run.clone();
+    if !run.env.is_dir() {
+        bail!("environment folder {} not found", run.env.display());
+    }
+    let mut spec = EnvSpec::from_dir(&run.env)?;
+    spec.params.apply_overrides(&run.params).map_err(|e| anyhow::anyhow!("--param {e}"))?;
+    let spec = Arc::new(spec);
+    let name = spec.network.name.clone();
+    let agents: Vec<String> = match &cli.command {
+        Some(Command::Compare { agents }) if !agents.is_empty() => agents.clone(),
+        Some(Command::Compare { .. }) => bail!("compare needs --agents a,b,..."),
+        None => vec![cli.agent.clone()],
+    };
+    let kinds: Vec<AgentKind> = agents.iter().map(|a| a.parse::<AgentKind>()).collect::<Result<_, _>>()?;
+    let episodes: Vec<EpisodeSpec> = match &run.split {
+        Some(split) => split_episodes(&run.splits_file, &name, split)?,
+        None => {
+            let scenarios: Vec<String> = if run.scenarios == "all" {
+                spec.scenarios.clone()
+            } else {
+                run.scenarios
+                    .split(',')
+                    .map(|s| spec.scenarios.iter().find(|n| *n == s.trim()).cloned().with_context(|| format!("unknown scenario `{s}` (known: {})", spec.scenarios.join(", "))))
+                    .collect::<Result<_>>()?
+            };
+            episode_list(&spec, &scenarios, run.episodes, run.seed, run.start, run.max_steps, run.stress)
+        }
+    };
+    let ctx = GridContext::of(&spec);
+    let remote = run.server.is_some() || run.grpc.is_some();
+    let model_dir = run.model.clone().unwrap_or_else(|| PathBuf::from("models").join(&name));
+    let model = if kinds.iter().any(|k| k.needs_model()) && !remote {
+        Some(Arc::new(LoadedModel::load(&model_dir, &spec.network)?))
+    } else {
+        None
+    };
+    let cache_dir = run.cache_dir.clone().unwrap_or_else(grid_eval::default_cache_dir);
+    let mut reports: Vec<Report> = Vec::new();
+    for kind in &kinds {
+        let f = factory(*kind, &ctx, &model, &run)?;
+        let bars = Bars::new(episodes.len(), run.quiet);
+        let trace_dir = run.trace_dir.as_ref().map(|d| if kinds.len() > 1 { d.join(kind.as_str()) } else { d.clone() });
+        let model_label = kind.needs_model().then(|| model_dir.display().to_string());
+        let report = evaluate(&spec, &episodes, f.as_ref(), run.jobs, &cache_dir, trace_dir.as_deref(), &bars, kind.as_str(), model_label)?;
+        drop(bars);
+        print!("{}", table(&report));
+        reports.push(report);
+    }
+    if reports.len() > 1 {
+        println!("\n{:<16} {:>10} {:>12} {:>10}", "agent", "mean score", "survival %", "wall s");
+        for r in &reports {
+            println!("{:<16} {:>10.2} {:>12.1} {:>10.1}", r.agent, r.mean_score, 100.0 * r.mean_survival, r.wall_s);
+        }
+    }
+    if let Some(path) = &run.report {
+        let doc = if reports.len() == 1 {
+            serde_json::to_value(&reports[0])?
+        } else {
+            serde_json::json!({ "env": name, "agents": reports })
+        };
+        std::fs::write(path, serde_json::to_string_pretty(&doc)?).with_context(|| format!("{}: cannot write the report", path.display()))?;
+    }
+    if let Some(path) = &run.plot {
+        plot::plot(&reports, path)?;
+    }
+    Ok(())
+}
+
+fn main() {
+    let cli = Cli::parse();
+    if let Err(e) = run(cli) {
+        // one line that names the problem
+        let chain: Vec<String> = e.chain().map(|c| c.to_string()).collect();
+        eprintln!("error: {}", chain.join(": "));
+        std::process::exit(2);
+    }
+}

@@ -1,0 +1,45 @@
+"""python -m train --env data/rte_case5_example --updates 3000 --out runs/case5
+
+Trains SMAAC on the bundled simulator, keeps the best validation checkpoint, and exports it
+(policy.onnx, model.json, parity.json) to --export (default models/<env>) when done.
+"""
+import argparse
+import json
+import sys
+
+from .data import env_name
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="python -m train", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--env", required=True, help="Grid2Op env folder (data/<name>)")
+    ap.add_argument("--updates", type=int, default=5000, help="SAC updates (one per goal transition)")
+    ap.add_argument("--out", help="run folder (logs, checkpoints); default runs/<env>")
+    ap.add_argument("--export", help="model folder to export the best checkpoint to; default models/<env>")
+    ap.add_argument("--no-export", action="store_true")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--device", default="cpu", help="cpu or cuda")
+    ap.add_argument("--threads", type=int, default=2, help="torch CPU threads")
+    ap.add_argument("--valid-every", type=int, default=500)
+    ap.add_argument("--checkpoint-every", type=int, default=500)
+    ap.add_argument("--learn-start", type=int, default=512, help="transitions collected before the first update")
+    ap.add_argument("--config", help="JSON overriding network / SAC settings, e.g. '{\"width\": 64}'")
+    ap.add_argument("--param", action="append", help="Grid2Op parameter override NAME=VALUE (repeatable)")
+    ap.add_argument("--resume", action="store_true", help="continue from <out>/checkpoint.pt")
+    ap.add_argument("--save-replay", action="store_true", help="store the replay buffer in checkpoints")
+    args = ap.parse_args(argv)
+    name = env_name(args.env)
+    args.out = args.out or f"runs/{name}"
+    from .loop import Trainer
+    trainer = Trainer(args)
+    best = trainer.train()
+    if not args.no_export:
+        from .export import export
+        out = export(best, trainer.env_dir, args.export or f"models/{name}",
+                     {"env_steps": trainer.counters["env_steps"], "seed": args.seed})
+        print(f"exported {best} -> {out}")
+    print(json.dumps({k: v for k, v in trainer.counters.items()}, default=str))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,219 @@
+"""The SMAAC training loop: semi-MDP transitions from one goal to the next (rewards summed,
+terminal only on a game over), one SAC update per transition, validation every N updates
+with the best checkpoint kept, resumable checkpoints, CSV + TensorBoard logs."""
+import csv
+import json
+import math
+import pathlib
+import random
+import subprocess
+import time
+
+import numpy as np
+import torch
+
+import gridagent_py
+
+from .data import ROOT, env_name, power_statistics, split_of, to_state
+from .sac import SMAAC, Replay
+
+DEFAULTS = {
+    # official SMAAC: width 128, 8 heads, 6 + 3 + 1 blocks, GRU gates, batch 128; the
+    # per-grid presets below are what 2 CPU cores afford (see the model cards)
+    "rte_case5_example": dict(width=64, heads=4, enc_blocks=3, actor_blocks=2, critic_blocks=1, gate="gru", batch=128),
+    "l2rpn_case14_sandbox": dict(width=32, heads=4, enc_blocks=2, actor_blocks=1, critic_blocks=1, gate="gru", batch=128),
+    "l2rpn_wcci_2020": dict(width=32, heads=4, enc_blocks=2, actor_blocks=1, critic_blocks=1, gate="residual", batch=64),
+}
+COMMON = dict(lr=5e-5, gamma=0.995, tau=1e-3, actor_delay=2, init_log_alpha=-3.0, target_entropy_scale=-3.0,
+              replay=50000, reward_clip=(-2.0, 10.0), mu_bias_init=-1.0, log_std_bias_init=-0.5)
+
+
+def git_commit():
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True, check=True).stdout.strip()
+    except Exception:
+        return "unknown"
+
+
+class Trainer:
+    def __init__(self, args):
+        self.args = args
+        self.env_dir = str(pathlib.Path(args.env).resolve())
+        self.name = env_name(self.env_dir)
+        self.split = split_of(self.env_dir)
+        self.out = pathlib.Path(args.out)
+        self.out.mkdir(parents=True, exist_ok=True)
+        self.device = torch.device(args.device)
+        torch.set_num_threads(args.threads)
+        self.rng = np.random.default_rng(args.seed)
+        random.seed(args.seed)
+        torch.manual_seed(args.seed)
+        self.cfg = DEFAULTS.get(self.name, DEFAULTS["l2rpn_case14_sandbox"]) | COMMON | json.loads(args.config or "{}")
+        self.params = args.param or None
+        ckpt = self.out / "checkpoint.pt"
+        if args.resume and ckpt.exists():
+            self.state = torch.load(ckpt, map_location=self.device, weights_only=False)
+            self.meta = self.state["meta"]
+            self.cfg = self.state["cfg"]
+        else:
+            self.state = None
+            mean, std, n = power_statistics(self.env_dir, self.split, self.rng, params=self.params)
+            self.meta = json.loads(gridagent_py.default_meta(self.env_dir, mean, std, int(self.split["mask"])))
+            print(f"normalisation fitted on {n} do-nothing observations")
+        self.sim = gridagent_py.SmaacSim(self.env_dir, json.dumps(self.meta), self.params)
+        # validation runs in the middle of training episodes: its own simulator
+        self.eval_sim = gridagent_py.SmaacSim(self.env_dir, json.dumps(self.meta), self.params)
+        self.n, self.f, self.g = self.sim.shapes
+        self.agent = SMAAC(self.n, self.f, self.g, self.cfg, self.device)
+        self.replay = Replay(int(self.cfg["replay"]), self.n, self.f, self.g, args.seed)
+        self.counters = {"env_steps": 0, "episodes": 0, "transitions": 0, "best_score": -math.inf, "wall_s": 0.0}
+        if self.state is not None:
+            self.agent.load_state_dict(self.state["agent"])
+            self.counters = self.state["counters"]
+            if "replay" in self.state:
+                self.replay.load_state_dict(self.state["replay"])
+            self.rng.bit_generator.state = self.state["rng"]
+            torch.set_rng_state(self.state["torch_rng"])
+            print(f"resumed at update {self.agent.updates} ({len(self.replay)} transitions in replay)")
+        (self.out / "config.json").write_text(json.dumps({"env": self.name, "cfg": self.cfg, "args": vars(args)}, indent=2, default=str))
+        self.log_path = self.out / "train_log.csv"
+        self.valid_path = self.out / "valid_log.csv"
+        self.tb = None
+        try:
+            from torch.utils.tensorboard import SummaryWriter
+            self.tb = SummaryWriter(str(self.out / "tb"))
+        except Exception:
+            pass
+        self.references = {}
+
+    # ------------------------------------------------------------------ episodes
+    def sample_train_episode(self):
+        tr = self.split["train"]
+        return dict(
+            scenario=tr["scenarios"][self.rng.integers(len(tr["scenarios"]))],
+            start=int(tr["starts"][self.rng.integers(len(tr["starts"]))]),
+            max_steps=int(tr["max_steps"]),
+            stress=float(tr["stress"][self.rng.integers(len(tr["stress"]))]),
+            seed=int(self.rng.integers(1 << 30)) if tr.get("random_seed") else 0,
+        )
+
+    def run_episode(self, ep, deterministic, learn, sim=None):
+        """Play one episode; when learning, store its transitions and update."""
+        sim = sim or self.sim
+        s = to_state(sim.reset(ep["scenario"], seed=ep["seed"], start=ep["start"], max_steps=ep["max_steps"], stress=ep["stress"]), self.n, self.f)
+        lo, hi = self.cfg["reward_clip"]
+        pending = None  # (state, goal, reward) of the goal being played
+        total, infos = 0.0, []
+        while True:
+            goal = self.agent.act(s, deterministic)
+            raw, reward, done, died, steps, accepted = sim.advance(goal.astype(np.float32).tolist())
+            total += reward
+            nxt = to_state(raw, self.n, self.f) if raw is not None else None
+            if accepted or pending is None:
+                if pending is not None and learn:
+                    self.store(pending, s, False, lo, hi, infos)
+                pending = [s, goal, reward]
+            else:
+                pending[2] += reward
+            if done:
+                if learn:
+                    final = nxt if nxt is not None else to_state(sim.current_state(), self.n, self.f)
+                    self.store(pending, final, died, lo, hi, infos)
+                break
+            s = nxt
+        return total, sim.steps_played(), sim.max_steps(), infos
+
+    def store(self, pending, next_state, died, lo, hi, infos):
+        s, g, r = pending
+        self.replay.add(s, g, float(np.clip(r, lo, hi)), next_state, died)
+        self.counters["transitions"] += 1
+        if len(self.replay) >= self.args.learn_start and self.agent.updates < self.args.updates:
+            infos.append(self.agent.update(self.replay))
+            if self.agent.updates % self.args.valid_every == 0:
+                self.validate()
+            if self.agent.updates % self.args.checkpoint_every == 0:
+                self.checkpoint()
+
+    # ------------------------------------------------------------------ validation
+    def reference(self, ep):
+        key = json.dumps(ep, sort_keys=True)
+        if key not in self.references:
+            self.references[key] = gridagent_py.score_reference(self.env_dir, ep["scenario"], seed=ep["seed"], start=ep["start"],
+                                                                max_steps=ep["max_steps"], stress=ep["stress"],
+                                                                cache_dir=str(ROOT / "target" / "score-cache"), params=self.params)
+        return self.references[key]
+
+    def evaluate(self, episodes):
+        scores, steps = [], []
+        for ep in episodes:
+            ep = {"seed": 0, "stress": 1.0} | ep
+            _, played, max_steps, _ = self.run_episode(ep, deterministic=True, learn=False, sim=self.eval_sim)
+            scores.append(gridagent_py.l2rpn_score(self.reference(ep), self.eval_sim.episode_costs_json()))
+            steps.append(played / max_steps)
+        return float(np.mean(scores)), float(np.mean(steps)), scores
+
+    def validate(self):
+        score, survival, scores = self.evaluate(self.split["valid"])
+        row = {"update": self.agent.updates, "env_steps": self.counters["env_steps"], "score": score, "survival": survival,
+               "scores": " ".join(f"{s:.2f}" for s in scores), "alpha": self.agent.log_alpha.exp().item()}
+        new = not self.valid_path.exists()
+        with open(self.valid_path, "a", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(row))
+            if new:
+                w.writeheader()
+            w.writerow(row)
+        if self.tb:
+            self.tb.add_scalar("valid/score", score, self.agent.updates)
+            self.tb.add_scalar("valid/survival", survival, self.agent.updates)
+        if score > self.counters["best_score"]:
+            self.counters["best_score"] = score
+            torch.save({"agent": self.agent.state_dict(), "meta": self.meta, "cfg": self.cfg, "updates": self.agent.updates,
+                        "valid_score": score, "valid_survival": survival}, self.out / "best.pt")
+        print(f"[valid] update {self.agent.updates}: score {score:.2f}, survival {survival:.3f} (best {self.counters['best_score']:.2f})", flush=True)
+
+    def checkpoint(self):
+        st = {"agent": self.agent.state_dict(), "meta": self.meta, "cfg": self.cfg, "counters": self.counters,
+              "rng": self.rng.bit_generator.state, "torch_rng": torch.get_rng_state()}
+        if self.args.save_replay:
+            st["replay"] = self.replay.state_dict()
+        tmp = self.out / "checkpoint.pt.tmp"
+        torch.save(st, tmp)
+        tmp.replace(self.out / "checkpoint.pt")
+
+    # ------------------------------------------------------------------ main loop
+    def train(self):
+        from tqdm import tqdm
+        t0 = time.time() - self.counters["wall_s"]
+        bar = tqdm(total=self.args.updates, initial=self.agent.updates, desc=f"{self.name} updates", dynamic_ncols=True, mininterval=5)
+        new_log = not self.log_path.exists()
+        with open(self.log_path, "a", newline="") as logf:
+            fields = ["update", "episode", "env_steps", "steps", "max_steps", "reward", "q1", "q_loss", "actor_loss", "alpha", "entropy", "wall_s"]
+            w = csv.DictWriter(logf, fieldnames=fields)
+            if new_log:
+                w.writeheader()
+            while self.agent.updates < self.args.updates:
+                before = self.agent.updates
+                ep = self.sample_train_episode()
+                total, played, max_steps, infos = self.run_episode(ep, deterministic=False, learn=True)
+                self.counters["env_steps"] += played
+                self.counters["episodes"] += 1
+                self.counters["wall_s"] = time.time() - t0
+                last = infos[-1] if infos else {}
+                row = {"update": self.agent.updates, "episode": self.counters["episodes"], "env_steps": self.counters["env_steps"],
+                       "steps": played, "max_steps": max_steps, "reward": round(total, 4), "q1": last.get("q1", ""),
+                       "q_loss": last.get("q_loss", ""), "actor_loss": last.get("actor_loss", ""), "alpha": last.get("alpha", ""),
+                       "entropy": last.get("entropy", ""), "wall_s": round(self.counters["wall_s"], 1)}
+                w.writerow(row)
+                logf.flush()
+                if self.tb:
+                    self.tb.add_scalar("train/survival", played / max_steps, self.agent.updates)
+                    self.tb.add_scalar("train/reward", total, self.agent.updates)
+                bar.update(self.agent.updates - before)
+                bar.set_postfix(ep=self.counters["episodes"], surv=f"{played}/{max_steps}", best=f"{self.counters['best_score']:.1f}")
+        bar.close()
+        if not (self.out / "best.pt").exists():
+            self.validate()
+        self.checkpoint()
+        print(f"done: {self.agent.updates} updates, {self.counters['env_steps']} env steps, {self.counters['episodes']} episodes, "
+              f"{self.counters['wall_s'] / 60:.1f} min; best validation score {self.counters['best_score']:.2f}")
+        return self.out / "best.pt"

@@ -1,0 +1,214 @@
+"""SMAAC's networks (graph attention with the adjacency as the attention mask).
+
+As the official implementation (KAIST-AILab/SMAAC): pre-norm multi-head attention and
+feed-forward sub-layers, each closed by a GRU gate; an encoder (linear + `enc_blocks`
+blocks) shared by the actor (`actor_blocks` blocks, a per-node scalar, concatenated with the
+topology vector, then mean and log-std of the goal) and the twin critics (`critic_blocks`
+block, a per-node scalar, concatenated with the goal). Widths and depths are parameters:
+the official WCCI setting is width 128, 8 heads, 6 + 3 + 1 blocks.
+"""
+import math
+
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+from torch.distributions.normal import Normal
+
+
+class Residual(nn.Module):
+    """x + y: the cheaper alternative to the GRU gate (a third of the linear layers)."""
+
+    def forward(self, x, y):
+        return x + y
+
+
+def make_gate(kind, d):
+    return GRUGate(d) if kind == "gru" else Residual()
+
+
+class GRUGate(nn.Module):
+    def __init__(self, d):
+        super().__init__()
+        self.w_r = nn.Linear(d, d, bias=False)
+        self.u_r = nn.Linear(d, d, bias=False)
+        self.w_z = nn.Linear(d, d)
+        self.u_z = nn.Linear(d, d, bias=False)
+        self.w_g = nn.Linear(d, d, bias=False)
+        self.u_g = nn.Linear(d, d, bias=False)
+        with torch.no_grad():
+            self.w_z.bias.fill_(-2.0)  # start close to the identity
+
+    def forward(self, x, y):
+        z = torch.sigmoid(self.w_z(y) + self.u_z(x))
+        r = torch.sigmoid(self.w_r(y) + self.u_r(x))
+        h = torch.tanh(self.w_g(y) + self.u_g(r * x))
+        return (1.0 - z) * x + z * h
+
+
+class MaskedAttention(nn.Module):
+    """Multi-head self-attention restricted to the adjacency, computed on its edge list
+    (the graphs are sparse: a node links to a handful of others, so this costs O(edges)
+    instead of O(nodes^2)). Logits are clipped to [-30, 30] so that the softmax needs no
+    per-node maximum (exp stays finite, every node has its self-loop): the same arithmetic
+    in PyTorch and in the exported ONNX graph (Gather, Exp, ScatterElements add).
+"""
+
+    def __init__(self, d, heads, gate="gru"):
+        super().__init__()
+        self.heads = heads
+        self.dk = max(d // 4, 8)
+        self.q = nn.Linear(d, heads * self.dk)
+        self.k = nn.Linear(d, heads * self.dk)
+        self.v = nn.Linear(d, heads * self.dk)
+        for lin in (self.q, self.k, self.v):
+            nn.init.normal_(lin.weight, mean=0.0, std=math.sqrt(2.0 / (d + self.dk)))
+        self.fc = nn.Linear(heads * self.dk, d)
+        nn.init.xavier_normal_(self.fc.weight)
+        self.ln = nn.LayerNorm(d)
+        self.gate = make_gate(gate, d)
+
+    def forward(self, x, graph):
+        # x: B, N, d ; graph: (dst, src) node indices of the edges in the flattened batch
+        dst, src = graph
+        b, n, d = x.shape
+        hd = self.heads * self.dk
+        h = self.ln(x).reshape(b * n, d)
+        q = self.q(h).view(b * n, self.heads, self.dk)
+        k = self.k(h).view(b * n, self.heads, self.dk)
+        v = self.v(h).view(b * n, self.heads, self.dk)
+        logit = (q.index_select(0, dst) * k.index_select(0, src)).sum(-1) / math.sqrt(self.dk)
+        w = torch.exp(torch.clamp(logit, -30.0, 30.0))  # E, H
+        denom = torch.zeros(b * n, self.heads, dtype=x.dtype, device=x.device).scatter_add(0, dst.unsqueeze(1).expand(-1, self.heads), w)
+        msg = (w.unsqueeze(-1) * v.index_select(0, src)).reshape(-1, hd)
+        out = torch.zeros(b * n, hd, dtype=x.dtype, device=x.device).scatter_add(0, dst.unsqueeze(1).expand(-1, hd), msg)
+        out = out.view(b * n, self.heads, self.dk) / denom.unsqueeze(-1)
+        out = out.reshape(b, n, hd)
+        return self.gate(x, F.relu(self.fc(out)))
+
+
+class FeedForward(nn.Module):
+    def __init__(self, d, gate="gru"):
+        super().__init__()
+        self.w1 = nn.Linear(d, d)
+        self.w2 = nn.Linear(d, d)
+        self.ln = nn.LayerNorm(d, eps=1e-6)
+        self.gate = make_gate(gate, d)
+
+    def forward(self, x):
+        return self.gate(x, F.relu(self.w2(F.relu(self.w1(self.ln(x))))))
+
+
+class GATBlock(nn.Module):
+    def __init__(self, d, heads, gate="gru"):
+        super().__init__()
+        self.att = MaskedAttention(d, heads, gate)
+        self.ffn = FeedForward(d, gate)
+
+    def forward(self, x, mask_bias):
+        return self.ffn(self.att(x, mask_bias))
+
+
+def mask_bias(adj):
+    """The edge list of a batch of 0/1 adjacencies (B, N, N): (destination, source) node
+    indices in the flattened batch (node i of sample b is b * N + i)."""
+    n = adj.shape[1]
+    idx = torch.nonzero(adj > 0)
+    base = idx[:, 0] * n
+    return base + idx[:, 1], base + idx[:, 2]
+
+
+class Encoder(nn.Module):
+    def __init__(self, in_dim, d, heads, blocks, gate="gru"):
+        super().__init__()
+        self.inp = nn.Linear(in_dim, d)
+        self.blocks = nn.ModuleList([GATBlock(d, heads, gate) for _ in range(blocks)])
+
+    def forward(self, x, bias):
+        x = self.inp(x)
+        for blk in self.blocks:
+            x = blk(x, bias)
+        return x
+
+
+class Actor(nn.Module):
+    def __init__(self, d, heads, blocks, n_nodes, goal_dim, gate="gru", log_std_min=-10.0, log_std_max=1.0,
+                 mu_bias=0.0, log_std_bias=0.0):
+        super().__init__()
+        self.blocks = nn.ModuleList([GATBlock(d, heads, gate) for _ in range(blocks)])
+        self.down = nn.Linear(d, 1)
+        self.mu = nn.Linear(2 * n_nodes, goal_dim)
+        self.log_std = nn.Linear(2 * n_nodes, goal_dim)
+        # a prior towards "keep every element on bus 1" (tanh(mu) below the bus threshold):
+        # an untrained policy then mostly leaves the grid as it is instead of splitting it
+        with torch.no_grad():
+            self.mu.bias.fill_(mu_bias)
+            self.log_std.bias.fill_(log_std_bias)
+        self.log_std_min, self.log_std_max = log_std_min, log_std_max
+
+    def forward(self, h, topo, bias):
+        for blk in self.blocks:
+            h = blk(h, bias)
+        x = torch.cat([self.down(h).squeeze(-1), topo], dim=-1)
+        x = F.leaky_relu(x)
+        mu = self.mu(x)
+        log_std = torch.clamp(self.log_std(x), self.log_std_min, self.log_std_max)
+        return mu, log_std
+
+    def mean(self, h, topo, bias):
+        mu, _ = self.forward(h, topo, bias)
+        return torch.tanh(mu)
+
+    def sample(self, h, topo, bias):
+        mu, log_std = self.forward(h, topo, bias)
+        return torch.tanh(Normal(mu, log_std.exp()).sample())
+
+    def rsample(self, h, topo, bias, eps=1e-5):
+        mu, log_std = self.forward(h, topo, bias)
+        normal = Normal(mu, log_std.exp())
+        z = normal.rsample()
+        a = torch.tanh(z)
+        log_pi = (normal.log_prob(z) - torch.log(1 - a.pow(2) + eps)).sum(1, keepdim=True)
+        return a, log_pi
+
+
+class SoftQ(nn.Module):
+    def __init__(self, d, heads, blocks, n_nodes, goal_dim, gate="gru"):
+        super().__init__()
+        self.blocks = nn.ModuleList([GATBlock(d, heads, gate) for _ in range(blocks)])
+        self.down = nn.Linear(d, 1)
+        concat = n_nodes + goal_dim
+        self.out = nn.Linear(concat, max(concat // 4, 8))
+        self.out2 = nn.Linear(max(concat // 4, 8), 1)
+
+    def forward(self, h, goal, bias):
+        for blk in self.blocks:
+            h = blk(h, bias)
+        x = torch.cat([self.down(h).squeeze(-1), goal], dim=1)
+        return self.out2(F.leaky_relu(self.out(x)))
+
+
+class TwinQ(nn.Module):
+    def __init__(self, *args):
+        super().__init__()
+        self.q1 = SoftQ(*args)
+        self.q2 = SoftQ(*args)
+
+    def forward(self, h, goal, bias):
+        return self.q1(h, goal, bias), self.q2(h, goal, bias)
+
+    def min_q(self, h, goal, bias):
+        q1, q2 = self.forward(h, goal, bias)
+        return torch.min(q1, q2)
+
+
+class GoalPolicy(nn.Module):
+    """What serving needs: features, adjacency, topology -> tanh(mu). Exported to ONNX."""
+
+    def __init__(self, encoder, actor):
+        super().__init__()
+        self.encoder = encoder
+        self.actor = actor
+
+    def forward(self, features, adjacency, topology):
+        bias = mask_bias(adjacency)
+        return self.actor.mean(self.encoder(features, bias), topology, bias)

@@ -1,0 +1,269 @@
+//! `gridagent_py`: the Rust environment and SMAAC's rule layer, for the PyTorch trainer.
+//!
+//! Features, adjacency, CAPA and the reconnection rule are the agent crate's own code, so
+//! training and serving cannot drift apart. Tensors cross as little-endian float32 bytes
+//! (`numpy.frombuffer(b, dtype=numpy.float32)`).
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use agent::features::{FeatureSpec, PolicyInput};
+use agent::smaac::{Observed, SmaacCore};
+use agent::ModelMeta;
+use grid::chronics::MaintenanceSource;
+use grid::score::{EpisodeCosts, ScoreReference};
+use grid::{Action, EnvSpec, ResetOptions, Scenario};
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyBytes;
+
+fn err<E: std::fmt::Display>(e: E) -> PyErr {
+    PyValueError::new_err(e.to_string())
+}
+
+fn f32_bytes<'py>(py: Python<'py>, v: &[f32]) -> Bound<'py, PyBytes> {
+    let mut b = Vec::with_capacity(v.len() * 4);
+    for x in v {
+        b.extend_from_slice(&x.to_le_bytes());
+    }
+    PyBytes::new(py, &b)
+}
+
+fn load_spec(env_dir: &str, params: Option<Vec<String>>) -> PyResult<Arc<EnvSpec>> {
+    let mut spec = EnvSpec::from_dir(env_dir).map_err(err)?;
+    if let Some(p) = params {
+        spec.params.apply_overrides(&p).map_err(err)?;
+    }
+    Ok(Arc::new(spec))
+}
+
+fn scenario_of(spec: &EnvSpec, s: &str) -> PyResult<Scenario> {
+    spec.scenario_index(s).map(Scenario::Index).ok_or_else(|| PyValueError::new_err(format!("unknown scenario `{s}` (known: {:?})", spec.scenarios)))
+}
+
+#[allow(clippy::too_many_arguments)]
+fn reset_options(spec: &EnvSpec, scenario: &str, seed: u64, start: usize, max_steps: Option<usize>, stress: f64, maintenance_file: Option<String>) -> PyResult<ResetOptions> {
+    Ok(ResetOptions {
+        scenario: scenario_of(spec, scenario)?,
+        seed,
+        start,
+        max_steps,
+        stress,
+        maintenance: maintenance_file.map_or(MaintenanceSource::FromScenario, |f| MaintenanceSource::File(PathBuf::from(f))),
+    })
+}
+
+/// The episode simulator with Grid2Op's rules.
+#[pyclass(module = "gridagent_py")]
+struct Env {
+    inner: grid::Env,
+}
+
+#[pymethods]
+impl Env {
+    #[new]
+    #[pyo3(signature = (env_dir, params=None))]
+    fn new(env_dir: &str, params: Option<Vec<String>>) -> PyResult<Env> {
+        Ok(Env { inner: grid::Env::new(load_spec(env_dir, params)?) })
+    }
+
+    fn scenarios(&self) -> Vec<String> {
+        self.inner.spec().scenarios.clone()
+    }
+
+    #[getter]
+    fn dim_topo(&self) -> usize {
+        self.inner.network().dim_topo()
+    }
+
+    #[pyo3(signature = (scenario, seed=0, start=0, max_steps=None, stress=1.0, maintenance_file=None))]
+    fn reset(&mut self, scenario: &str, seed: u64, start: usize, max_steps: Option<usize>, stress: f64, maintenance_file: Option<String>) -> PyResult<()> {
+        let opts = reset_options(self.inner.spec(), scenario, seed, start, max_steps, stress, maintenance_file)?;
+        self.inner.reset(&opts).map_err(err)?;
+        Ok(())
+    }
+
+    /// Play an action given as Grid2Op's action dict (JSON text). Returns (training reward,
+    /// L2RPN step cost, done, info as JSON).
+    fn step(&mut self, action_json: &str) -> PyResult<(f64, f64, bool, String)> {
+        if self.inner.is_done() {
+            return Err(PyRuntimeError::new_err("the episode is over: call reset"));
+        }
+        let v: serde_json::Value = serde_json::from_str(action_json).map_err(err)?;
+        let act = Action::from_grid2op_dict(self.inner.network(), &v).map_err(err)?;
+        let r = self.inner.step(&act);
+        Ok((r.reward, r.score_cost, r.done, serde_json::to_string(&r.info).unwrap_or_default()))
+    }
+
+    /// The current observation as Grid2Op's `obs.to_json()` (JSON text).
+    fn observation_json(&self) -> String {
+        let spec = self.inner.spec();
+        self.inner.observation().to_grid2op_json(&spec.network, spec.obs_schema).to_string()
+    }
+
+    /// Active power of every topology node (what the feature normalisation is fitted on).
+    fn node_power(&self) -> Vec<f32> {
+        FeatureSpec::node_power(self.inner.network(), self.inner.observation())
+    }
+
+    fn max_rho(&self) -> f64 {
+        self.inner.observation().max_rho()
+    }
+
+    fn steps_played(&self) -> usize {
+        self.inner.steps_played()
+    }
+
+    fn max_steps(&self) -> usize {
+        self.inner.max_steps()
+    }
+}
+
+/// An episode driven by SMAAC's rule layer: Python is asked for a goal only when the rules
+/// need one (first step, or hazard with no goal pending); every other step runs here.
+#[pyclass(module = "gridagent_py")]
+struct SmaacSim {
+    env: grid::Env,
+    core: SmaacCore,
+    costs: EpisodeCosts,
+}
+
+type State<'py> = (Bound<'py, PyBytes>, Bound<'py, PyBytes>, Bound<'py, PyBytes>);
+
+fn state<'py>(py: Python<'py>, input: &PolicyInput) -> State<'py> {
+    (f32_bytes(py, &input.features), f32_bytes(py, &input.adjacency), f32_bytes(py, &input.topology))
+}
+
+#[pymethods]
+impl SmaacSim {
+    #[new]
+    #[pyo3(signature = (env_dir, meta_json, params=None))]
+    fn new(env_dir: &str, meta_json: &str, params: Option<Vec<String>>) -> PyResult<SmaacSim> {
+        let spec = load_spec(env_dir, params)?;
+        let meta: ModelMeta = serde_json::from_str(meta_json).map_err(err)?;
+        meta.grid.check(&spec.network).map_err(err)?;
+        let core = SmaacCore::new(spec.network.clone(), &meta);
+        Ok(SmaacSim { env: grid::Env::new(spec), core, costs: EpisodeCosts::default() })
+    }
+
+    /// (nodes, features per node, goal dimension)
+    #[getter]
+    fn shapes(&self) -> (usize, usize, usize) {
+        (self.env.network().dim_topo(), self.core.features.features_per_node(), self.core.goal_space.dim)
+    }
+
+    /// Start an episode; returns the first state the policy must answer (features,
+    /// adjacency, topology as float32 bytes).
+    #[pyo3(signature = (scenario, seed=0, start=0, max_steps=None, stress=1.0, maintenance_file=None))]
+    fn reset<'py>(&mut self, py: Python<'py>, scenario: &str, seed: u64, start: usize, max_steps: Option<usize>, stress: f64, maintenance_file: Option<String>) -> PyResult<State<'py>> {
+        let opts = reset_options(self.env.spec(), scenario, seed, start, max_steps, stress, maintenance_file)?;
+        self.env.reset(&opts).map_err(err)?;
+        self.core.reset();
+        self.costs = EpisodeCosts::default();
+        loop {
+            match self.core.observe(self.env.observation()) {
+                Observed::NeedGoal(input) => return Ok(state(py, &input)),
+                Observed::Act(d) => {
+                    let r = self.env.step(&d.action);
+                    self.costs.push(r.score_cost, &r.obs.load_p);
+                    if r.done {
+                        return Err(PyRuntimeError::new_err("the episode ended before the first decision"));
+                    }
+                }
+            }
+        }
+    }
+
+    /// Play `goal` (and the rules after it) until the rules need a new goal or the episode
+    /// ends. Returns (next state or None, summed reward, done, died, steps, goal accepted).
+    /// A goal is not accepted when another goal is still pending and this one changes
+    /// nothing: the previous transition then goes on.
+    #[allow(clippy::type_complexity)]
+    fn advance<'py>(&mut self, py: Python<'py>, goal: Vec<f32>) -> PyResult<(Option<State<'py>>, f64, bool, bool, usize, bool)> {
+        if self.env.is_done() {
+            return Err(PyRuntimeError::new_err("the episode is over: call reset"));
+        }
+        if goal.len() != self.core.goal_space.dim {
+            return Err(PyValueError::new_err(format!("goal has {} values, expected {}", goal.len(), self.core.goal_space.dim)));
+        }
+        let mut d = self.core.act_with_goal(self.env.observation(), goal);
+        let accepted = d.reason.new_goal;
+        let mut reward = 0.0;
+        let mut steps = 0;
+        loop {
+            let r = self.env.step(&d.action);
+            reward += r.reward;
+            steps += 1;
+            self.costs.push(r.score_cost, &r.obs.load_p);
+            if r.done {
+                let died = r.info.game_over.as_ref().is_some_and(|g| g.is_failure());
+                return Ok((None, reward, true, died, steps, accepted));
+            }
+            match self.core.observe(self.env.observation()) {
+                Observed::Act(next) => d = next,
+                Observed::NeedGoal(input) => return Ok((Some(state(py, &input)), reward, false, false, steps, accepted)),
+            }
+        }
+    }
+
+    /// The state of the current observation (after an episode ended by its length).
+    fn current_state<'py>(&self, py: Python<'py>) -> State<'py> {
+        state(py, &self.core.peek_input(self.env.observation()))
+    }
+
+    fn steps_played(&self) -> usize {
+        self.env.steps_played()
+    }
+
+    fn max_steps(&self) -> usize {
+        self.env.max_steps()
+    }
+
+    /// What the L2RPN score needs from the episode so far (JSON).
+    fn episode_costs_json(&self) -> String {
+        serde_json::to_string(&self.costs).unwrap_or_default()
+    }
+}
+
+/// `model.json` with SMAAC's defaults for this grid and normalisation (JSON text).
+#[pyfunction]
+#[pyo3(signature = (env_dir, p_mean, p_std, mask=5))]
+fn default_meta(env_dir: &str, p_mean: Vec<f32>, p_std: Vec<f32>, mask: usize) -> PyResult<String> {
+    let spec = EnvSpec::from_dir(env_dir).map_err(err)?;
+    let n = spec.network.dim_topo();
+    if p_mean.len() != n || p_std.len() != n {
+        return Err(PyValueError::new_err(format!("p_mean / p_std need {n} values")));
+    }
+    let meta = ModelMeta::smaac_defaults(&spec.network, FeatureSpec::smaac(p_mean, p_std), mask);
+    Ok(serde_json::to_string_pretty(&meta).unwrap_or_default())
+}
+
+/// The L2RPN 2020 reference runs of an episode (cached in `cache_dir`), as JSON.
+#[pyfunction]
+#[pyo3(signature = (env_dir, scenario, seed=0, start=0, max_steps=None, stress=1.0, cache_dir=None, params=None))]
+#[allow(clippy::too_many_arguments)]
+fn score_reference(env_dir: &str, scenario: &str, seed: u64, start: usize, max_steps: Option<usize>, stress: f64, cache_dir: Option<String>, params: Option<Vec<String>>) -> PyResult<String> {
+    let spec = load_spec(env_dir, params)?;
+    let opts = reset_options(&spec, scenario, seed, start, max_steps, stress, None)?;
+    let dir = cache_dir.map(PathBuf::from).unwrap_or_else(grid::score::default_cache_dir);
+    let r = ScoreReference::cached(&dir, &spec, &opts).map_err(err)?;
+    Ok(serde_json::to_string(&r).unwrap_or_default())
+}
+
+/// L2RPN 2020 score of an episode (costs from `SmaacSim.episode_costs_json`).
+#[pyfunction]
+fn l2rpn_score(reference_json: &str, costs_json: &str) -> PyResult<f64> {
+    let r: ScoreReference = serde_json::from_str(reference_json).map_err(err)?;
+    let c: EpisodeCosts = serde_json::from_str(costs_json).map_err(err)?;
+    Ok(r.score(&c))
+}
+
+#[pymodule]
+fn gridagent_py(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<Env>()?;
+    m.add_class::<SmaacSim>()?;
+    m.add_function(wrap_pyfunction!(default_meta, m)?)?;
+    m.add_function(wrap_pyfunction!(score_reference, m)?)?;
+    m.add_function(wrap_pyfunction!(l2rpn_score, m)?)?;
+    Ok(())
+}
