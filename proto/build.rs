@@ -1,0 +1,9 @@
+// Generates the gRPC code; uses a vendored protoc unless PROTOC points to one.
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    if std::env::var_os("PROTOC").is_none() {
+        std::env::set_var("PROTOC", protoc_bin_vendored::protoc_bin_path()?);
+    }
+    println!("cargo:rerun-if-changed=proto/gridagent/v1/agent.proto");
+    tonic_prost_build::configure().compile_protos(&["proto/gridagent/v1/agent.proto"], &["proto"])?;
+    Ok(())
+}

@@ -1,0 +1,142 @@
+//! The gRPC front end (tonic): `Act` and the `RunEpisode` stream, over the same service.
+
+use std::pin::Pin;
+use std::sync::Arc;
+
+use proto::v1::agent_service_server::{AgentService, AgentServiceServer};
+use proto::v1::{episode_message, ActRequest, ActResponse, EpisodeMessage, Reason};
+use tokio::sync::mpsc;
+use tokio_stream::wrappers::ReceiverStream;
+use tokio_stream::{Stream, StreamExt};
+use tonic::{Request, Response, Status, Streaming};
+
+use crate::service::{Outcome, Service, ServiceError};
+
+pub struct Grpc {
+    pub svc: Arc<Service>,
+}
+
+fn status(e: ServiceError) -> Status {
+    match &e {
+        ServiceError::BadRequest(_) | ServiceError::InvalidObservation { .. } | ServiceError::UnknownModel(..) => Status::invalid_argument(e.to_string()),
+        ServiceError::UnknownEpisode(_) => Status::not_found(e.to_string()),
+        ServiceError::TooManyEpisodes(_) => Status::resource_exhausted(e.to_string()),
+        ServiceError::Agent(_) => Status::internal(e.to_string()),
+    }
+}
+
+fn response(out: Outcome) -> ActResponse {
+    let net = out.model.network().clone();
+    let r = &out.reason;
+    ActResponse {
+        action: Some(proto::action_to_proto(&out.action, &net)),
+        episode_id: out.episode_id.unwrap_or_default(),
+        reason: Some(Reason {
+            kind: r.kind.as_str().to_string(),
+            hazard: r.hazard,
+            max_rho: r.max_rho,
+            goal_active: r.goal_active,
+            new_goal: r.new_goal,
+            queue_len: r.queue_len as u32,
+            simulated_max_rho: r.simulated_max_rho,
+            note: r.note.clone().unwrap_or_default(),
+        }),
+        latency_us: out.latency_us,
+    }
+}
+
+async fn decide(svc: &Arc<Service>, model: Option<String>, episode: Option<String>, obs: proto::v1::Observation) -> Result<ActResponse, Status> {
+    let s = svc.clone();
+    let json = proto::observation_json_from_proto(&obs);
+    let out = tokio::task::spawn_blocking(move || s.act(model.as_deref(), episode.as_deref(), &json)).await.map_err(|e| Status::internal(e.to_string()))?;
+    match out {
+        Ok(o) => Ok(response(o)),
+        Err(e) => {
+            svc.metrics.errors.with_label_values(&["grpc"]).inc();
+            Err(status(e))
+        }
+    }
+}
+
+/// Deletes the stream's episode however the stream ends (client gone included).
+struct EpisodeGuard {
+    svc: Arc<Service>,
+    id: Option<String>,
+}
+
+impl Drop for EpisodeGuard {
+    fn drop(&mut self) {
+        if let Some(id) = self.id.take() {
+            self.svc.delete_episode(&id);
+        }
+    }
+}
+
+#[tonic::async_trait]
+impl AgentService for Grpc {
+    async fn act(&self, request: Request<ActRequest>) -> Result<Response<ActResponse>, Status> {
+        let t0 = std::time::Instant::now();
+        let req = request.into_inner();
+        let obs = req.observation.ok_or_else(|| Status::invalid_argument("field `observation`: missing"))?;
+        let r = decide(&self.svc, Some(req.model).filter(|m| !m.is_empty()), Some(req.episode_id).filter(|e| !e.is_empty()), obs).await;
+        let code = match &r {
+            Ok(_) => "0".to_string(),
+            Err(s) => (s.code() as i32).to_string(),
+        };
+        self.svc.metrics.requests.with_label_values(&["grpc Act", code.as_str()]).inc();
+        self.svc.metrics.request_seconds.with_label_values(&["grpc Act"]).observe(t0.elapsed().as_secs_f64());
+        r.map(Response::new)
+    }
+
+    type RunEpisodeStream = Pin<Box<dyn Stream<Item = Result<ActResponse, Status>> + Send + 'static>>;
+
+    async fn run_episode(&self, request: Request<Streaming<EpisodeMessage>>) -> Result<Response<Self::RunEpisodeStream>, Status> {
+        let mut inbound = request.into_inner();
+        let (tx, rx) = mpsc::channel::<Result<ActResponse, Status>>(4);
+        let svc = self.svc.clone();
+        tokio::spawn(async move {
+            let mut guard = EpisodeGuard { svc: svc.clone(), id: None };
+            while let Some(msg) = inbound.next().await {
+                let msg = match msg {
+                    Ok(m) => m,
+                    Err(_) => break, // client gone
+                };
+                let reply = match msg.kind {
+                    Some(episode_message::Kind::Start(start)) if guard.id.is_none() => match svc.create_episode(Some(start.model.as_str()).filter(|m| !m.is_empty())) {
+                        Ok(id) => {
+                            guard.id = Some(id);
+                            continue;
+                        }
+                        Err(e) => Err(status(e)),
+                    },
+                    Some(episode_message::Kind::Start(_)) => Err(Status::invalid_argument("the episode already started")),
+                    Some(episode_message::Kind::Observation(obs)) => {
+                        if guard.id.is_none() {
+                            match svc.create_episode(None) {
+                                Ok(id) => guard.id = Some(id),
+                                Err(e) => {
+                                    let _ = tx.send(Err(status(e))).await;
+                                    break;
+                                }
+                            }
+                        }
+                        let t0 = std::time::Instant::now();
+                        let r = decide(&svc, None, guard.id.clone(), obs).await;
+                        svc.metrics.request_seconds.with_label_values(&["grpc RunEpisode"]).observe(t0.elapsed().as_secs_f64());
+                        r
+                    }
+                    None => Err(Status::invalid_argument("empty message")),
+                };
+                let failed = reply.is_err();
+                if tx.send(reply).await.is_err() || failed {
+                    break; // receiver gone, or an error ends the stream
+                }
+            }
+        });
+        Ok(Response::new(Box::pin(ReceiverStream::new(rx))))
+    }
+}
+
+pub fn service(svc: Arc<Service>, max_message: usize) -> AgentServiceServer<Grpc> {
+    AgentServiceServer::new(Grpc { svc }).max_decoding_message_size(max_message)
+}

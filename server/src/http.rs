@@ -1,0 +1,175 @@
+//! The HTTP front end (axum): translation and validation only, decisions are the service's.
+
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use axum::body::Bytes;
+use axum::extract::{MatchedPath, Path, Request, State};
+use axum::http::{header, HeaderValue, StatusCode};
+use axum::middleware::{self, Next};
+use axum::response::{IntoResponse, Response};
+use axum::routing::{delete, get, post};
+use axum::{Json, Router};
+use serde_json::{json, Value};
+use tower::limit::GlobalConcurrencyLimitLayer;
+use tower::ServiceBuilder;
+use tower_http::limit::RequestBodyLimitLayer;
+use tower_http::request_id::{MakeRequestUuid, PropagateRequestIdLayer, SetRequestIdLayer};
+use tower_http::timeout::TimeoutLayer;
+use tower_http::trace::TraceLayer;
+
+use crate::service::{Service, ServiceError};
+
+/// Limits of the HTTP front end.
+#[derive(Debug, Clone, Copy)]
+pub struct HttpLimits {
+    pub request_timeout: Duration,
+    pub body_limit: usize,
+    pub concurrency: usize,
+}
+
+pub struct ApiError(pub StatusCode, pub String, pub &'static str);
+
+impl From<ServiceError> for ApiError {
+    fn from(e: ServiceError) -> Self {
+        let (status, kind) = match &e {
+            ServiceError::BadRequest(_) => (StatusCode::BAD_REQUEST, "bad_request"),
+            ServiceError::InvalidObservation { .. } => (StatusCode::UNPROCESSABLE_ENTITY, "invalid_observation"),
+            ServiceError::UnknownModel(..) => (StatusCode::UNPROCESSABLE_ENTITY, "unknown_model"),
+            ServiceError::UnknownEpisode(_) => (StatusCode::NOT_FOUND, "unknown_episode"),
+            ServiceError::TooManyEpisodes(_) => (StatusCode::TOO_MANY_REQUESTS, "too_many_episodes"),
+            ServiceError::Agent(_) => (StatusCode::INTERNAL_SERVER_ERROR, "agent_failure"),
+        };
+        ApiError(status, e.to_string(), kind)
+    }
+}
+
+impl IntoResponse for ApiError {
+    fn into_response(self) -> Response {
+        (self.0, Json(json!({ "error": self.1, "kind": self.2 }))).into_response()
+    }
+}
+
+fn parse_body(body: &Bytes) -> Result<Value, ApiError> {
+    if body.is_empty() {
+        return Ok(json!({}));
+    }
+    serde_json::from_slice(body).map_err(|e| ApiError(StatusCode::BAD_REQUEST, format!("malformed JSON: {e}"), "bad_request"))
+}
+
+fn opt_str<'a>(v: &'a Value, key: &str) -> Result<Option<&'a str>, ApiError> {
+    match v.get(key) {
+        None | Some(Value::Null) => Ok(None),
+        Some(Value::String(s)) => Ok(Some(s.as_str())),
+        Some(other) => Err(ApiError(StatusCode::BAD_REQUEST, format!("field `{key}` must be a string, found {other}"), "bad_request")),
+    }
+}
+
+async fn act(State(svc): State<Arc<Service>>, body: Bytes) -> Result<Json<Value>, ApiError> {
+    let req = parse_body(&body)?;
+    if !req.is_object() {
+        return Err(ApiError(StatusCode::BAD_REQUEST, "expected a JSON object {\"observation\": ..., \"episode_id\"?, \"model\"?}".into(), "bad_request"));
+    }
+    let obs = req.get("observation").cloned().ok_or_else(|| ApiError(StatusCode::UNPROCESSABLE_ENTITY, "field `observation`: missing".into(), "invalid_observation"))?;
+    let episode = opt_str(&req, "episode_id")?.map(str::to_string);
+    let model = opt_str(&req, "model")?.map(str::to_string);
+    let s = svc.clone();
+    let out = tokio::task::spawn_blocking(move || s.act(model.as_deref(), episode.as_deref(), &obs))
+        .await
+        .map_err(|e| ApiError(StatusCode::INTERNAL_SERVER_ERROR, format!("decision task failed: {e}"), "agent_failure"))??;
+    let net = out.model.network().clone();
+    Ok(Json(json!({
+        "action": out.action.to_grid2op_dict(&net),
+        "episode_id": out.episode_id,
+        "model": out.model.name,
+        "reason": out.reason,
+        "latency_us": out.latency_us,
+    })))
+}
+
+async fn create_episode(State(svc): State<Arc<Service>>, body: Bytes) -> Result<(StatusCode, Json<Value>), ApiError> {
+    let req = parse_body(&body)?;
+    let model = opt_str(&req, "model")?.map(str::to_string);
+    let s = svc.clone();
+    let id = tokio::task::spawn_blocking(move || s.create_episode(model.as_deref()))
+        .await
+        .map_err(|e| ApiError(StatusCode::INTERNAL_SERVER_ERROR, e.to_string(), "agent_failure"))??;
+    Ok((StatusCode::CREATED, Json(json!({ "episode_id": id, "ttl_s": svc.episode_ttl.as_secs() }))))
+}
+
+async fn delete_episode(State(svc): State<Arc<Service>>, Path(id): Path<String>) -> Result<StatusCode, ApiError> {
+    if svc.delete_episode(&id) {
+        Ok(StatusCode::NO_CONTENT)
+    } else {
+        Err(ServiceError::UnknownEpisode(id).into())
+    }
+}
+
+async fn healthz() -> &'static str {
+    "ok"
+}
+
+async fn readyz(State(svc): State<Arc<Service>>) -> (StatusCode, Json<Value>) {
+    let ready = !svc.models().is_empty();
+    let status = if ready { StatusCode::OK } else { StatusCode::SERVICE_UNAVAILABLE };
+    (status, Json(json!({ "ready": ready, "models": svc.models().iter().map(|m| m.name.clone()).collect::<Vec<_>>() })))
+}
+
+async fn metrics(State(svc): State<Arc<Service>>) -> Response {
+    let mut r = svc.metrics.render().into_response();
+    r.headers_mut().insert(header::CONTENT_TYPE, HeaderValue::from_static("text/plain; version=0.0.4"));
+    r
+}
+
+async fn models(State(svc): State<Arc<Service>>) -> Json<Value> {
+    Json(json!({ "models": svc.models().iter().map(|m| m.describe()).collect::<Vec<_>>() }))
+}
+
+async fn openapi() -> Json<Value> {
+    Json(crate::openapi::document())
+}
+
+async fn not_found() -> ApiError {
+    ApiError(StatusCode::NOT_FOUND, "no such route (see /openapi.json)".into(), "not_found")
+}
+
+/// Count requests and their latency by route and status.
+async fn observe(State(svc): State<Arc<Service>>, req: Request, next: Next) -> Response {
+    let route = req.extensions().get::<MatchedPath>().map(|p| p.as_str().to_string()).unwrap_or_else(|| "unmatched".into());
+    let t0 = Instant::now();
+    let resp = next.run(req).await;
+    let status = resp.status();
+    svc.metrics.requests.with_label_values(&[route.as_str(), status.as_str()]).inc();
+    svc.metrics.request_seconds.with_label_values(&[route.as_str()]).observe(t0.elapsed().as_secs_f64());
+    if status.is_client_error() || status.is_server_error() {
+        svc.metrics.errors.with_label_values(&[status.as_str()]).inc();
+    }
+    resp
+}
+
+pub fn router(svc: Arc<Service>, limits: HttpLimits) -> Router {
+    Router::new()
+        .route("/act", post(act))
+        .route("/episodes", post(create_episode))
+        .route("/episodes/{id}", delete(delete_episode))
+        .route("/healthz", get(healthz))
+        .route("/readyz", get(readyz))
+        .route("/metrics", get(metrics))
+        .route("/v1/models", get(models))
+        .route("/openapi.json", get(openapi))
+        .fallback(not_found)
+        .route_layer(middleware::from_fn_with_state(svc.clone(), observe))
+        .layer(
+            ServiceBuilder::new()
+                .layer(SetRequestIdLayer::x_request_id(MakeRequestUuid))
+                .layer(TraceLayer::new_for_http().make_span_with(|req: &Request| {
+                    let id = req.headers().get("x-request-id").and_then(|v| v.to_str().ok()).unwrap_or("-").to_string();
+                    tracing::info_span!("http", method = %req.method(), uri = %req.uri(), request_id = %id)
+                }))
+                .layer(PropagateRequestIdLayer::x_request_id())
+                .layer(RequestBodyLimitLayer::new(limits.body_limit))
+                .layer(TimeoutLayer::with_status_code(StatusCode::REQUEST_TIMEOUT, limits.request_timeout))
+                .layer(GlobalConcurrencyLimitLayer::new(limits.concurrency)),
+        )
+        .with_state(svc)
+}

@@ -1,0 +1,129 @@
+//! grid-agent serve --model models/l2rpn_wcci_2020 --agent smaac --http 127.0.0.1:8080 --grpc 127.0.0.1:50051
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Duration;
+
+use agent::AgentKind;
+use anyhow::Result;
+use clap::{Args, Parser, Subcommand};
+use server::{HttpLimits, ModelEntry, ServeConfig, Service};
+
+#[derive(Parser, Debug)]
+#[command(name = "grid-agent", version, about = "Operates a Grid2Op power grid with SMAAC over HTTP and gRPC")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Serve POST /act (HTTP) and AgentService (gRPC).
+    Serve(ServeArgs),
+}
+
+#[derive(Args, Debug)]
+struct ServeArgs {
+    /// Model folder(s); the first is the default model. Its model.json names the environment,
+    /// looked for in --data-dir.
+    #[arg(long = "model", env = "GRIDAGENT_MODEL", value_delimiter = ',', default_value = "models/l2rpn_wcci_2020")]
+    models: Vec<PathBuf>,
+    /// Environment folder(s) for agents without a model (greedy, reconnect, do-nothing).
+    #[arg(long = "env", env = "GRIDAGENT_ENV_DIRS", value_delimiter = ',')]
+    envs: Vec<PathBuf>,
+    #[arg(long, env = "GRIDAGENT_AGENT", default_value = "smaac")]
+    agent: String,
+    #[arg(long, env = "GRIDAGENT_DATA_DIR", default_value = "data")]
+    data_dir: PathBuf,
+    #[arg(long, env = "GRIDAGENT_HTTP", default_value = "127.0.0.1:8080")]
+    http: SocketAddr,
+    #[arg(long, env = "GRIDAGENT_GRPC", default_value = "127.0.0.1:50051")]
+    grpc: SocketAddr,
+    /// Idle episodes are dropped after this long.
+    #[arg(long, env = "GRIDAGENT_EPISODE_TTL", default_value = "10m", value_parser = humantime::parse_duration)]
+    episode_ttl: Duration,
+    /// Episodes held at most (POST /episodes answers 429 beyond).
+    #[arg(long, env = "GRIDAGENT_MAX_EPISODES", default_value_t = 256)]
+    max_episodes: usize,
+    #[arg(long, env = "GRIDAGENT_REQUEST_TIMEOUT", default_value = "10s", value_parser = humantime::parse_duration)]
+    request_timeout: Duration,
+    /// Largest request body (bytes).
+    #[arg(long, env = "GRIDAGENT_BODY_LIMIT", default_value_t = 4 << 20)]
+    body_limit: usize,
+    /// HTTP requests processed at once.
+    #[arg(long, env = "GRIDAGENT_CONCURRENCY", default_value_t = 64)]
+    concurrency: usize,
+    /// Grid2Op parameter override NAME=VALUE for the agents' lookahead (repeatable).
+    #[arg(long = "param")]
+    params: Vec<String>,
+}
+
+async fn shutdown_signal() {
+    let ctrl_c = async {
+        let _ = tokio::signal::ctrl_c().await;
+    };
+    #[cfg(unix)]
+    let term = async {
+        if let Ok(mut s) = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+            s.recv().await;
+        }
+    };
+    #[cfg(not(unix))]
+    let term = std::future::pending::<()>();
+    tokio::select! {
+        _ = ctrl_c => {},
+        _ = term => {},
+    }
+}
+
+async fn serve(args: ServeArgs) -> Result<()> {
+    let kind: AgentKind = args.agent.parse()?;
+    let mut entries = Vec::new();
+    if kind.needs_model() || args.envs.is_empty() {
+        for m in &args.models {
+            let entry = ModelEntry::load(kind, Some(m), None, &args.data_dir, &args.params)?;
+            tracing::info!(model = %entry.name, agent = %kind, dir = %m.display(), "model loaded");
+            entries.push(entry);
+        }
+    } else {
+        for e in &args.envs {
+            let entry = ModelEntry::load(kind, None, Some(e), &args.data_dir, &args.params)?;
+            tracing::info!(model = %entry.name, agent = %kind, env = %e.display(), "environment loaded");
+            entries.push(entry);
+        }
+    }
+    let service = Arc::new(Service::new(entries, args.max_episodes, args.episode_ttl));
+    let cfg = ServeConfig {
+        http: args.http,
+        grpc: args.grpc,
+        limits: HttpLimits { request_timeout: args.request_timeout, body_limit: args.body_limit, concurrency: args.concurrency },
+        grpc_max_message: args.body_limit,
+    };
+    let running = server::start(service, cfg).await?;
+    tracing::info!(http = %running.http_addr, grpc = %running.grpc_addr, "grid-agent serving");
+    println!("grid-agent: HTTP on http://{}, gRPC on http://{}", running.http_addr, running.grpc_addr);
+    let stop = running.stopper();
+    tokio::spawn(async move {
+        shutdown_signal().await;
+        tracing::info!("shutting down: open requests and streams finish first");
+        let _ = stop.send(true);
+    });
+    running.wait().await
+}
+
+fn main() {
+    tracing_subscriber::fmt().with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into())).with_target(false).init();
+    let cli = Cli::parse();
+    let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build().expect("tokio runtime");
+    let r = rt.block_on(async {
+        match cli.command {
+            Command::Serve(a) => serve(a).await,
+        }
+    });
+    if let Err(e) = r {
+        let chain: Vec<String> = e.chain().map(|c| c.to_string()).collect();
+        eprintln!("error: {}", chain.join(": "));
+        std::process::exit(2);
+    }
+}

@@ -1,0 +1,43 @@
+//! Prometheus metrics: requests, latency, active episodes, actions by kind, errors.
+
+use prometheus::{Encoder, Histogram, HistogramOpts, HistogramVec, IntCounterVec, IntGauge, Opts, Registry, TextEncoder};
+
+pub struct Metrics {
+    registry: Registry,
+    pub requests: IntCounterVec,
+    pub request_seconds: HistogramVec,
+    pub decision_seconds: Histogram,
+    pub active_episodes: IntGauge,
+    pub actions: IntCounterVec,
+    pub errors: IntCounterVec,
+}
+
+impl Default for Metrics {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Metrics {
+    pub fn new() -> Metrics {
+        let registry = Registry::new();
+        let buckets = vec![0.0001, 0.00025, 0.0005, 0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 1.0];
+        let requests = IntCounterVec::new(Opts::new("gridagent_requests_total", "Requests by route and status"), &["route", "status"]).unwrap();
+        let request_seconds = HistogramVec::new(HistogramOpts::new("gridagent_request_duration_seconds", "Request latency by route").buckets(buckets.clone()), &["route"]).unwrap();
+        let decision_seconds = Histogram::with_opts(HistogramOpts::new("gridagent_decision_duration_seconds", "Time of one agent decision").buckets(buckets)).unwrap();
+        let active_episodes = IntGauge::new("gridagent_active_episodes", "Episodes held by the server").unwrap();
+        let actions = IntCounterVec::new(Opts::new("gridagent_actions_total", "Decisions by kind"), &["kind"]).unwrap();
+        let errors = IntCounterVec::new(Opts::new("gridagent_errors_total", "Errors by kind"), &["kind"]).unwrap();
+        for c in [Box::new(requests.clone()) as Box<dyn prometheus::core::Collector>, Box::new(request_seconds.clone()), Box::new(decision_seconds.clone()), Box::new(active_episodes.clone()), Box::new(actions.clone()), Box::new(errors.clone())] {
+            registry.register(c).unwrap();
+        }
+        Metrics { registry, requests, request_seconds, decision_seconds, active_episodes, actions, errors }
+    }
+
+    /// The text exposition format.
+    pub fn render(&self) -> String {
+        let mut buf = Vec::new();
+        TextEncoder::new().encode(&self.registry.gather(), &mut buf).unwrap_or_default();
+        String::from_utf8(buf).unwrap_or_default()
+    }
+}

@@ -1,0 +1,53 @@
+//! `GET /openapi.json`.
+
+use serde_json::{json, Value};
+
+pub fn document() -> Value {
+    let error = json!({"type": "object", "properties": {"error": {"type": "string"}, "kind": {"type": "string"}}, "required": ["error"]});
+    let err = |d: &str| json!({"description": d, "content": {"application/json": {"schema": {"$ref": "#/components/schemas/Error"}}}});
+    json!({
+        "openapi": "3.0.3",
+        "info": {"title": "grid-agent", "version": env!("CARGO_PKG_VERSION"),
+                 "description": "Operates a Grid2Op power grid with SMAAC (or a baseline): one observation in, one topology action out."},
+        "paths": {
+            "/act": {"post": {
+                "summary": "Decide on an observation",
+                "description": "Without episode_id the call is stateless: the agent's history is this observation repeated and no goal is pending. With one, the server keeps that episode's history and pending goal.",
+                "requestBody": {"required": true, "content": {"application/json": {"schema": {"$ref": "#/components/schemas/ActRequest"}}}},
+                "responses": {
+                    "200": {"description": "the action", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/ActResponse"}}}},
+                    "400": err("malformed JSON"),
+                    "404": err("unknown episode"),
+                    "422": err("observation that does not fit the model's grid, non-finite values, bad topology, unknown model"),
+                    "500": err("agent failure")
+                }}},
+            "/episodes": {"post": {
+                "summary": "Start an episode",
+                "requestBody": {"required": false, "content": {"application/json": {"schema": {"type": "object", "properties": {"model": {"type": "string"}}}}}},
+                "responses": {"201": {"description": "created", "content": {"application/json": {"schema": {"type": "object", "properties": {"episode_id": {"type": "string"}, "ttl_s": {"type": "integer"}}}}}},
+                              "422": err("unknown model"), "429": err("too many episodes held")}}},
+            "/episodes/{id}": {"delete": {"summary": "End an episode", "parameters": [{"name": "id", "in": "path", "required": true, "schema": {"type": "string"}}],
+                                          "responses": {"204": {"description": "deleted"}, "404": err("unknown episode")}}},
+            "/healthz": {"get": {"summary": "Liveness", "responses": {"200": {"description": "ok"}}}},
+            "/readyz": {"get": {"summary": "Readiness (models loaded)", "responses": {"200": {"description": "ready"}, "503": {"description": "not ready"}}}},
+            "/metrics": {"get": {"summary": "Prometheus metrics", "responses": {"200": {"description": "text exposition format"}}}},
+            "/v1/models": {"get": {"summary": "Loaded models", "responses": {"200": {"description": "the models"}}}},
+            "/openapi.json": {"get": {"summary": "This document", "responses": {"200": {"description": "OpenAPI 3"}}}}
+        },
+        "components": {"schemas": {
+            "Error": error,
+            "ActRequest": {"type": "object", "required": ["observation"], "properties": {
+                "observation": {"type": "object", "description": "Grid2Op's obs.to_json()"},
+                "episode_id": {"type": "string"},
+                "model": {"type": "string", "description": "model name (its environment); default: the first loaded"}}},
+            "ActResponse": {"type": "object", "properties": {
+                "action": {"type": "object", "description": "Grid2Op action dict, as act.as_serializable_dict() writes it ({} = do nothing)"},
+                "episode_id": {"type": "string", "nullable": true},
+                "model": {"type": "string"},
+                "reason": {"type": "object", "properties": {"kind": {"type": "string", "enum": ["do_nothing", "reconnect", "goal_step", "greedy", "fallback"]},
+                    "hazard": {"type": "boolean"}, "max_rho": {"type": "number"}, "goal_active": {"type": "boolean"}, "new_goal": {"type": "boolean"},
+                    "queue_len": {"type": "integer"}, "simulated_max_rho": {"type": "number", "nullable": true}, "note": {"type": "string", "nullable": true}}},
+                "latency_us": {"type": "integer"}}}
+        }}
+    })
+}

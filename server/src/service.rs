@@ -1,0 +1,221 @@
+//! The decision service shared by the HTTP and gRPC front ends: loaded models, the episode
+//! registry (per-episode agent state), and one `act`.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use agent::{make_agent, Agent, AgentKind, GridContext, LoadedModel, Reason};
+use grid::{Action, EnvSpec, Network, ObsSchema, Observation};
+use serde_json::Value;
+
+use crate::metrics::Metrics;
+
+/// What a request can get wrong, or the server cannot do. Maps to HTTP statuses and gRPC codes.
+#[derive(Debug, thiserror::Error)]
+pub enum ServiceError {
+    /// 400: not JSON, or not the expected shape.
+    #[error("{0}")]
+    BadRequest(String),
+    /// 422: an observation that does not fit the model's grid, naming the field.
+    #[error("observation field `{field}`: {msg}")]
+    InvalidObservation { field: String, msg: String },
+    /// 422: unknown model name.
+    #[error("field `model`: unknown model `{0}` (loaded: {1})")]
+    UnknownModel(String, String),
+    /// 404
+    #[error("unknown episode `{0}` (expired or deleted?)")]
+    UnknownEpisode(String),
+    /// 429
+    #[error("too many episodes held ({0}): delete finished episodes or wait for idle ones to expire")]
+    TooManyEpisodes(usize),
+    /// 500
+    #[error("agent failure: {0}")]
+    Agent(String),
+}
+
+/// One servable model: the agent kind, its grid and rules, and its policy if it has one.
+pub struct ModelEntry {
+    pub name: String,
+    pub kind: AgentKind,
+    pub ctx: GridContext,
+    pub schema: ObsSchema,
+    pub env_dir: PathBuf,
+    pub model: Option<Arc<LoadedModel>>,
+    /// Agents for stateless calls, reused (reset before each call).
+    pool: Mutex<Vec<Box<dyn Agent>>>,
+}
+
+impl ModelEntry {
+    /// Load a model folder (its `model.json` names the environment, looked for in `data_dir`),
+    /// or, for agents without a model, an environment folder.
+    pub fn load(kind: AgentKind, model_dir: Option<&Path>, env_dir: Option<&Path>, data_dir: &Path, params: &[String]) -> anyhow::Result<ModelEntry> {
+        let env_dir = match (env_dir, model_dir) {
+            (Some(e), _) => e.to_path_buf(),
+            (None, Some(m)) => {
+                let path = m.join("model.json");
+                let text = std::fs::read_to_string(&path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+                let v: Value = serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+                let name = v["grid"]["env_name"].as_str().ok_or_else(|| anyhow::anyhow!("{}: no grid.env_name", path.display()))?;
+                data_dir.join(name)
+            }
+            (None, None) => anyhow::bail!("a model folder or an environment folder is needed"),
+        };
+        let mut spec = EnvSpec::from_dir(&env_dir)?;
+        spec.params.apply_overrides(params).map_err(|e| anyhow::anyhow!("--param {e}"))?;
+        let ctx = GridContext::of(&spec);
+        let model = match model_dir {
+            Some(m) => Some(Arc::new(LoadedModel::load(m, &spec.network)?)),
+            None if kind.needs_model() => anyhow::bail!("agent {kind} needs --model"),
+            None => None,
+        };
+        // fail at start-up, not at the first request
+        make_agent(kind, &ctx, model.as_deref())?;
+        Ok(ModelEntry { name: spec.network.name.clone(), kind, schema: spec.obs_schema, env_dir, ctx, model, pool: Mutex::new(Vec::new()) })
+    }
+
+    pub fn network(&self) -> &Arc<Network> {
+        &self.ctx.network
+    }
+
+    fn new_agent(&self) -> Result<Box<dyn Agent>, ServiceError> {
+        make_agent(self.kind, &self.ctx, self.model.as_deref()).map_err(|e| ServiceError::Agent(e.to_string()))
+    }
+
+    pub fn describe(&self) -> Value {
+        let net = self.network();
+        serde_json::json!({
+            "name": self.name,
+            "agent": self.kind.as_str(),
+            "env": self.env_dir.display().to_string(),
+            "dim_topo": net.dim_topo(),
+            "n_line": net.n_line(),
+            "n_sub": net.n_sub(),
+            "fingerprint": net.fingerprint(),
+            "goal_dim": self.model.as_ref().map(|m| m.meta.goal.dim),
+            "provenance": self.model.as_ref().map(|m| serde_json::to_value(&m.meta.provenance).unwrap_or(Value::Null)),
+        })
+    }
+}
+
+struct EpisodeSlot {
+    model: Arc<ModelEntry>,
+    agent: Mutex<Box<dyn Agent>>,
+    last_used: Mutex<Instant>,
+}
+
+/// A decision as the front ends return it.
+pub struct Outcome {
+    pub action: Action,
+    pub reason: Reason,
+    pub episode_id: Option<String>,
+    pub model: Arc<ModelEntry>,
+    pub latency_us: u64,
+}
+
+pub struct Service {
+    models: Vec<Arc<ModelEntry>>,
+    episodes: Mutex<HashMap<String, Arc<EpisodeSlot>>>,
+    pub max_episodes: usize,
+    pub episode_ttl: Duration,
+    pub metrics: Metrics,
+}
+
+impl Service {
+    pub fn new(models: Vec<ModelEntry>, max_episodes: usize, episode_ttl: Duration) -> Service {
+        Service { models: models.into_iter().map(Arc::new).collect(), episodes: Mutex::new(HashMap::new()), max_episodes, episode_ttl, metrics: Metrics::new() }
+    }
+
+    pub fn models(&self) -> &[Arc<ModelEntry>] {
+        &self.models
+    }
+
+    /// The model named, or the first one loaded.
+    pub fn model(&self, name: Option<&str>) -> Result<Arc<ModelEntry>, ServiceError> {
+        match name.filter(|n| !n.is_empty()) {
+            None => self.models.first().cloned().ok_or_else(|| ServiceError::UnknownModel(String::new(), String::new())),
+            Some(n) => self.models.iter().find(|m| m.name == n).cloned().ok_or_else(|| ServiceError::UnknownModel(n.to_string(), self.models.iter().map(|m| m.name.as_str()).collect::<Vec<_>>().join(", "))),
+        }
+    }
+
+    pub fn active_episodes(&self) -> usize {
+        self.episodes.lock().unwrap().len()
+    }
+
+    pub fn create_episode(&self, model: Option<&str>) -> Result<String, ServiceError> {
+        let m = self.model(model)?;
+        let agent = m.new_agent()?;
+        let mut eps = self.episodes.lock().unwrap();
+        if eps.len() >= self.max_episodes {
+            return Err(ServiceError::TooManyEpisodes(self.max_episodes));
+        }
+        let id = uuid::Uuid::new_v4().to_string();
+        eps.insert(id.clone(), Arc::new(EpisodeSlot { model: m, agent: Mutex::new(agent), last_used: Mutex::new(Instant::now()) }));
+        self.metrics.active_episodes.set(eps.len() as i64);
+        Ok(id)
+    }
+
+    pub fn delete_episode(&self, id: &str) -> bool {
+        let mut eps = self.episodes.lock().unwrap();
+        let found = eps.remove(id).is_some();
+        self.metrics.active_episodes.set(eps.len() as i64);
+        found
+    }
+
+    /// Drop the episodes idle for longer than the TTL; returns how many.
+    pub fn expire_idle(&self) -> usize {
+        let mut eps = self.episodes.lock().unwrap();
+        let before = eps.len();
+        let ttl = self.episode_ttl;
+        eps.retain(|_, s| s.last_used.lock().unwrap().elapsed() < ttl);
+        self.metrics.active_episodes.set(eps.len() as i64);
+        before - eps.len()
+    }
+
+    /// Parse and check a Grid2Op observation JSON against a model's grid.
+    pub fn parse_observation(model: &ModelEntry, v: &Value) -> Result<Observation, ServiceError> {
+        Observation::from_grid2op_json(model.network(), v).map_err(|e| ServiceError::InvalidObservation { field: e.field, msg: e.msg })
+    }
+
+    /// Decide on `obs_json` for `episode` (or statelessly), with `model` (or the episode's, or
+    /// the default). CPU-bound: call from a blocking thread.
+    pub fn act(&self, model: Option<&str>, episode: Option<&str>, obs_json: &Value) -> Result<Outcome, ServiceError> {
+        let t0 = Instant::now();
+        let slot = match episode.filter(|e| !e.is_empty()) {
+            Some(id) => Some(self.episodes.lock().unwrap().get(id).cloned().ok_or_else(|| ServiceError::UnknownEpisode(id.to_string()))?),
+            None => None,
+        };
+        let entry = match (&slot, model.filter(|m| !m.is_empty())) {
+            (Some(s), None) => s.model.clone(),
+            (Some(s), Some(m)) if s.model.name == m => s.model.clone(),
+            (Some(s), Some(m)) => {
+                return Err(ServiceError::BadRequest(format!("episode `{}` plays model `{}`, not `{m}`", episode.unwrap_or(""), s.model.name)));
+            }
+            (None, m) => self.model(m)?,
+        };
+        let obs = Self::parse_observation(&entry, obs_json)?;
+        let decision = match &slot {
+            Some(s) => {
+                *s.last_used.lock().unwrap() = Instant::now();
+                let mut agent = s.agent.lock().unwrap();
+                agent.act(&obs)
+            }
+            None => {
+                let mut agent = match entry.pool.lock().unwrap().pop() {
+                    Some(a) => a,
+                    None => entry.new_agent()?,
+                };
+                agent.reset();
+                let d = agent.act(&obs);
+                entry.pool.lock().unwrap().push(agent);
+                d
+            }
+        }
+        .map_err(|e| ServiceError::Agent(e.to_string()))?;
+        let latency_us = t0.elapsed().as_micros() as u64;
+        self.metrics.decision_seconds.observe(t0.elapsed().as_secs_f64());
+        self.metrics.actions.with_label_values(&[decision.reason.kind.as_str()]).inc();
+        Ok(Outcome { action: decision.action, reason: decision.reason, episode_id: episode.map(str::to_string), model: entry, latency_us })
+    }
+}
