@@ -1,1 +1,70 @@
-//! End-to-end tests live in tests/*.rs.
+//! Helpers of the end-to-end tests (tests/tests/*.rs): a real grid-agent on loopback.
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Duration;
+
+use agent::AgentKind;
+use server::{HttpLimits, ModelEntry, RunningServer, ServeConfig, Service};
+
+pub fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
+}
+
+pub fn data(name: &str) -> PathBuf {
+    root().join("data").join(name)
+}
+
+/// The test policy with the real ONNX contract (agent/tests/fixtures).
+pub fn test_model(name: &str) -> PathBuf {
+    root().join("agent/tests/fixtures").join(format!("test_policy_{name}"))
+}
+
+pub struct Options {
+    pub kind: AgentKind,
+    pub models: Vec<&'static str>,
+    pub max_episodes: usize,
+    pub ttl: Duration,
+    pub body_limit: usize,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options { kind: AgentKind::Smaac, models: vec!["rte_case5_example"], max_episodes: 128, ttl: Duration::from_secs(600), body_limit: 4 << 20 }
+    }
+}
+
+/// Start a server on free loopback ports.
+pub async fn start(opts: Options) -> RunningServer {
+    let entries: Vec<ModelEntry> = opts
+        .models
+        .iter()
+        .map(|m| {
+            if opts.kind.needs_model() {
+                ModelEntry::load(opts.kind, Some(&test_model(m)), Some(&data(m)), &root().join("data"), &[]).unwrap()
+            } else {
+                ModelEntry::load(opts.kind, None, Some(&data(m)), &root().join("data"), &[]).unwrap()
+            }
+        })
+        .collect();
+    let svc = Arc::new(Service::new(entries, opts.max_episodes, opts.ttl));
+    let any: SocketAddr = "127.0.0.1:0".parse().unwrap();
+    let cfg = ServeConfig { http: any, grpc: any, limits: HttpLimits { request_timeout: Duration::from_secs(30), body_limit: opts.body_limit, concurrency: 128 }, grpc_max_message: 4 << 20 };
+    server::start(svc, cfg).await.unwrap()
+}
+
+/// The observations of a do-nothing episode (Grid2Op JSON), to replay to agents.
+pub fn observations(env: &str, scenario: usize, steps: usize) -> Vec<grid::Observation> {
+    let spec = Arc::new(grid::EnvSpec::from_dir(data(env)).unwrap());
+    let mut e = grid::Env::new(spec);
+    let mut out = vec![e.reset(&grid::ResetOptions { scenario: grid::Scenario::Index(scenario), ..Default::default() }).unwrap().clone()];
+    for _ in 0..steps {
+        let r = e.step(&grid::Action::do_nothing());
+        if r.done {
+            break;
+        }
+        out.push(r.obs);
+    }
+    out
+}

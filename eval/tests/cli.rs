@@ -1,0 +1,149 @@
+//! The grid-eval binary: report schema, traces and plot, determinism whatever --jobs,
+//! in-process = HTTP = gRPC, and one-line errors with exit code 2.
+
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::Arc;
+use std::time::Duration;
+
+use agent::AgentKind;
+use serde_json::Value;
+use server::{HttpLimits, ModelEntry, ServeConfig, Service};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("grid-eval-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn grid_eval(args: &[&str], cache: &Path) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_grid-eval")).args(args).arg("--quiet").env("GRIDAGENT_CACHE", cache).current_dir(root()).output().unwrap()
+}
+
+fn report(path: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+const MODEL: &str = "agent/tests/fixtures/test_policy_rte_case5_example";
+
+#[test]
+fn report_traces_plot_and_determinism() {
+    let d = tmp("schema");
+    let cache = d.join("cache");
+    let r1 = d.join("r1.json");
+    let out = grid_eval(&["--env", "data/rte_case5_example", "--agent", "greedy", "--episodes", "4", "--max-steps", "300", "--jobs", "1", "--report", r1.to_str().unwrap(), "--trace-dir", d.join("traces").to_str().unwrap(), "--plot", d.join("plot.png").to_str().unwrap()], &cache);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("mean score"), "{stdout}");
+    let v = report(&r1);
+    for k in ["env", "agent", "mean_score", "episodes"] {
+        assert!(v.get(k).is_some(), "report lacks {k}");
+    }
+    assert_eq!(v["env"], "rte_case5_example");
+    assert_eq!(v["agent"], "greedy");
+    let eps = v["episodes"].as_array().unwrap();
+    assert_eq!(eps.len(), 4);
+    for e in eps {
+        for k in ["scenario", "seed", "steps_played", "max_steps", "game_over", "score", "n_actions", "n_illegal", "max_rho", "env_step_s", "agent_s"] {
+            assert!(e.get(k).is_some(), "episode lacks {k}: {e}");
+        }
+        assert_eq!(e["n_illegal"], 0);
+        assert!(e["score"].as_f64().unwrap() >= -100.0 && e["score"].as_f64().unwrap() <= 100.0);
+    }
+    let traces: Vec<_> = std::fs::read_dir(d.join("traces")).unwrap().flatten().collect();
+    assert_eq!(traces.len(), 4);
+    let text = std::fs::read_to_string(traces[0].path()).unwrap();
+    let first: Value = serde_json::from_str(text.lines().next().unwrap()).unwrap();
+    for k in ["step", "action", "rho", "line_status", "topo_vect", "reward", "done", "info"] {
+        assert!(first.get(k).is_some(), "trace line lacks {k}");
+    }
+    let png = std::fs::read(d.join("plot.png")).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+    // the same with 3 jobs: the same results
+    let r3 = d.join("r3.json");
+    let out = grid_eval(&["--env", "data/rte_case5_example", "--agent", "greedy", "--episodes", "4", "--max-steps", "300", "--jobs", "3", "--report", r3.to_str().unwrap()], &cache);
+    assert!(out.status.success());
+    let v3 = report(&r3);
+    for (a, b) in eps.iter().zip(v3["episodes"].as_array().unwrap()) {
+        for k in ["scenario", "seed", "steps_played", "game_over", "score", "n_actions", "max_rho"] {
+            assert_eq!(a[k], b[k], "{k} differs with --jobs 3");
+        }
+    }
+    // compare: several agents in one report
+    let rc = d.join("rc.json");
+    let out = grid_eval(&["compare", "--agents", "do-nothing,reconnect", "--env", "data/rte_case5_example", "--episodes", "2", "--max-steps", "200", "--report", rc.to_str().unwrap()], &cache);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let vc = report(&rc);
+    assert_eq!(vc["agents"].as_array().unwrap().len(), 2);
+    assert_eq!(vc["agents"][1]["agent"], "reconnect");
+}
+
+#[test]
+fn in_process_http_and_grpc_agree() {
+    let rt = tokio::runtime::Runtime::new().unwrap();
+    let entry = ModelEntry::load(AgentKind::Smaac, Some(&root().join(MODEL)), Some(&root().join("data/rte_case5_example")), &root().join("data"), &[]).unwrap();
+    let svc = Arc::new(Service::new(vec![entry], 64, Duration::from_secs(600)));
+    let any: SocketAddr = "127.0.0.1:0".parse().unwrap();
+    let cfg = ServeConfig { http: any, grpc: any, limits: HttpLimits { request_timeout: Duration::from_secs(30), body_limit: 4 << 20, concurrency: 16 }, grpc_max_message: 4 << 20 };
+    let srv = rt.block_on(server::start(svc, cfg)).unwrap();
+    let d = tmp("remote");
+    let cache = d.join("cache");
+    let common = ["--env", "data/rte_case5_example", "--agent", "smaac", "--model", MODEL, "--episodes", "3", "--max-steps", "200", "--jobs", "2"];
+    let http = format!("http://{}", srv.http_addr);
+    let grpc = format!("http://{}", srv.grpc_addr);
+    let mut reports = Vec::new();
+    for (label, extra) in [("in", vec![]), ("http", vec!["--server", http.as_str()]), ("grpc", vec!["--grpc", grpc.as_str()])] {
+        let path = d.join(format!("{label}.json"));
+        let traces = d.join(format!("traces-{label}"));
+        let mut args: Vec<&str> = common.to_vec();
+        args.extend(extra);
+        let (p, t) = (path.to_str().unwrap().to_string(), traces.to_str().unwrap().to_string());
+        args.extend(["--report", p.as_str(), "--trace-dir", t.as_str()]);
+        let out = grid_eval(&args, &cache);
+        assert!(out.status.success(), "{label}: {}", String::from_utf8_lossy(&out.stderr));
+        reports.push((label, report(&path), traces));
+    }
+    let (_, base, base_traces) = &reports[0];
+    for (label, r, traces) in &reports[1..] {
+        for (a, b) in base["episodes"].as_array().unwrap().iter().zip(r["episodes"].as_array().unwrap()) {
+            for k in ["scenario", "steps_played", "game_over", "score", "n_actions", "n_illegal", "max_rho"] {
+                assert_eq!(a[k], b[k], "{label}: {k}");
+            }
+        }
+        for f in std::fs::read_dir(base_traces).unwrap().flatten() {
+            let mine = std::fs::read_to_string(f.path()).unwrap();
+            let theirs = std::fs::read_to_string(traces.join(f.file_name())).unwrap();
+            let actions = |s: &str| s.lines().map(|l| serde_json::from_str::<Value>(l).unwrap()["action"].clone()).collect::<Vec<_>>();
+            assert_eq!(actions(&mine), actions(&theirs), "{label}: actions of {:?}", f.file_name());
+        }
+    }
+    rt.block_on(srv.shutdown()).unwrap();
+}
+
+#[test]
+fn bad_arguments_end_with_one_line_and_exit_code_2() {
+    let d = tmp("errors");
+    let cache = d.join("cache");
+    for (args, needle) in [
+        (vec!["--env", "data/nope"], "data/nope"),
+        (vec!["--env", "data/l2rpn_case14_sandbox", "--model", MODEL], "made for grid rte_case5_example"),
+        (vec!["--env", "data/rte_case5_example", "--agent", "greedy", "--scenarios", "99"], "unknown scenario `99`"),
+        (vec!["--env", "data/rte_case5_example", "--agent", "greedy", "--server", "http://127.0.0.1:9"], "unreachable"),
+        (vec!["--env", "data/rte_case5_example", "--agent", "greedy", "--grpc", "http://127.0.0.1:9"], "unreachable"),
+        (vec!["--env", "data/rte_case5_example", "--agent", "wizard"], "unknown agent"),
+        (vec!["--env", "data/rte_case5_example", "--agent", "greedy", "--param", "NOPE=1"], "unknown parameter"),
+    ] {
+        let out = grid_eval(&args, &cache);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+        let err = String::from_utf8_lossy(&out.stderr);
+        let lines: Vec<&str> = err.lines().filter(|l| !l.trim().is_empty()).collect();
+        assert_eq!(lines.len(), 1, "{args:?}: {err}");
+        assert!(lines[0].starts_with("error: ") && lines[0].contains(needle), "{args:?}: {err}");
+    }
+}

@@ -1,0 +1,76 @@
+//! The real `grid-agent` binary: SIGTERM stops it gracefully, letting an open gRPC stream
+//! finish; bad start-up arguments end with a one-line error and exit code 2.
+
+use std::io::{BufRead, BufReader};
+use std::path::PathBuf;
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+use proto::v1::agent_service_client::AgentServiceClient;
+use proto::v1::{episode_message, EpisodeMessage};
+use tokio::sync::mpsc;
+use tokio_stream::wrappers::ReceiverStream;
+use tokio_stream::StreamExt;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn sigterm_lets_open_streams_finish() {
+    let model = root().join("agent/tests/fixtures/test_policy_rte_case5_example");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_grid-agent"))
+        .args(["serve", "--model", model.to_str().unwrap(), "--data-dir", root().join("data").to_str().unwrap(), "--http", "127.0.0.1:0", "--grpc", "127.0.0.1:0"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
+    // "grid-agent: HTTP on http://A, gRPC on http://B"
+    let grpc = line.trim().rsplit("gRPC on ").next().unwrap().to_string();
+    let spec = grid::EnvSpec::from_dir(root().join("data/rte_case5_example")).unwrap();
+    let mut env = grid::Env::new(std::sync::Arc::new(spec));
+    let obs = env.reset(&grid::ResetOptions::default()).unwrap().clone();
+
+    let mut client = AgentServiceClient::connect(grpc).await.unwrap();
+    let (tx, rx) = mpsc::channel(4);
+    let mut answers = client.run_episode(ReceiverStream::new(rx)).await.unwrap().into_inner();
+    let msg = || EpisodeMessage { kind: Some(episode_message::Kind::Observation(proto::observation_to_proto(&obs))) };
+    tx.send(msg()).await.unwrap();
+    answers.next().await.unwrap().unwrap();
+
+    assert!(Command::new("kill").args(["-TERM", &child.id().to_string()]).status().unwrap().success());
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    // still answering the open stream
+    tx.send(msg()).await.unwrap();
+    answers.next().await.unwrap().expect("the open stream is served during shutdown");
+    assert!(child.try_wait().unwrap().is_none(), "the server waits for the open stream");
+    drop(tx);
+    assert!(answers.next().await.is_none());
+    let mut status = None;
+    for _ in 0..100 {
+        if let Some(s) = child.try_wait().unwrap() {
+            status = Some(s);
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    let status = status.expect("the server exits once the stream is done");
+    assert!(status.success(), "{status:?}");
+}
+
+#[test]
+fn bad_arguments_give_one_line_and_exit_code_2() {
+    for (args, needle) in [
+        (vec!["serve", "--model", "/nonexistent/model"], "/nonexistent/model"),
+        (vec!["serve", "--agent", "genius"], "unknown agent"),
+        (vec!["serve", "--agent", "greedy", "--env", "/nonexistent/env"], "/nonexistent/env"),
+    ] {
+        let out = Command::new(env!("CARGO_BIN_EXE_grid-agent")).args(&args).current_dir(root()).output().unwrap();
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        let last = err.lines().last().unwrap_or("");
+        assert!(last.starts_with("error: ") && last.contains(needle), "{args:?}: {err}");
+    }
+}

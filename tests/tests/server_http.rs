@@ -1,0 +1,128 @@
+//! Every HTTP route and error, against a real server on loopback (reqwest).
+
+use std::time::Duration;
+
+use gridagent_e2e::*;
+use serde_json::{json, Value};
+
+fn obs_json(env: &str) -> Value {
+    let net = grid::Network::from_env_dir(data(env)).unwrap();
+    let spec = grid::EnvSpec::from_dir(data(env)).unwrap();
+    observations(env, 0, 0)[0].to_grid2op_json(&net, spec.obs_schema)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn routes_and_errors() {
+    let srv = start(Options { models: vec!["rte_case5_example", "l2rpn_case14_sandbox"], max_episodes: 3, ..Options::default() }).await;
+    let base = format!("http://{}", srv.http_addr);
+    let c = reqwest::Client::new();
+    assert_eq!(c.get(format!("{base}/healthz")).send().await.unwrap().text().await.unwrap(), "ok");
+    let ready: Value = c.get(format!("{base}/readyz")).send().await.unwrap().json().await.unwrap();
+    assert_eq!(ready["ready"], true);
+    let models: Value = c.get(format!("{base}/v1/models")).send().await.unwrap().json().await.unwrap();
+    assert_eq!(models["models"].as_array().unwrap().len(), 2);
+    assert_eq!(models["models"][0]["name"], "rte_case5_example");
+    let api: Value = c.get(format!("{base}/openapi.json")).send().await.unwrap().json().await.unwrap();
+    assert!(api["paths"]["/act"]["post"].is_object());
+
+    // stateless decision on the default model
+    let obs = obs_json("rte_case5_example");
+    let r = c.post(format!("{base}/act")).json(&json!({ "observation": obs })).send().await.unwrap();
+    assert_eq!(r.status(), 200);
+    let v: Value = r.json().await.unwrap();
+    assert!(v["action"].is_object());
+    assert!(v["reason"]["kind"].is_string());
+    assert!(v["latency_us"].as_u64().is_some());
+    assert_eq!(v["episode_id"], Value::Null);
+    // the other model by name
+    let obs14 = obs_json("l2rpn_case14_sandbox");
+    let r = c.post(format!("{base}/act")).json(&json!({ "observation": obs14, "model": "l2rpn_case14_sandbox" })).send().await.unwrap();
+    assert_eq!(r.status(), 200);
+
+    // errors: malformed JSON 400, not an object 400
+    let r = c.post(format!("{base}/act")).body("{not json").send().await.unwrap();
+    assert_eq!(r.status(), 400);
+    let e: Value = r.json().await.unwrap();
+    assert!(e["error"].as_str().unwrap().contains("malformed JSON"));
+    assert_eq!(c.post(format!("{base}/act")).body("[1, 2]").send().await.unwrap().status(), 400);
+    // an observation of another grid: 422 naming the field
+    let r = c.post(format!("{base}/act")).json(&json!({ "observation": obs14 })).send().await.unwrap();
+    assert_eq!(r.status(), 422);
+    let e: Value = r.json().await.unwrap();
+    assert!(e["error"].as_str().unwrap().contains("`gen_p`") || e["error"].as_str().unwrap().contains("values, the grid needs"), "{e}");
+    // non-finite values and topology out of range: 422 naming the field
+    let mut bad = obs.clone();
+    bad["rho"][0] = json!("NaN");
+    let e: Value = c.post(format!("{base}/act")).json(&json!({ "observation": bad })).send().await.unwrap().json().await.unwrap();
+    assert!(e["error"].as_str().unwrap().contains("`rho`"), "{e}");
+    let mut bad = obs.clone();
+    bad["topo_vect"][3] = json!(3);
+    let r = c.post(format!("{base}/act")).json(&json!({ "observation": bad })).send().await.unwrap();
+    assert_eq!(r.status(), 422);
+    assert!(r.json::<Value>().await.unwrap()["error"].as_str().unwrap().contains("`topo_vect`"));
+    let mut bad = obs.clone();
+    bad.as_object_mut().unwrap().remove("line_status");
+    assert_eq!(c.post(format!("{base}/act")).json(&json!({ "observation": bad })).send().await.unwrap().status(), 422);
+    assert_eq!(c.post(format!("{base}/act")).json(&json!({})).send().await.unwrap().status(), 422);
+    // unknown model: 422 naming the field
+    let r = c.post(format!("{base}/act")).json(&json!({ "observation": obs, "model": "nope" })).send().await.unwrap();
+    assert_eq!(r.status(), 422);
+    assert!(r.json::<Value>().await.unwrap()["error"].as_str().unwrap().contains("`model`"));
+    // unknown episode: 404
+    assert_eq!(c.post(format!("{base}/act")).json(&json!({ "observation": obs, "episode_id": "nope" })).send().await.unwrap().status(), 404);
+    assert_eq!(c.delete(format!("{base}/episodes/nope")).send().await.unwrap().status(), 404);
+    assert_eq!(c.get(format!("{base}/nope")).send().await.unwrap().status(), 404);
+
+    // episodes: create, use, delete; the cap gives 429
+    let mut ids = Vec::new();
+    for _ in 0..3 {
+        let r = c.post(format!("{base}/episodes")).send().await.unwrap();
+        assert_eq!(r.status(), 201);
+        ids.push(r.json::<Value>().await.unwrap()["episode_id"].as_str().unwrap().to_string());
+    }
+    let r = c.post(format!("{base}/episodes")).send().await.unwrap();
+    assert_eq!(r.status(), 429);
+    assert_eq!(r.json::<Value>().await.unwrap()["kind"], "too_many_episodes");
+    let v: Value = c.post(format!("{base}/act")).json(&json!({ "observation": obs, "episode_id": ids[0] })).send().await.unwrap().json().await.unwrap();
+    assert_eq!(v["episode_id"], ids[0].as_str());
+    // an episode of one model cannot take another model's name
+    assert_eq!(c.post(format!("{base}/act")).json(&json!({ "observation": obs, "episode_id": ids[0], "model": "l2rpn_case14_sandbox" })).send().await.unwrap().status(), 400);
+    for id in &ids {
+        assert_eq!(c.delete(format!("{base}/episodes/{id}")).send().await.unwrap().status(), 204);
+    }
+    // an episode for an unknown model: 422
+    assert_eq!(c.post(format!("{base}/episodes")).json(&json!({ "model": "nope" })).send().await.unwrap().status(), 422);
+
+    // metrics count all of this
+    let m = c.get(format!("{base}/metrics")).send().await.unwrap().text().await.unwrap();
+    for needle in ["gridagent_requests_total", "gridagent_request_duration_seconds_bucket", "gridagent_active_episodes 0", "gridagent_actions_total", "gridagent_errors_total", "status=\"422\"", "status=\"429\""] {
+        assert!(m.contains(needle), "metrics lack {needle}:\n{m}");
+    }
+    // the server still serves after all these errors
+    assert_eq!(c.post(format!("{base}/act")).json(&json!({ "observation": obs })).send().await.unwrap().status(), 200);
+    srv.shutdown().await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn idle_episodes_expire() {
+    let srv = start(Options { ttl: Duration::from_millis(300), ..Options::default() }).await;
+    let base = format!("http://{}", srv.http_addr);
+    let c = reqwest::Client::new();
+    let id = c.post(format!("{base}/episodes")).send().await.unwrap().json::<Value>().await.unwrap()["episode_id"].as_str().unwrap().to_string();
+    assert_eq!(srv.service.active_episodes(), 1);
+    tokio::time::sleep(Duration::from_millis(1200)).await;
+    assert_eq!(srv.service.active_episodes(), 0);
+    let obs = obs_json("rte_case5_example");
+    assert_eq!(c.post(format!("{base}/act")).json(&json!({ "observation": obs, "episode_id": id })).send().await.unwrap().status(), 404);
+    srv.shutdown().await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn oversized_bodies_are_refused() {
+    let srv = start(Options { body_limit: 16 << 10, ..Options::default() }).await;
+    let base = format!("http://{}", srv.http_addr);
+    let big = "x".repeat(48 << 10);
+    let r = reqwest::Client::new().post(format!("{base}/act")).body(big).send().await.unwrap();
+    assert_eq!(r.status(), 413);
+    srv.shutdown().await.unwrap();
+}
