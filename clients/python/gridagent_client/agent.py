@@ -1,0 +1,62 @@
+"""GridAgentClient: a grid2op BaseAgent whose act() posts obs.to_json() to a grid-agent
+server and plays the action it answers (the server's dict goes through env.action_space)."""
+import json
+import urllib.error
+import urllib.request
+
+from grid2op.Agent import BaseAgent
+
+
+class ServerError(RuntimeError):
+    """The server refused a request (the message is the server's)."""
+
+
+class GridAgentClient(BaseAgent):
+    def __init__(self, action_space, url="http://127.0.0.1:8080", model=None, timeout=30.0):
+        super().__init__(action_space)
+        self.url = url.rstrip("/")
+        self.model = model
+        self.timeout = timeout
+        self.episode_id = None
+        self.last_reason = None
+
+    def _post(self, path, payload):
+        req = urllib.request.Request(self.url + path, data=json.dumps(payload).encode(), method="POST",
+                                     headers={"Content-Type": "application/json"})
+        try:
+            with urllib.request.urlopen(req, timeout=self.timeout) as r:
+                return json.loads(r.read())
+        except urllib.error.HTTPError as e:
+            try:
+                msg = json.loads(e.read()).get("error", str(e))
+            except Exception:
+                msg = str(e)
+            raise ServerError(f"{path}: {e.code}: {msg}") from None
+
+    def _end_episode(self):
+        if self.episode_id is not None:
+            req = urllib.request.Request(f"{self.url}/episodes/{self.episode_id}", method="DELETE")
+            try:
+                urllib.request.urlopen(req, timeout=self.timeout).close()
+            except urllib.error.URLError:
+                pass
+            self.episode_id = None
+
+    def reset(self, obs):
+        """A new episode: the server keeps its history and pending goal under a new id."""
+        self._end_episode()
+        body = {"model": self.model} if self.model else {}
+        self.episode_id = self._post("/episodes", body)["episode_id"]
+
+    def act(self, observation, reward, done=False):
+        if self.episode_id is None:
+            self.reset(observation)
+        payload = {"observation": observation.to_json(), "episode_id": self.episode_id}
+        if self.model:
+            payload["model"] = self.model
+        answer = self._post("/act", payload)
+        self.last_reason = answer.get("reason")
+        return self.action_space(answer["action"])
+
+    def close(self):
+        self._end_episode()
