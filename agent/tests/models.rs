@@ -1,0 +1,48 @@
+//! Every committed model (models/<env>/) loads on its grid, and ONNX Runtime reproduces the
+//! PyTorch outputs recorded at export (parity.json, within its tolerance of 1e-4).
+//! `GRIDAGENT_EXTRA_MODEL` adds one more model folder (the CI training smoke test's).
+
+mod common;
+
+use std::path::{Path, PathBuf};
+
+use agent::features::PolicyInput;
+use agent::LoadedModel;
+
+fn check(dir: &Path) -> usize {
+    let meta: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("model.json")).unwrap()).unwrap();
+    let env = meta["grid"]["env_name"].as_str().unwrap();
+    let spec = common::spec(env);
+    let m = LoadedModel::load(dir, &spec.network).unwrap_or_else(|e| panic!("{}: {e}", dir.display()));
+    let parity: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("parity.json")).expect("parity.json")).unwrap();
+    let tol = parity["tolerance"].as_f64().unwrap();
+    assert!(tol <= 1e-4);
+    let cases = parity["cases"].as_array().unwrap();
+    assert!(!cases.is_empty());
+    let mut worst = 0.0f64;
+    for case in cases {
+        let v = |k: &str| -> Vec<f32> { case[k].as_array().unwrap().iter().map(|x| x.as_f64().unwrap() as f32).collect() };
+        let input = PolicyInput { features: v("features"), adjacency: v("adjacency"), topology: v("topology") };
+        let goal = m.policy.goal(&input).unwrap();
+        for (a, b) in goal.iter().zip(v("goal")) {
+            worst = worst.max((a - b).abs() as f64);
+        }
+    }
+    assert!(worst <= tol, "{}: ONNX Runtime differs from PyTorch by {worst:e}", dir.display());
+    eprintln!("{}: {} parity cases, worst |diff| {worst:.1e}", dir.display(), cases.len());
+    cases.len()
+}
+
+#[test]
+fn committed_models_match_their_pytorch_outputs() {
+    let models = common::root().join("models");
+    let mut dirs: Vec<PathBuf> = std::fs::read_dir(&models).map(|d| d.flatten().map(|e| e.path()).filter(|p| p.join("model.json").exists()).collect()).unwrap_or_default();
+    if let Some(extra) = std::env::var_os("GRIDAGENT_EXTRA_MODEL") {
+        dirs.push(PathBuf::from(extra));
+    }
+    dirs.sort();
+    assert!(!dirs.is_empty(), "no model under {}", models.display());
+    for d in dirs {
+        check(&d);
+    }
+}

@@ -1,0 +1,29 @@
+#!/usr/bin/env bash
+# Set-up on a fresh machine (Rust toolchain + Python 3.11 with pip): a virtual environment in
+# .venv with ONNX Runtime (for the ort crate) and Grid2Op + LightSim2Grid (reference tests,
+# Python client). `--train` adds PyTorch and builds the Python bindings (gridagent_py).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+PY=${PYTHON:-python3}
+if [ ! -x .venv/bin/python ]; then
+    "$PY" -m venv .venv
+fi
+pip_install() { .venv/bin/python -m pip install -q --disable-pip-version-check "$@"; }
+if ! .venv/bin/python -c "import onnxruntime, grid2op, lightsim2grid" 2>/dev/null; then
+    echo "setup: installing onnxruntime, grid2op, lightsim2grid into .venv" >&2
+    pip_install onnxruntime==1.32.0 grid2op==1.12.6 lightsim2grid==1.2.0 numpy
+fi
+if [ "${1:-}" = "--train" ]; then
+    if ! .venv/bin/python -c "import torch, maturin, tqdm, matplotlib" 2>/dev/null; then
+        echo "setup: installing torch, maturin, tqdm, matplotlib into .venv" >&2
+        pip_install torch maturin tqdm matplotlib
+    fi
+    echo "setup: building the Python bindings (train/rust -> gridagent_py)" >&2
+    (cd train && VIRTUAL_ENV="$PWD/../.venv" ../.venv/bin/maturin develop --release -q)
+fi
+ORT=$(ls .venv/lib/python3*/site-packages/onnxruntime/capi/libonnxruntime.so* 2>/dev/null | head -n 1)
+if [ -z "$ORT" ]; then
+    echo "setup: libonnxruntime.so not found in .venv" >&2
+    exit 1
+fi
+echo "$ORT"
