@@ -21,6 +21,11 @@ struct Cli {
 enum Command {
     /// Serve POST /act (HTTP) and AgentService (gRPC).
     Serve(ServeArgs),
+    /// Exit 0 when a running server answers GET /healthz with 200 (for container health checks).
+    Healthcheck {
+        #[arg(long, env = "GRIDAGENT_HTTP", default_value = "127.0.0.1:8080")]
+        http: SocketAddr,
+    },
 }
 
 #[derive(Args, Debug)]
@@ -112,6 +117,22 @@ async fn serve(args: ServeArgs) -> Result<()> {
     running.wait().await
 }
 
+/// GET /healthz over a plain socket: the runtime image needs no curl.
+fn healthcheck(addr: SocketAddr) -> Result<()> {
+    use std::io::{Read, Write};
+    // a server bound to 0.0.0.0 is reached on loopback
+    let target = if addr.ip().is_unspecified() { SocketAddr::new([127, 0, 0, 1].into(), addr.port()) } else { addr };
+    let mut s = std::net::TcpStream::connect_timeout(&target, Duration::from_secs(2))?;
+    s.set_read_timeout(Some(Duration::from_secs(2)))?;
+    write!(s, "GET /healthz HTTP/1.1\r\nHost: {target}\r\nConnection: close\r\n\r\n")?;
+    let mut answer = String::new();
+    s.read_to_string(&mut answer)?;
+    let status = answer.lines().next().unwrap_or_default();
+    anyhow::ensure!(status.split_whitespace().nth(1) == Some("200"), "{target}: /healthz answered `{status}`");
+    println!("ok");
+    Ok(())
+}
+
 fn main() {
     tracing_subscriber::fmt().with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into())).with_target(false).with_writer(std::io::stderr).init();
     let cli = Cli::parse();
@@ -119,6 +140,7 @@ fn main() {
     let r = rt.block_on(async {
         match cli.command {
             Command::Serve(a) => serve(a).await,
+            Command::Healthcheck { http } => healthcheck(http),
         }
     });
     if let Err(e) = r {

@@ -29,6 +29,10 @@ async fn sigterm_lets_open_streams_finish() {
     BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
     // "grid-agent: HTTP on http://A, gRPC on http://B"
     let grpc = line.trim().rsplit("gRPC on ").next().unwrap().to_string();
+    let http = line.split("HTTP on http://").nth(1).unwrap().split(',').next().unwrap().to_string();
+    // the container health check
+    let hc = Command::new(env!("CARGO_BIN_EXE_grid-agent")).args(["healthcheck", "--http", &http]).output().unwrap();
+    assert!(hc.status.success(), "{}", String::from_utf8_lossy(&hc.stderr));
     let spec = grid::EnvSpec::from_dir(root().join("data/rte_case5_example")).unwrap();
     let mut env = grid::Env::new(std::sync::Arc::new(spec));
     let obs = env.reset(&grid::ResetOptions::default()).unwrap().clone();
@@ -66,6 +70,8 @@ fn bad_arguments_give_one_line_and_exit_code_2() {
         (vec!["serve", "--model", "/nonexistent/model"], "/nonexistent/model"),
         (vec!["serve", "--agent", "genius"], "unknown agent"),
         (vec!["serve", "--agent", "greedy", "--env", "/nonexistent/env"], "/nonexistent/env"),
+        // nothing listens on port 9 of loopback
+        (vec!["healthcheck", "--http", "127.0.0.1:9"], "refused"),
     ] {
         let out = Command::new(env!("CARGO_BIN_EXE_grid-agent")).args(&args).current_dir(root()).output().unwrap();
         assert_eq!(out.status.code(), Some(2), "{args:?}");

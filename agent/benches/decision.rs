@@ -1,0 +1,99 @@
+//! One SMAAC decision on WCCI 2020, in process: features of the observation, the ONNX goal
+//! head, goal → CAPA plan → the first bus assignment. Uses models/l2rpn_wcci_2020 when it is
+//! there (else the test policy of agent/tests/fixtures, same contract and sizes' grid) or the
+//! folder in GRIDAGENT_BENCH_MODEL.
+//!
+//! `cargo bench -p agent --bench decision` (needs ONNX Runtime: ORT_DYLIB_PATH or .venv).
+//! After criterion's groups it prints p50 / p99 of 2000 timed decisions.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Instant;
+
+use agent::{Agent, GreedyTopology, LoadedModel, SmaacAgent, GREEDY_CAP};
+use criterion::{criterion_group, criterion_main, Criterion};
+use grid::{Env, EnvSpec, ResetOptions, Scenario};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
+}
+
+fn model_dir() -> PathBuf {
+    if let Some(d) = std::env::var_os("GRIDAGENT_BENCH_MODEL") {
+        return PathBuf::from(d);
+    }
+    let trained = root().join("models/l2rpn_wcci_2020");
+    if trained.join("model.json").exists() {
+        trained
+    } else {
+        root().join("agent/tests/fixtures/test_policy_l2rpn_wcci_2020")
+    }
+}
+
+/// Observations of a do-nothing run of the first WCCI scenario.
+fn observations(spec: &Arc<EnvSpec>, n: usize) -> Vec<grid::Observation> {
+    let mut env = Env::new(spec.clone());
+    let mut out = vec![env.reset(&ResetOptions { scenario: Scenario::Index(0), ..ResetOptions::default() }).unwrap().clone()];
+    while out.len() < n {
+        let r = env.step(&grid::Action::do_nothing());
+        if r.done {
+            break;
+        }
+        out.push(r.obs);
+    }
+    out
+}
+
+fn bench(c: &mut Criterion) {
+    let spec = Arc::new(EnvSpec::from_dir(root().join("data/l2rpn_wcci_2020")).unwrap());
+    let dir = model_dir();
+    let model = LoadedModel::load(&dir, &spec.network).unwrap();
+    eprintln!("decision bench: model {}", dir.display());
+    let obs = observations(&spec, 200);
+    let mut agent = SmaacAgent::new(spec.network.clone(), &model.meta, model.policy.clone());
+
+    let mut g = c.benchmark_group("smaac_wcci");
+    // A fresh episode always asks the policy for a goal: features + ONNX + plan + CAPA.
+    g.bench_function("decision_with_policy", |b| {
+        b.iter(|| {
+            agent.reset();
+            agent.act(&obs[0]).unwrap()
+        })
+    });
+    let input = agent.core().peek_input(&obs[0]);
+    g.bench_function("policy_only", |b| b.iter(|| model.policy.goal(&input).unwrap()));
+    g.bench_function("features_only", |b| b.iter(|| agent.core().peek_input(&obs[0])));
+    // The steady state of an episode: most steps carry on without a policy call.
+    let mut i = 0;
+    agent.reset();
+    g.bench_function("episode_step", |b| {
+        b.iter(|| {
+            i = (i + 1) % obs.len();
+            if i == 0 {
+                agent.reset();
+            }
+            agent.act(&obs[i]).unwrap()
+        })
+    });
+    let ctx = agent::GridContext::of(&spec);
+    let mut greedy = GreedyTopology::new(ctx, model.meta.goal.mask, GREEDY_CAP, model.meta.features.clone());
+    g.sample_size(10);
+    g.bench_function("greedy_search_decision", |b| b.iter(|| greedy.search(&obs[0], f64::INFINITY)));
+    g.finish();
+
+    // Tail latency of the full decision (criterion reports means and their spread).
+    let mut times: Vec<f64> = (0..2000)
+        .map(|k| {
+            agent.reset();
+            let t = Instant::now();
+            agent.act(&obs[k % obs.len()]).unwrap();
+            t.elapsed().as_secs_f64() * 1e6
+        })
+        .collect();
+    times.sort_by(f64::total_cmp);
+    let q = |p: f64| times[((times.len() - 1) as f64 * p).round() as usize];
+    println!("smaac_wcci/decision_with_policy over {} decisions: p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs", times.len(), q(0.5), q(0.99), q(1.0));
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
