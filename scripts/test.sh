@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The test command of the README (and of CI): set-up, every Rust test (the server on
-# loopback, real Grid2Op through the Python client), then the training smoke test: a few
-# hundred SMAAC updates on case5, exported, loaded and played by the Rust agent.
+# loopback, real Grid2Op through the Python client), the Python bindings' tests, then the
+# training smoke test: a few hundred SMAAC updates on case5, exported, loaded and played by
+# the Rust agent.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export ORT_DYLIB_PATH="$PWD/$(./scripts/setup.sh --train | tail -n 1)"
@@ -10,11 +11,14 @@ export GRIDAGENT_CACHE="$PWD/target/score-cache"
 
 cargo test --workspace --locked
 
-echo "== training smoke test (case5, 200 updates)"
+echo "== Python bindings and trainer (train/tests, against real Grid2Op)"
+.venv/bin/python -m unittest discover -s train/tests -t .
+
+echo "== training smoke test (case5, 200 updates, 2 rollout workers)"
 SMOKE=target/smoke
 rm -rf "$SMOKE"
 .venv/bin/python -m train --env data/rte_case5_example --updates 200 --learn-start 128 --valid-every 100 \
-    --checkpoint-every 100 --out "$SMOKE/run" --export "$SMOKE/model" --threads 2
+    --checkpoint-every 100 --out "$SMOKE/run" --export "$SMOKE/model" --threads 2 --workers 2
 GRIDAGENT_EXTRA_MODEL="$PWD/$SMOKE/model" cargo test --locked -p agent --test models
 cargo run --locked -q -p grid-eval -- --env data/rte_case5_example --agent smaac --model "$SMOKE/model" \
     --episodes 2 --max-steps 300 --quiet

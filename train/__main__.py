@@ -20,6 +20,7 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--device", default="cpu", help="cpu or cuda")
     ap.add_argument("--threads", type=int, default=2, help="torch CPU threads")
+    ap.add_argument("--workers", type=int, default=1, help="training episodes played at once, each simulator in its own thread")
     ap.add_argument("--valid-every", type=int, default=500)
     ap.add_argument("--checkpoint-every", type=int, default=500)
     ap.add_argument("--learn-start", type=int, default=512, help="transitions collected before the first update")

@@ -35,6 +35,46 @@ def git_commit():
         return "unknown"
 
 
+class Rollout:
+    """One episode being played: its simulator, the goal transition in progress (state, goal,
+    summed reward), and the episode's totals."""
+
+    def __init__(self, trainer, sim, ep):
+        self.t, self.sim, self.ep = trainer, sim, ep
+        self.s = to_state(sim.reset(ep["scenario"], seed=ep["seed"], start=ep["start"], max_steps=ep["max_steps"], stress=ep["stress"]),
+                          trainer.n, trainer.f)
+        self.pending = None
+        self.total, self.infos, self.done = 0.0, [], False
+
+    def goal(self, deterministic):
+        return self.t.agent.act(self.s, deterministic)
+
+    def advance(self, goal):
+        """The simulator's part (Rust, without the GIL: safe to run in a worker thread)."""
+        return self.sim.advance(goal.astype(np.float32).tolist())
+
+    def record(self, goal, result, learn):
+        """Semi-MDP bookkeeping: a transition runs from one accepted goal to the next."""
+        t = self.t
+        lo, hi = t.cfg["reward_clip"]
+        raw, reward, done, died, _steps, accepted = result
+        self.total += reward
+        nxt = to_state(raw, t.n, t.f) if raw is not None else None
+        if accepted or self.pending is None:
+            if self.pending is not None and learn:
+                t.store(self.pending, self.s, False, lo, hi, self.infos)
+            self.pending = [self.s, goal, reward]
+        else:
+            self.pending[2] += reward
+        if done:
+            if learn:
+                final = nxt if nxt is not None else to_state(self.sim.current_state(), t.n, t.f)
+                t.store(self.pending, final, died, lo, hi, self.infos)
+            self.done = True
+        else:
+            self.s = nxt
+
+
 class Trainer:
     def __init__(self, args):
         self.args = args
@@ -99,29 +139,11 @@ class Trainer:
 
     def run_episode(self, ep, deterministic, learn, sim=None):
         """Play one episode; when learning, store its transitions and update."""
-        sim = sim or self.sim
-        s = to_state(sim.reset(ep["scenario"], seed=ep["seed"], start=ep["start"], max_steps=ep["max_steps"], stress=ep["stress"]), self.n, self.f)
-        lo, hi = self.cfg["reward_clip"]
-        pending = None  # (state, goal, reward) of the goal being played
-        total, infos = 0.0, []
-        while True:
-            goal = self.agent.act(s, deterministic)
-            raw, reward, done, died, steps, accepted = sim.advance(goal.astype(np.float32).tolist())
-            total += reward
-            nxt = to_state(raw, self.n, self.f) if raw is not None else None
-            if accepted or pending is None:
-                if pending is not None and learn:
-                    self.store(pending, s, False, lo, hi, infos)
-                pending = [s, goal, reward]
-            else:
-                pending[2] += reward
-            if done:
-                if learn:
-                    final = nxt if nxt is not None else to_state(sim.current_state(), self.n, self.f)
-                    self.store(pending, final, died, lo, hi, infos)
-                break
-            s = nxt
-        return total, sim.steps_played(), sim.max_steps(), infos
+        r = Rollout(self, sim or self.sim, ep)
+        while not r.done:
+            goal = r.goal(deterministic)
+            r.record(goal, r.advance(goal), learn)
+        return r.total, r.sim.steps_played(), r.sim.max_steps(), r.infos
 
     def store(self, pending, next_state, died, lo, hi, infos):
         s, g, r = pending
@@ -180,6 +202,33 @@ class Trainer:
         torch.save(st, tmp)
         tmp.replace(self.out / "checkpoint.pt")
 
+    # ------------------------------------------------------------------ rollouts
+    def sequential_episodes(self):
+        """One training episode after the other; yields (steps, max steps, reward, update infos)."""
+        while self.agent.updates < self.args.updates:
+            ep = self.sample_train_episode()
+            total, played, max_steps, infos = self.run_episode(ep, deterministic=False, learn=True)
+            yield played, max_steps, total, infos
+
+    def parallel_episodes(self, workers):
+        """`workers` episodes at once: the goals are chosen here, then every simulator plays
+        its goal in a thread of its own (the Rust simulator releases the GIL), and the
+        transitions are stored and learnt from here, in order."""
+        from concurrent.futures import ThreadPoolExecutor
+        sims = [self.sim] + [gridagent_py.SmaacSim(self.env_dir, json.dumps(self.meta), self.params) for _ in range(workers - 1)]
+        with ThreadPoolExecutor(workers) as pool:
+            slots = [Rollout(self, sim, self.sample_train_episode()) for sim in sims]
+            while self.agent.updates < self.args.updates:
+                goals = [r.goal(False) for r in slots]
+                results = list(pool.map(lambda rg: rg[0].advance(rg[1]), zip(slots, goals)))
+                for k, (r, goal, res) in enumerate(zip(slots, goals, results)):
+                    r.record(goal, res, learn=True)
+                    if r.done:
+                        yield r.sim.steps_played(), r.sim.max_steps(), r.total, r.infos
+                        if self.agent.updates >= self.args.updates:
+                            return
+                        slots[k] = Rollout(self, r.sim, self.sample_train_episode())
+
     # ------------------------------------------------------------------ main loop
     def train(self):
         from tqdm import tqdm
@@ -191,10 +240,9 @@ class Trainer:
             w = csv.DictWriter(logf, fieldnames=fields)
             if new_log:
                 w.writeheader()
-            while self.agent.updates < self.args.updates:
-                before = self.agent.updates
-                ep = self.sample_train_episode()
-                total, played, max_steps, infos = self.run_episode(ep, deterministic=False, learn=True)
+            workers = max(1, int(getattr(self.args, "workers", 1) or 1))
+            episodes = self.parallel_episodes(workers) if workers > 1 else self.sequential_episodes()
+            for played, max_steps, total, infos in episodes:
                 self.counters["env_steps"] += played
                 self.counters["episodes"] += 1
                 self.counters["wall_s"] = time.time() - t0
@@ -208,7 +256,7 @@ class Trainer:
                 if self.tb:
                     self.tb.add_scalar("train/survival", played / max_steps, self.agent.updates)
                     self.tb.add_scalar("train/reward", total, self.agent.updates)
-                bar.update(self.agent.updates - before)
+                bar.update(self.agent.updates - bar.n)
                 bar.set_postfix(ep=self.counters["episodes"], surv=f"{played}/{max_steps}", best=f"{self.counters['best_score']:.1f}")
         bar.close()
         if not (self.out / "best.pt").exists():

@@ -7,7 +7,7 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use agent::features::{FeatureSpec, PolicyInput};
+use agent::features::{adjacency, topology_input, FeatureSpec, History, PolicyInput};
 use agent::smaac::{Observed, SmaacCore};
 use agent::ModelMeta;
 use grid::chronics::MaintenanceSource;
@@ -85,14 +85,31 @@ impl Env {
 
     /// Play an action given as Grid2Op's action dict (JSON text). Returns (training reward,
     /// L2RPN step cost, done, info as JSON).
-    fn step(&mut self, action_json: &str) -> PyResult<(f64, f64, bool, String)> {
+    fn step(&mut self, py: Python<'_>, action_json: &str) -> PyResult<(f64, f64, bool, String)> {
         if self.inner.is_done() {
             return Err(PyRuntimeError::new_err("the episode is over: call reset"));
         }
         let v: serde_json::Value = serde_json::from_str(action_json).map_err(err)?;
         let act = Action::from_grid2op_dict(self.inner.network(), &v).map_err(err)?;
-        let r = self.inner.step(&act);
+        let inner = &mut self.inner;
+        let r = py.detach(|| inner.step(&act));
         Ok((r.reward, r.score_cost, r.done, serde_json::to_string(&r.info).unwrap_or_default()))
+    }
+
+    /// Grid2Op's `obs.simulate(action)` on the current observation (time series forecasts,
+    /// the rules of a real step, nothing changes in the episode). Returns (observation as
+    /// JSON, training reward, L2RPN step cost, done, info as JSON).
+    fn simulate(&mut self, py: Python<'_>, action_json: &str) -> PyResult<(String, f64, f64, bool, String)> {
+        if self.inner.is_done() {
+            return Err(PyRuntimeError::new_err("the episode is over: call reset"));
+        }
+        let v: serde_json::Value = serde_json::from_str(action_json).map_err(err)?;
+        let act = Action::from_grid2op_dict(self.inner.network(), &v).map_err(err)?;
+        let inner = &mut self.inner;
+        let r = py.detach(|| inner.simulate(&act));
+        let spec = self.inner.spec();
+        let obs = r.obs.to_grid2op_json(&spec.network, spec.obs_schema).to_string();
+        Ok((obs, r.reward, r.score_cost, r.done, serde_json::to_string(&r.info).unwrap_or_default()))
     }
 
     /// The current observation as Grid2Op's `obs.to_json()` (JSON text).
@@ -157,21 +174,25 @@ impl SmaacSim {
     #[pyo3(signature = (scenario, seed=0, start=0, max_steps=None, stress=1.0, maintenance_file=None))]
     fn reset<'py>(&mut self, py: Python<'py>, scenario: &str, seed: u64, start: usize, max_steps: Option<usize>, stress: f64, maintenance_file: Option<String>) -> PyResult<State<'py>> {
         let opts = reset_options(self.env.spec(), scenario, seed, start, max_steps, stress, maintenance_file)?;
-        self.env.reset(&opts).map_err(err)?;
-        self.core.reset();
-        self.costs = EpisodeCosts::default();
-        loop {
-            match self.core.observe(self.env.observation()) {
-                Observed::NeedGoal(input) => return Ok(state(py, &input)),
-                Observed::Act(d) => {
-                    let r = self.env.step(&d.action);
-                    self.costs.push(r.score_cost, &r.obs.load_p);
-                    if r.done {
-                        return Err(PyRuntimeError::new_err("the episode ended before the first decision"));
+        let (env, core, costs) = (&mut self.env, &mut self.core, &mut self.costs);
+        let first = py.detach(|| -> Result<PolicyInput, String> {
+            env.reset(&opts).map_err(|e| e.to_string())?;
+            core.reset();
+            *costs = EpisodeCosts::default();
+            loop {
+                match core.observe(env.observation()) {
+                    Observed::NeedGoal(input) => return Ok(input),
+                    Observed::Act(d) => {
+                        let r = env.step(&d.action);
+                        costs.push(r.score_cost, &r.obs.load_p);
+                        if r.done {
+                            return Err("the episode ended before the first decision".into());
+                        }
                     }
                 }
             }
-        }
+        });
+        first.map(|input| state(py, &input)).map_err(PyRuntimeError::new_err)
     }
 
     /// Play `goal` (and the rules after it) until the rules need a new goal or the episode
@@ -186,24 +207,29 @@ impl SmaacSim {
         if goal.len() != self.core.goal_space.dim {
             return Err(PyValueError::new_err(format!("goal has {} values, expected {}", goal.len(), self.core.goal_space.dim)));
         }
-        let mut d = self.core.act_with_goal(self.env.observation(), goal);
-        let accepted = d.reason.new_goal;
-        let mut reward = 0.0;
-        let mut steps = 0;
-        loop {
-            let r = self.env.step(&d.action);
-            reward += r.reward;
-            steps += 1;
-            self.costs.push(r.score_cost, &r.obs.load_p);
-            if r.done {
-                let died = r.info.game_over.as_ref().is_some_and(|g| g.is_failure());
-                return Ok((None, reward, true, died, steps, accepted));
+        // the Rust part runs without the GIL: rollout workers step their episodes in parallel
+        let (env, core, costs) = (&mut self.env, &mut self.core, &mut self.costs);
+        let (next, reward, done, died, steps, accepted) = py.detach(|| {
+            let mut d = core.act_with_goal(env.observation(), goal);
+            let accepted = d.reason.new_goal;
+            let mut reward = 0.0;
+            let mut steps = 0;
+            loop {
+                let r = env.step(&d.action);
+                reward += r.reward;
+                steps += 1;
+                costs.push(r.score_cost, &r.obs.load_p);
+                if r.done {
+                    let died = r.info.game_over.as_ref().is_some_and(|g| g.is_failure());
+                    return (None, reward, true, died, steps, accepted);
+                }
+                match core.observe(env.observation()) {
+                    Observed::Act(next) => d = next,
+                    Observed::NeedGoal(input) => return (Some(input), reward, false, false, steps, accepted),
+                }
             }
-            match self.core.observe(self.env.observation()) {
-                Observed::Act(next) => d = next,
-                Observed::NeedGoal(input) => return Ok((Some(state(py, &input)), reward, false, false, steps, accepted)),
-            }
-        }
+        });
+        Ok((next.map(|i| state(py, &i)), reward, done, died, steps, accepted))
     }
 
     /// The state of the current observation (after an episode ended by its length).
@@ -222,6 +248,66 @@ impl SmaacSim {
     /// What the L2RPN score needs from the episode so far (JSON).
     fn episode_costs_json(&self) -> String {
         serde_json::to_string(&self.costs).unwrap_or_default()
+    }
+}
+
+/// The agent's feature extraction on its own: feed it every observation of an episode (from
+/// an `Env`, or Grid2Op's `obs.to_json()` of any simulator) and it returns the exact policy
+/// input the Rust agent computes (history-stacked features, adjacency, topology).
+#[pyclass(module = "gridagent_py")]
+struct FeatureExtractor {
+    net: Arc<grid::Network>,
+    spec: FeatureSpec,
+    history: History,
+}
+
+#[pymethods]
+impl FeatureExtractor {
+    #[new]
+    fn new(env_dir: &str, meta_json: &str) -> PyResult<FeatureExtractor> {
+        let spec = EnvSpec::from_dir(env_dir).map_err(err)?;
+        let meta: ModelMeta = serde_json::from_str(meta_json).map_err(err)?;
+        meta.grid.check(&spec.network).map_err(err)?;
+        Ok(FeatureExtractor { net: spec.network.clone(), spec: meta.features, history: History::default() })
+    }
+
+    /// (nodes, features per node)
+    #[getter]
+    fn shapes(&self) -> (usize, usize) {
+        (self.net.dim_topo(), self.spec.features_per_node())
+    }
+
+    /// A new episode: forget the history.
+    fn reset(&mut self) {
+        self.history.clear();
+    }
+
+    /// Record the current observation of `env`; returns the policy input.
+    fn observe<'py>(&mut self, py: Python<'py>, env: &Env) -> State<'py> {
+        let input = self.push(env.inner.observation());
+        state(py, &input)
+    }
+
+    /// Record an observation given as Grid2Op's `obs.to_json()` (JSON text).
+    fn observe_json<'py>(&mut self, py: Python<'py>, obs_json: &str) -> PyResult<State<'py>> {
+        let v: serde_json::Value = serde_json::from_str(obs_json).map_err(err)?;
+        let obs = grid::Observation::from_grid2op_json(&self.net, &v).map_err(err)?;
+        let input = self.push(&obs);
+        Ok(state(py, &input))
+    }
+
+    /// Whether the agent would see a hazard in the last observation's rho.
+    fn hazard_json(&self, obs_json: &str) -> PyResult<bool> {
+        let v: serde_json::Value = serde_json::from_str(obs_json).map_err(err)?;
+        let obs = grid::Observation::from_grid2op_json(&self.net, &v).map_err(err)?;
+        Ok(self.spec.hazard(&obs))
+    }
+}
+
+impl FeatureExtractor {
+    fn push(&mut self, obs: &grid::Observation) -> PolicyInput {
+        self.history.push(&self.spec, self.spec.frame(&self.net, obs));
+        PolicyInput { features: self.history.stacked(self.net.dim_topo()), adjacency: adjacency(&self.net, obs), topology: topology_input(obs) }
     }
 }
 
@@ -262,6 +348,7 @@ fn l2rpn_score(reference_json: &str, costs_json: &str) -> PyResult<f64> {
 fn gridagent_py(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Env>()?;
     m.add_class::<SmaacSim>()?;
+    m.add_class::<FeatureExtractor>()?;
     m.add_function(wrap_pyfunction!(default_meta, m)?)?;
     m.add_function(wrap_pyfunction!(score_reference, m)?)?;
     m.add_function(wrap_pyfunction!(l2rpn_score, m)?)?;

@@ -1,0 +1,129 @@
+"""The Python bindings against real Grid2Op and against themselves.
+
+    .venv/bin/python -m unittest discover -s train/tests -t .
+"""
+import json
+import pathlib
+import tempfile
+import types
+import unittest
+import warnings
+
+import numpy as np
+
+import gridagent_py
+from train.data import ROOT, to_state
+from train.gym_env import GridEnv
+
+CASE14 = ROOT / "data" / "l2rpn_case14_sandbox"
+CASE5 = ROOT / "data" / "rte_case5_example"
+META14 = (ROOT / "agent/tests/fixtures/test_policy_l2rpn_case14_sandbox/model.json").read_text()
+
+
+class GymWrapper(unittest.TestCase):
+    def test_episode_runs_to_the_end_of_its_data(self):
+        env = GridEnv(CASE14)
+        obs, info = env.reset(seed=0, options={"scenario": "0000", "max_steps": 50})
+        self.assertEqual(obs["rho"].shape, (20,))
+        self.assertEqual(obs["topo_vect"].dtype, np.int32)
+        self.assertEqual(len(obs["topo_vect"]), env.dim_topo)
+        steps = 0
+        while True:
+            obs, reward, terminated, truncated, info = env.step({})
+            steps += 1
+            if terminated or truncated:
+                break
+        self.assertEqual(steps, 50)
+        self.assertTrue(truncated and not terminated, info)
+        self.assertGreaterEqual(info["score_cost"], 0.0)
+
+    def test_stress_makes_case14_fail(self):
+        env = GridEnv(CASE14)
+        env.reset(seed=0, options={"scenario": "0000", "stress": 1.2})
+        for _ in range(600):
+            _, _, terminated, truncated, info = env.step(None)
+            if terminated or truncated:
+                break
+        self.assertTrue(terminated, "do-nothing survives the stressed case14")
+        self.assertEqual(info["game_over"]["kind"], "power_flow")
+
+    def test_simulate_changes_nothing_and_sees_a_split(self):
+        env = GridEnv(CASE14)
+        obs, _ = env.reset(seed=0, options={"scenario": "0001"})
+        before = env.observation_json()
+        # split substation 1 (6 elements) 3 / 3
+        split = {"set_bus": {"substations_id": [[1, [1, 1, 1, 2, 2, 2]]]}}
+        sim_obs, _, done, info = env.simulate(split)
+        self.assertFalse(done, info)
+        # sub_info of case14 starts 3, 6: substation 1 is positions 3..8
+        self.assertEqual(sim_obs["topo_vect"][3:9].tolist(), [1, 1, 1, 2, 2, 2])
+        self.assertEqual(env.observation_json(), before)
+        self.assertFalse(np.allclose(sim_obs["rho"], obs["rho"]))
+
+    def test_bad_action_is_a_clear_error(self):
+        env = GridEnv(CASE14)
+        env.reset(seed=0, options={"scenario": "0000"})
+        with self.assertRaises(ValueError) as e:
+            env.step({"set_bus": {"substations_id": [[99, [1]]]}})
+        self.assertIn("99", str(e.exception))
+
+
+class FeaturesAreTheAgentsOwn(unittest.TestCase):
+    def test_feature_extractor_equals_the_training_simulator(self):
+        env = GridEnv(CASE14, meta_json=META14)
+        sim = gridagent_py.SmaacSim(str(CASE14), META14)
+        n, f, _ = sim.shapes
+        s = to_state(sim.reset("0000"), n, f)
+        obs, _ = env.reset(seed=0, options={"scenario": "0000"})
+        np.testing.assert_array_equal(obs["smaac"]["features"], s[0])
+        np.testing.assert_array_equal(obs["smaac"]["adjacency"], s[1])
+        np.testing.assert_array_equal(obs["smaac"]["topology"], s[2])
+
+    def test_features_of_a_real_grid2op_observation(self):
+        import grid2op
+        from lightsim2grid import LightSimBackend
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            g2 = grid2op.make(str(CASE14), backend=LightSimBackend())
+        g2.set_id(0)
+        g2.seed(0)
+        g2_obs = g2.reset()
+        ours = GridEnv(CASE14, meta_json=META14)
+        obs, _ = ours.reset(seed=0, options={"scenario": "0000"})
+        np.testing.assert_allclose(obs["rho"], g2_obs.rho, atol=1e-5)
+        np.testing.assert_array_equal(obs["topo_vect"], g2_obs.topo_vect)
+        fx = gridagent_py.FeatureExtractor(str(CASE14), META14)
+        n, f = fx.shapes
+        x, a, t = to_state(fx.observe_json(json.dumps(g2_obs.to_json())), n, f)
+        np.testing.assert_allclose(x, obs["smaac"]["features"], atol=1e-4)
+        np.testing.assert_array_equal(a, obs["smaac"]["adjacency"])
+        for _ in range(5):
+            g2_obs, *_ = g2.step(g2.action_space({}))
+            obs, *_ = ours.step({})
+            np.testing.assert_allclose(obs["rho"], g2_obs.rho, atol=1e-5)
+
+
+class Training(unittest.TestCase):
+    def run_trainer(self, workers):
+        from train.loop import Trainer
+        with tempfile.TemporaryDirectory() as d:
+            args = types.SimpleNamespace(env=str(CASE5), updates=20, out=d, seed=0, device="cpu", threads=1, valid_every=10,
+                                         checkpoint_every=10, learn_start=64, config='{"width": 16, "heads": 2, "batch": 16}',
+                                         param=None, resume=False, save_replay=False, workers=workers)
+            t = Trainer(args)
+            best = t.train()
+            self.assertTrue(pathlib.Path(best).exists())
+            self.assertEqual(t.agent.updates, 20)
+            valid = (pathlib.Path(d) / "valid_log.csv").read_text().splitlines()
+            self.assertEqual(len(valid), 3, valid)  # header + updates 10 and 20
+            return t.counters
+
+    def test_sequential_and_parallel_rollouts(self):
+        one = self.run_trainer(1)
+        two = self.run_trainer(2)
+        self.assertGreater(one["env_steps"], 0)
+        self.assertGreater(two["env_steps"], 0)
+
+
+if __name__ == "__main__":
+    unittest.main()
