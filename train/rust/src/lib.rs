@@ -86,11 +86,7 @@ impl Env {
     /// Play an action given as Grid2Op's action dict (JSON text). Returns (training reward,
     /// L2RPN step cost, done, info as JSON).
     fn step(&mut self, py: Python<'_>, action_json: &str) -> PyResult<(f64, f64, bool, String)> {
-        if self.inner.is_done() {
-            return Err(PyRuntimeError::new_err("the episode is over: call reset"));
-        }
-        let v: serde_json::Value = serde_json::from_str(action_json).map_err(err)?;
-        let act = Action::from_grid2op_dict(self.inner.network(), &v).map_err(err)?;
+        let act = self.playable_action(action_json)?;
         let inner = &mut self.inner;
         let r = py.detach(|| inner.step(&act));
         Ok((r.reward, r.score_cost, r.done, serde_json::to_string(&r.info).unwrap_or_default()))
@@ -100,11 +96,7 @@ impl Env {
     /// the rules of a real step, nothing changes in the episode). Returns (observation as
     /// JSON, training reward, L2RPN step cost, done, info as JSON).
     fn simulate(&mut self, py: Python<'_>, action_json: &str) -> PyResult<(String, f64, f64, bool, String)> {
-        if self.inner.is_done() {
-            return Err(PyRuntimeError::new_err("the episode is over: call reset"));
-        }
-        let v: serde_json::Value = serde_json::from_str(action_json).map_err(err)?;
-        let act = Action::from_grid2op_dict(self.inner.network(), &v).map_err(err)?;
+        let act = self.playable_action(action_json)?;
         let inner = &mut self.inner;
         let r = py.detach(|| inner.simulate(&act));
         let spec = self.inner.spec();
@@ -133,6 +125,17 @@ impl Env {
 
     fn max_steps(&self) -> usize {
         self.inner.max_steps()
+    }
+}
+
+impl Env {
+    /// An action for the current step (Grid2Op's action dict as JSON text).
+    fn playable_action(&self, action_json: &str) -> PyResult<Action> {
+        if self.inner.is_done() {
+            return Err(PyRuntimeError::new_err("the episode is over: call reset"));
+        }
+        let v: serde_json::Value = serde_json::from_str(action_json).map_err(err)?;
+        Action::from_grid2op_dict(self.inner.network(), &v).map_err(err)
     }
 }
 
