@@ -14,11 +14,14 @@ cargo test --workspace --locked
 echo "== Python bindings and trainer (train/tests, against real Grid2Op)"
 .venv/bin/python -m unittest discover -s train/tests -t .
 
+# a narrow network keeps it under a minute on 2 cores; one torch thread (OpenMP threads spin
+# badly when the cores are shared)
 echo "== training smoke test (case5, 200 updates, 2 rollout workers)"
 SMOKE=target/smoke
 rm -rf "$SMOKE"
 .venv/bin/python -m train --env data/rte_case5_example --updates 200 --learn-start 128 --valid-every 100 \
-    --checkpoint-every 100 --out "$SMOKE/run" --export "$SMOKE/model" --threads 2 --workers 2
+    --checkpoint-every 100 --out "$SMOKE/run" --export "$SMOKE/model" --threads 1 --workers 2 \
+    --config '{"width": 16, "heads": 2, "enc_blocks": 1, "actor_blocks": 1, "batch": 32}'
 GRIDAGENT_EXTRA_MODEL="$PWD/$SMOKE/model" cargo test --locked -p agent --test models
 cargo run --locked -q -p grid-eval -- --env data/rte_case5_example --agent smaac --model "$SMOKE/model" \
     --episodes 2 --max-steps 300 --quiet
