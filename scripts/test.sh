@@ -22,7 +22,8 @@ rm -rf "$SMOKE"
 .venv/bin/python -m train --env data/rte_case5_example --updates 200 --learn-start 128 --valid-every 100 \
     --checkpoint-every 100 --out "$SMOKE/run" --export "$SMOKE/model" --threads 1 --workers 2 \
     --config '{"width": 16, "heads": 2, "enc_blocks": 1, "actor_blocks": 1, "batch": 32}'
-GRIDAGENT_EXTRA_MODEL="$PWD/$SMOKE/model" cargo test --locked -p agent --test models
-cargo run --locked -q -p grid-eval -- --env data/rte_case5_example --agent smaac --model "$SMOKE/model" \
+# --workspace and the grid-eval that `cargo test` built: the same features, so nothing is rebuilt
+GRIDAGENT_EXTRA_MODEL="$PWD/$SMOKE/model" cargo test --workspace --locked --test models
+target/debug/grid-eval --env data/rte_case5_example --agent smaac --model "$SMOKE/model" \
     --episodes 2 --max-steps 300 --quiet
 echo "== all tests passed"

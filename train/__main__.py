@@ -25,6 +25,9 @@ def main(argv=None):
     ap.add_argument("--checkpoint-every", type=int, default=500)
     ap.add_argument("--learn-start", type=int, default=512, help="transitions collected before the first update")
     ap.add_argument("--config", help="JSON overriding network / SAC settings, e.g. '{\"width\": 64}'")
+    ap.add_argument("--reconnection", choices=["any", "outside_goal"], default="any",
+                    help="line reconnection rule of the agent: the paper's (outside_goal: only lines away from the "
+                         "controllable substations) or also the others while no goal is executed (any)")
     ap.add_argument("--param", action="append", help="Grid2Op parameter override NAME=VALUE (repeatable)")
     ap.add_argument("--resume", action="store_true", help="continue from <out>/checkpoint.pt")
     ap.add_argument("--save-replay", action="store_true", help="store the replay buffer in checkpoints")

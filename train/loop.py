@@ -99,6 +99,7 @@ class Trainer:
             self.state = None
             mean, std, n = power_statistics(self.env_dir, self.split, self.rng, params=self.params)
             self.meta = json.loads(gridagent_py.default_meta(self.env_dir, mean, std, int(self.split["mask"])))
+            self.meta["thresholds"]["reconnection"] = getattr(args, "reconnection", "any")
             print(f"normalisation fitted on {n} do-nothing observations")
         self.sim = gridagent_py.SmaacSim(self.env_dir, json.dumps(self.meta), self.params)
         # validation runs in the middle of training episodes: its own simulator

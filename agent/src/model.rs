@@ -51,6 +51,23 @@ pub struct Thresholds {
     pub bus: f64,
     /// A goal is dropped after this many low-level steps.
     pub max_low_steps: usize,
+    /// Which disconnected lines the rule layer reconnects by itself.
+    #[serde(default)]
+    pub reconnection: Reconnection,
+}
+
+/// The line reconnection rule.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Reconnection {
+    /// The paper's rule: only lines with both ends outside the controllable substations (the
+    /// goal topology is meant to handle the others), at any time.
+    #[default]
+    OutsideGoal,
+    /// Also every other line, while no goal is being executed (beyond the paper: a goal's
+    /// `set_bus` never reconnects a line, so otherwise a line back from maintenance at a
+    /// controllable substation stays out for the rest of the episode).
+    Any,
 }
 
 /// ONNX tensor names and shapes (batch first, always 1 at serving time).
@@ -159,7 +176,7 @@ impl ModelMeta {
         ModelMeta {
             format: MODEL_FORMAT.into(),
             grid: GridIdentity::of(net),
-            thresholds: Thresholds { hazard_rho: features.danger_rho, bus: goal.bus_threshold, max_low_steps: 19 },
+            thresholds: Thresholds { hazard_rho: features.danger_rho, bus: goal.bus_threshold, max_low_steps: 19, reconnection: Reconnection::OutsideGoal },
             onnx: OnnxSpec {
                 inputs: vec![
                     TensorSpec { name: "features".into(), shape: vec![1, n, f] },

@@ -10,7 +10,7 @@ use grid::{Action, Network, Observation};
 use crate::baselines::GreedyTopology;
 use crate::features::{adjacency, topology_input, FeatureSpec, History, PolicyInput};
 use crate::goal::{capa, sub_action, GoalSpace, SubTarget};
-use crate::model::{ModelMeta, Thresholds};
+use crate::model::{ModelMeta, Reconnection, Thresholds};
 use crate::policy::Policy;
 use crate::{Agent, AgentError, Decision, DecisionKind, GridContext, Reason};
 
@@ -118,10 +118,13 @@ impl SmaacCore {
     }
 
     /// The reconnection rule: a line out, not in maintenance, out of cooldown, with both
-    /// ends outside the controllable substations, goes back to its last buses.
+    /// ends outside the controllable substations, goes back to its last buses; with
+    /// [`Reconnection::Any`] so does any other such line while no goal is being executed.
     pub fn reconnection(&self, obs: &Observation) -> Option<Action> {
         let lay = &self.net.layout;
-        let l = self.lonely_lines.iter().copied().find(|&l| !obs.line_status[l] && obs.time_next_maintenance[l] != 0 && obs.time_before_cooldown_line[l] == 0)?;
+        let eligible = |l: usize| !obs.line_status[l] && obs.time_next_maintenance[l] != 0 && obs.time_before_cooldown_line[l] == 0;
+        let any = self.thresholds.reconnection == Reconnection::Any && !self.goal_active();
+        let l = self.lonely_lines.iter().copied().find(|&l| eligible(l)).or_else(|| if any { (0..self.net.n_line()).find(|&l| eligible(l)) } else { None })?;
         let (o, e) = (lay.line_or_pos_topo_vect[l], lay.line_ex_pos_topo_vect[l]);
         let last = obs.last_topo.as_deref().unwrap_or(&self.last_topo);
         let bus = |p: usize| if last[p] > 0 { last[p] } else { 1 };

@@ -8,6 +8,7 @@ use std::sync::Arc;
 use agent::features::{adjacency, topology_input, FeatureSpec, History};
 use agent::goal::{capa, isolation_guard, sub_action, GoalSpace, SubTarget};
 use agent::smaac::{Observed, SmaacCore};
+use agent::model::Reconnection;
 use agent::{DecisionKind, ModelMeta};
 use common::*;
 
@@ -170,6 +171,28 @@ fn reconnection_only_for_lonely_lines_out_of_cooldown_and_maintenance() {
         Observed::Act(d) => assert_eq!(d.reason.kind, DecisionKind::Reconnect),
         Observed::NeedGoal(_) => panic!("reconnection comes first"),
     }
+    // `reconnection: any` also brings back the line of a controllable substation, but not
+    // while a goal is being executed
+    let mut m_any = m.clone();
+    m_any.thresholds.reconnection = Reconnection::Any;
+    let mut core = SmaacCore::new(net.clone(), &m_any);
+    let mut obs = base.clone();
+    cut(&mut obs, touching);
+    let a = core.reconnection(&obs).expect("reconnection: any");
+    assert_eq!(a.set_bus[lay.line_or_pos_topo_vect[touching]], 1);
+    obs.time_next_maintenance[touching] = 0;
+    assert!(core.reconnection(&obs).is_none(), "in maintenance");
+    let mut obs = base.clone();
+    obs.rho.iter_mut().for_each(|r| *r = 0.95);
+    core.reset();
+    let Observed::NeedGoal(_) = core.observe(&obs) else { panic!("hazard at the first step asks for a goal") };
+    // a goal that splits a substation: the goal is then in progress
+    let split_goal: Vec<f32> = (0..m_any.goal.dim).map(|i| if i % 2 == 0 { 1.0 } else { -1.0 }).collect();
+    let d = core.act_with_goal(&obs, split_goal);
+    assert_eq!(d.reason.kind, DecisionKind::GoalStep);
+    assert!(core.goal_active());
+    cut(&mut obs, touching);
+    assert!(core.reconnection(&obs).is_none(), "not while a goal is executed");
 }
 
 #[test]

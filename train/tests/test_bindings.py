@@ -109,7 +109,8 @@ class Training(unittest.TestCase):
         with tempfile.TemporaryDirectory() as d:
             args = types.SimpleNamespace(env=str(CASE5), updates=20, out=d, seed=0, device="cpu", threads=1, valid_every=10,
                                          checkpoint_every=10, learn_start=64, config='{"width": 16, "heads": 2, "batch": 16}',
-                                         param=None, resume=False, save_replay=False, workers=workers)
+                                         param=None, resume=False, save_replay=False, workers=workers,
+                                         reconnection="any")
             t = Trainer(args)
             best = t.train()
             self.assertTrue(pathlib.Path(best).exists())
