@@ -21,7 +21,10 @@ DEFAULTS = {
     # official SMAAC: width 128, 8 heads, 6 + 3 + 1 blocks, GRU gates, batch 128; the
     # per-grid presets below are what 2 CPU cores afford (see the model cards)
     "rte_case5_example": dict(width=64, heads=4, enc_blocks=3, actor_blocks=2, critic_blocks=1, gate="gru", batch=128),
-    "l2rpn_case14_sandbox": dict(width=32, heads=4, enc_blocks=2, actor_blocks=1, critic_blocks=1, gate="gru", batch=128),
+    # case14: at the official lr 5e-5 the deterministic goal never left the current topology in
+    # the hour this machine affords (three runs); 3e-4 learnt (models/l2rpn_case14_sandbox/README.md)
+    "l2rpn_case14_sandbox": dict(width=32, heads=4, enc_blocks=2, actor_blocks=1, critic_blocks=1, gate="gru", batch=128,
+                                 lr=3e-4, mu_bias_init=-0.5),
     "l2rpn_wcci_2020": dict(width=32, heads=4, enc_blocks=2, actor_blocks=1, critic_blocks=1, gate="residual", batch=64),
 }
 COMMON = dict(lr=5e-5, gamma=0.995, tau=1e-3, actor_delay=2, init_log_alpha=-3.0, target_entropy_scale=-3.0,
@@ -88,7 +91,7 @@ class Trainer:
         self.rng = np.random.default_rng(args.seed)
         random.seed(args.seed)
         torch.manual_seed(args.seed)
-        self.cfg = DEFAULTS.get(self.name, DEFAULTS["l2rpn_case14_sandbox"]) | COMMON | json.loads(args.config or "{}")
+        self.cfg = COMMON | DEFAULTS.get(self.name, DEFAULTS["l2rpn_case14_sandbox"]) | json.loads(args.config or "{}")
         self.params = args.param or None
         ckpt = self.out / "checkpoint.pt"
         if args.resume and ckpt.exists():
