@@ -17,14 +17,15 @@ import gridagent_py
 from .data import ROOT, env_name, power_statistics, split_of, to_state
 from .sac import SMAAC, Replay
 
+# grids without a preset of their own (e.g. l2rpn_neurips_2020_track1)
+FALLBACK = dict(width=32, heads=4, enc_blocks=2, actor_blocks=1, critic_blocks=1, gate="gru", batch=128)
 DEFAULTS = {
     # official SMAAC: width 128, 8 heads, 6 + 3 + 1 blocks, GRU gates, batch 128; the
     # per-grid presets below are what 2 CPU cores afford (see the model cards)
     "rte_case5_example": dict(width=64, heads=4, enc_blocks=3, actor_blocks=2, critic_blocks=1, gate="gru", batch=128),
     # case14: at the official lr 5e-5 the deterministic goal never left the current topology in
     # the hour this machine affords (three runs); 3e-4 learnt (models/l2rpn_case14_sandbox/README.md)
-    "l2rpn_case14_sandbox": dict(width=32, heads=4, enc_blocks=2, actor_blocks=1, critic_blocks=1, gate="gru", batch=128,
-                                 lr=3e-4, mu_bias_init=-0.5),
+    "l2rpn_case14_sandbox": FALLBACK | dict(lr=3e-4, mu_bias_init=-0.5),
     "l2rpn_wcci_2020": dict(width=32, heads=4, enc_blocks=2, actor_blocks=1, critic_blocks=1, gate="residual", batch=64),
 }
 COMMON = dict(lr=5e-5, gamma=0.995, tau=1e-3, actor_delay=2, init_log_alpha=-3.0, target_entropy_scale=-3.0,
@@ -91,7 +92,7 @@ class Trainer:
         self.rng = np.random.default_rng(args.seed)
         random.seed(args.seed)
         torch.manual_seed(args.seed)
-        self.cfg = COMMON | DEFAULTS.get(self.name, DEFAULTS["l2rpn_case14_sandbox"]) | json.loads(args.config or "{}")
+        self.cfg = COMMON | DEFAULTS.get(self.name, FALLBACK) | json.loads(args.config or "{}")
         self.params = args.param or None
         ckpt = self.out / "checkpoint.pt"
         if args.resume and ckpt.exists():
@@ -102,7 +103,7 @@ class Trainer:
             self.state = None
             mean, std, n = power_statistics(self.env_dir, self.split, self.rng, params=self.params)
             self.meta = json.loads(gridagent_py.default_meta(self.env_dir, mean, std, int(self.split["mask"])))
-            self.meta["thresholds"]["reconnection"] = getattr(args, "reconnection", "any")
+            self.meta["thresholds"]["reconnection"] = args.reconnection
             print(f"normalisation fitted on {n} do-nothing observations")
         self.sim = gridagent_py.SmaacSim(self.env_dir, json.dumps(self.meta), self.params)
         # validation runs in the middle of training episodes: its own simulator

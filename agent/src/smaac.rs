@@ -124,7 +124,12 @@ impl SmaacCore {
         let lay = &self.net.layout;
         let eligible = |l: usize| !obs.line_status[l] && obs.time_next_maintenance[l] != 0 && obs.time_before_cooldown_line[l] == 0;
         let any = self.thresholds.reconnection == Reconnection::Any && !self.goal_active();
-        let l = self.lonely_lines.iter().copied().find(|&l| eligible(l)).or_else(|| if any { (0..self.net.n_line()).find(|&l| eligible(l)) } else { None })?;
+        // lonely lines first, as in the paper; then, with `Any`, the first other eligible line
+        let l = match self.lonely_lines.iter().copied().find(|&l| eligible(l)) {
+            Some(l) => l,
+            None if any => (0..self.net.n_line()).find(|&l| eligible(l))?,
+            None => return None,
+        };
         let (o, e) = (lay.line_or_pos_topo_vect[l], lay.line_ex_pos_topo_vect[l]);
         let last = obs.last_topo.as_deref().unwrap_or(&self.last_topo);
         let bus = |p: usize| if last[p] > 0 { last[p] } else { 1 };
