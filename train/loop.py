@@ -26,7 +26,7 @@ DEFAULTS = {
     # case14: at the official lr 5e-5 the deterministic goal never left the current topology in
     # the hour this machine affords (three runs); 3e-4 learnt (models/l2rpn_case14_sandbox/README.md)
     "l2rpn_case14_sandbox": FALLBACK | dict(lr=3e-4, mu_bias_init=-0.5),
-    "l2rpn_wcci_2020": dict(width=32, heads=4, enc_blocks=2, actor_blocks=1, critic_blocks=1, gate="residual", batch=64),
+    "l2rpn_wcci_2020": FALLBACK | dict(gate="residual", batch=64),
 }
 COMMON = dict(lr=5e-5, gamma=0.995, tau=1e-3, actor_delay=2, init_log_alpha=-3.0, target_entropy_scale=-3.0,
               replay=50000, reward_clip=(-2.0, 10.0), mu_bias_init=-1.0, log_std_bias_init=-0.5)
