@@ -53,8 +53,11 @@ def export(checkpoint, env_dir, out_dir, extra_provenance=None):
             cases.append({"features": s[0].ravel().tolist(), "adjacency": s[1].ravel().tolist(), "topology": s[2].ravel().tolist(),
                           "goal": goal.tolist()})
     (out / "parity.json").write_text(json.dumps({"tolerance": 1e-4, "cases": cases}))
-    meta["provenance"] = {"trainer": "train/ (PyTorch SMAAC, python -m train)", "commit": git_commit(), "updates": int(ck["updates"]),
-                          "env_steps": int(ck.get("env_steps", 0)), "seed": int(ck.get("seed", 0)),
+    # best.pt carries its counts; a resumable checkpoint.pt keeps them in the agent and counters
+    counters = ck.get("counters", {})
+    meta["provenance"] = {"trainer": "train/ (PyTorch SMAAC, python -m train)", "commit": git_commit(),
+                          "updates": int(ck.get("updates", agent.updates)),
+                          "env_steps": int(ck.get("env_steps", counters.get("env_steps", 0))), "seed": int(ck.get("seed", 0)),
                           "notes": json.dumps({"cfg": ck["cfg"], "valid_score": ck.get("valid_score"), "valid_survival": ck.get("valid_survival")})}
     meta["provenance"] |= extra_provenance or {}
     (out / "model.json").write_text(json.dumps(meta, indent=2))
