@@ -28,6 +28,9 @@ def main(argv=None):
     ap.add_argument("--reconnection", choices=["any", "outside_goal"], default="any",
                     help="line reconnection rule of the agent: the paper's (outside_goal: only lines away from the "
                          "controllable substations) or also the others while no goal is executed (any)")
+    ap.add_argument("--recovery-rho", type=float,
+                    help="recovery rule (off by default): out of hazard, put one split substation back on bus 1 when "
+                         "simulate says the max rho after it stays below this (e.g. 0.8); written to model.json")
     ap.add_argument("--param", action="append", help="Grid2Op parameter override NAME=VALUE (repeatable)")
     ap.add_argument("--resume", action="store_true", help="continue from <out>/checkpoint.pt")
     ap.add_argument("--save-replay", action="store_true", help="store the replay buffer in checkpoints")

@@ -104,6 +104,8 @@ class Trainer:
             mean, std, n = power_statistics(self.env_dir, self.split, self.rng, params=self.params)
             self.meta = json.loads(gridagent_py.default_meta(self.env_dir, mean, std, int(self.split["mask"])))
             self.meta["thresholds"]["reconnection"] = args.reconnection
+            if args.recovery_rho is not None:
+                self.meta["thresholds"]["recovery_rho"] = args.recovery_rho
             print(f"normalisation fitted on {n} do-nothing observations")
         self.sim = gridagent_py.SmaacSim(self.env_dir, json.dumps(self.meta), self.params)
         # validation runs in the middle of training episodes: its own simulator

@@ -10,7 +10,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Instant;
 
-use agent::{Agent, GreedyTopology, LoadedModel, SmaacAgent, GREEDY_CAP};
+use agent::{Agent, GreedyTopology, GridContext, LoadedModel, SmaacAgent, GREEDY_CAP};
 use criterion::{criterion_group, criterion_main, Criterion};
 use grid::{Env, EnvSpec, ResetOptions, Scenario};
 
@@ -50,7 +50,7 @@ fn bench(c: &mut Criterion) {
     let model = LoadedModel::load(&dir, &spec.network).unwrap();
     eprintln!("decision bench: model {}", dir.display());
     let obs = observations(&spec, 200);
-    let mut agent = SmaacAgent::new(spec.network.clone(), &model.meta, model.policy.clone());
+    let mut agent = SmaacAgent::new(&GridContext::of(&spec), &model.meta, model.policy.clone());
 
     let mut g = c.benchmark_group("smaac_wcci");
     // A fresh episode always asks the policy for a goal: features + ONNX + plan + CAPA.

@@ -49,6 +49,7 @@ pub enum DecisionKind {
     GoalStep,
     Greedy,
     Fallback,
+    Recover,
 }
 
 impl DecisionKind {
@@ -59,6 +60,7 @@ impl DecisionKind {
             DecisionKind::GoalStep => "goal_step",
             DecisionKind::Greedy => "greedy",
             DecisionKind::Fallback => "fallback",
+            DecisionKind::Recover => "recover",
         }
     }
 }
@@ -182,7 +184,7 @@ pub fn make_agent(kind: AgentKind, ctx: &GridContext, model: Option<&LoadedModel
         }
         AgentKind::Smaac => {
             let m = model.ok_or_else(|| AgentError::NeedsModel(kind.to_string()))?;
-            Box::new(SmaacAgent::new(net, &m.meta, m.policy.clone()))
+            Box::new(SmaacAgent::new(ctx, &m.meta, m.policy.clone()))
         }
         AgentKind::SmaacGuarded => {
             let m = model.ok_or_else(|| AgentError::NeedsModel(kind.to_string()))?;

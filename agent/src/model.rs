@@ -54,6 +54,12 @@ pub struct Thresholds {
     /// Which disconnected lines the rule layer reconnects by itself.
     #[serde(default)]
     pub reconnection: Reconnection,
+    /// Recovery rule (beyond the paper; off when absent): out of hazard and with no goal in
+    /// progress, put one split substation back on bus 1 when `simulate` says the max rho
+    /// after it stays below this. A goal that split buses in a hazard then gives its losses
+    /// back once the hazard is over, instead of keeping the topology to the episode's end.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub recovery_rho: Option<f64>,
 }
 
 /// The line reconnection rule.
@@ -120,7 +126,9 @@ impl ModelMeta {
     pub fn load(dir: &Path, net: &Network) -> Result<ModelMeta, AgentError> {
         let path = dir.join("model.json");
         let text = std::fs::read_to_string(&path).map_err(|e| AgentError::Model { path: path.clone(), msg: e.to_string() })?;
-        let meta: ModelMeta = serde_json::from_str(&text).map_err(|e| AgentError::Model { path: path.clone(), msg: e.to_string() })?;
+        // the error names the field (`thresholds.recovery_rho: invalid type ...`), not only a column
+        let meta: ModelMeta = serde_path_to_error::deserialize(&mut serde_json::Deserializer::from_str(&text))
+            .map_err(|e| AgentError::Model { path: path.clone(), msg: format!("{}: {}", e.path(), e.inner()) })?;
         meta.validate(&path, net)?;
         Ok(meta)
     }
@@ -144,6 +152,11 @@ impl ModelMeta {
         }
         if self.low_level_rule != "capa" {
             return Err(bad(format!("low_level_rule `{}` is not supported (capa)", self.low_level_rule)));
+        }
+        if let Some(r) = self.thresholds.recovery_rho {
+            if !(r.is_finite() && r > 0.0) {
+                return Err(bad(format!("thresholds.recovery_rho must be a positive number, got {r}")));
+            }
         }
         if self.onnx.inputs.len() != 3 {
             return Err(bad("onnx.inputs must list features, adjacency, topology".into()));
@@ -176,7 +189,7 @@ impl ModelMeta {
         ModelMeta {
             format: MODEL_FORMAT.into(),
             grid: GridIdentity::of(net),
-            thresholds: Thresholds { hazard_rho: features.danger_rho, bus: goal.bus_threshold, max_low_steps: 19, reconnection: Reconnection::OutsideGoal },
+            thresholds: Thresholds { hazard_rho: features.danger_rho, bus: goal.bus_threshold, max_low_steps: 19, reconnection: Reconnection::OutsideGoal, recovery_rho: None },
             onnx: OnnxSpec {
                 inputs: vec![
                     TensorSpec { name: "features".into(), shape: vec![1, n, f] },

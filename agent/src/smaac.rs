@@ -5,7 +5,7 @@
 
 use std::sync::Arc;
 
-use grid::{Action, Network, Observation};
+use grid::{simulate, Action, Network, Observation, Parameters, PowerFlow};
 
 use crate::baselines::GreedyTopology;
 use crate::features::{adjacency, topology_input, FeatureSpec, History, PolicyInput};
@@ -40,10 +40,13 @@ pub struct SmaacCore {
     hazard: bool,
     /// Lines whose ends are both outside the controllable substations.
     lonely_lines: Vec<usize>,
+    /// The recovery rule, when `thresholds.recovery_rho` asks for it.
+    recovery: Option<Recovery>,
 }
 
 impl SmaacCore {
-    pub fn new(net: Arc<Network>, meta: &ModelMeta) -> SmaacCore {
+    pub fn new(ctx: &GridContext, meta: &ModelMeta) -> SmaacCore {
+        let net = ctx.network.clone();
         let goal_space = meta.goal.clone();
         let lay = &net.layout;
         let lonely_lines = (0..net.n_line()).filter(|&l| !goal_space.is_controllable(lay.line_or_to_subid[l]) && !goal_space.is_controllable(lay.line_ex_to_subid[l])).collect();
@@ -59,6 +62,7 @@ impl SmaacCore {
             low_len: -1,
             hazard: false,
             lonely_lines,
+            recovery: meta.thresholds.recovery_rho.map(|rho| Recovery::new(ctx, rho)),
         }
     }
 
@@ -154,6 +158,13 @@ impl SmaacCore {
         if self.goal.is_none() || (self.hazard && self.low_len == -1) {
             return Observed::NeedGoal(self.policy_input(obs));
         }
+        if !self.hazard && self.low_len == -1 {
+            if let Some((action, sim_rho)) = self.recovery.as_mut().and_then(|r| r.propose(obs)) {
+                let mut reason = self.reason(DecisionKind::Recover, obs, false);
+                reason.simulated_max_rho = Some(sim_rho);
+                return Observed::Act(Decision { action, reason });
+            }
+        }
         Observed::Act(self.low_level_step(obs, false))
     }
 
@@ -197,6 +208,59 @@ impl SmaacCore {
     }
 }
 
+/// The recovery rule: among the substations with an element on bus 2 and out of cooldown,
+/// the one whose return to bus 1 `simulate` rates lowest, if its max rho stays below
+/// `rho` and it is legal. One substation per step, as the rules allow.
+struct Recovery {
+    net: Arc<Network>,
+    params: Parameters,
+    rho: f64,
+    pf: PowerFlow,
+}
+
+// A clone gets its own solver: the cache is only an optimisation.
+impl Clone for Recovery {
+    fn clone(&self) -> Recovery {
+        Recovery { net: self.net.clone(), params: self.params.clone(), rho: self.rho, pf: PowerFlow::new(self.net.clone()) }
+    }
+}
+
+impl std::fmt::Debug for Recovery {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Recovery").field("rho", &self.rho).finish_non_exhaustive()
+    }
+}
+
+impl Recovery {
+    fn new(ctx: &GridContext, rho: f64) -> Recovery {
+        Recovery { net: ctx.network.clone(), params: ctx.params.clone(), rho, pf: PowerFlow::new(ctx.network.clone()) }
+    }
+
+    fn propose(&mut self, obs: &Observation) -> Option<(Action, f64)> {
+        let net = self.net.clone();
+        let mut best: Option<(Action, f64)> = None;
+        for sub in 0..net.n_sub() {
+            let r = net.layout.sub_range(sub);
+            let topo = &obs.topo_vect[r];
+            if obs.time_before_cooldown_sub[sub] > 0 || !topo.iter().any(|b| *b == 2) {
+                continue;
+            }
+            // disconnected elements stay out (0 = leave as is): recovery never reconnects
+            let buses: Vec<i32> = topo.iter().map(|b| if *b > 0 { 1 } else { 0 }).collect();
+            let action = Action::do_nothing().set_sub(&net, sub, &buses);
+            let sim = simulate(&net, &self.params, obs, &action, &mut self.pf);
+            if sim.done || sim.info.is_illegal || sim.info.is_ambiguous {
+                continue;
+            }
+            let rho = sim.obs.max_rho();
+            if rho < self.rho && best.as_ref().is_none_or(|(_, b)| rho < *b) {
+                best = Some((action, rho));
+            }
+        }
+        best
+    }
+}
+
 /// SMAAC with its ONNX (or any) policy.
 pub struct SmaacAgent {
     core: SmaacCore,
@@ -204,8 +268,8 @@ pub struct SmaacAgent {
 }
 
 impl SmaacAgent {
-    pub fn new(net: Arc<Network>, meta: &ModelMeta, policy: Arc<dyn Policy>) -> SmaacAgent {
-        SmaacAgent { core: SmaacCore::new(net, meta), policy }
+    pub fn new(ctx: &GridContext, meta: &ModelMeta, policy: Arc<dyn Policy>) -> SmaacAgent {
+        SmaacAgent { core: SmaacCore::new(ctx, meta), policy }
     }
     pub fn core(&self) -> &SmaacCore {
         &self.core
@@ -241,7 +305,7 @@ pub struct SmaacGuarded {
 impl SmaacGuarded {
     pub fn new(ctx: GridContext, meta: &ModelMeta, policy: Arc<dyn Policy>, greedy_cap: usize) -> SmaacGuarded {
         let greedy = GreedyTopology::new(ctx.clone(), meta.goal.mask, greedy_cap, meta.features.clone());
-        SmaacGuarded { inner: SmaacAgent::new(ctx.network.clone(), meta, policy), greedy }
+        SmaacGuarded { inner: SmaacAgent::new(&ctx, meta, policy), greedy }
     }
 }
 

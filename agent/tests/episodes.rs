@@ -94,6 +94,31 @@ fn a_model_for_another_grid_is_refused() {
 }
 
 #[test]
+fn recovery_rho_in_model_json_is_read_and_checked() {
+    let spec = spec("rte_case5_example");
+    let src = test_model_dir("rte_case5_example");
+    let dir = std::env::temp_dir().join(format!("gridagent-recovery-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(src.join("model.json")).unwrap()).unwrap();
+    assert!(doc["thresholds"].get("recovery_rho").is_none(), "off unless asked for");
+    for (rho, ok) in [(serde_json::json!(0.8), true), (serde_json::json!(-1.0), false), (serde_json::json!("high"), false)] {
+        doc["thresholds"]["recovery_rho"] = rho.clone();
+        std::fs::write(dir.join("model.json"), doc.to_string()).unwrap();
+        match agent::ModelMeta::load(&dir, &spec.network) {
+            Ok(meta) => {
+                assert!(ok, "recovery_rho {rho} accepted");
+                assert_eq!(meta.thresholds.recovery_rho, Some(0.8));
+            }
+            Err(e) => {
+                assert!(!ok, "recovery_rho {rho} refused: {e}");
+                assert!(e.to_string().contains("recovery_rho") && e.to_string().contains("model.json"), "{e}");
+            }
+        }
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
 fn onnx_runtime_reproduces_the_recorded_outputs() {
     for name in ["rte_case5_example", "l2rpn_case14_sandbox", "l2rpn_wcci_2020"] {
         let spec = spec(name);

@@ -9,7 +9,7 @@ use agent::features::{adjacency, topology_input, FeatureSpec, History};
 use agent::goal::{capa, isolation_guard, sub_action, GoalSpace, SubTarget};
 use agent::smaac::{Observed, SmaacCore};
 use agent::model::Reconnection;
-use agent::{DecisionKind, ModelMeta};
+use agent::{DecisionKind, GridContext, ModelMeta};
 use common::*;
 
 fn meta(net: &grid::Network, mask: usize) -> ModelMeta {
@@ -138,7 +138,7 @@ fn reconnection_only_for_lonely_lines_out_of_cooldown_and_maintenance() {
     let spec = spec("l2rpn_wcci_2020");
     let net = spec.network.clone();
     let m = meta(&net, 5);
-    let mut core = SmaacCore::new(net.clone(), &m);
+    let mut core = SmaacCore::new(&GridContext::of(&spec), &m);
     let g = &m.goal;
     let lay = &net.layout;
     let lonely = (0..net.n_line()).find(|&l| !g.is_controllable(lay.line_or_to_subid[l]) && !g.is_controllable(lay.line_ex_to_subid[l])).unwrap();
@@ -175,7 +175,7 @@ fn reconnection_only_for_lonely_lines_out_of_cooldown_and_maintenance() {
     // while a goal is being executed
     let mut m_any = m.clone();
     m_any.thresholds.reconnection = Reconnection::Any;
-    let mut core = SmaacCore::new(net.clone(), &m_any);
+    let mut core = SmaacCore::new(&GridContext::of(&spec), &m_any);
     let mut obs = base.clone();
     cut(&mut obs, touching);
     let a = core.reconnection(&obs).expect("reconnection: any");
@@ -200,7 +200,7 @@ fn when_to_think() {
     let spec = spec("l2rpn_case14_sandbox");
     let net = spec.network.clone();
     let m = meta(&net, 4);
-    let mut core = SmaacCore::new(net.clone(), &m);
+    let mut core = SmaacCore::new(&GridContext::of(&spec), &m);
     let mut obs = first_obs(&spec, 0);
     obs.rho.iter_mut().for_each(|r| *r = 0.3);
     // first step: always a goal
@@ -263,4 +263,73 @@ fn features_adjacency_and_history() {
     assert_eq!(a[o * n + e], 1.0);
     assert_eq!(topology_input(&obs), vec![0.0; n]);
     let _ = Arc::clone(&net);
+}
+
+/// The recovery rule (`thresholds.recovery_rho`): out of hazard and between goals, a split
+/// substation goes back to bus 1 when `simulate` says it is safe; never in hazard, in
+/// cooldown, above the threshold, or when the model does not ask for it.
+#[test]
+fn recovery_puts_a_split_substation_back_when_safe() {
+    let spec = spec("l2rpn_case14_sandbox");
+    let net = spec.network.clone();
+    let lay = &net.layout;
+    let ctx = GridContext::of(&spec);
+    // a split that the grid survives out of hazard: bus 2 for the second half of a
+    // substation's elements
+    let features = FeatureSpec::unnormalised(&net);
+    let (sub, mut env) = (0..net.n_sub())
+        .filter(|&s| lay.sub_info[s] >= 4)
+        .find_map(|s| {
+            let n = lay.sub_info[s];
+            let buses: Vec<i32> = (0..n).map(|k| if k < n / 2 { 1 } else { 2 }).collect();
+            let mut env = grid::Env::new(spec.clone());
+            env.reset(&grid::ResetOptions::default()).unwrap();
+            let r = env.step(&grid::Action::do_nothing().set_sub(&net, s, &buses));
+            let split = !r.done && !r.info.is_illegal && !r.info.is_ambiguous && r.obs.topo_vect[lay.sub_range(s)].contains(&2);
+            (split && !features.hazard(&r.obs)).then_some((s, env))
+        })
+        .expect("some substation can be split");
+    // (the sandbox's parameters have no substation cooldown; the cooldown case is crafted below)
+    while env.observation().time_before_cooldown_sub[sub] > 0 {
+        assert!(!env.step(&grid::Action::do_nothing()).done);
+    }
+    let split = env.observation().clone();
+    assert!(!features.hazard(&split));
+    let core_with = |rho: Option<f64>| {
+        let mut m = meta(&net, 4);
+        m.thresholds.recovery_rho = rho;
+        let mut core = SmaacCore::new(&ctx, &m);
+        // the first step (before the split) always asks for a goal: one that keeps everything
+        // on bus 1, already in place
+        let first = first_obs(&spec, 0);
+        let Observed::NeedGoal(_) = core.observe(&first) else { panic!("first step") };
+        assert!(core.act_with_goal(&first, vec![-1.0; m.goal.dim]).action.is_do_nothing());
+        // that goal's (empty) low-level step
+        let Observed::Act(d) = core.observe(&first) else { panic!("safe grid") };
+        assert!(d.action.is_do_nothing() && !core.goal_active());
+        core
+    };
+    let mut core = core_with(Some(0.99));
+    let Observed::Act(d) = core.observe(&split) else { panic!("safe grid, no goal asked") };
+    assert_eq!(d.reason.kind, DecisionKind::Recover);
+    assert!(d.reason.simulated_max_rho.unwrap() < 0.99);
+    let r = env.step(&d.action);
+    assert!(!r.done && !r.info.is_illegal, "{:?}", r.info.reason);
+    assert!(r.obs.topo_vect[lay.sub_range(sub)].iter().all(|b| *b == 1), "substation {sub} back on bus 1: {:?}", &r.obs.topo_vect[lay.sub_range(sub)]);
+    // and nothing is left to recover
+    let Observed::Act(d) = core.observe(&r.obs) else { panic!("safe grid") };
+    assert_eq!(d.reason.kind, DecisionKind::DoNothing);
+
+    let do_nothing = |core: &mut SmaacCore, obs: &grid::Observation, why: &str| match core.observe(obs) {
+        Observed::Act(d) => assert_eq!(d.reason.kind, DecisionKind::DoNothing, "{why}"),
+        Observed::NeedGoal(_) => panic!("{why}: no goal expected"),
+    };
+    do_nothing(&mut core_with(None), &split, "recovery off");
+    do_nothing(&mut core_with(Some(0.01)), &split, "simulated max rho above the threshold");
+    let mut cooling = split.clone();
+    cooling.time_before_cooldown_sub[sub] = 1;
+    do_nothing(&mut core_with(Some(0.99)), &cooling, "substation in cooldown");
+    let mut hazard = split.clone();
+    hazard.rho[0] = 0.95;
+    assert!(matches!(core_with(Some(0.99)).observe(&hazard), Observed::NeedGoal(_)), "in hazard the policy decides");
 }

@@ -44,7 +44,7 @@ pub fn document() -> Value {
                 "action": {"type": "object", "description": "Grid2Op action dict, as act.as_serializable_dict() writes it ({} = do nothing)"},
                 "episode_id": {"type": "string", "nullable": true},
                 "model": {"type": "string"},
-                "reason": {"type": "object", "properties": {"kind": {"type": "string", "enum": ["do_nothing", "reconnect", "goal_step", "greedy", "fallback"]},
+                "reason": {"type": "object", "properties": {"kind": {"type": "string", "enum": ["do_nothing", "reconnect", "goal_step", "greedy", "fallback", "recover"]},
                     "hazard": {"type": "boolean"}, "max_rho": {"type": "number"}, "goal_active": {"type": "boolean"}, "new_goal": {"type": "boolean"},
                     "queue_len": {"type": "integer"}, "simulated_max_rho": {"type": "number", "nullable": true}, "note": {"type": "string", "nullable": true}}},
                 "latency_us": {"type": "integer"}}}

@@ -104,14 +104,15 @@ class FeaturesAreTheAgentsOwn(unittest.TestCase):
 
 
 class Training(unittest.TestCase):
-    def run_trainer(self, workers):
+    def run_trainer(self, workers, recovery_rho=None):
         from train.loop import Trainer
         with tempfile.TemporaryDirectory() as d:
             args = types.SimpleNamespace(env=str(CASE5), updates=20, out=d, seed=0, device="cpu", threads=1, valid_every=10,
                                          checkpoint_every=10, learn_start=64, config='{"width": 16, "heads": 2, "batch": 16}',
                                          param=None, resume=False, save_replay=False, workers=workers,
-                                         reconnection="any")
+                                         reconnection="any", recovery_rho=recovery_rho)
             t = Trainer(args)
+            self.assertEqual(t.meta["thresholds"].get("recovery_rho"), recovery_rho)
             best = t.train()
             self.assertTrue(pathlib.Path(best).exists())
             self.assertEqual(t.agent.updates, 20)
@@ -121,7 +122,7 @@ class Training(unittest.TestCase):
 
     def test_sequential_and_parallel_rollouts(self):
         one = self.run_trainer(1)
-        two = self.run_trainer(2)
+        two = self.run_trainer(2, recovery_rho=0.8)
         self.assertGreater(one["env_steps"], 0)
         self.assertGreater(two["env_steps"], 0)
 

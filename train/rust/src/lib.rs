@@ -9,7 +9,7 @@ use std::sync::Arc;
 
 use agent::features::{adjacency, topology_input, FeatureSpec, History, PolicyInput};
 use agent::smaac::{Observed, SmaacCore};
-use agent::ModelMeta;
+use agent::{GridContext, ModelMeta};
 use grid::chronics::MaintenanceSource;
 use grid::score::{EpisodeCosts, ScoreReference};
 use grid::{Action, EnvSpec, ResetOptions, Scenario};
@@ -162,7 +162,7 @@ impl SmaacSim {
         let spec = load_spec(env_dir, params)?;
         let meta: ModelMeta = serde_json::from_str(meta_json).map_err(err)?;
         meta.grid.check(&spec.network).map_err(err)?;
-        let core = SmaacCore::new(spec.network.clone(), &meta);
+        let core = SmaacCore::new(&GridContext::of(&spec), &meta);
         Ok(SmaacSim { env: grid::Env::new(spec), core, costs: EpisodeCosts::default() })
     }
 
