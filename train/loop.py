@@ -29,7 +29,9 @@ DEFAULTS = {
     "l2rpn_wcci_2020": FALLBACK | dict(gate="residual", batch=64),
 }
 COMMON = dict(lr=5e-5, gamma=0.995, tau=1e-3, actor_delay=2, init_log_alpha=-3.0, target_entropy_scale=-3.0,
-              replay=50000, reward_clip=(-2.0, 10.0), mu_bias_init=-1.0, log_std_bias_init=-0.5)
+              replay=50000, reward_clip=(-2.0, 10.0), mu_bias_init=-1.0, log_std_bias_init=-0.5,
+              # weight of the Q-filtered behaviour cloning term (only with --demo-prob)
+              bc_weight=1.0)
 
 
 def git_commit():
@@ -49,8 +51,17 @@ class Rollout:
                           trainer.n, trainer.f)
         self.pending = None
         self.total, self.infos, self.done = 0.0, [], False
+        self.first, self.demo = True, False
 
     def goal(self, deterministic):
+        """The policy's goal; when learning, the episode's first goal comes from the
+        demonstrator with probability --demo-prob."""
+        first, self.first, self.demo = self.first, False, False
+        if first and not deterministic:
+            demo = self.t.demo_goal(self.sim, self.ep)
+            if demo is not None:
+                self.demo = True
+                return demo
         return self.t.agent.act(self.s, deterministic)
 
     def advance(self, goal):
@@ -67,7 +78,7 @@ class Rollout:
         if accepted or self.pending is None:
             if self.pending is not None and learn:
                 t.store(self.pending, self.s, False, lo, hi, self.infos)
-            self.pending = [self.s, goal, reward]
+            self.pending = [self.s, goal, reward, self.demo]
         else:
             self.pending[2] += reward
         if done:
@@ -113,7 +124,7 @@ class Trainer:
         self.n, self.f, self.g = self.sim.shapes
         self.agent = SMAAC(self.n, self.f, self.g, self.cfg, self.device)
         self.replay = Replay(int(self.cfg["replay"]), self.n, self.f, self.g, args.seed)
-        self.counters = {"env_steps": 0, "episodes": 0, "transitions": 0, "best_score": -math.inf, "wall_s": 0.0}
+        self.counters = {"env_steps": 0, "episodes": 0, "transitions": 0, "demonstrations": 0, "best_score": -math.inf, "wall_s": 0.0}
         if self.state is not None:
             self.agent.load_state_dict(self.state["agent"])
             self.counters = self.state["counters"]
@@ -132,6 +143,7 @@ class Trainer:
         except Exception:
             pass
         self.references = {}
+        self.demos = {}
 
     # ------------------------------------------------------------------ episodes
     def sample_train_episode(self):
@@ -144,6 +156,19 @@ class Trainer:
             seed=int(self.rng.integers(1 << 30)) if tr.get("random_seed") else 0,
         )
 
+    def demo_goal(self, sim, ep):
+        """With probability --demo-prob, the demonstrator's goal for the episode's first state
+        (the cheapest safe one-substation change, `SmaacSim.expert_goal`); cached per window,
+        the maintenance seed aside. None otherwise or when no change is cheaper."""
+        p = getattr(self.args, "demo_prob", 0.0) or 0.0
+        if p <= 0 or self.rng.random() >= p:
+            return None
+        key = (ep["scenario"], ep["start"], ep["stress"])
+        if key not in self.demos:
+            found = sim.expert_goal()
+            self.demos[key] = None if found is None else np.asarray(found[0], np.float32)
+        return self.demos[key]
+
     def run_episode(self, ep, deterministic, learn, sim=None):
         """Play one episode; when learning, store its transitions and update."""
         r = Rollout(self, sim or self.sim, ep)
@@ -153,8 +178,9 @@ class Trainer:
         return r.total, r.sim.steps_played(), r.sim.max_steps(), r.infos
 
     def store(self, pending, next_state, died, lo, hi, infos):
-        s, g, r = pending
-        self.replay.add(s, g, float(np.clip(r, lo, hi)), next_state, died)
+        s, g, r, demo = pending
+        self.replay.add(s, g, float(np.clip(r, lo, hi)), next_state, died, demo)
+        self.counters["demonstrations"] = self.counters.get("demonstrations", 0) + int(demo)  # older checkpoints lack it
         self.counters["transitions"] += 1
         if len(self.replay) >= self.args.learn_start and self.agent.updates < self.args.updates:
             infos.append(self.agent.update(self.replay))

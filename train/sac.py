@@ -10,7 +10,7 @@ from .model import Actor, Encoder, GoalPolicy, TwinQ, mask_bias
 
 
 class Replay:
-    """Transitions (state, goal, reward, next state, died). Features are kept as float16 and
+    """Transitions (state, goal, reward, next state, died, demonstrated). Features are kept as float16 and
     adjacencies as packed bits: a WCCI state (177 nodes) then takes ~14 KB."""
 
     def __init__(self, capacity, n_nodes, feat_dim, goal_dim, seed):
@@ -27,16 +27,18 @@ class Replay:
         self.g = np.zeros((capacity, goal_dim), np.float32)
         self.r = np.zeros((capacity,), np.float32)
         self.d = np.zeros((capacity,), np.float32)
+        # 1 where the goal came from the demonstrator (python -m train --demo-prob)
+        self.e = np.zeros((capacity,), np.float32)
         self.rng = np.random.default_rng(seed)
 
     def _pack(self, adj):
         return np.packbits(adj.reshape(-1) > 0)
 
-    def add(self, s, g, r, s2, died):
+    def add(self, s, g, r, s2, died, demo=False):
         i = self.pos
         self.x[i], self.a[i], self.t[i] = s[0], self._pack(s[1]), s[2]
         self.x2[i], self.a2[i], self.t2[i] = s2[0], self._pack(s2[1]), s2[2]
-        self.g[i], self.r[i], self.d[i] = g, r, float(died)
+        self.g[i], self.r[i], self.d[i], self.e[i] = g, r, float(died), float(demo)
         self.pos = (self.pos + 1) % self.capacity
         self.size = min(self.size + 1, self.capacity)
 
@@ -54,17 +56,18 @@ class Replay:
             torch.from_numpy(self.x[idx].astype(np.float32)), adj(self.a), torch.from_numpy(self.t[idx].astype(np.float32)),
             torch.from_numpy(self.g[idx]), torch.from_numpy(self.r[idx]).unsqueeze(1),
             torch.from_numpy(self.x2[idx].astype(np.float32)), adj(self.a2), torch.from_numpy(self.t2[idx].astype(np.float32)),
-            torch.from_numpy(self.d[idx]).unsqueeze(1),
+            torch.from_numpy(self.d[idx]).unsqueeze(1), torch.from_numpy(self.e[idx]).unsqueeze(1),
         )
         return [o.to(device) for o in out]
 
     def state_dict(self):
-        keys = ["x", "a", "t", "x2", "a2", "t2", "g", "r", "d"]
+        keys = ["x", "a", "t", "x2", "a2", "t2", "g", "r", "d", "e"]
         return {k: getattr(self, k)[: self.size] for k in keys} | {"pos": self.pos, "size": self.size, "rng": self.rng.bit_generator.state}
 
     def load_state_dict(self, st):
-        for k in ["x", "a", "t", "x2", "a2", "t2", "g", "r", "d"]:
-            getattr(self, k)[: st["size"]] = st[k]
+        for k in ["x", "a", "t", "x2", "a2", "t2", "g", "r", "d", "e"]:
+            if k in st:  # replays saved before demonstrations have no "e": all zero
+                getattr(self, k)[: st["size"]] = st[k]
         self.pos, self.size = int(st["pos"]), int(st["size"])
         self.rng.bit_generator.state = st["rng"]
 
@@ -104,7 +107,7 @@ class SMAAC:
 
     def update(self, replay):
         cfg = self.cfg
-        x, a, t, g, r, x2, a2, t2, d = replay.sample(cfg["batch"], self.device)
+        x, a, t, g, r, x2, a2, t2, d, e = replay.sample(cfg["batch"], self.device)
         b1, b2 = mask_bias(a), mask_bias(a2)
         gamma, alpha = cfg["gamma"], self.log_alpha.exp().detach()
         # critics (and the encoder through them)
@@ -126,7 +129,16 @@ class SMAAC:
         if self.updates % cfg["actor_delay"] == 0:
             h = self.encoder(x, b1)
             g_new, logp = self.actor.rsample(h, t, b1)
-            actor_loss = (alpha * logp - self.q.min_q(h, g_new, b1)).mean()
+            q_new = self.q.min_q(h, g_new, b1)
+            actor_loss = (alpha * logp - q_new).mean()
+            bc = cfg.get("bc_weight", 0.0)
+            if bc > 0 and e.any():
+                # Q-filtered behaviour cloning (Nair et al. 2018): the deterministic goal moves
+                # towards a demonstrated goal only where the critic rates that goal higher
+                with torch.no_grad():
+                    keep = e * (self.q.min_q(h, g, b1) > q_new).float()
+                err = ((self.actor.mean(h, t, b1) - g) ** 2).sum(dim=1, keepdim=True)
+                actor_loss = actor_loss + bc * (keep * err).sum() / e.sum()
             self.opt_enc.zero_grad()
             self.opt_actor.zero_grad()
             actor_loss.backward()

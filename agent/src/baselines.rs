@@ -5,6 +5,7 @@ use grid::{simulate, Action, Network, Observation, PowerFlow};
 
 use crate::features::FeatureSpec;
 use crate::goal::GoalSpace;
+use crate::recovery::Recovery;
 use crate::{Agent, AgentError, Decision, DecisionKind, GridContext, Reason};
 
 fn plain_reason(kind: DecisionKind, obs: &Observation, hazard: bool) -> Reason {
@@ -91,6 +92,7 @@ pub struct GreedyTopology {
     splits: Vec<(usize, Vec<Vec<i32>>)>,
     pf: PowerFlow,
     last_topo: Vec<i32>,
+    recovery: Option<Recovery>,
 }
 
 impl GreedyTopology {
@@ -102,7 +104,13 @@ impl GreedyTopology {
         let mut pf = PowerFlow::new(net.clone());
         // keep every candidate's structure: the same candidates come back at the next step
         pf.options.cached_topologies = (n_candidates + 8).min(512);
-        GreedyTopology { last_topo: vec![1; net.dim_topo()], ctx, features, splits, pf }
+        GreedyTopology { last_topo: vec![1; net.dim_topo()], ctx, features, splits, pf, recovery: None }
+    }
+
+    /// Out of hazard, put split substations back on bus 1 (see [`Recovery`]).
+    pub fn with_recovery(mut self, rho: f64) -> GreedyTopology {
+        self.recovery = Some(Recovery::new(&self.ctx, rho));
+        self
     }
 
     pub fn reset(&mut self) {
@@ -192,6 +200,11 @@ impl Agent for GreedyTopology {
     }
     fn act(&mut self, obs: &Observation) -> Result<Decision, AgentError> {
         if !self.features.hazard(obs) {
+            if let Some((action, rho)) = self.recovery.as_mut().and_then(|r| r.propose(obs)) {
+                let mut reason = plain_reason(DecisionKind::Recover, obs, false);
+                reason.simulated_max_rho = Some(rho);
+                return Ok(Decision { action, reason });
+            }
             return Ok(Decision { action: Action::do_nothing(), reason: plain_reason(DecisionKind::DoNothing, obs, false) });
         }
         let baseline = self.evaluate(obs, &Action::do_nothing());
@@ -225,4 +238,58 @@ pub fn substation_splits(net: &Network, sub: usize, cap: usize) -> Vec<Vec<i32>>
         out.push((0..n).map(|k| if on2(k) { 2 } else { 1 }).collect());
     }
     out
+}
+
+/// The one-substation change with the lowest simulated step cost (losses × marginal cost):
+/// among the splits of [`substation_splits`] ("all on bus 1" included) of every controllable
+/// substation out of cooldown, those that are legal, keep the game going and keep max rho
+/// below a safe level; none when no candidate is cheaper than doing nothing. Where surviving is
+/// easy, the L2RPN score is won by losses; this is the demonstrator of `python -m train
+/// --demo-prob` (see `tools/analysis/loss_splits.py`).
+pub struct CheapestChange {
+    ctx: GridContext,
+    splits: Vec<(usize, Vec<Vec<i32>>)>,
+    pf: PowerFlow,
+}
+
+impl CheapestChange {
+    /// At most `cap` splits per substation.
+    pub fn new(ctx: GridContext, space: &GoalSpace, cap: usize) -> CheapestChange {
+        let net = &ctx.network;
+        let splits = space.subs.iter().map(|&s| (s, substation_splits(net, s, cap))).collect();
+        CheapestChange { pf: PowerFlow::new(net.clone()), ctx, splits }
+    }
+
+    /// The cheapest change whose simulated max rho stays below `safe_rho`, and its step cost
+    /// relative to doing nothing (negative).
+    pub fn search(&mut self, obs: &Observation, safe_rho: f64) -> Option<(Action, f64)> {
+        let net = self.ctx.network.clone();
+        let base = simulate(&net, &self.ctx.params, obs, &Action::do_nothing(), &mut self.pf);
+        if base.done || base.score_cost <= 0.0 {
+            return None;
+        }
+        let mut best: Option<(Action, f64)> = None;
+        for (sub, options) in &self.splits {
+            if obs.time_before_cooldown_sub[*sub] > 0 {
+                continue;
+            }
+            let current = &obs.topo_vect[net.layout.sub_range(*sub)];
+            for buses in options {
+                let b: Vec<i32> = buses.iter().zip(current).map(|(t, c)| if *c < 0 { 0 } else { *t }).collect();
+                if b.iter().zip(current).all(|(t, c)| *t == 0 || t == c) {
+                    continue;
+                }
+                let action = Action::do_nothing().set_sub(&net, *sub, &b);
+                let r = simulate(&net, &self.ctx.params, obs, &action, &mut self.pf);
+                if r.done || r.info.is_illegal || r.info.is_ambiguous || r.obs.max_rho() >= safe_rho {
+                    continue;
+                }
+                let rel = (r.score_cost - base.score_cost) / base.score_cost;
+                if rel < best.as_ref().map_or(0.0, |b| b.1) {
+                    best = Some((action, rel));
+                }
+            }
+        }
+        best
+    }
 }

@@ -65,6 +65,21 @@ impl GoalSpace {
             .collect()
     }
 
+    /// The goal vector that asks for topology `topo` (the inverse of [`GoalSpace::targets`]):
+    /// `value` for an element on bus 2, `-value` otherwise (disconnected elements included).
+    pub fn goal_of(&self, net: &Network, topo: &[i32], value: f32) -> Vec<f32> {
+        let mut goal = vec![-value; self.dim];
+        for (&sub, &off) in self.subs.iter().zip(&self.offsets) {
+            let r = net.layout.sub_range(sub);
+            for (k, b) in topo[r.start + 1..r.end].iter().enumerate() {
+                if *b == 2 {
+                    goal[off + k] = value;
+                }
+            }
+        }
+        goal
+    }
+
     /// The substations whose current buses differ from the goal's (SMAAC's `plan_act`).
     pub fn plan(&self, net: &Network, goal: &[f32], topo: &[i32]) -> Vec<SubTarget> {
         self.targets(net, goal).into_iter().filter(|t| !matches_current(net, t, topo)).collect()

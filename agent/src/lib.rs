@@ -12,6 +12,7 @@ pub mod features;
 pub mod goal;
 pub mod model;
 pub mod policy;
+pub mod recovery;
 pub mod smaac;
 
 use std::path::{Path, PathBuf};
@@ -20,7 +21,7 @@ use std::sync::Arc;
 use grid::{Action, EnvSpec, Network, Observation, Parameters};
 use serde::Serialize;
 
-pub use baselines::{DoNothing, GreedyTopology, Reconnect};
+pub use baselines::{CheapestChange, DoNothing, GreedyTopology, Reconnect};
 pub use model::ModelMeta;
 pub use policy::{OnnxPolicy, Policy};
 pub use smaac::{SmaacAgent, SmaacCore, SmaacGuarded};
@@ -180,7 +181,11 @@ pub fn make_agent(kind: AgentKind, ctx: &GridContext, model: Option<&LoadedModel
         AgentKind::Greedy => {
             let mask = model.map_or(5, |m| m.meta.goal.mask);
             let features = model.map_or_else(|| features::FeatureSpec::unnormalised(&net), |m| m.meta.features.clone());
-            Box::new(GreedyTopology::new(ctx.clone(), mask, GREEDY_CAP, features))
+            let mut greedy = GreedyTopology::new(ctx.clone(), mask, GREEDY_CAP, features);
+            if let Some(rho) = model.and_then(|m| m.meta.thresholds.recovery_rho) {
+                greedy = greedy.with_recovery(rho);
+            }
+            Box::new(greedy)
         }
         AgentKind::Smaac => {
             let m = model.ok_or_else(|| AgentError::NeedsModel(kind.to_string()))?;

@@ -5,13 +5,14 @@
 
 use std::sync::Arc;
 
-use grid::{simulate, Action, Network, Observation, Parameters, PowerFlow};
+use grid::{Action, Network, Observation};
 
 use crate::baselines::GreedyTopology;
 use crate::features::{adjacency, topology_input, FeatureSpec, History, PolicyInput};
 use crate::goal::{capa, sub_action, GoalSpace, SubTarget};
 use crate::model::{ModelMeta, Reconnection, Thresholds};
 use crate::policy::Policy;
+use crate::recovery::Recovery;
 use crate::{Agent, AgentError, Decision, DecisionKind, GridContext, Reason};
 
 /// What the core needs after seeing an observation.
@@ -205,59 +206,6 @@ impl SmaacCore {
             self.low_len = -1;
         }
         Decision { action, reason: self.reason(kind, obs, new_goal) }
-    }
-}
-
-/// The recovery rule: among the substations with an element on bus 2 and out of cooldown,
-/// the one whose return to bus 1 `simulate` rates lowest, if its max rho stays below
-/// `rho` and it is legal. One substation per step, as the rules allow.
-struct Recovery {
-    net: Arc<Network>,
-    params: Parameters,
-    rho: f64,
-    pf: PowerFlow,
-}
-
-// A clone gets its own solver: the cache is only an optimisation.
-impl Clone for Recovery {
-    fn clone(&self) -> Recovery {
-        Recovery { net: self.net.clone(), params: self.params.clone(), rho: self.rho, pf: PowerFlow::new(self.net.clone()) }
-    }
-}
-
-impl std::fmt::Debug for Recovery {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Recovery").field("rho", &self.rho).finish_non_exhaustive()
-    }
-}
-
-impl Recovery {
-    fn new(ctx: &GridContext, rho: f64) -> Recovery {
-        Recovery { net: ctx.network.clone(), params: ctx.params.clone(), rho, pf: PowerFlow::new(ctx.network.clone()) }
-    }
-
-    fn propose(&mut self, obs: &Observation) -> Option<(Action, f64)> {
-        let net = self.net.clone();
-        let mut best: Option<(Action, f64)> = None;
-        for sub in 0..net.n_sub() {
-            let r = net.layout.sub_range(sub);
-            let topo = &obs.topo_vect[r];
-            if obs.time_before_cooldown_sub[sub] > 0 || !topo.iter().any(|b| *b == 2) {
-                continue;
-            }
-            // disconnected elements stay out (0 = leave as is): recovery never reconnects
-            let buses: Vec<i32> = topo.iter().map(|b| if *b > 0 { 1 } else { 0 }).collect();
-            let action = Action::do_nothing().set_sub(&net, sub, &buses);
-            let sim = simulate(&net, &self.params, obs, &action, &mut self.pf);
-            if sim.done || sim.info.is_illegal || sim.info.is_ambiguous {
-                continue;
-            }
-            let rho = sim.obs.max_rho();
-            if rho < self.rho && best.as_ref().is_none_or(|(_, b)| rho < *b) {
-                best = Some((action, rho));
-            }
-        }
-        best
     }
 }
 

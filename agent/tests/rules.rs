@@ -9,7 +9,7 @@ use agent::features::{adjacency, topology_input, FeatureSpec, History};
 use agent::goal::{capa, isolation_guard, sub_action, GoalSpace, SubTarget};
 use agent::smaac::{Observed, SmaacCore};
 use agent::model::Reconnection;
-use agent::{DecisionKind, GridContext, ModelMeta};
+use agent::{Agent, CheapestChange, DecisionKind, GreedyTopology, GridContext, ModelMeta, GREEDY_CAP};
 use common::*;
 
 fn meta(net: &grid::Network, mask: usize) -> ModelMeta {
@@ -332,4 +332,58 @@ fn recovery_puts_a_split_substation_back_when_safe() {
     let mut hazard = split.clone();
     hazard.rho[0] = 0.95;
     assert!(matches!(core_with(Some(0.99)).observe(&hazard), Observed::NeedGoal(_)), "in hazard the policy decides");
+
+    // the greedy baseline takes the same rule when asked
+    let mut greedy = GreedyTopology::new(ctx.clone(), 4, GREEDY_CAP, features.clone());
+    assert_eq!(greedy.act(&split).unwrap().reason.kind, DecisionKind::DoNothing, "greedy alone waits for a hazard");
+    let mut greedy = greedy.with_recovery(0.99);
+    let d = greedy.act(&split).unwrap();
+    assert_eq!(d.reason.kind, DecisionKind::Recover);
+    let Observed::Act(by_core) = core_with(Some(0.99)).observe(&split) else { panic!("safe grid") };
+    assert_eq!(d.action, by_core.action, "one rule for both agents");
+}
+
+proptest::proptest! {
+    /// `goal_of` is the inverse of `targets` on every topology of the controllable substations.
+    #[test]
+    fn goal_of_round_trips_through_targets(bits in proptest::collection::vec(proptest::bool::ANY, 177)) {
+        let spec = spec("l2rpn_wcci_2020");
+        let net = &spec.network;
+        let space = meta(net, 5).goal;
+        let mut topo = vec![1; net.dim_topo()];
+        for (&sub, _) in space.subs.iter().zip(&space.offsets) {
+            let r = net.layout.sub_range(sub);
+            for p in r.start + 1..r.end {
+                topo[p] = if bits[p] { 2 } else { 1 };
+            }
+        }
+        let goal = space.goal_of(net, &topo, 0.8);
+        for t in space.targets(net, &goal) {
+            let r = net.layout.sub_range(t.sub);
+            proptest::prop_assert_eq!(&t.buses[..], &topo[r.start + 1..r.end]);
+        }
+    }
+}
+
+/// The demonstrator: the cheapest safe one-substation change is cheaper than doing nothing
+/// in `simulate`, changes one controllable substation, and respects the max rho asked for.
+#[test]
+fn cheapest_change_is_cheaper_and_safe() {
+    let spec = spec("l2rpn_wcci_2020");
+    let net = spec.network.clone();
+    let ctx = GridContext::of(&spec);
+    let space = meta(&net, 5).goal;
+    let mut expert = CheapestChange::new(ctx.clone(), &space, 90);
+    let obs = first_obs(&spec, 0);
+    let (action, rel) = expert.search(&obs, 0.9).expect("the meshed WCCI grid has a cheaper split");
+    assert!(rel < 0.0, "{rel}");
+    let changed: Vec<usize> = (0..net.n_sub()).filter(|&s| action.set_bus[net.layout.sub_range(s)].iter().any(|b| *b != 0)).collect();
+    assert_eq!(changed.len(), 1);
+    assert!(space.is_controllable(changed[0]));
+    let mut pf = grid::PowerFlow::new(net.clone());
+    let with = grid::simulate(&net, &ctx.params, &obs, &action, &mut pf);
+    let without = grid::simulate(&net, &ctx.params, &obs, &grid::Action::do_nothing(), &mut pf);
+    assert!(!with.done && with.obs.max_rho() < 0.9);
+    assert!((with.score_cost / without.score_cost - 1.0 - rel).abs() < 1e-9);
+    assert!(expert.search(&obs, 0.0).is_none(), "nothing is below max rho 0");
 }

@@ -104,13 +104,13 @@ class FeaturesAreTheAgentsOwn(unittest.TestCase):
 
 
 class Training(unittest.TestCase):
-    def run_trainer(self, workers, recovery_rho=None):
+    def run_trainer(self, workers, recovery_rho=None, demo_prob=0.0):
         from train.loop import Trainer
         with tempfile.TemporaryDirectory() as d:
             args = types.SimpleNamespace(env=str(CASE5), updates=20, out=d, seed=0, device="cpu", threads=1, valid_every=10,
                                          checkpoint_every=10, learn_start=64, config='{"width": 16, "heads": 2, "batch": 16}',
                                          param=None, resume=False, save_replay=False, workers=workers,
-                                         reconnection="any", recovery_rho=recovery_rho)
+                                         reconnection="any", recovery_rho=recovery_rho, demo_prob=demo_prob)
             t = Trainer(args)
             self.assertEqual(t.meta["thresholds"].get("recovery_rho"), recovery_rho)
             best = t.train()
@@ -122,9 +122,28 @@ class Training(unittest.TestCase):
 
     def test_sequential_and_parallel_rollouts(self):
         one = self.run_trainer(1)
-        two = self.run_trainer(2, recovery_rho=0.8)
+        two = self.run_trainer(2, recovery_rho=0.8, demo_prob=1.0)
         self.assertGreater(one["env_steps"], 0)
         self.assertGreater(two["env_steps"], 0)
+        self.assertEqual(one["demonstrations"], 0)
+        # case5's first states have a cheaper safe split: every episode starts with it
+        self.assertGreater(two["demonstrations"], 0)
+
+    def test_demonstrator_goal(self):
+        meta = json.loads((ROOT / "models/l2rpn_wcci_2020/model.json").read_text())
+        sim = gridagent_py.SmaacSim(str(ROOT / "data/l2rpn_wcci_2020"), json.dumps(meta))
+        sim.reset("Scenario_april_000", seed=0, start=864, max_steps=20, stress=1.2)
+        goal, rel = sim.expert_goal()
+        self.assertEqual(len(goal), meta["goal"]["dim"])
+        self.assertLess(rel, 0.0)
+        self.assertTrue(all(abs(abs(v) - 0.8) < 1e-6 for v in goal))  # float32 ±0.8
+        # one substation changed from the all-bus-1 start: its entries only
+        on2 = [i for i, v in enumerate(goal) if v > 0]
+        offsets = meta["goal"]["offsets"] + [meta["goal"]["dim"]]
+        subs = {max(j for j, o in enumerate(offsets[:-1]) if o <= i) for i in on2}
+        self.assertEqual(len(subs), 1, on2)
+        # nothing safe below max rho 0: no demonstration
+        self.assertIsNone(sim.expert_goal(safe_rho=0.0))
 
 
 if __name__ == "__main__":

@@ -9,7 +9,7 @@ use std::sync::Arc;
 
 use agent::features::{adjacency, topology_input, FeatureSpec, History, PolicyInput};
 use agent::smaac::{Observed, SmaacCore};
-use agent::{GridContext, ModelMeta};
+use agent::{CheapestChange, GridContext, ModelMeta};
 use grid::chronics::MaintenanceSource;
 use grid::score::{EpisodeCosts, ScoreReference};
 use grid::{Action, EnvSpec, ResetOptions, Scenario};
@@ -146,6 +146,8 @@ struct SmaacSim {
     env: grid::Env,
     core: SmaacCore,
     costs: EpisodeCosts,
+    /// The demonstrator and its cap, built on first use.
+    expert: Option<(usize, CheapestChange)>,
 }
 
 type State<'py> = (Bound<'py, PyBytes>, Bound<'py, PyBytes>, Bound<'py, PyBytes>);
@@ -163,7 +165,7 @@ impl SmaacSim {
         let meta: ModelMeta = serde_json::from_str(meta_json).map_err(err)?;
         meta.grid.check(&spec.network).map_err(err)?;
         let core = SmaacCore::new(&GridContext::of(&spec), &meta);
-        Ok(SmaacSim { env: grid::Env::new(spec), core, costs: EpisodeCosts::default() })
+        Ok(SmaacSim { env: grid::Env::new(spec), core, costs: EpisodeCosts::default(), expert: None })
     }
 
     /// (nodes, features per node, goal dimension)
@@ -233,6 +235,32 @@ impl SmaacSim {
             }
         });
         Ok((next.map(|i| state(py, &i)), reward, done, died, steps, accepted))
+    }
+
+    /// A demonstration goal for the current observation: the current topology with the
+    /// cheapest safe one-substation change (`agent::CheapestChange`: lowest simulated losses ×
+    /// marginal cost, max rho below `safe_rho`, at most `cap` splits per substation), as a goal
+    /// vector with entries ±`value`; with its step cost relative to doing nothing. None when
+    /// no change is cheaper.
+    #[pyo3(signature = (safe_rho=0.9, cap=90, value=0.8))]
+    fn expert_goal(&mut self, py: Python<'_>, safe_rho: f64, cap: usize, value: f32) -> Option<(Vec<f32>, f64)> {
+        let (env, core, expert) = (&self.env, &self.core, &mut self.expert);
+        py.detach(|| {
+            let spec = env.spec();
+            if expert.as_ref().is_none_or(|(c, _)| *c != cap) {
+                *expert = Some((cap, CheapestChange::new(GridContext::of(spec), &core.goal_space, cap)));
+            }
+            let obs = env.observation();
+            let (action, rel) = expert.as_mut().map(|(_, e)| e)?.search(obs, safe_rho)?;
+            let net = &spec.network;
+            let mut topo = obs.topo_vect.clone();
+            for (p, b) in action.set_bus.iter().enumerate() {
+                if *b > 0 {
+                    topo[p] = *b;
+                }
+            }
+            Some((core.goal_space.goal_of(net, &topo, value), rel))
+        })
     }
 
     /// The state of the current observation (after an episode ended by its length).
