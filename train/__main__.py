@@ -32,9 +32,10 @@ def main(argv=None):
                     help="recovery rule (off by default): out of hazard, put one split substation back on bus 1 when "
                          "simulate says the max rho after it stays below this (e.g. 0.8); written to model.json")
     ap.add_argument("--demo-prob", type=float, default=0.0,
-                    help="beyond the paper: probability that a training episode's first goal comes from the demonstrator "
-                         "(the cheapest safe one-substation change found with simulate); the actor learns from these "
-                         "by Q-filtered behaviour cloning (weight bc_weight in --config)")
+                    help="beyond the paper: probability that a training goal comes from the demonstrator (the cheapest "
+                         "safe one-substation change that, kept to the end of the training window, beats the "
+                         "reconnection rule alone); the actor learns from these by Q-filtered behaviour cloning "
+                         "(weight bc_weight in --config)")
     ap.add_argument("--param", action="append", help="Grid2Op parameter override NAME=VALUE (repeatable)")
     ap.add_argument("--resume", action="store_true", help="continue from <out>/checkpoint.pt")
     ap.add_argument("--save-replay", action="store_true", help="store the replay buffer in checkpoints")

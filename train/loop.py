@@ -54,11 +54,10 @@ class Rollout:
         self.first, self.demo = True, False
 
     def goal(self, deterministic):
-        """The policy's goal; when learning, the episode's first goal comes from the
-        demonstrator with probability --demo-prob."""
+        """The policy's goal; when learning, the demonstrator's with probability --demo-prob."""
         first, self.first, self.demo = self.first, False, False
-        if first and not deterministic:
-            demo = self.t.demo_goal(self.sim, self.ep)
+        if not deterministic:
+            demo = self.t.demo_goal(self.sim, self.ep, first)
             if demo is not None:
                 self.demo = True
                 return demo
@@ -156,17 +155,23 @@ class Trainer:
             seed=int(self.rng.integers(1 << 30)) if tr.get("random_seed") else 0,
         )
 
-    def demo_goal(self, sim, ep):
-        """With probability --demo-prob, the demonstrator's goal for the episode's first state
-        (the cheapest safe one-substation change, `SmaacSim.expert_goal`); cached per window,
-        the maintenance seed aside. None otherwise or when no change is cheaper."""
+    def demo_goal(self, sim, ep, first):
+        """With probability --demo-prob, the demonstrator's goal (`SmaacSim.expert_goal`): the
+        cheapest safe one-substation change that, kept to the end of the training window with
+        the reconnection rule, does better than the rule alone (it looks ahead on the training
+        episode itself; serving never does). First states are cached per window, the
+        maintenance seed aside. None otherwise or when no change does better."""
         p = getattr(self.args, "demo_prob", 0.0) or 0.0
         if p <= 0 or self.rng.random() >= p:
             return None
-        key = (ep["scenario"], ep["start"], ep["stress"])
-        if key not in self.demos:
-            found = sim.expert_goal()
-            self.demos[key] = None if found is None else np.asarray(found[0], np.float32)
+        horizon = max(1, sim.max_steps() - sim.steps_played())
+        key = (ep["scenario"], ep["start"], ep["stress"]) if first else None
+        if key is None or key not in self.demos:
+            found = sim.expert_goal(horizon=horizon)
+            goal = None if found is None else np.asarray(found[0], np.float32)
+            if key is None:
+                return goal
+            self.demos[key] = goal
         return self.demos[key]
 
     def run_episode(self, ep, deterministic, learn, sim=None):

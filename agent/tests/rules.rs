@@ -387,3 +387,38 @@ fn cheapest_change_is_cheaper_and_safe() {
     assert!((with.score_cost / without.score_cost - 1.0 - rel).abs() < 1e-9);
     assert!(expert.search(&obs, 0.0).is_none(), "nothing is below max rho 0");
 }
+
+/// The lookahead demonstrator keeps its change to the horizon on a copy of the episode: what
+/// it returns survives as long as the reconnection rule alone, at the summed cost it reports.
+#[test]
+fn cheapest_change_ahead_beats_the_reconnection_rule_over_its_horizon() {
+    let spec = spec("l2rpn_wcci_2020");
+    let net = spec.network.clone();
+    let ctx = GridContext::of(&spec);
+    let space = meta(&net, 5).goal;
+    let mut env = grid::Env::new(spec.clone());
+    // the first validation window of train/splits.json
+    let opts = grid::ResetOptions { start: 1728, seed: 1000, stress: 1.2, max_steps: Some(288), ..grid::ResetOptions::default() };
+    env.reset(&opts).unwrap();
+    let mut expert = CheapestChange::new(ctx, &space, 90);
+    let (action, rel) = expert.search_ahead(&env, 0.9, 8, 288).expect("a kept split beats reconnection on this window");
+    let play = |first: grid::Action| {
+        let mut e = env.clone();
+        let mut rule = agent::Reconnect::new(net.clone());
+        let (mut steps, mut cost, mut a) = (0, 0.0, first);
+        loop {
+            let r = e.step(&a);
+            steps += 1;
+            cost += r.score_cost;
+            if r.done || steps == 288 {
+                return (steps, cost);
+            }
+            a = rule.reconnection(&r.obs).unwrap_or_else(grid::Action::do_nothing);
+        }
+    };
+    let (with_steps, with_cost) = play(action);
+    let (base_steps, base_cost) = play(grid::Action::do_nothing());
+    assert!(with_steps >= base_steps);
+    assert!(with_cost < base_cost, "{with_cost} vs {base_cost}");
+    assert!((with_cost / base_cost - 1.0 - rel).abs() < 1e-6, "{rel}");
+}

@@ -508,6 +508,25 @@ pub struct Env {
     done: bool,
 }
 
+/// A copy of the episode in progress, to play ahead of it (a lookahead search) while the
+/// original stays where it is. The copy gets solvers of its own: their caches only save time.
+impl Clone for Env {
+    fn clone(&self) -> Env {
+        let net = self.spec.network.clone();
+        Env {
+            spec: self.spec.clone(),
+            pf: PowerFlow::new(net.clone()),
+            sim_pf: PowerFlow::new(net),
+            chronic: self.chronic.clone(),
+            obs: self.obs.clone(),
+            row: self.row,
+            steps: self.steps,
+            max_steps: self.max_steps,
+            done: self.done,
+        }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq)]
 struct ChronicKey {
     name: String,

@@ -306,3 +306,29 @@ fn simulate_matches_grid2op_case14() {
 fn simulate_matches_grid2op_wcci_with_maintenance() {
     check_simulate("l2rpn_wcci_2020");
 }
+
+/// A cloned episode plays ahead on its own: the same steps give the same observations, and
+/// the original stays where it was.
+#[test]
+fn a_cloned_env_plays_ahead_without_moving_the_original() {
+    let mut env = Env::new(spec("l2rpn_case14_sandbox"));
+    env.reset(&ResetOptions { max_steps: Some(40), ..ResetOptions::default() }).unwrap();
+    for _ in 0..5 {
+        env.step(&Action::do_nothing());
+    }
+    let at = env.observation().clone();
+    let mut ahead = env.clone();
+    let mut seen = Vec::new();
+    for _ in 0..10 {
+        seen.push(ahead.step(&Action::do_nothing()).obs);
+    }
+    assert_eq!(env.observation(), &at);
+    assert_eq!(env.steps_played(), 5);
+    for expected in &seen {
+        let r = env.step(&Action::do_nothing());
+        for (a, b) in r.obs.rho.iter().zip(&expected.rho) {
+            assert!((a - b).abs() < 1e-9, "{a} vs {b}");
+        }
+        assert_eq!(r.obs.topo_vect, expected.topo_vect);
+    }
+}

@@ -240,10 +240,13 @@ impl SmaacSim {
     /// A demonstration goal for the current observation: the current topology with the
     /// cheapest safe one-substation change (`agent::CheapestChange`: lowest simulated losses ×
     /// marginal cost, max rho below `safe_rho`, at most `cap` splits per substation), as a goal
-    /// vector with entries ±`value`; with its step cost relative to doing nothing. None when
-    /// no change is cheaper.
-    #[pyo3(signature = (safe_rho=0.9, cap=90, value=0.8))]
-    fn expert_goal(&mut self, py: Python<'_>, safe_rho: f64, cap: usize, value: f32) -> Option<(Vec<f32>, f64)> {
+    /// vector with entries ±`value`, and its cost relative to doing nothing. With `horizon` >
+    /// 0, the `top` cheapest are played ahead on a copy of the episode for `horizon` steps
+    /// (kept, with the reconnection rule) and the best that beats the rule alone is taken
+    /// (the relative cost is then over those steps). None when no change does better.
+    #[pyo3(signature = (safe_rho=0.9, cap=90, value=0.8, horizon=0, top=8))]
+    #[allow(clippy::too_many_arguments)]
+    fn expert_goal(&mut self, py: Python<'_>, safe_rho: f64, cap: usize, value: f32, horizon: usize, top: usize) -> Option<(Vec<f32>, f64)> {
         let (env, core, expert) = (&self.env, &self.core, &mut self.expert);
         py.detach(|| {
             let spec = env.spec();
@@ -251,7 +254,8 @@ impl SmaacSim {
                 *expert = Some((cap, CheapestChange::new(GridContext::of(spec), &core.goal_space, cap)));
             }
             let obs = env.observation();
-            let (action, rel) = expert.as_mut().map(|(_, e)| e)?.search(obs, safe_rho)?;
+            let expert = expert.as_mut().map(|(_, e)| e)?;
+            let (action, rel) = if horizon > 0 { expert.search_ahead(env, safe_rho, top, horizon)? } else { expert.search(obs, safe_rho)? };
             let net = &spec.network;
             let mut topo = obs.topo_vect.clone();
             for (p, b) in action.set_bus.iter().enumerate() {
