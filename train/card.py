@@ -55,6 +55,22 @@ def plot(train_rows, valid_rows, out):
     fig.savefig(out, dpi=90)
 
 
+def extra_flags(a):
+    """The run's options beyond the defaults, as they were given."""
+    out = ""
+    if a.get("recovery_rho") is not None:
+        out += f" --recovery-rho {a['recovery_rho']}"
+    if a.get("demo_prob"):
+        out += f" --demo-prob {a['demo_prob']}"
+    if a.get("reconnection", "any") != "any":
+        out += f" --reconnection {a['reconnection']}"
+    if a.get("save_replay"):
+        out += " --save-replay"
+    if a.get("config"):
+        out += f" --config '{a['config']}'"
+    return out
+
+
 def episode_table(report):
     agents = report["agents"]
     names = [a["agent"] for a in agents]
@@ -129,7 +145,7 @@ def main(argv=None):
         "",
         "```bash",
         f"python -m train --env data/{env} --updates {a['updates']} --threads {a['threads']} --seed {a['seed']} "
-        f"--valid-every {a['valid_every']} --checkpoint-every {a['checkpoint_every']}",
+        f"--valid-every {a['valid_every']} --checkpoint-every {a['checkpoint_every']}" + extra_flags(a),
         "```",
         "",
         f"- {int(last['update'])} SAC updates (one per goal transition), {int(last['env_steps']):,} environment steps, "
@@ -155,6 +171,7 @@ def main(argv=None):
         f"| reward clip (summed per goal) | {cfg['reward_clip']} | — |",
         f"| history frames | {meta['features']['history']} | 6 |",
         f"| hazard threshold | {meta['thresholds']['hazard_rho']} | 0.9 |",
+        f"| recovery rule (`recovery_rho`) | {meta['thresholds'].get('recovery_rho', 'off')} | — (not in the paper) |",
         f"| controllable substations (more than `mask` elements) | mask {meta['goal']['mask']}: {len(meta['goal']['subs'])} substations | per grid |",
         "",
         "### Data split",

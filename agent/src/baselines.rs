@@ -5,7 +5,6 @@ use grid::{simulate, Action, Env, Network, Observation, PowerFlow};
 
 use crate::features::FeatureSpec;
 use crate::goal::GoalSpace;
-use crate::recovery::Recovery;
 use crate::{Agent, AgentError, Decision, DecisionKind, GridContext, Reason};
 
 fn plain_reason(kind: DecisionKind, obs: &Observation, hazard: bool) -> Reason {
@@ -92,7 +91,6 @@ pub struct GreedyTopology {
     splits: Vec<(usize, Vec<Vec<i32>>)>,
     pf: PowerFlow,
     last_topo: Vec<i32>,
-    recovery: Option<Recovery>,
 }
 
 impl GreedyTopology {
@@ -104,13 +102,7 @@ impl GreedyTopology {
         let mut pf = PowerFlow::new(net.clone());
         // keep every candidate's structure: the same candidates come back at the next step
         pf.options.cached_topologies = (n_candidates + 8).min(512);
-        GreedyTopology { last_topo: vec![1; net.dim_topo()], ctx, features, splits, pf, recovery: None }
-    }
-
-    /// Out of hazard, put split substations back on bus 1 (see [`Recovery`]).
-    pub fn with_recovery(mut self, rho: f64) -> GreedyTopology {
-        self.recovery = Some(Recovery::new(&self.ctx, rho));
-        self
+        GreedyTopology { last_topo: vec![1; net.dim_topo()], ctx, features, splits, pf }
     }
 
     pub fn reset(&mut self) {
@@ -200,11 +192,6 @@ impl Agent for GreedyTopology {
     }
     fn act(&mut self, obs: &Observation) -> Result<Decision, AgentError> {
         if !self.features.hazard(obs) {
-            if let Some((action, rho)) = self.recovery.as_mut().and_then(|r| r.propose(obs)) {
-                let mut reason = plain_reason(DecisionKind::Recover, obs, false);
-                reason.simulated_max_rho = Some(rho);
-                return Ok(Decision { action, reason });
-            }
             return Ok(Decision { action: Action::do_nothing(), reason: plain_reason(DecisionKind::DoNothing, obs, false) });
         }
         let baseline = self.evaluate(obs, &Action::do_nothing());

@@ -181,11 +181,7 @@ pub fn make_agent(kind: AgentKind, ctx: &GridContext, model: Option<&LoadedModel
         AgentKind::Greedy => {
             let mask = model.map_or(5, |m| m.meta.goal.mask);
             let features = model.map_or_else(|| features::FeatureSpec::unnormalised(&net), |m| m.meta.features.clone());
-            let mut greedy = GreedyTopology::new(ctx.clone(), mask, GREEDY_CAP, features);
-            if let Some(rho) = model.and_then(|m| m.meta.thresholds.recovery_rho) {
-                greedy = greedy.with_recovery(rho);
-            }
-            Box::new(greedy)
+            Box::new(GreedyTopology::new(ctx.clone(), mask, GREEDY_CAP, features))
         }
         AgentKind::Smaac => {
             let m = model.ok_or_else(|| AgentError::NeedsModel(kind.to_string()))?;

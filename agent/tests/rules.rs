@@ -9,7 +9,7 @@ use agent::features::{adjacency, topology_input, FeatureSpec, History};
 use agent::goal::{capa, isolation_guard, sub_action, GoalSpace, SubTarget};
 use agent::smaac::{Observed, SmaacCore};
 use agent::model::Reconnection;
-use agent::{Agent, CheapestChange, DecisionKind, GreedyTopology, GridContext, ModelMeta, GREEDY_CAP};
+use agent::{CheapestChange, DecisionKind, GridContext, ModelMeta};
 use common::*;
 
 fn meta(net: &grid::Network, mask: usize) -> ModelMeta {
@@ -332,15 +332,6 @@ fn recovery_puts_a_split_substation_back_when_safe() {
     let mut hazard = split.clone();
     hazard.rho[0] = 0.95;
     assert!(matches!(core_with(Some(0.99)).observe(&hazard), Observed::NeedGoal(_)), "in hazard the policy decides");
-
-    // the greedy baseline takes the same rule when asked
-    let mut greedy = GreedyTopology::new(ctx.clone(), 4, GREEDY_CAP, features.clone());
-    assert_eq!(greedy.act(&split).unwrap().reason.kind, DecisionKind::DoNothing, "greedy alone waits for a hazard");
-    let mut greedy = greedy.with_recovery(0.99);
-    let d = greedy.act(&split).unwrap();
-    assert_eq!(d.reason.kind, DecisionKind::Recover);
-    let Observed::Act(by_core) = core_with(Some(0.99)).observe(&split) else { panic!("safe grid") };
-    assert_eq!(d.action, by_core.action, "one rule for both agents");
 }
 
 proptest::proptest! {
