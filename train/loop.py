@@ -160,14 +160,18 @@ class Trainer:
         cheapest safe one-substation change that, kept to the end of the training window with
         the reconnection rule, does better than the rule alone (it looks ahead on the training
         episode itself; serving never does). First states are cached per window, the
-        maintenance seed aside. None otherwise or when no change does better."""
+        maintenance seed aside. When no change does better: None, or with `demo_keep` in the
+        config the current topology (the demonstrator then also shows when not to act)."""
         p = getattr(self.args, "demo_prob", 0.0) or 0.0
         if p <= 0 or self.rng.random() >= p:
             return None
         horizon = max(1, sim.max_steps() - sim.steps_played())
+        if not first and self.cfg.get("demo_horizon"):
+            # later decisions (hazards) are not cached: a shorter lookahead keeps them cheap
+            horizon = min(horizon, int(self.cfg["demo_horizon"]))
         key = (ep["scenario"], ep["start"], ep["stress"]) if first else None
         if key is None or key not in self.demos:
-            found = sim.expert_goal(horizon=horizon)
+            found = sim.expert_goal(horizon=horizon, keep=bool(self.cfg.get("demo_keep", False)))
             goal = None if found is None else np.asarray(found[0], np.float32)
             if key is None:
                 return goal

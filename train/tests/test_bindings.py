@@ -144,6 +144,13 @@ class Training(unittest.TestCase):
         self.assertEqual(len(subs), 1, on2)
         # nothing safe below max rho 0: no demonstration
         self.assertIsNone(sim.expert_goal(safe_rho=0.0))
+        # ... or, with keep, the current topology (all on bus 1 here)
+        keep, rel = sim.expert_goal(safe_rho=0.0, keep=True)
+        self.assertEqual(rel, 0.0)
+        self.assertTrue(all(abs(v + 0.8) < 1e-6 for v in keep))
+        # looking ahead to the window's end: a change that beats the reconnection rule alone
+        ahead = sim.expert_goal(horizon=20)
+        self.assertTrue(ahead is None or len(ahead[0]) == meta["goal"]["dim"])
 
 
 if __name__ == "__main__":

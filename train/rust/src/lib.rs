@@ -243,10 +243,11 @@ impl SmaacSim {
     /// vector with entries ±`value`, and its cost relative to doing nothing. With `horizon` >
     /// 0, the `top` cheapest are played ahead on a copy of the episode for `horizon` steps
     /// (kept, with the reconnection rule) and the best that beats the rule alone is taken
-    /// (the relative cost is then over those steps). None when no change does better.
-    #[pyo3(signature = (safe_rho=0.9, cap=90, value=0.8, horizon=0, top=8))]
+    /// (the relative cost is then over those steps). When no change does better: None, or
+    /// with `keep` the goal of the current topology (relative cost 0).
+    #[pyo3(signature = (safe_rho=0.9, cap=90, value=0.8, horizon=0, top=8, keep=false))]
     #[allow(clippy::too_many_arguments)]
-    fn expert_goal(&mut self, py: Python<'_>, safe_rho: f64, cap: usize, value: f32, horizon: usize, top: usize) -> Option<(Vec<f32>, f64)> {
+    fn expert_goal(&mut self, py: Python<'_>, safe_rho: f64, cap: usize, value: f32, horizon: usize, top: usize, keep: bool) -> Option<(Vec<f32>, f64)> {
         let (env, core, expert) = (&self.env, &self.core, &mut self.expert);
         py.detach(|| {
             let spec = env.spec();
@@ -255,8 +256,11 @@ impl SmaacSim {
             }
             let obs = env.observation();
             let expert = expert.as_mut().map(|(_, e)| e)?;
-            let (action, rel) = if horizon > 0 { expert.search_ahead(env, safe_rho, top, horizon)? } else { expert.search(obs, safe_rho)? };
+            let found = if horizon > 0 { expert.search_ahead(env, safe_rho, top, horizon) } else { expert.search(obs, safe_rho) };
             let net = &spec.network;
+            let Some((action, rel)) = found else {
+                return keep.then(|| (core.goal_space.goal_of(net, &obs.topo_vect, value), 0.0));
+            };
             let mut topo = obs.topo_vect.clone();
             for (p, b) in action.set_bus.iter().enumerate() {
                 if *b > 0 {
