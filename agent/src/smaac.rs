@@ -1,6 +1,6 @@
 //! SMAAC's decision pipeline: history of observations, goal from the policy when the grid is
 //! in hazard and no goal is pending, CAPA to play the goal one substation per step, line
-//! reconnection first. [`SmaacCore`] holds everything but the policy, so that training
+//! reconnection first; when `model.json` asks for it, the recovery rule between goals. [`SmaacCore`] holds everything but the policy, so that training
 //! (through the Python bindings) and serving run the same rules.
 
 use std::sync::Arc;
