@@ -96,8 +96,7 @@ pub struct GreedyTopology {
 impl GreedyTopology {
     pub fn new(ctx: GridContext, mask: usize, cap: usize, features: FeatureSpec) -> GreedyTopology {
         let net = &ctx.network;
-        let space = GoalSpace::new(net, mask, usize::MAX, 0.0);
-        let splits: Vec<(usize, Vec<Vec<i32>>)> = space.subs.iter().map(|&s| (s, substation_splits(net, s, cap))).collect();
+        let splits = controllable_splits(net, &GoalSpace::new(net, mask, usize::MAX, 0.0), cap);
         let n_candidates: usize = splits.iter().map(|(_, v)| v.len()).sum::<usize>() + net.n_line();
         let mut pf = PowerFlow::new(net.clone());
         // keep every candidate's structure: the same candidates come back at the next step
@@ -132,23 +131,8 @@ impl GreedyTopology {
                 self.last_topo[p] = *b;
             }
         }
-        let mut candidates: Vec<Action> = Vec::new();
+        let mut candidates = split_changes(&net, obs, &self.splits);
         let lay = &net.layout;
-        for (sub, options) in &self.splits {
-            if obs.time_before_cooldown_sub[*sub] > 0 {
-                continue;
-            }
-            let r = lay.sub_range(*sub);
-            let current = &obs.topo_vect[r.clone()];
-            for buses in options {
-                // leave disconnected line ends alone, skip what is already in place
-                let b: Vec<i32> = buses.iter().zip(current).map(|(t, c)| if *c < 0 { 0 } else { *t }).collect();
-                if b.iter().zip(current).all(|(t, c)| *t == 0 || t == c) {
-                    continue;
-                }
-                candidates.push(Action::do_nothing().set_sub(&net, *sub, &b));
-            }
-        }
         let last = obs.last_topo.clone().unwrap_or_else(|| self.last_topo.clone());
         for l in 0..net.n_line() {
             if !obs.line_status[l] && obs.time_before_cooldown_line[l] == 0 && obs.time_next_maintenance[l] != 0 {
@@ -199,6 +183,31 @@ impl Agent for GreedyTopology {
     }
 }
 
+/// [`substation_splits`] of every substation of the goal space.
+fn controllable_splits(net: &Network, space: &GoalSpace, cap: usize) -> Vec<(usize, Vec<Vec<i32>>)> {
+    space.subs.iter().map(|&s| (s, substation_splits(net, s, cap))).collect()
+}
+
+/// The one-substation actions that move the grid to one of `splits` now: substations in
+/// cooldown are skipped, disconnected line ends left alone, what is already in place dropped.
+fn split_changes(net: &Network, obs: &Observation, splits: &[(usize, Vec<Vec<i32>>)]) -> Vec<Action> {
+    let mut out = Vec::new();
+    for (sub, options) in splits {
+        if obs.time_before_cooldown_sub[*sub] > 0 {
+            continue;
+        }
+        let current = &obs.topo_vect[net.layout.sub_range(*sub)];
+        for buses in options {
+            let b: Vec<i32> = buses.iter().zip(current).map(|(t, c)| if *c < 0 { 0 } else { *t }).collect();
+            if b.iter().zip(current).all(|(t, c)| *t == 0 || t == c) {
+                continue;
+            }
+            out.push(Action::do_nothing().set_sub(net, *sub, &b));
+        }
+    }
+    out
+}
+
 /// Bus vectors of a substation: all on bus 1, then splits with at least one line end on
 /// each bus (no load or generator left alone), fewest elements on bus 2 first, at most `cap`.
 pub fn substation_splits(net: &Network, sub: usize, cap: usize) -> Vec<Vec<i32>> {
@@ -243,7 +252,7 @@ impl CheapestChange {
     /// At most `cap` splits per substation.
     pub fn new(ctx: GridContext, space: &GoalSpace, cap: usize) -> CheapestChange {
         let net = &ctx.network;
-        let splits = space.subs.iter().map(|&s| (s, substation_splits(net, s, cap))).collect();
+        let splits = controllable_splits(net, space, cap);
         CheapestChange { pf: PowerFlow::new(net.clone()), ctx, splits }
     }
 
@@ -256,25 +265,14 @@ impl CheapestChange {
             return Vec::new();
         }
         let mut out = Vec::new();
-        for (sub, options) in &self.splits {
-            if obs.time_before_cooldown_sub[*sub] > 0 {
+        for action in split_changes(&net, obs, &self.splits) {
+            let r = simulate(&net, &self.ctx.params, obs, &action, &mut self.pf);
+            if r.done || r.info.is_illegal || r.info.is_ambiguous || r.obs.max_rho() >= safe_rho {
                 continue;
             }
-            let current = &obs.topo_vect[net.layout.sub_range(*sub)];
-            for buses in options {
-                let b: Vec<i32> = buses.iter().zip(current).map(|(t, c)| if *c < 0 { 0 } else { *t }).collect();
-                if b.iter().zip(current).all(|(t, c)| *t == 0 || t == c) {
-                    continue;
-                }
-                let action = Action::do_nothing().set_sub(&net, *sub, &b);
-                let r = simulate(&net, &self.ctx.params, obs, &action, &mut self.pf);
-                if r.done || r.info.is_illegal || r.info.is_ambiguous || r.obs.max_rho() >= safe_rho {
-                    continue;
-                }
-                let rel = (r.score_cost - base.score_cost) / base.score_cost;
-                if rel < 0.0 {
-                    out.push((action, rel));
-                }
+            let rel = (r.score_cost - base.score_cost) / base.score_cost;
+            if rel < 0.0 {
+                out.push((action, rel));
             }
         }
         out.sort_by(|a, b| a.1.total_cmp(&b.1));

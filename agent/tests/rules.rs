@@ -356,15 +356,21 @@ proptest::proptest! {
     }
 }
 
+/// The WCCI grid, its SMAAC goal space (mask 5) and a demonstrator over it.
+fn wcci_demonstrator() -> (std::sync::Arc<grid::EnvSpec>, GridContext, agent::goal::GoalSpace, CheapestChange) {
+    let spec = spec("l2rpn_wcci_2020");
+    let ctx = GridContext::of(&spec);
+    let space = meta(&spec.network, 5).goal;
+    let expert = CheapestChange::new(ctx.clone(), &space, 90);
+    (spec, ctx, space, expert)
+}
+
 /// The demonstrator: the cheapest safe one-substation change is cheaper than doing nothing
 /// in `simulate`, changes one controllable substation, and respects the max rho asked for.
 #[test]
 fn cheapest_change_is_cheaper_and_safe() {
-    let spec = spec("l2rpn_wcci_2020");
+    let (spec, ctx, space, mut expert) = wcci_demonstrator();
     let net = spec.network.clone();
-    let ctx = GridContext::of(&spec);
-    let space = meta(&net, 5).goal;
-    let mut expert = CheapestChange::new(ctx.clone(), &space, 90);
     let obs = first_obs(&spec, 0);
     let (action, rel) = expert.search(&obs, 0.9).expect("the meshed WCCI grid has a cheaper split");
     assert!(rel < 0.0, "{rel}");
@@ -383,15 +389,12 @@ fn cheapest_change_is_cheaper_and_safe() {
 /// it returns survives as long as the reconnection rule alone, at the summed cost it reports.
 #[test]
 fn cheapest_change_ahead_beats_the_reconnection_rule_over_its_horizon() {
-    let spec = spec("l2rpn_wcci_2020");
+    let (spec, _, _, mut expert) = wcci_demonstrator();
     let net = spec.network.clone();
-    let ctx = GridContext::of(&spec);
-    let space = meta(&net, 5).goal;
     let mut env = grid::Env::new(spec.clone());
     // the first validation window of train/splits.json
     let opts = grid::ResetOptions { start: 1728, seed: 1000, stress: 1.2, max_steps: Some(288), ..grid::ResetOptions::default() };
     env.reset(&opts).unwrap();
-    let mut expert = CheapestChange::new(ctx, &space, 90);
     let (action, rel) = expert.search_ahead(&env, 0.9, 8, 288).expect("a kept split beats reconnection on this window");
     let play = |first: grid::Action| {
         let mut e = env.clone();

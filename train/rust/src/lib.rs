@@ -262,11 +262,7 @@ impl SmaacSim {
                 return keep.then(|| (core.goal_space.goal_of(net, &obs.topo_vect, value), 0.0));
             };
             let mut topo = obs.topo_vect.clone();
-            for (p, b) in action.set_bus.iter().enumerate() {
-                if *b > 0 {
-                    topo[p] = *b;
-                }
-            }
+            action.apply_to(net, &mut topo, obs.last_topo.as_deref().unwrap_or(&obs.topo_vect));
             Some((core.goal_space.goal_of(net, &topo, value), rel))
         })
     }
