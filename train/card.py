@@ -155,6 +155,14 @@ def main(argv=None):
         f"- Best validation score {float(best['score']):.2f} at update {best['update']} (survival {float(best['survival']):.3f}); "
         "that checkpoint is the exported one.",
         f"- Code: commit `{prov.get('commit', 'unknown')}`.",
+    ]
+    demo = run / "demo.json"
+    if demo.exists():
+        d = json.loads(demo.read_text())
+        lines.append(f"- Consistent demonstrator (`demo_fixed`, train/demo.py): {d['candidates']} candidate goals played on the "
+                     f"{d['windows']} training windows (maintenance seed 0); mean training score rule alone {d['rule_alone']}, "
+                     f"best {d['best']}" + (f", chosen: goal entries {d['bus2']} on bus 2." if d.get("goal") else ", none chosen."))
+    lines += [
         "",
         "### Hyperparameters",
         "",

@@ -143,6 +143,15 @@ class Trainer:
             pass
         self.references = {}
         self.demos = {}
+        # the consistent demonstrator: one goal for every window, chosen before training
+        self.fixed_demo = None
+        if (getattr(args, "demo_prob", 0.0) or 0.0) > 0 and self.cfg.get("demo_fixed"):
+            if self.state is not None and "fixed_demo" in self.state:
+                self.fixed_demo = self.state["fixed_demo"]
+            else:
+                from .demo import consistent_goal
+                self.fixed_demo, report = consistent_goal(self.sim, self.split, self.reference)
+                (self.out / "demo.json").write_text(json.dumps({"goal": self.fixed_demo} | report, indent=2))
 
     # ------------------------------------------------------------------ episodes
     def sample_train_episode(self):
@@ -161,10 +170,14 @@ class Trainer:
         the reconnection rule, does better than the rule alone (it looks ahead on the training
         episode itself; serving never does). First states are cached per window, the
         maintenance seed aside. When no change does better: None, or with `demo_keep` in the
-        config the current topology (the demonstrator then also shows when not to act)."""
+        config the current topology (the demonstrator then also shows when not to act). With
+        `demo_fixed`, the one goal `train/demo.py` chose for all training windows instead."""
         p = getattr(self.args, "demo_prob", 0.0) or 0.0
         if p <= 0 or self.rng.random() >= p:
             return None
+        if self.cfg.get("demo_fixed"):
+            # `demo_fixed`: the consistent demonstrator's goal (train/demo.py) at every decision
+            return None if self.fixed_demo is None else np.asarray(self.fixed_demo, np.float32)
         horizon = max(1, sim.max_steps() - sim.steps_played())
         if not first and self.cfg.get("demo_horizon"):
             # later decisions (hazards) are not cached: a shorter lookahead keeps them cheap
@@ -237,7 +250,7 @@ class Trainer:
 
     def checkpoint(self):
         st = {"agent": self.agent.state_dict(), "meta": self.meta, "cfg": self.cfg, "counters": self.counters,
-              "rng": self.rng.bit_generator.state, "torch_rng": torch.get_rng_state()}
+              "rng": self.rng.bit_generator.state, "torch_rng": torch.get_rng_state(), "fixed_demo": self.fixed_demo}
         if self.args.save_replay:
             st["replay"] = self.replay.state_dict()
         tmp = self.out / "checkpoint.pt.tmp"

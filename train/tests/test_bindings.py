@@ -104,11 +104,12 @@ class FeaturesAreTheAgentsOwn(unittest.TestCase):
 
 
 class Training(unittest.TestCase):
-    def run_trainer(self, workers, recovery_rho=None, demo_prob=0.0):
+    def run_trainer(self, workers, recovery_rho=None, demo_prob=0.0, config=None):
         from train.loop import Trainer
         with tempfile.TemporaryDirectory() as d:
             args = types.SimpleNamespace(env=str(CASE5), updates=20, out=d, seed=0, device="cpu", threads=1, valid_every=10,
-                                         checkpoint_every=10, learn_start=64, config='{"width": 16, "heads": 2, "batch": 16}',
+                                         checkpoint_every=10, learn_start=64,
+                                         config=json.dumps({"width": 16, "heads": 2, "batch": 16} | (config or {})),
                                          param=None, resume=False, save_replay=False, workers=workers,
                                          reconnection="any", recovery_rho=recovery_rho, demo_prob=demo_prob)
             t = Trainer(args)
@@ -118,6 +119,14 @@ class Training(unittest.TestCase):
             self.assertEqual(t.agent.updates, 20)
             valid = (pathlib.Path(d) / "valid_log.csv").read_text().splitlines()
             self.assertEqual(len(valid), 3, valid)  # header + updates 10 and 20
+            if (config or {}).get("demo_fixed"):
+                # one goal for every demonstration, the one demo.json records
+                written = json.loads((pathlib.Path(d) / "demo.json").read_text())
+                self.assertEqual(written["goal"], t.fixed_demo)
+                n = len(t.replay)
+                shown = t.replay.g[:n][t.replay.e[:n] > 0]
+                self.assertGreater(len(shown), 0)
+                np.testing.assert_allclose(shown, np.tile(np.asarray(t.fixed_demo, np.float32), (len(shown), 1)), atol=1e-3)
             return t.counters
 
     def test_sequential_and_parallel_rollouts(self):
@@ -128,6 +137,10 @@ class Training(unittest.TestCase):
         self.assertEqual(one["demonstrations"], 0)
         # case5's first states have a cheaper safe split: every episode starts with it
         self.assertGreater(two["demonstrations"], 0)
+
+    def test_consistent_demonstrations(self):
+        counters = self.run_trainer(1, demo_prob=1.0, config={"demo_fixed": True})
+        self.assertGreater(counters["demonstrations"], 0)
 
     def test_demonstrator_goal(self):
         meta = json.loads((ROOT / "models/l2rpn_wcci_2020/model.json").read_text())
@@ -151,6 +164,39 @@ class Training(unittest.TestCase):
         # looking ahead to the window's end: a change that beats the reconnection rule alone
         ahead = sim.expert_goal(horizon=20)
         self.assertTrue(ahead is None or len(ahead[0]) == meta["goal"]["dim"])
+
+    def test_consistent_demonstrator(self):
+        from train.demo import consistent_goal, play_fixed_goal
+        meta = json.loads((ROOT / "models/l2rpn_wcci_2020/model.json").read_text())
+        env_dir = str(ROOT / "data/l2rpn_wcci_2020")
+        sim = gridagent_py.SmaacSim(env_dir, json.dumps(meta))
+        split = {"train": {"scenarios": ["Scenario_april_000"], "starts": [0, 864], "max_steps": 48, "stress": [1.0]}}
+
+        def reference(w):
+            return gridagent_py.score_reference(env_dir, w["scenario"], seed=w["seed"], start=w["start"], max_steps=w["max_steps"],
+                                                stress=w["stress"])
+
+        goal, report = consistent_goal(sim, split, reference, log=lambda _: None)
+        self.assertEqual(report["windows"], 2)
+        self.assertGreater(report["candidates"], 0)
+        # a goal is only returned when it beats the start topology's on the windows it was chosen on
+        self.assertIsNotNone(goal, report)
+        self.assertGreater(report["best"], report["rule_alone"])
+        self.assertEqual(len(goal), meta["goal"]["dim"])
+        self.assertEqual(report["bus2"], [i for i, v in enumerate(goal) if v > 0])
+        # it is one of the first states' candidates, and replaying it gives the reported score
+        sim.reset("Scenario_april_000", seed=0, start=0, max_steps=48)
+        firsts = [np.round(g, 4).tolist() for g, _ in sim.change_candidates()]
+        sim.reset("Scenario_april_000", seed=0, start=864, max_steps=48)
+        firsts += [np.round(g, 4).tolist() for g, _ in sim.change_candidates()]
+        self.assertIn(np.round(goal, 4).tolist(), firsts)
+        windows = [dict(scenario="Scenario_april_000", start=s, max_steps=48, stress=1.0, seed=0) for s in (0, 864)]
+        replay = np.mean([play_fixed_goal(sim, w, goal, reference)[0] for w in windows])
+        self.assertAlmostEqual(replay, report["best"], places=2)
+        # nothing is safe below max rho 0: no candidate, no demonstration
+        none, report = consistent_goal(sim, split, reference, safe_rho=0.0, log=lambda _: None)
+        self.assertIsNone(none)
+        self.assertEqual(report["candidates"], 0)
 
 
 if __name__ == "__main__":

@@ -150,6 +150,22 @@ struct SmaacSim {
     expert: Option<(usize, CheapestChange)>,
 }
 
+/// The demonstrator for `cap` splits per substation, built on first use (and again when the cap changes).
+fn demonstrator<'a>(slot: &'a mut Option<(usize, CheapestChange)>, env: &grid::Env, core: &SmaacCore, cap: usize) -> &'a mut CheapestChange {
+    if slot.as_ref().is_none_or(|(c, _)| *c != cap) {
+        *slot = Some((cap, CheapestChange::new(GridContext::of(env.spec()), &core.goal_space, cap)));
+    }
+    &mut slot.as_mut().expect("set above").1
+}
+
+/// The goal of the topology `action` leads to from the current observation.
+fn goal_after(env: &grid::Env, core: &SmaacCore, action: &Action, value: f32) -> Vec<f32> {
+    let (net, obs) = (&env.spec().network, env.observation());
+    let mut topo = obs.topo_vect.clone();
+    action.apply_to(net, &mut topo, obs.last_topo.as_deref().unwrap_or(&obs.topo_vect));
+    core.goal_space.goal_of(net, &topo, value)
+}
+
 type State<'py> = (Bound<'py, PyBytes>, Bound<'py, PyBytes>, Bound<'py, PyBytes>);
 
 fn state<'py>(py: Python<'py>, input: &PolicyInput) -> State<'py> {
@@ -250,20 +266,26 @@ impl SmaacSim {
     fn expert_goal(&mut self, py: Python<'_>, safe_rho: f64, cap: usize, value: f32, horizon: usize, top: usize, keep: bool) -> Option<(Vec<f32>, f64)> {
         let (env, core, expert) = (&self.env, &self.core, &mut self.expert);
         py.detach(|| {
-            let spec = env.spec();
-            if expert.as_ref().is_none_or(|(c, _)| *c != cap) {
-                *expert = Some((cap, CheapestChange::new(GridContext::of(spec), &core.goal_space, cap)));
-            }
+            let expert = demonstrator(expert, env, core, cap);
             let obs = env.observation();
-            let expert = expert.as_mut().map(|(_, e)| e)?;
             let found = if horizon > 0 { expert.search_ahead(env, safe_rho, top, horizon) } else { expert.search(obs, safe_rho) };
-            let net = &spec.network;
             let Some((action, rel)) = found else {
-                return keep.then(|| (core.goal_space.goal_of(net, &obs.topo_vect, value), 0.0));
+                return keep.then(|| (core.goal_space.goal_of(&env.spec().network, &obs.topo_vect, value), 0.0));
             };
-            let mut topo = obs.topo_vect.clone();
-            action.apply_to(net, &mut topo, obs.last_topo.as_deref().unwrap_or(&obs.topo_vect));
-            Some((core.goal_space.goal_of(net, &topo, value), rel))
+            Some((goal_after(env, core, &action, value), rel))
+        })
+    }
+
+    /// Every safe change cheaper than doing nothing at the current observation
+    /// (`CheapestChange::candidates`), cheapest first, as (goal vector with entries ±`value`,
+    /// step cost relative to doing nothing). The trainer's consistent demonstrator intersects
+    /// these over the first states of the training windows.
+    #[pyo3(signature = (safe_rho=0.9, cap=90, value=0.8))]
+    fn change_candidates(&mut self, py: Python<'_>, safe_rho: f64, cap: usize, value: f32) -> Vec<(Vec<f32>, f64)> {
+        let (env, core, expert) = (&self.env, &self.core, &mut self.expert);
+        py.detach(|| {
+            let found = demonstrator(expert, env, core, cap).candidates(env.observation(), safe_rho);
+            found.into_iter().map(|(action, rel)| (goal_after(env, core, &action, value), rel)).collect()
         })
     }
 
