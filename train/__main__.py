@@ -35,7 +35,9 @@ def main(argv=None):
                     help="beyond the paper: probability that a training goal comes from the demonstrator (the cheapest "
                          "safe one-substation change that, kept to the end of the training window, beats the "
                          "reconnection rule alone); the actor learns from these by Q-filtered behaviour cloning "
-                         "(weight bc_weight in --config)")
+                         "(weight bc_weight in --config). With --config '{\"demo_fixed\": true}' the demonstrator "
+                         "is consistent: one goal for every window, the first-state candidate that scores best "
+                         "on all training windows (train/demo.py)")
     ap.add_argument("--param", action="append", help="Grid2Op parameter override NAME=VALUE (repeatable)")
     ap.add_argument("--resume", action="store_true", help="continue from <out>/checkpoint.pt")
     ap.add_argument("--save-replay", action="store_true", help="store the replay buffer in checkpoints")
