@@ -26,12 +26,12 @@ def training_windows(split):
 
 
 def play_fixed_goal(sim, window, goal, reference):
-    """The L2RPN 2020 score and steps of `window` when every decision gets `goal`."""
+    """The L2RPN 2020 score of `window` when every decision gets `goal`."""
     sim.reset(window["scenario"], seed=window["seed"], start=window["start"], max_steps=window["max_steps"], stress=window["stress"])
     goal = [float(v) for v in goal]
     while not sim.advance(goal)[2]:
         pass
-    return gridagent_py.l2rpn_score(reference(window), sim.episode_costs_json()), sim.steps_played()
+    return gridagent_py.l2rpn_score(reference(window), sim.episode_costs_json())
 
 
 def consistent_goal(sim, split, reference, safe_rho=0.9, value=0.8, log=print):
@@ -45,11 +45,10 @@ def consistent_goal(sim, split, reference, safe_rho=0.9, value=0.8, log=print):
         for goal, _rel in sim.change_candidates(safe_rho=safe_rho, value=value):
             candidates.setdefault(tuple(np.round(goal, 4)), goal)
         if start_goal is None:
-            # the goal of the start topology: nothing is safe below max rho 0, keep it
-            start_goal = sim.expert_goal(safe_rho=0.0, value=value, keep=True)[0]
+            start_goal = sim.current_goal(value)
 
     def mean_score(goal):
-        return float(np.mean([play_fixed_goal(sim, w, goal, reference)[0] for w in windows]))
+        return float(np.mean([play_fixed_goal(sim, w, goal, reference) for w in windows]))
 
     base = mean_score(start_goal)
     scored = sorted(((mean_score(g), g) for g in candidates.values()), key=lambda sg: -sg[0])

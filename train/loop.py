@@ -144,8 +144,9 @@ class Trainer:
         self.references = {}
         self.demos = {}
         # the consistent demonstrator: one goal for every window, chosen before training
+        self.demo_prob = getattr(args, "demo_prob", 0.0) or 0.0
         self.fixed_demo = None
-        if (getattr(args, "demo_prob", 0.0) or 0.0) > 0 and self.cfg.get("demo_fixed"):
+        if self.demo_prob > 0 and self.cfg.get("demo_fixed"):
             if self.state is not None and "fixed_demo" in self.state:
                 self.fixed_demo = self.state["fixed_demo"]
             else:
@@ -172,8 +173,7 @@ class Trainer:
         maintenance seed aside. When no change does better: None, or with `demo_keep` in the
         config the current topology (the demonstrator then also shows when not to act). With
         `demo_fixed`, the one goal `train/demo.py` chose for all training windows instead."""
-        p = getattr(self.args, "demo_prob", 0.0) or 0.0
-        if p <= 0 or self.rng.random() >= p:
+        if self.demo_prob <= 0 or self.rng.random() >= self.demo_prob:
             return None
         if self.cfg.get("demo_fixed"):
             # `demo_fixed`: the consistent demonstrator's goal (train/demo.py) at every decision

@@ -166,7 +166,7 @@ class Training(unittest.TestCase):
         self.assertTrue(ahead is None or len(ahead[0]) == meta["goal"]["dim"])
 
     def test_consistent_demonstrator(self):
-        from train.demo import consistent_goal, play_fixed_goal
+        from train.demo import consistent_goal, play_fixed_goal, training_windows
         meta = json.loads((ROOT / "models/l2rpn_wcci_2020/model.json").read_text())
         env_dir = str(ROOT / "data/l2rpn_wcci_2020")
         sim = gridagent_py.SmaacSim(env_dir, json.dumps(meta))
@@ -185,13 +185,15 @@ class Training(unittest.TestCase):
         self.assertEqual(len(goal), meta["goal"]["dim"])
         self.assertEqual(report["bus2"], [i for i, v in enumerate(goal) if v > 0])
         # it is one of the first states' candidates, and replaying it gives the reported score
-        sim.reset("Scenario_april_000", seed=0, start=0, max_steps=48)
-        firsts = [np.round(g, 4).tolist() for g, _ in sim.change_candidates()]
-        sim.reset("Scenario_april_000", seed=0, start=864, max_steps=48)
-        firsts += [np.round(g, 4).tolist() for g, _ in sim.change_candidates()]
+        windows = training_windows(split)
+        self.assertEqual([w["start"] for w in windows], [0, 864])
+        firsts = []
+        for w in windows:
+            sim.reset(w["scenario"], seed=w["seed"], start=w["start"], max_steps=w["max_steps"], stress=w["stress"])
+            self.assertTrue(all(abs(v + 0.8) < 1e-6 for v in sim.current_goal()), "windows start meshed")
+            firsts += [np.round(g, 4).tolist() for g, _ in sim.change_candidates()]
         self.assertIn(np.round(goal, 4).tolist(), firsts)
-        windows = [dict(scenario="Scenario_april_000", start=s, max_steps=48, stress=1.0, seed=0) for s in (0, 864)]
-        replay = np.mean([play_fixed_goal(sim, w, goal, reference)[0] for w in windows])
+        replay = np.mean([play_fixed_goal(sim, w, goal, reference) for w in windows])
         self.assertAlmostEqual(replay, report["best"], places=2)
         # nothing is safe below max rho 0: no candidate, no demonstration
         none, report = consistent_goal(sim, split, reference, safe_rho=0.0, log=lambda _: None)

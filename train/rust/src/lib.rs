@@ -158,6 +158,11 @@ fn demonstrator<'a>(slot: &'a mut Option<(usize, CheapestChange)>, env: &grid::E
     &mut slot.as_mut().expect("set above").1
 }
 
+/// The goal of the current topology.
+fn current_goal(env: &grid::Env, core: &SmaacCore, value: f32) -> Vec<f32> {
+    core.goal_space.goal_of(&env.spec().network, &env.observation().topo_vect, value)
+}
+
 /// The goal of the topology `action` leads to from the current observation.
 fn goal_after(env: &grid::Env, core: &SmaacCore, action: &Action, value: f32) -> Vec<f32> {
     let (net, obs) = (&env.spec().network, env.observation());
@@ -270,7 +275,7 @@ impl SmaacSim {
             let obs = env.observation();
             let found = if horizon > 0 { expert.search_ahead(env, safe_rho, top, horizon) } else { expert.search(obs, safe_rho) };
             let Some((action, rel)) = found else {
-                return keep.then(|| (core.goal_space.goal_of(&env.spec().network, &obs.topo_vect, value), 0.0));
+                return keep.then(|| (current_goal(env, core, value), 0.0));
             };
             Some((goal_after(env, core, &action, value), rel))
         })
@@ -278,8 +283,8 @@ impl SmaacSim {
 
     /// Every safe change cheaper than doing nothing at the current observation
     /// (`CheapestChange::candidates`), cheapest first, as (goal vector with entries ±`value`,
-    /// step cost relative to doing nothing). The trainer's consistent demonstrator intersects
-    /// these over the first states of the training windows.
+    /// step cost relative to doing nothing). The trainer's consistent demonstrator
+    /// (`train/demo.py`) plays the candidates of all the training windows' first states.
     #[pyo3(signature = (safe_rho=0.9, cap=90, value=0.8))]
     fn change_candidates(&mut self, py: Python<'_>, safe_rho: f64, cap: usize, value: f32) -> Vec<(Vec<f32>, f64)> {
         let (env, core, expert) = (&self.env, &self.core, &mut self.expert);
@@ -287,6 +292,12 @@ impl SmaacSim {
             let found = demonstrator(expert, env, core, cap).candidates(env.observation(), safe_rho);
             found.into_iter().map(|(action, rel)| (goal_after(env, core, &action, value), rel)).collect()
         })
+    }
+
+    /// The goal vector (entries ±`value`) that asks for the current topology.
+    #[pyo3(signature = (value=0.8))]
+    fn current_goal(&self, value: f32) -> Vec<f32> {
+        current_goal(&self.env, &self.core, value)
     }
 
     /// The state of the current observation (after an episode ended by its length).
