@@ -11,6 +11,9 @@ export GRIDAGENT_CACHE="$PWD/target/score-cache"
 
 cargo test --workspace --locked
 
+echo "== generated scenario sets (data/*_generated) against their plan, and in real Grid2Op"
+.venv/bin/python -m unittest tools/scenarios/test_generated.py
+
 echo "== Python bindings and trainer (train/tests, against real Grid2Op)"
 .venv/bin/python -m unittest discover -s train/tests -t .
 
