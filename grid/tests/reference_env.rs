@@ -1,7 +1,8 @@
 //! The environment against real Grid2Op 1.12.6 + LightSim2Grid: do-nothing episodes, scripted
 //! action traces, observation JSON and the L2RPN 2020 score.
 //! Fixtures: grid/tests/fixtures/{episodes,traces,obs_json,score}_*.json.bz2, written by
-//! tools/reference/episodes.py.
+//! tools/reference/episodes.py (the bundled envs) and tools/reference/generated.py (the
+//! generated scenario sets, data/*_generated).
 
 mod common;
 
@@ -26,30 +27,47 @@ fn reset_options(run: &Value) -> ResetOptions {
     ResetOptions { scenario: Scenario::Name(scenario), seed: run["seed"].as_u64().unwrap_or(0), maintenance, ..ResetOptions::default() }
 }
 
-fn check_do_nothing(name: &str) {
+/// Replays the fixture's runs (do-nothing, or Grid2Op's `RecoPowerlineAgent` where `agent` says
+/// "reconnect"): same steps, same game over, rho within 1e-4 at every recorded step (every
+/// step, or every `rho_every` steps for the long generated scenarios).
+fn check_reference_runs(name: &str) {
     let fx = fixture(&format!("episodes_{name}.json.bz2"));
-    let mut env = Env::new(spec(name));
+    let every = fx["rho_every"].as_u64().unwrap_or(1) as usize;
+    let spec = spec(name);
+    let mut env = Env::new(spec.clone());
     let mut worst_rho = 0.0f64;
     let mut summary = Vec::new();
     for run in fx["runs"].as_array().unwrap() {
         let scen = run["scenario"].as_str().unwrap();
+        let agent = run["agent"].as_str().unwrap_or("do-nothing");
+        let label = format!("{name} {scen} {agent}");
+        let reconnect = match agent {
+            "do-nothing" => false,
+            "reconnect" => true,
+            other => panic!("{label}: unknown agent {other}"),
+        };
         let opts = reset_options(run);
         let obs = env.reset(&opts).unwrap();
         let rhos = run["rho"].as_array().unwrap();
         let cmp = |step: usize, obs: &Observation, worst: &mut f64| {
-            let (d, l) = max_abs_diff(&obs.rho, &f64s(&rhos[step]));
-            assert!(d <= 1e-4, "{name} {scen} step {step}: rho[{l}] = {} vs Grid2Op {} (|diff| {d:.2e})", obs.rho[l], rhos[step][l]);
+            if step % every != 0 {
+                return;
+            }
+            let expected = f64s(&rhos[step / every]);
+            let (d, l) = max_abs_diff(&obs.rho, &expected);
+            assert!(d <= 1e-4, "{label} step {step}: rho[{l}] = {} vs Grid2Op {} (|diff| {d:.2e})", obs.rho[l], expected[l]);
             *worst = worst.max(d);
         };
         cmp(0, obs, &mut worst_rho);
-        assert_eq!(env.max_steps(), run["max_steps"].as_u64().unwrap() as usize, "{name} {scen}: episode length");
+        assert_eq!(env.max_steps(), run["max_steps"].as_u64().unwrap() as usize, "{label}: episode length");
         let mut steps = 0;
         loop {
-            let r = env.step(&Action::do_nothing());
+            let act = if reconnect { reconnect_reference_action(&mut env) } else { Action::do_nothing() };
+            let r = env.step(&act);
             steps += 1;
             if r.done {
                 let failed = r.info.game_over.as_ref().unwrap().is_failure();
-                assert_eq!(failed, !run["game_over"].is_null(), "{name} {scen}: game over at step {steps}: {:?} (Grid2Op: {})", r.info.game_over, run["game_over"]);
+                assert_eq!(failed, !run["game_over"].is_null(), "{label}: game over at step {steps}: {:?} (Grid2Op: {})", r.info.game_over, run["game_over"]);
                 if !failed {
                     cmp(steps, &r.obs, &mut worst_rho);
                 }
@@ -57,25 +75,25 @@ fn check_do_nothing(name: &str) {
             }
             cmp(steps, &r.obs, &mut worst_rho);
         }
-        assert_eq!(steps, run["steps_played"].as_u64().unwrap() as usize, "{name} {scen}: steps played");
-        summary.push(steps);
+        assert_eq!(steps, run["steps_played"].as_u64().unwrap() as usize, "{label}: steps played");
+        summary.push(format!("{scen} {agent} {steps}"));
     }
-    eprintln!("{name}: do-nothing steps played {summary:?}, worst |rho diff| {worst_rho:.1e}");
+    eprintln!("{name}: steps played {summary:?}, worst |rho diff| {worst_rho:.1e}");
 }
 
 #[test]
 fn do_nothing_rte_case5_example() {
-    check_do_nothing("rte_case5_example");
+    check_reference_runs("rte_case5_example");
 }
 
 #[test]
 fn do_nothing_l2rpn_case14_sandbox() {
-    check_do_nothing("l2rpn_case14_sandbox");
+    check_reference_runs("l2rpn_case14_sandbox");
 }
 
 #[test]
 fn do_nothing_l2rpn_wcci_2020_with_grid2op_maintenance() {
-    check_do_nothing("l2rpn_wcci_2020");
+    check_reference_runs("l2rpn_wcci_2020");
 }
 
 fn check_traces(name: &str) {
@@ -125,6 +143,21 @@ fn check_traces(name: &str) {
         }
         eprintln!("{name} trace {t}: {} steps replayed", steps.len());
     }
+}
+
+#[test]
+fn do_nothing_and_reconnect_on_generated_wcci_scenarios() {
+    check_reference_runs("l2rpn_wcci_2020_generated");
+}
+
+#[test]
+fn do_nothing_and_reconnect_on_generated_case14_scenarios() {
+    check_reference_runs("l2rpn_case14_sandbox_generated");
+}
+
+#[test]
+fn traces_on_generated_wcci_scenarios() {
+    check_traces("l2rpn_wcci_2020_generated");
 }
 
 #[test]

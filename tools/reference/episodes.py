@@ -156,11 +156,11 @@ def trace(name, script, steps, params=None, chronic=0):
     return out
 
 
-def traces(name):
+def traces(name, chronic=0):
     env = make_env(name)
     cls = type(env)
     n_line = cls.n_line
-    env.set_id(0)
+    env.set_id(chronic)
     obs0 = env.reset(seed=0)
     (sub_a, split_a), (sub_b, split_b) = safe_splits(env, obs0)
     # a line away from sub_a whose disconnection obs.simulate survives
@@ -188,10 +188,10 @@ def traces(name):
         30: {"set_bus": {"substations_id": [(load_sub, iso)]}},                                 # isolates load 0: game over
     }
     return [
-        trace(name, script, 40),
-        trace(name, script, 40, params={"NB_TIMESTEP_COOLDOWN_SUB": 2, "NB_TIMESTEP_COOLDOWN_LINE": 2,
-                                         "NB_TIMESTEP_RECONNECTION": 5, "MAX_SUB_CHANGED": 2,
-                                         "NB_TIMESTEP_OVERFLOW_ALLOWED": 1}),
+        trace(name, script, 40, chronic=chronic),
+        trace(name, script, 40, chronic=chronic, params={"NB_TIMESTEP_COOLDOWN_SUB": 2, "NB_TIMESTEP_COOLDOWN_LINE": 2,
+                                                          "NB_TIMESTEP_RECONNECTION": 5, "MAX_SUB_CHANGED": 2,
+                                                          "NB_TIMESTEP_OVERFLOW_ALLOWED": 1}),
     ]
 
 
