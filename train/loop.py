@@ -28,6 +28,8 @@ DEFAULTS = {
     "l2rpn_case14_sandbox": FALLBACK | dict(lr=3e-4, mu_bias_init=-0.5),
     "l2rpn_wcci_2020": FALLBACK | dict(gate="residual", batch=64),
 }
+# the generated scenario sets (data/*_generated) are the same grids: the same presets
+DEFAULTS |= {f"{name}_generated": preset for name, preset in list(DEFAULTS.items())}
 COMMON = dict(lr=5e-5, gamma=0.995, tau=1e-3, actor_delay=2, init_log_alpha=-3.0, target_entropy_scale=-3.0,
               replay=50000, reward_clip=(-2.0, 10.0), mu_bias_init=-1.0, log_std_bias_init=-0.5,
               # weight of the Q-filtered behaviour cloning term (only with --demo-prob)

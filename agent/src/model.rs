@@ -174,6 +174,20 @@ impl ModelMeta {
         Ok(())
     }
 
+    /// The model folder under `models_root` for grid `net`: `models_root/<env name>` when it
+    /// exists, else the first folder (by name) whose `model.json` was trained on this grid. An
+    /// env folder of generated scenarios has its own name and the original's grid, so the
+    /// original's model serves it.
+    pub fn find_for(models_root: &Path, net: &Network) -> Option<PathBuf> {
+        let own = models_root.join(&net.name);
+        if own.join("model.json").is_file() {
+            return Some(own);
+        }
+        let mut dirs: Vec<PathBuf> = std::fs::read_dir(models_root).ok()?.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.is_dir()).collect();
+        dirs.sort();
+        dirs.into_iter().find(|d| ModelMeta::load(d, net).is_ok())
+    }
+
     pub fn save(&self, dir: &Path) -> std::io::Result<PathBuf> {
         let path = dir.join("model.json");
         std::fs::write(&path, serde_json::to_string_pretty(self).expect("serialisable"))?;

@@ -4,7 +4,7 @@
 //!     grid-eval --agent greedy --env data/rte_case5_example --jobs 2 --report out.json
 //!     grid-eval compare --agents smaac,greedy,reconnect,do-nothing --episodes 10
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
 use agent::{AgentKind, GridContext, LoadedModel};
@@ -41,7 +41,8 @@ struct RunArgs {
     /// Grid2Op environment folder.
     #[arg(long, default_value = "data/l2rpn_wcci_2020", global = true, env = "GRIDAGENT_ENV")]
     env: PathBuf,
-    /// Model folder for the SMAAC agents (default models/<env name>).
+    /// Model folder for the SMAAC agents (default models/<env name>, else the model of models/
+    /// trained on this grid: a generated-scenarios env is served by its original's model).
     #[arg(long, global = true)]
     model: Option<PathBuf>,
     /// Scenarios: `all` or comma-separated names.
@@ -172,7 +173,7 @@ fn run(cli: Cli) -> Result<()> {
     };
     let ctx = GridContext::of(&spec);
     let remote = run.server.is_some() || run.grpc.is_some();
-    let model_dir = run.model.clone().unwrap_or_else(|| PathBuf::from("models").join(&name));
+    let model_dir = run.model.clone().unwrap_or_else(|| agent::ModelMeta::find_for(Path::new("models"), &spec.network).unwrap_or_else(|| PathBuf::from("models").join(&name)));
     let model = if kinds.iter().any(|k| k.needs_model()) && !remote {
         Some(Arc::new(LoadedModel::load(&model_dir, &spec.network)?))
     } else {
