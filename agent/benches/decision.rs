@@ -78,7 +78,7 @@ fn bench(c: &mut Criterion) {
     let ctx = agent::GridContext::of(&spec);
     let mut greedy = GreedyTopology::new(ctx, model.meta.goal.mask, GREEDY_CAP, model.meta.features.clone());
     g.sample_size(10);
-    g.bench_function("greedy_search_decision", |b| b.iter(|| greedy.search(&obs[0], f64::INFINITY)));
+    g.bench_function("greedy_search_decision", |b| b.iter(|| greedy.search(&obs[0], agent::ranking::Outcome::REFUSED)));
     g.finish();
 
     // Tail latency of the full decision (criterion reports means and their spread).

@@ -5,6 +5,7 @@ use grid::{simulate, Action, Env, Network, Observation, PowerFlow};
 
 use crate::features::FeatureSpec;
 use crate::goal::GoalSpace;
+use crate::ranking::{best_over, Outcome};
 use crate::{Agent, AgentError, Decision, DecisionKind, GridContext, Reason};
 
 fn plain_reason(kind: DecisionKind, obs: &Observation, hazard: bool) -> Reason {
@@ -113,18 +114,15 @@ impl GreedyTopology {
         self.splits.iter().map(|(_, v)| v.len()).sum()
     }
 
-    /// Max rho after simulating `action` (infinite when it ends the game or is refused).
-    pub fn evaluate(&mut self, obs: &Observation, action: &Action) -> f64 {
+    /// What simulating `action` leads to ([`Outcome::REFUSED`] when it ends the game or is refused).
+    pub fn evaluate(&mut self, obs: &Observation, action: &Action) -> Outcome {
         let r = simulate(&self.ctx.network, &self.ctx.params, obs, action, &mut self.pf);
-        if r.done || r.info.is_illegal || r.info.is_ambiguous {
-            f64::INFINITY
-        } else {
-            r.obs.max_rho()
-        }
+        Outcome::of(obs, &r)
     }
 
-    /// The best candidate if it beats `baseline` (do-nothing's simulated max rho), else do-nothing.
-    pub fn search(&mut self, obs: &Observation, baseline: f64) -> Decision {
+    /// The best candidate if it beats `baseline` (doing nothing, simulated), else do-nothing;
+    /// ranked by [`crate::ranking`].
+    pub fn search(&mut self, obs: &Observation, baseline: Outcome) -> Decision {
         let net = self.ctx.network.clone();
         for (p, b) in obs.topo_vect.iter().enumerate() {
             if *b > 0 {
@@ -141,25 +139,19 @@ impl GreedyTopology {
                 candidates.push(Action::do_nothing().set_pos(&net, o, bus(o)).set_pos(&net, e, bus(e)));
             }
         }
-        let mut best: Option<(f64, usize)> = None;
-        for (k, a) in candidates.iter().enumerate() {
-            let v = self.evaluate(obs, a);
-            if v < best.map_or(f64::INFINITY, |b| b.0) {
-                best = Some((v, k));
-            }
-        }
+        let outcomes: Vec<Outcome> = candidates.iter().map(|a| self.evaluate(obs, a)).collect();
         let hazard = self.features.hazard(obs);
         let n = candidates.len();
-        match best {
-            Some((v, k)) if v < baseline => {
+        match best_over(&baseline, outcomes) {
+            Some((k, best)) => {
                 let mut r = plain_reason(DecisionKind::Greedy, obs, hazard);
-                r.simulated_max_rho = Some(v);
+                r.simulated_max_rho = Some(best.max_rho);
                 r.note = Some(format!("best of {n} candidates"));
                 Decision { action: candidates.swap_remove(k), reason: r }
             }
-            _ => {
+            None => {
                 let mut r = plain_reason(DecisionKind::DoNothing, obs, hazard);
-                r.simulated_max_rho = Some(baseline);
+                r.simulated_max_rho = Some(baseline.max_rho);
                 r.note = Some(format!("none of {n} candidates beats doing nothing"));
                 Decision { action: Action::do_nothing(), reason: r }
             }

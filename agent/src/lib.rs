@@ -12,6 +12,7 @@ pub mod features;
 pub mod goal;
 pub mod model;
 pub mod policy;
+pub mod ranking;
 pub mod recovery;
 pub mod smaac;
 

@@ -272,14 +272,15 @@ impl Agent for SmaacGuarded {
         }
         let candidate = self.greedy.evaluate(obs, &d.action);
         let baseline = self.greedy.evaluate(obs, &Action::do_nothing());
-        d.reason.simulated_max_rho = Some(candidate);
-        if candidate <= baseline {
+        d.reason.simulated_max_rho = Some(candidate.max_rho);
+        // the goal keeps its step unless doing nothing gives clearly better flows (crate::ranking)
+        if !baseline.flows_better_than(&candidate) {
             return Ok(d);
         }
         self.inner.core.abandon_goal();
         let mut fallback = self.greedy.search(obs, baseline);
         fallback.reason.kind = DecisionKind::Fallback;
-        fallback.reason.note = Some(format!("goal's first action simulated at max rho {candidate:.3} > do-nothing {baseline:.3}"));
+        fallback.reason.note = Some(format!("goal's first action simulated at max rho {:.3}, worse than doing nothing ({:.3})", candidate.max_rho, baseline.max_rho));
         Ok(fallback)
     }
 }

@@ -53,3 +53,79 @@ async fn grid2op_plays_legally_and_as_long_as_our_simulator() {
     assert_eq!(ours.n_actions as u64, g2op["actions"].as_u64().unwrap(), "same number of actions");
     srv.shutdown().await.unwrap();
 }
+
+/// Generated WCCI scenarios where `greedy` acts many times in the first steps, and how many
+/// steps are played (Grid2Op's seed-0 maintenance, frozen into the fixtures of
+/// tools/reference/generated.py, is what our simulator replays; Grid2Op plays the episode at
+/// its full length and stops early, since a shortened episode draws other maintenance).
+const GREEDY_SCENARIOS: [(&str, usize); 2] = [("Scenario_2012-09-03_s1062", 3000), ("Scenario_2012-05-30_s1038", 1800)];
+
+/// Served `greedy`, driven by real Grid2Op over HTTP, plays the episode that the same agent
+/// plays in process on our simulator: the same length and, after every step where it acted,
+/// the same topology and line status. Ties between candidates are where float32 noise used to
+/// make the two differ (agent::ranking).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn served_greedy_plays_the_in_process_episode_in_grid2op() {
+    use grid::chronics::MaintenanceSource;
+    use grid::{Env, EnvSpec, ResetOptions, Scenario};
+    use grid_eval::Driver;
+
+    let py = python();
+    let env_name = "l2rpn_wcci_2020_generated";
+    let srv = start(Options { kind: AgentKind::Greedy, models: vec![env_name], ..Options::default() }).await;
+    let url = format!("http://{}", srv.http_addr);
+    let spec = Arc::new(EnvSpec::from_dir(data(env_name)).unwrap());
+    let net = spec.network.clone();
+    let ctx = GridContext::of(&spec);
+    for (scenario, steps) in GREEDY_SCENARIOS {
+        let (py, url) = (py.clone(), url.clone());
+        let out = tokio::task::spawn_blocking(move || {
+            Command::new(py)
+                .arg(root().join("clients/python/play_episode.py"))
+                .args(["--env", data(env_name).to_str().unwrap(), "--chronic", scenario, "--seed", "0", "--stop-after", &steps.to_string(), "--url", &url, "--trace"])
+                .output()
+                .unwrap()
+        })
+        .await
+        .unwrap();
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(out.status.success(), "play_episode.py failed:\n{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
+        let g2op: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
+        let theirs = g2op["trace"].as_array().unwrap();
+
+        let maint = root().join(format!("grid/tests/fixtures/maintenance_{env_name}_{scenario}_seed0.csv.bz2"));
+        let opts = ResetOptions { scenario: Scenario::Name(scenario.into()), seed: 0, max_steps: Some(steps), maintenance: MaintenanceSource::File(maint), ..ResetOptions::default() };
+        let mut env = Env::new(spec.clone());
+        env.reset(&opts).unwrap();
+        let mut driver = InProcess { agent: make_agent(AgentKind::Greedy, &ctx, None).unwrap(), net: net.clone() };
+        driver.begin().unwrap();
+        let mut ours = Vec::new();
+        let mut played = 0;
+        loop {
+            let obs = env.observation().clone();
+            let action = driver.act(&obs, &obs.to_grid2op_json(&net, spec.obs_schema)).unwrap();
+            let r = env.step(&action);
+            played += 1;
+            if !action.is_do_nothing() && !(r.done && r.info.game_over.as_ref().is_some_and(|g| g.is_failure())) {
+                ours.push((played, r.obs.topo_vect.clone(), r.obs.line_status.clone()));
+            }
+            if r.done {
+                break;
+            }
+        }
+        let label = format!("{scenario} ({steps} steps)");
+        assert_eq!(g2op["illegal"], 0, "{label}: {g2op}");
+        assert_eq!(played, g2op["steps_played"].as_u64().unwrap() as usize, "{label}: steps played, ours vs Grid2Op");
+        assert!(ours.len() >= 10, "{label}: greedy acted only {} times", ours.len());
+        for ((step, topo, status), t) in ours.iter().zip(theirs) {
+            assert_eq!(*step as u64, t[0].as_u64().unwrap(), "{label}: an action at step {step} here, at step {} in Grid2Op", t[0]);
+            let t_topo: Vec<i32> = t[1].as_array().unwrap().iter().map(|v| v.as_i64().unwrap() as i32).collect();
+            let t_status: Vec<bool> = t[2].as_array().unwrap().iter().map(|v| v.as_bool().unwrap()).collect();
+            assert_eq!(topo, &t_topo, "{label} step {step}: topology after the action");
+            assert_eq!(status, &t_status, "{label} step {step}: line status after the action");
+        }
+        assert_eq!(ours.len(), theirs.len(), "{label}: number of actions, ours vs Grid2Op (our last at step {:?}, played {played})", ours.last().map(|o| o.0));
+        eprintln!("{label}: {played} steps, {} actions, the same in Grid2Op", ours.len());
+    }
+    srv.shutdown().await.unwrap();
+}
