@@ -18,24 +18,23 @@ fn python() -> String {
     py
 }
 
+/// clients/python/play_episode.py with these arguments: its JSON summary (the last line).
+async fn play_in_grid2op(py: &str, args: &[&str]) -> serde_json::Value {
+    let (py, args): (String, Vec<String>) = (py.to_string(), args.iter().map(|a| a.to_string()).collect());
+    let out = tokio::task::spawn_blocking(move || Command::new(py).arg(root().join("clients/python/play_episode.py")).args(&args).output().unwrap()).await.unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "play_episode.py failed:\n{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_str(stdout.lines().last().unwrap()).unwrap()
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn grid2op_plays_legally_and_as_long_as_our_simulator() {
     let py = python();
     let srv = start(Options { kind: AgentKind::Greedy, ..Options::default() }).await;
     let url = format!("http://{}", srv.http_addr);
     let steps = 300;
-    let out = tokio::task::spawn_blocking(move || {
-        Command::new(py)
-            .arg(root().join("clients/python/play_episode.py"))
-            .args(["--env", data("rte_case5_example").to_str().unwrap(), "--chronic", "0", "--max-steps", &steps.to_string(), "--url", &url])
-            .output()
-            .unwrap()
-    })
-    .await
-    .unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success(), "play_episode.py failed:\n{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
-    let g2op: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
+    let env = data("rte_case5_example");
+    let g2op = play_in_grid2op(&py, &["--env", env.to_str().unwrap(), "--chronic", "0", "--max-steps", &steps.to_string(), "--url", &url]).await;
     assert_eq!(g2op["illegal"], 0);
     assert_eq!(g2op["ambiguous"], 0);
     let played = g2op["steps_played"].as_u64().unwrap() as usize;
@@ -78,19 +77,9 @@ async fn served_greedy_plays_the_in_process_episode_in_grid2op() {
     let net = spec.network.clone();
     let ctx = GridContext::of(&spec);
     for (scenario, steps) in GREEDY_SCENARIOS {
-        let (py, url) = (py.clone(), url.clone());
-        let out = tokio::task::spawn_blocking(move || {
-            Command::new(py)
-                .arg(root().join("clients/python/play_episode.py"))
-                .args(["--env", data(env_name).to_str().unwrap(), "--chronic", scenario, "--seed", "0", "--stop-after", &steps.to_string(), "--url", &url, "--trace"])
-                .output()
-                .unwrap()
-        })
-        .await
-        .unwrap();
-        let stdout = String::from_utf8_lossy(&out.stdout);
-        assert!(out.status.success(), "play_episode.py failed:\n{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
-        let g2op: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
+        let env = data(env_name);
+        let args = ["--env", env.to_str().unwrap(), "--chronic", scenario, "--seed", "0", "--stop-after", &steps.to_string(), "--url", &url, "--trace"];
+        let g2op = play_in_grid2op(&py, &args).await;
         let theirs = g2op["trace"].as_array().unwrap();
 
         let maint = root().join(format!("grid/tests/fixtures/maintenance_{env_name}_{scenario}_seed0.csv.bz2"));
