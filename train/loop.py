@@ -15,6 +15,7 @@ import torch
 import gridagent_py
 
 from .data import ROOT, env_name, power_statistics, split_of, to_state
+from .priority import WindowPriority
 from .sac import SMAAC, Replay
 
 # grids without a preset of their own (e.g. l2rpn_neurips_2020_track1)
@@ -28,12 +29,15 @@ DEFAULTS = {
     "l2rpn_case14_sandbox": FALLBACK | dict(lr=3e-4, mu_bias_init=-0.5),
     "l2rpn_wcci_2020": FALLBACK | dict(gate="residual", batch=64),
 }
-# the generated scenario sets (data/*_generated) are the same grids: the same presets
-DEFAULTS |= {f"{name}_generated": preset for name, preset in list(DEFAULTS.items())}
+# the generated scenario sets (data/*_generated) are the same grids: the same presets, with
+# training windows drawn with priority to those the policy loses early (train/priority.py)
+DEFAULTS |= {f"{name}_generated": preset | dict(priority_sampling=True) for name, preset in list(DEFAULTS.items())}
 COMMON = dict(lr=5e-5, gamma=0.995, tau=1e-3, actor_delay=2, init_log_alpha=-3.0, target_entropy_scale=-3.0,
               replay=50000, reward_clip=(-2.0, 10.0), mu_bias_init=-1.0, log_std_bias_init=-0.5,
               # weight of the Q-filtered behaviour cloning term (only with --demo-prob)
-              bc_weight=1.0)
+              bc_weight=1.0,
+              # draw training windows by how early the policy loses them (train/priority.py)
+              priority_sampling=False)
 
 
 def git_commit():
@@ -134,6 +138,10 @@ class Trainer:
             self.rng.bit_generator.state = self.state["rng"]
             torch.set_rng_state(self.state["torch_rng"])
             print(f"resumed at update {self.agent.updates} ({len(self.replay)} transitions in replay)")
+        tr = self.split["train"]
+        self.windows = WindowPriority(tr["scenarios"], tr["starts"]) if self.cfg.get("priority_sampling") else None
+        if self.windows is not None and self.state is not None and "windows" in self.state:
+            self.windows.load_state_dict(self.state["windows"])
         (self.out / "config.json").write_text(json.dumps({"env": self.name, "cfg": self.cfg, "args": vars(args)}, indent=2, default=str))
         self.log_path = self.out / "train_log.csv"
         self.valid_path = self.out / "valid_log.csv"
@@ -159,9 +167,13 @@ class Trainer:
     # ------------------------------------------------------------------ episodes
     def sample_train_episode(self):
         tr = self.split["train"]
+        if self.windows is not None:
+            scenario, start = self.windows.sample(self.rng)
+        else:
+            scenario, start = tr["scenarios"][self.rng.integers(len(tr["scenarios"]))], int(tr["starts"][self.rng.integers(len(tr["starts"]))])
         return dict(
-            scenario=tr["scenarios"][self.rng.integers(len(tr["scenarios"]))],
-            start=int(tr["starts"][self.rng.integers(len(tr["starts"]))]),
+            scenario=scenario,
+            start=start,
             max_steps=int(tr["max_steps"]),
             stress=float(tr["stress"][self.rng.integers(len(tr["stress"]))]),
             seed=int(self.rng.integers(1 << 30)) if tr.get("random_seed") else 0,
@@ -255,16 +267,24 @@ class Trainer:
               "rng": self.rng.bit_generator.state, "torch_rng": torch.get_rng_state(), "fixed_demo": self.fixed_demo}
         if self.args.save_replay:
             st["replay"] = self.replay.state_dict()
+        if self.windows is not None:
+            st["windows"] = self.windows.state_dict()
         tmp = self.out / "checkpoint.pt.tmp"
         torch.save(st, tmp)
         tmp.replace(self.out / "checkpoint.pt")
 
     # ------------------------------------------------------------------ rollouts
+    def finished(self, ep, played, max_steps):
+        """A training episode ended: its window's priority follows how early it was lost."""
+        if self.windows is not None:
+            self.windows.record(ep["scenario"], ep["start"], played, max_steps)
+
     def sequential_episodes(self):
         """One training episode after the other; yields (steps, max steps, reward, update infos)."""
         while self.agent.updates < self.args.updates:
             ep = self.sample_train_episode()
             total, played, max_steps, infos = self.run_episode(ep, deterministic=False, learn=True)
+            self.finished(ep, played, max_steps)
             yield played, max_steps, total, infos
 
     def parallel_episodes(self, workers):
@@ -281,6 +301,7 @@ class Trainer:
                 for k, (r, goal, res) in enumerate(zip(slots, goals, results)):
                     r.record(goal, res, learn=True)
                     if r.done:
+                        self.finished(r.ep, r.sim.steps_played(), r.sim.max_steps())
                         yield r.sim.steps_played(), r.sim.max_steps(), r.total, r.infos
                         if self.agent.updates >= self.args.updates:
                             return
@@ -313,6 +334,8 @@ class Trainer:
                 if self.tb:
                     self.tb.add_scalar("train/survival", played / max_steps, self.agent.updates)
                     self.tb.add_scalar("train/reward", total, self.agent.updates)
+                    if self.windows is not None:
+                        self.tb.add_scalar("train/window_priority", self.windows.summary()[0], self.agent.updates)
                 bar.update(self.agent.updates - bar.n)
                 bar.set_postfix(ep=self.counters["episodes"], surv=f"{played}/{max_steps}", best=f"{self.counters['best_score']:.1f}")
         bar.close()
