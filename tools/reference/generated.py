@@ -28,8 +28,13 @@ from grid2op.Chronics import GridStateFromFileWithForecasts
 RHO_EVERY = 50
 
 
+def scenario_ids(env):
+    """The env's scenario folder names, in Grid2Op's `set_id` order."""
+    return [str(p).rstrip("/").split("/")[-1] for p in env.chronics_handler.subpaths]
+
+
 def set_scenario(env, name):
-    ids = [str(p).rstrip("/").split("/")[-1] for p in env.chronics_handler.subpaths]
+    ids = scenario_ids(env)
     if name not in ids:
         raise SystemExit(f"error: no scenario {name} in {env.chronics_handler.path}")
     env.set_id(ids.index(name))
@@ -55,8 +60,7 @@ def survey(env_name):
     # the same scenarios without any maintenance: what the maintenance costs do-nothing
     bare = make_env(env_name, data_feeding_kwargs={"gridvalueClass": GridStateFromFileWithForecasts})
     rows = []
-    for p in env.chronics_handler.subpaths:
-        name = str(p).rstrip("/").split("/")[-1]
+    for name in scenario_ids(env):
         r = play(env, DoNothingAgent(env.action_space), name)
         b = play(bare, DoNothingAgent(bare.action_space), name)
         rows.append({"scenario": name, "seed": 0, "steps_played": r["steps_played"], "max_steps": r["max_steps"], "game_over": r["game_over"],
@@ -85,7 +89,7 @@ def fixtures(env_name, names, with_traces):
     # the scripted traces of episodes.py, on the first named scenario where one of them runs to
     # the script's end (step 30 isolates a load on purpose); with the default rules, step 3
     # (a split and a line out at once) ends the game on these scenarios
-    ids = [str(p).rstrip("/").split("/")[-1] for p in env.chronics_handler.subpaths]
+    ids = scenario_ids(env)
     for name in names:
         tr = traces(env_name, chronic=ids.index(name))
         if any(len(t["steps"]) >= 30 for t in tr):

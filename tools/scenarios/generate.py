@@ -87,7 +87,7 @@ def build_case14(env: dict, dest: Path) -> Path:
         rows.append({"name": name, "bus": bus, "Pmax": round(float(peak) * env["load_scale"], 1), "zone": "R1", "PF": 0.0, "type": "residential",
                      "x": round(x), "y": round(y), "vn_kv": float(net.bus.vn_kv[bus])})
     pd.DataFrame(rows).to_csv(case / "loads_charac.csv", index=False)
-    prods = read_csv_comma(base / "prods_charac.csv")
+    prods = pd.read_csv(base / "prods_charac.csv")
     prods["marginal_cost"] = [env["marginal_cost"][n] for n in prods["name"]]
     prods["zone"] = "R1"
     prods["generator"] = range(len(prods))
@@ -99,10 +99,6 @@ def build_case14(env: dict, dest: Path) -> Path:
     n_line = len(net.line) + len(net.trafo)
     (case / "config.py").write_text((src / "config.py").read_text().replace("[99999] * 186", f"[99999] * {n_line}"))
     return case
-
-
-def read_csv_comma(path: Path) -> pd.DataFrame:
-    return pd.read_csv(path, sep=",")
 
 
 def input_case(env: dict, tmp: Path) -> Path:
@@ -189,9 +185,10 @@ def element_names(env: dict) -> dict:
     }
 
 
-def native_load(load_p_full: pd.DataFrame, names: dict) -> pd.Series:
-    """The region's own consumption (no interconnection) per step, MW."""
-    return load_p_full[[o for _, o in names["native_loads"]]].sum(axis=1)
+def native_load(load_p: pd.DataFrame, names: dict, full_grid: bool = False) -> pd.Series:
+    """The region's own consumption (no interconnection) per step, MW, from the env's load_p
+    (env names) or from chronix2grid's raw output (`full_grid`: the full grid's names)."""
+    return load_p[[o if full_grid else n for n, o in names["native_loads"]]].sum(axis=1)
 
 
 def reference_level(env: dict) -> dict:
@@ -199,7 +196,7 @@ def reference_level(env: dict) -> dict:
     base = ROOT / env["base"]
     names = element_names(env)
     ref = read_csv(base / "chronics" / env["reference_scenario"] / "load_p.csv.bz2")
-    nat = ref[[n for n, _ in names["native_loads"]]].sum(axis=1)
+    nat = native_load(ref, names)
     return {"mean": float(nat.mean()), "max": float(nat.max()), "total_mean": float(ref.sum(axis=1).mean())}
 
 
@@ -211,7 +208,7 @@ def scan_one(args) -> dict:
     names = element_names(env)
     with tempfile.TemporaryDirectory() as tmp:
         raw = run_chronix2grid(input_case(env, Path(tmp) / "case"), start_date, env["weeks"], seed, "L", Path(tmp))
-        nat = native_load(read_csv(raw / "load_p.csv.bz2"), names)
+        nat = native_load(read_csv(raw / "load_p.csv.bz2"), names, full_grid=True)
     return {"start_date": start_date, "seed": seed, "native_mean_mw": round(float(nat.mean()), 1), "native_max_mw": round(float(nat.max()), 1)}
 
 
@@ -262,7 +259,7 @@ def cmd_select(env_name: str) -> None:
 # ---------------------------------------------------------------------------------------- make
 
 
-def full_grid_boundary_flows(case_dir: Path, raw: Path) -> pd.DataFrame:
+def full_grid_boundary_flows(case_dir: Path, raw: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Do-nothing AC power flow of the full grid over the raw scenario: p/q at the region's end
     of each boundary line, one row per chronics row (Grid2Op's observation of that row)."""
     import grid2op
@@ -286,10 +283,11 @@ def full_grid_boundary_flows(case_dir: Path, raw: Path) -> pd.DataFrame:
         or_ids = [idx[ln] for _, ln in FROM_OR]
         ex_ids = [idx[ln] for _, ln in FROM_EX]
         obs = env.reset()
-        rows = []
+        p, q = [], []
         done = False
         while True:
-            rows.append(np.concatenate([obs.p_or[or_ids], obs.q_or[or_ids], obs.p_ex[ex_ids], obs.q_ex[ex_ids]]))
+            p.append(np.concatenate([obs.p_or[or_ids], obs.p_ex[ex_ids]]))
+            q.append(np.concatenate([obs.q_or[or_ids], obs.q_ex[ex_ids]]))
             if done:
                 break
             obs, _, done, info = env.step(env.action_space({}))
@@ -297,14 +295,9 @@ def full_grid_boundary_flows(case_dir: Path, raw: Path) -> pd.DataFrame:
                 raise RuntimeError(f"full-grid do-nothing power flow failed at step {env.nb_time_step}: {info['exception']}")
         n_rows = len(read_csv(raw / "load_p.csv.bz2"))
         env.close()
-    if len(rows) != n_rows:
-        raise RuntimeError(f"full-grid do-nothing played {len(rows)} observations for {n_rows} rows")
-    loads = [ld for ld, _ in FROM_OR] + [ld for ld, _ in FROM_EX]
-    arr = np.array(rows)
-    k = len(FROM_OR)
-    m = len(FROM_EX)
-    p = np.concatenate([arr[:, :k], arr[:, 2 * k:2 * k + m]], axis=1)
-    q = np.concatenate([arr[:, k:2 * k], arr[:, 2 * k + m:]], axis=1)
+    if len(p) != n_rows:
+        raise RuntimeError(f"full-grid do-nothing played {len(p)} observations for {n_rows} rows")
+    loads = [ld for ld, _ in FROM_OR + FROM_EX]
     return pd.DataFrame(np.round(p, DECIMALS), columns=loads), pd.DataFrame(np.round(q, DECIMALS), columns=loads)
 
 
@@ -321,7 +314,7 @@ def dispatch_shares(env: dict) -> dict:
     unit runs at its 140 MW cap, with equal costs the split is arbitrary. The sandbox's units
     share the load about equally; the dispatched total is re-shared in the original's shares."""
     base = ROOT / env["base"]
-    prods = read_csv_comma(base / "prods_charac.csv")
+    prods = pd.read_csv(base / "prods_charac.csv")
     units = [n for n, t in zip(prods["name"], prods["type"]) if t in ("nuclear", "thermal", "hydro")]
     ref = pd.concat([read_csv(d / "prod_p.csv.bz2") for d in sorted((base / "chronics").iterdir())])[units].sum()
     return {u: float(ref[u] / ref.sum()) for u in units}
@@ -365,7 +358,7 @@ def write_scenario(env: dict, case: Path, raw: Path, out: Path) -> dict:
     meta = ROOT / env["base"] / "chronics" / env["reference_scenario"] / "maintenance_meta.json"
     if meta.exists():
         shutil.copy(meta, out / "maintenance_meta.json")
-    nat = read_csv(out / "load_p.csv.bz2")[nat_new].sum(axis=1)
+    nat = native_load(read_csv(out / "load_p.csv.bz2"), names)
     return {"native_mean_mw": round(float(nat.mean()), 1), "native_max_mw": round(float(nat.max()), 1), "rows": len(nat)}
 
 
@@ -452,7 +445,7 @@ def cmd_table(env_name: str) -> None:
     print("| scenario | chronix2grid seed | split | regional load mean / max MW | do-nothing steps, seed 0 | without maintenance |")
     print("|---|---:|---|---|---:|---:|")
     for sc in sorted(env["scenarios"], key=lambda sc: sc["start_date"]):
-        load = read_csv(ROOT / env["out"] / "chronics" / sc["name"] / "load_p.csv.bz2")[[n for n, _ in names["native_loads"]]].sum(axis=1)
+        load = native_load(read_csv(ROOT / env["out"] / "chronics" / sc["name"] / "load_p.csv.bz2"), names)
         played, total = steps[sc["name"]]
         print(f"| {sc['name']} | {sc['seed']} | {role[sc['name']]} | {load.mean():.0f} / {load.max():.0f} | {played} / {total} | {bare[sc['name']]} |")
     finished = sum(p == t for p, t in steps.values())

@@ -54,7 +54,7 @@ class GeneratedSets(unittest.TestCase):
                 start = (d / "start_datetime.info").read_text().strip()
                 self.assertEqual(dt.datetime.strptime(start, "%Y-%m-%d %H:%M").date().isoformat(), sc["start_date"], sc["name"])
                 self.assertEqual((d / "time_interval.info").read_text().strip(), "00:05")
-                load = generate.read_csv(d / "load_p.csv.bz2")[[n for n, _ in names["native_loads"]]].sum(axis=1)
+                load = generate.native_load(generate.read_csv(d / "load_p.csv.bz2"), names)
                 self.assertTrue(generate.in_band(env, float(load.mean()), float(load.max())),
                                 f"{sc['name']}: regional load mean {load.mean():.1f} max {load.max():.1f} outside the band")
                 meta = ref_dir / "maintenance_meta.json"
