@@ -5,6 +5,11 @@
 //!
 //! `cargo bench -p agent --bench decision` (needs ONNX Runtime: ORT_DYLIB_PATH or .venv).
 //! After criterion's groups it prints p50 / p99 of 2000 timed decisions.
+//!
+//! The competition agent (when the model folder has `actions.json`): criterion times its
+//! searching decisions, from states of a generated WCCI validation scenario where it searched
+//! (hazard, trouble at the next step, or a maintenance to prepare for); then it prints p50 /
+//! p99 / max of every decision of that episode and of its searching ones.
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -95,5 +100,59 @@ fn bench(c: &mut Criterion) {
     println!("smaac_wcci/decision_with_policy over {} decisions: p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs", times.len(), q(0.5), q(0.99), q(1.0));
 }
 
-criterion_group!(benches, bench);
+/// The validation scenario of the generated WCCI set where the competition agent acts most.
+const SEARCH_SCENARIO: &str = "Scenario_2012-07-31_s1153";
+
+fn bench_competition(c: &mut Criterion) {
+    let dir = model_dir();
+    let generated = root().join("data/l2rpn_wcci_2020_generated");
+    if !dir.join("actions.json").exists() || !generated.is_dir() {
+        eprintln!("competition bench skipped: no {} or no {}", dir.join("actions.json").display(), generated.display());
+        return;
+    }
+    let spec = Arc::new(EnvSpec::from_dir(&generated).unwrap());
+    let net = spec.network.clone();
+    let model = LoadedModel::load(&dir, &net).unwrap();
+    let ctx = GridContext::of(&spec);
+    let mut agent = agent::make_agent(agent::AgentKind::Competition, &ctx, Some(&model)).unwrap();
+    // one whole episode, every decision timed, as a served agent sees the observations
+    let mut env = Env::new(spec.clone());
+    env.reset(&ResetOptions { scenario: Scenario::Name(SEARCH_SCENARIO.into()), seed: 103, ..ResetOptions::default() }).unwrap();
+    agent.reset();
+    let (mut all, mut searching, mut states) = (Vec::new(), Vec::new(), Vec::new());
+    loop {
+        let seen = grid::Observation::from_grid2op_json(&net, &env.observation().to_grid2op_json(&net, spec.obs_schema)).unwrap();
+        let t = Instant::now();
+        let d = agent.act(&seen).unwrap();
+        let us = t.elapsed().as_secs_f64() * 1e6;
+        all.push(us);
+        if d.reason.note.as_deref().is_some_and(|n| n.contains("candidates")) {
+            searching.push(us);
+            states.push(seen);
+        }
+        if env.step(&d.action).done {
+            break;
+        }
+    }
+    let mut g = c.benchmark_group("competition_wcci");
+    g.sample_size(20);
+    let mut k = 0;
+    g.bench_function("searching_decision", |b| {
+        b.iter(|| {
+            k = (k + 1) % states.len();
+            agent.reset();
+            agent.act(&states[k]).unwrap()
+        })
+    });
+    g.finish();
+    let report = |name: &str, v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        let q = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
+        println!("competition_wcci/{name} over {} decisions ({SEARCH_SCENARIO}, {} steps): p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs", v.len(), env.steps_played(), q(0.5), q(0.99), q(1.0));
+    };
+    report("every_decision", &mut all);
+    report("searching_decisions", &mut searching);
+}
+
+criterion_group!(benches, bench, bench_competition);
 criterion_main!(benches);

@@ -4,12 +4,13 @@
 use grid::{simulate, Action, Env, Network, Observation, PowerFlow};
 
 use crate::features::FeatureSpec;
+use crate::actions::target_change;
 use crate::goal::GoalSpace;
 use crate::ranking::{best_over, Outcome};
 use crate::{Agent, AgentError, Decision, DecisionKind, GridContext, Reason};
 
 fn plain_reason(kind: DecisionKind, obs: &Observation, hazard: bool) -> Reason {
-    Reason { kind, hazard, max_rho: obs.max_rho(), goal_active: false, new_goal: false, queue_len: 0, simulated_max_rho: None, note: None }
+    Reason { kind, hazard, max_rho: obs.max_rho(), goal_active: false, new_goal: false, queue_len: 0, simulated_max_rho: None, note: None, forecast: false }
 }
 
 /// Never acts.
@@ -130,15 +131,7 @@ impl GreedyTopology {
             }
         }
         let mut candidates = split_changes(&net, obs, &self.splits);
-        let lay = &net.layout;
-        let last = obs.last_topo.clone().unwrap_or_else(|| self.last_topo.clone());
-        for l in 0..net.n_line() {
-            if !obs.line_status[l] && obs.time_before_cooldown_line[l] == 0 && obs.time_next_maintenance[l] != 0 {
-                let (o, e) = (lay.line_or_pos_topo_vect[l], lay.line_ex_pos_topo_vect[l]);
-                let bus = |p: usize| if last[p] > 0 { last[p] } else { 1 };
-                candidates.push(Action::do_nothing().set_pos(&net, o, bus(o)).set_pos(&net, e, bus(e)));
-            }
-        }
+        candidates.extend(reconnections(&net, obs, obs.last_topo.as_deref().unwrap_or(&self.last_topo)));
         let outcomes: Vec<Outcome> = candidates.iter().map(|a| self.evaluate(obs, a)).collect();
         let hazard = self.features.hazard(obs);
         let n = candidates.len();
@@ -188,16 +181,23 @@ fn split_changes(net: &Network, obs: &Observation, splits: &[(usize, Vec<Vec<i32
         if obs.time_before_cooldown_sub[*sub] > 0 {
             continue;
         }
-        let current = &obs.topo_vect[net.layout.sub_range(*sub)];
-        for buses in options {
-            let b: Vec<i32> = buses.iter().zip(current).map(|(t, c)| if *c < 0 { 0 } else { *t }).collect();
-            if b.iter().zip(current).all(|(t, c)| *t == 0 || t == c) {
-                continue;
-            }
-            out.push(Action::do_nothing().set_sub(net, *sub, &b));
-        }
+        out.extend(options.iter().filter_map(|buses| target_change(net, obs, *sub, buses)));
     }
     out
+}
+
+/// The reconnection of every line that is out, out of cooldown and not in maintenance, to its
+/// last buses (`last`, bus 1 where it has none).
+pub(crate) fn reconnections(net: &Network, obs: &Observation, last: &[i32]) -> Vec<Action> {
+    let lay = &net.layout;
+    let bus = |p: usize| if last[p] > 0 { last[p] } else { 1 };
+    (0..net.n_line())
+        .filter(|&l| !obs.line_status[l] && obs.time_before_cooldown_line[l] == 0 && obs.time_next_maintenance[l] != 0)
+        .map(|l| {
+            let (o, e) = (lay.line_or_pos_topo_vect[l], lay.line_ex_pos_topo_vect[l]);
+            Action::do_nothing().set_pos(net, o, bus(o)).set_pos(net, e, bus(e))
+        })
+        .collect()
 }
 
 /// Bus vectors of a substation: all on bus 1, then splits with at least one line end on

@@ -3,11 +3,15 @@
 //! - [`smaac`]: SMAAC (features → ONNX policy → goal topology → CAPA), with line
 //!   reconnection first; and its guarded variant that simulates a goal's first action.
 //! - [`baselines`]: do-nothing, reconnect, greedy search with `simulate`.
+//! - [`competition`]: the competition agent (policy + search over a mined action table +
+//!   maintenance preparation), and the search expert that mines its table ([`actions`]).
 //! - [`features`], [`goal`], [`model`], [`policy`]: the pieces, shared with training.
 //!
 //! Knows nothing of HTTP or gRPC.
 
+pub mod actions;
 pub mod baselines;
+pub mod competition;
 pub mod features;
 pub mod goal;
 pub mod model;
@@ -22,6 +26,8 @@ use std::sync::Arc;
 use grid::{Action, EnvSpec, Network, Observation, Parameters};
 use serde::Serialize;
 
+pub use actions::ActionTable;
+pub use competition::{Competition, CompetitionConfig};
 pub use baselines::{CheapestChange, DoNothing, GreedyTopology, Reconnect};
 pub use model::ModelMeta;
 pub use policy::{OnnxPolicy, Policy};
@@ -36,7 +42,7 @@ pub enum AgentError {
     WrongGrid { model: String, grid: String },
     #[error("ONNX Runtime: {0}")]
     Runtime(String),
-    #[error("unknown agent `{0}` (smaac, smaac-guarded, greedy, reconnect, do-nothing)")]
+    #[error("unknown agent `{0}` (smaac, smaac-guarded, competition, greedy, reconnect, do-nothing)")]
     UnknownAgent(String),
     #[error("agent `{0}` needs a model folder")]
     NeedsModel(String),
@@ -52,6 +58,8 @@ pub enum DecisionKind {
     Greedy,
     Fallback,
     Recover,
+    /// Played before a scheduled maintenance, for the grid without the line.
+    Prepare,
 }
 
 impl DecisionKind {
@@ -63,6 +71,7 @@ impl DecisionKind {
             DecisionKind::Greedy => "greedy",
             DecisionKind::Fallback => "fallback",
             DecisionKind::Recover => "recover",
+            DecisionKind::Prepare => "prepare",
         }
     }
 }
@@ -83,6 +92,9 @@ pub struct Reason {
     /// Max rho of the chosen action's one-step lookahead, when one was simulated.
     pub simulated_max_rho: Option<f64>,
     pub note: Option<String>,
+    /// The decision's lookaheads (`simulate`) used the horizon-1 forecast that came with the
+    /// observation (set by whoever passed it: the server, `grid-eval --forecast`).
+    pub forecast: bool,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -117,6 +129,8 @@ pub struct LoadedModel {
     pub dir: PathBuf,
     pub meta: ModelMeta,
     pub policy: Arc<dyn Policy>,
+    /// `actions.json`, when the folder has one (the competition agent needs it).
+    pub actions: Option<ActionTable>,
 }
 
 impl LoadedModel {
@@ -124,7 +138,8 @@ impl LoadedModel {
     pub fn load(dir: &Path, net: &Network) -> Result<LoadedModel, AgentError> {
         let meta = ModelMeta::load(dir, net)?;
         let policy = OnnxPolicy::load(&dir.join("policy.onnx"), &meta)?;
-        Ok(LoadedModel { dir: dir.to_path_buf(), meta, policy: Arc::new(policy) })
+        let actions = if ActionTable::path(dir).exists() { Some(ActionTable::load(dir, net)?) } else { None };
+        Ok(LoadedModel { dir: dir.to_path_buf(), meta, policy: Arc::new(policy), actions })
     }
 }
 
@@ -134,26 +149,33 @@ impl LoadedModel {
 pub enum AgentKind {
     Smaac,
     SmaacGuarded,
+    Competition,
     Greedy,
     Reconnect,
     DoNothing,
 }
 
 impl AgentKind {
-    pub const ALL: [AgentKind; 5] = [AgentKind::Smaac, AgentKind::SmaacGuarded, AgentKind::Greedy, AgentKind::Reconnect, AgentKind::DoNothing];
+    pub const ALL: [AgentKind; 6] = [AgentKind::Smaac, AgentKind::SmaacGuarded, AgentKind::Competition, AgentKind::Greedy, AgentKind::Reconnect, AgentKind::DoNothing];
 
     pub fn as_str(&self) -> &'static str {
         match self {
             AgentKind::Smaac => "smaac",
             AgentKind::SmaacGuarded => "smaac-guarded",
+            AgentKind::Competition => "competition",
             AgentKind::Greedy => "greedy",
             AgentKind::Reconnect => "reconnect",
             AgentKind::DoNothing => "do-nothing",
         }
     }
 
+    /// Whether the agent looks ahead with `simulate` (and so uses a forecast when it has one).
+    pub fn simulates(&self) -> bool {
+        matches!(self, AgentKind::SmaacGuarded | AgentKind::Competition | AgentKind::Greedy)
+    }
+
     pub fn needs_model(&self) -> bool {
-        matches!(self, AgentKind::Smaac | AgentKind::SmaacGuarded)
+        matches!(self, AgentKind::Smaac | AgentKind::SmaacGuarded | AgentKind::Competition)
     }
 }
 
@@ -191,6 +213,12 @@ pub fn make_agent(kind: AgentKind, ctx: &GridContext, model: Option<&LoadedModel
         AgentKind::SmaacGuarded => {
             let m = model.ok_or_else(|| AgentError::NeedsModel(kind.to_string()))?;
             Box::new(SmaacGuarded::new(ctx.clone(), &m.meta, m.policy.clone(), GREEDY_CAP))
+        }
+        AgentKind::Competition => {
+            let m = model.ok_or_else(|| AgentError::NeedsModel(kind.to_string()))?;
+            let table = m.actions.as_ref().ok_or_else(|| AgentError::Model { path: ActionTable::path(&m.dir), msg: "the competition agent needs the folder's action table (grid-eval mine-actions)".into() })?;
+            let policy = SmaacAgent::new(ctx, &m.meta, m.policy.clone());
+            Box::new(Competition::new(ctx.clone(), m.meta.features.clone(), Some(policy), table.actions.clone(), table.settings))
         }
     })
 }

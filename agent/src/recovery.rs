@@ -31,6 +31,21 @@ impl std::fmt::Debug for Recovery {
     }
 }
 
+/// For every substation out of cooldown with an element on bus 2, the action that puts it
+/// all back on bus 1; disconnected elements stay out (recovery never reconnects).
+pub fn back_to_bus_1(net: &Network, obs: &Observation) -> Vec<Action> {
+    (0..net.n_sub())
+        .filter_map(|sub| {
+            let topo = &obs.topo_vect[net.layout.sub_range(sub)];
+            if obs.time_before_cooldown_sub[sub] > 0 || !topo.iter().any(|b| *b == 2) {
+                return None;
+            }
+            let buses: Vec<i32> = topo.iter().map(|b| if *b > 0 { 1 } else { 0 }).collect();
+            Some(Action::do_nothing().set_sub(net, sub, &buses))
+        })
+        .collect()
+}
+
 impl Recovery {
     pub fn new(ctx: &GridContext, rho: f64) -> Recovery {
         Recovery { net: ctx.network.clone(), params: ctx.params.clone(), rho, pf: PowerFlow::new(ctx.network.clone()) }
@@ -40,15 +55,7 @@ impl Recovery {
     pub fn propose(&mut self, obs: &Observation) -> Option<(Action, f64)> {
         let net = self.net.clone();
         let mut best: Option<(Action, f64)> = None;
-        for sub in 0..net.n_sub() {
-            let r = net.layout.sub_range(sub);
-            let topo = &obs.topo_vect[r];
-            if obs.time_before_cooldown_sub[sub] > 0 || !topo.iter().any(|b| *b == 2) {
-                continue;
-            }
-            // disconnected elements stay out (0 = leave as is): recovery never reconnects
-            let buses: Vec<i32> = topo.iter().map(|b| if *b > 0 { 1 } else { 0 }).collect();
-            let action = Action::do_nothing().set_sub(&net, sub, &buses);
+        for action in back_to_bus_1(&net, obs) {
             let sim = simulate(&net, &self.params, obs, &action, &mut self.pf);
             if sim.done || sim.info.is_illegal || sim.info.is_ambiguous {
                 continue;

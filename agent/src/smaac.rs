@@ -91,6 +91,11 @@ impl SmaacCore {
         self.queue.len()
     }
 
+    /// The substations the goal in progress still has to change, in CAPA's order.
+    pub fn pending(&self) -> &[SubTarget] {
+        &self.queue
+    }
+
     pub fn goal_active(&self) -> bool {
         self.low_len != -1
     }
@@ -119,6 +124,7 @@ impl SmaacCore {
             queue_len: self.queue.len(),
             simulated_max_rho: None,
             note: None,
+            forecast: false,
         }
     }
 
@@ -221,6 +227,11 @@ impl SmaacAgent {
     }
     pub fn core(&self) -> &SmaacCore {
         &self.core
+    }
+
+    /// Drop the goal in progress (a search chose another action).
+    pub fn abandon_goal(&mut self) {
+        self.core.abandon_goal();
     }
 }
 

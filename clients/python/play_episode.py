@@ -3,7 +3,7 @@
 server deciding, and check every action it sent was legal in Grid2Op.
 
     python clients/python/play_episode.py --env data/rte_case5_example --chronic 0 --max-steps 300 \
-        --url http://127.0.0.1:8080
+        --url http://127.0.0.1:8080 [--forecast]
 
 Prints one JSON line: {"steps_played", "max_steps", "illegal", "ambiguous", "actions", "done_by"},
 with `--trace` also "trace": [[step, topo_vect, line_status], ...] after every step whose action
@@ -34,12 +34,13 @@ def main():
     ap.add_argument("--url", default="http://127.0.0.1:8080")
     ap.add_argument("--model")
     ap.add_argument("--trace", action="store_true")
+    ap.add_argument("--forecast", action="store_true", help="send the horizon-1 forecast with every observation")
     ap.add_argument("--stop-after", type=int, help="play the episode at its full length (no --max-steps) but stop after "
                     "this many steps: Grid2Op draws the random maintenance for the episode's length, so a shortened "
                     "episode gets another schedule than the full one")
     args = ap.parse_args()
     env = grid2op.make(args.env, backend=LightSimBackend())
-    agent = GridAgentClient(env.action_space, args.url, args.model)
+    agent = GridAgentClient(env.action_space, args.url, args.model, forecast=args.forecast)
     names = [str(p).rstrip("/").split("/")[-1] for p in env.chronics_handler.subpaths]
     env.set_id(names.index(args.chronic) if args.chronic in names else int(args.chronic))
     obs = env.reset(seed=args.seed, options=None if args.stop_after else {"max step": args.max_steps})

@@ -32,6 +32,7 @@ def main():
     ap.add_argument("--max-steps", type=int, default=-1)
     ap.add_argument("--url", default="http://127.0.0.1:8080")
     ap.add_argument("--model")
+    ap.add_argument("--forecast", action="store_true", help="send the horizon-1 forecast with every observation")
     args = ap.parse_args()
     tmp = tempfile.mkdtemp()
     try:
@@ -40,7 +41,7 @@ def main():
         env = grid2op.make(dst, backend=LightSimBackend())
         seeds = list(range(args.episodes))
         scorer = ScoreL2RPN2020(env, nb_scenario=args.episodes, env_seeds=seeds, agent_seeds=seeds, max_step=args.max_steps)
-        agent = GridAgentClient(env.action_space, args.url, args.model)
+        agent = GridAgentClient(env.action_space, args.url, args.model, forecast=args.forecast)
         scores, steps, total = scorer.get(agent)
         agent.close()
         for i, (s, n, t) in enumerate(zip(scores, steps, total)):

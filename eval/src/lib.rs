@@ -5,6 +5,7 @@
 //! environment's observation, read back (no forecasts, no internal history). That is what
 //! makes in-process and remote runs give the same actions.
 
+pub mod mine;
 pub mod plot;
 pub mod remote;
 
@@ -75,6 +76,22 @@ pub fn split_episodes(splits_file: &Path, env_name: &str, split: &str) -> Result
         .collect()
 }
 
+/// Every scenario of a named split once, whole, with seeds `seed`, `seed + 1`, ...: a training
+/// split's scenario list (its windows are for the trainer) or a held-out split's entries.
+pub fn split_scenarios(splits_file: &Path, env_name: &str, split: &str, seed: u64) -> Result<Vec<EpisodeSpec>> {
+    let text = std::fs::read_to_string(splits_file).with_context(|| format!("{}: cannot read", splits_file.display()))?;
+    let doc: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("{}: invalid JSON", splits_file.display()))?;
+    let entry = doc.get(env_name).and_then(|e| e.get(split)).with_context(|| format!("{}: no `{split}` split for {env_name}", splits_file.display()))?;
+    let names: Vec<String> = match entry.get("scenarios").and_then(|s| s.as_array()) {
+        Some(list) => list.iter().filter_map(|v| v.as_str().map(str::to_string)).collect(),
+        None => entry.as_array().into_iter().flatten().filter_map(|e| e["scenario"].as_str().map(str::to_string)).collect(),
+    };
+    if names.is_empty() {
+        bail!("{}: the `{split}` split for {env_name} names no scenario", splits_file.display());
+    }
+    Ok(names.into_iter().enumerate().map(|(i, scenario)| EpisodeSpec { scenario, seed: seed + i as u64, start: 0, max_steps: None, stress: 1.0 }).collect())
+}
+
 /// Who decides: an in-process agent, or a running server.
 pub trait Driver: Send {
     /// A new episode starts.
@@ -89,6 +106,8 @@ pub trait Driver: Send {
 pub struct InProcess {
     pub agent: Box<dyn Agent>,
     pub net: Arc<grid::Network>,
+    /// Pass the environment's horizon-1 forecast along (as a harness sends it to the server).
+    pub forecast: bool,
 }
 
 impl Driver for InProcess {
@@ -96,9 +115,12 @@ impl Driver for InProcess {
         self.agent.reset();
         Ok(())
     }
-    fn act(&mut self, _obs: &Observation, obs_json: &serde_json::Value) -> Result<Action> {
+    fn act(&mut self, obs: &Observation, obs_json: &serde_json::Value) -> Result<Action> {
         // exactly what a server would parse
-        let seen = Observation::from_grid2op_json(&self.net, obs_json)?;
+        let mut seen = Observation::from_grid2op_json(&self.net, obs_json)?;
+        if self.forecast {
+            seen.forecast = obs.forecast.clone();
+        }
         Ok(self.agent.act(&seen)?.action)
     }
     fn end(&mut self) {}
@@ -114,12 +136,13 @@ pub struct InProcessFactory {
     pub kind: AgentKind,
     pub ctx: GridContext,
     pub model: Option<Arc<LoadedModel>>,
+    pub forecast: bool,
 }
 
 impl DriverFactory for InProcessFactory {
     fn make(&self) -> Result<Box<dyn Driver>> {
         let agent = make_agent(self.kind, &self.ctx, self.model.as_deref())?;
-        Ok(Box::new(InProcess { agent, net: self.ctx.network.clone() }))
+        Ok(Box::new(InProcess { agent, net: self.ctx.network.clone(), forecast: self.forecast }))
     }
     fn describe(&self) -> String {
         format!("{} (in-process)", self.kind)

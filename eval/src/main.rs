@@ -34,6 +34,33 @@ enum Command {
         #[arg(long, value_delimiter = ',')]
         agents: Vec<String>,
     },
+    /// Mine the competition agent's action table: a search expert (every split of every
+    /// substation) plays the whole scenarios of a split (default `train`); the topologies it
+    /// chose most go to `actions.json` of the model folder.
+    MineActions {
+        /// Model folder to write `actions.json` into (default: the model of this grid).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Entries kept.
+        #[arg(long, default_value_t = 300)]
+        size: usize,
+        /// Splits per substation the expert searches (fewest elements on bus 2 first).
+        #[arg(long, default_value_t = agent::GREEDY_CAP)]
+        cap: usize,
+        /// The expert's maintenance lookahead in steps.
+        #[arg(long, default_value_t = 12)]
+        expert_lookahead: i32,
+        /// Written into the table's `settings`: entries the served agent simulates per search.
+        #[arg(long, default_value_t = agent::CompetitionConfig::default().table_size)]
+        table_size: usize,
+        /// Written into the table's `settings`: the served agent's maintenance lookahead.
+        #[arg(long, default_value_t = agent::CompetitionConfig::default().maintenance_lookahead)]
+        lookahead: i32,
+        /// Written into the table's `settings`: the served agent's recovery threshold (off when
+        /// absent).
+        #[arg(long)]
+        recovery_rho: Option<f64>,
+    },
 }
 
 #[derive(Args, Debug, Clone)]
@@ -89,6 +116,11 @@ struct RunArgs {
     /// ... or over gRPC (e.g. http://127.0.0.1:50051).
     #[arg(long, global = true)]
     grpc: Option<String>,
+    /// Send the scenario's horizon-1 forecast with every observation (as Grid2Op's
+    /// `obs.get_forecasted_inj()`): the search agents' `simulate` then uses it. Off by default,
+    /// so that in-process and served runs see what a plain Grid2Op `obs.to_json()` carries.
+    #[arg(long, global = true)]
+    forecast: bool,
     /// Cache of the score's reference runs.
     #[arg(long, global = true, env = "GRIDAGENT_CACHE")]
     cache_dir: Option<PathBuf>,
@@ -134,12 +166,12 @@ impl Progress for Bars {
 
 fn factory(kind: AgentKind, ctx: &GridContext, model: &Option<Arc<LoadedModel>>, run: &RunArgs) -> Result<Box<dyn DriverFactory>> {
     if run.server.is_some() || run.grpc.is_some() {
-        return grid_eval::remote::factory(kind, ctx, run.server.as_deref(), run.grpc.as_deref());
+        return grid_eval::remote::factory(kind, ctx, run.server.as_deref(), run.grpc.as_deref(), run.forecast);
     }
     if kind.needs_model() && model.is_none() {
         bail!("agent {kind} needs a model (--model)");
     }
-    Ok(Box::new(InProcessFactory { kind, ctx: ctx.clone(), model: if kind.needs_model() { model.clone() } else { None } }))
+    Ok(Box::new(InProcessFactory { kind, ctx: ctx.clone(), model: if kind.needs_model() { model.clone() } else { None }, forecast: run.forecast }))
 }
 
 fn run(cli: Cli) -> Result<()> {
@@ -151,9 +183,14 @@ fn run(cli: Cli) -> Result<()> {
     spec.params.apply_overrides(&run.params).map_err(|e| anyhow::anyhow!("--param {e}"))?;
     let spec = Arc::new(spec);
     let name = spec.network.name.clone();
+    let model_dir = run.model.clone().unwrap_or_else(|| agent::ModelMeta::find_for(Path::new("models"), &spec.network).unwrap_or_else(|| PathBuf::from("models").join(&name)));
     let agents: Vec<String> = match &cli.command {
         Some(Command::Compare { agents }) if !agents.is_empty() => agents.clone(),
         Some(Command::Compare { .. }) => bail!("compare needs --agents a,b,..."),
+        Some(Command::MineActions { out, size, cap, expert_lookahead, table_size, lookahead, recovery_rho }) => {
+            let settings = agent::CompetitionConfig { table_size: *table_size, maintenance_lookahead: *lookahead, policy: true, recovery_rho: *recovery_rho };
+            return mine_actions(&spec, &run, out.clone().unwrap_or(model_dir), *size, *cap, *expert_lookahead, settings);
+        }
         None => vec![cli.agent.clone()],
     };
     let kinds: Vec<AgentKind> = agents.iter().map(|a| a.parse::<AgentKind>()).collect::<Result<_, _>>()?;
@@ -173,7 +210,6 @@ fn run(cli: Cli) -> Result<()> {
     };
     let ctx = GridContext::of(&spec);
     let remote = run.server.is_some() || run.grpc.is_some();
-    let model_dir = run.model.clone().unwrap_or_else(|| agent::ModelMeta::find_for(Path::new("models"), &spec.network).unwrap_or_else(|| PathBuf::from("models").join(&name)));
     let model = if kinds.iter().any(|k| k.needs_model()) && !remote {
         Some(Arc::new(LoadedModel::load(&model_dir, &spec.network)?))
     } else {
@@ -208,6 +244,35 @@ fn run(cli: Cli) -> Result<()> {
     if let Some(path) = &run.plot {
         plot::plot(&reports, path)?;
     }
+    Ok(())
+}
+
+fn mine_actions(spec: &Arc<EnvSpec>, run: &RunArgs, out: PathBuf, size: usize, cap: usize, expert_lookahead: i32, settings: agent::CompetitionConfig) -> Result<()> {
+    let meta = agent::ModelMeta::load(&out, &spec.network)?;
+    let split = run.split.clone().unwrap_or_else(|| "train".into());
+    let episodes = grid_eval::split_scenarios(&run.splits_file, &spec.network.name, &split, run.seed)?;
+    // the command as a user types it (the binary by its name, not the path it ran from)
+    let args = std::env::args().skip(1).map(|a| if a.contains(' ') { format!("'{a}'") } else { a });
+    let command = std::iter::once("grid-eval".to_string()).chain(args).collect::<Vec<_>>().join(" ");
+    let opts = grid_eval::mine::MineOptions { cap, maintenance_lookahead: expert_lookahead, size, jobs: run.jobs, command, settings };
+    let bars = Bars::new(episodes.len(), run.quiet);
+    let t0 = std::time::Instant::now();
+    let table = grid_eval::mine::mine(spec, &episodes, &meta.features, &opts, &bars)?;
+    drop(bars);
+    let path = table.save(&out).with_context(|| format!("{}: cannot write the table", out.display()))?;
+    let p = &table.provenance;
+    println!(
+        "{}: {} topologies (of {} searched) from {} searches on {} scenarios; the expert survived {} of {} steps ({:.1} %); {:.0} s",
+        path.display(),
+        table.actions.len(),
+        p.expert_candidates,
+        p.searches,
+        p.scenarios.len(),
+        p.steps_played,
+        p.steps_max,
+        100.0 * p.steps_played as f64 / p.steps_max.max(1) as f64,
+        t0.elapsed().as_secs_f64()
+    );
     Ok(())
 }
 

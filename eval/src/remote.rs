@@ -19,7 +19,7 @@ use crate::{Driver, DriverFactory};
 
 /// A driver factory for `--server` or `--grpc`; checks that the server answers and serves
 /// this grid first.
-pub fn factory(kind: AgentKind, ctx: &GridContext, http: Option<&str>, grpc: Option<&str>) -> Result<Box<dyn DriverFactory>> {
+pub fn factory(kind: AgentKind, ctx: &GridContext, http: Option<&str>, grpc: Option<&str>, forecast: bool) -> Result<Box<dyn DriverFactory>> {
     let net = ctx.network.clone();
     match (http, grpc) {
         (Some(url), _) => {
@@ -34,13 +34,13 @@ pub fn factory(kind: AgentKind, ctx: &GridContext, http: Option<&str>, grpc: Opt
                 .json()
                 .with_context(|| format!("server {url}: /v1/models is not JSON"))?;
             let model = serving_model(&models, &net, kind).with_context(|| format!("server {url}"))?;
-            Ok(Box::new(HttpFactory { url, client, net, model }))
+            Ok(Box::new(HttpFactory { url, client, net, model, forecast }))
         }
         (None, Some(url)) => {
             let url = url.trim_end_matches('/').to_string();
             let rt = Arc::new(tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().build()?);
             let client = rt.block_on(AgentServiceClient::connect(url.clone())).with_context(|| format!("gRPC server {url} unreachable"))?;
-            Ok(Box::new(GrpcFactory { url, rt, client, net, model: net_name(ctx) }))
+            Ok(Box::new(GrpcFactory { url, rt, client, net, model: net_name(ctx), forecast }))
         }
         (None, None) => bail!("no server given"),
     }
@@ -70,11 +70,12 @@ struct HttpFactory {
     client: reqwest::blocking::Client,
     net: Arc<Network>,
     model: String,
+    forecast: bool,
 }
 
 impl DriverFactory for HttpFactory {
     fn make(&self) -> Result<Box<dyn Driver>> {
-        Ok(Box::new(HttpDriver { url: self.url.clone(), client: self.client.clone(), net: self.net.clone(), model: self.model.clone(), episode: None }))
+        Ok(Box::new(HttpDriver { url: self.url.clone(), client: self.client.clone(), net: self.net.clone(), model: self.model.clone(), episode: None, forecast: self.forecast }))
     }
     fn describe(&self) -> String {
         format!("HTTP {}", self.url)
@@ -87,6 +88,7 @@ struct HttpDriver {
     net: Arc<Network>,
     model: String,
     episode: Option<String>,
+    forecast: bool,
 }
 
 fn answer(resp: reqwest::blocking::Response, what: &str) -> Result<Value> {
@@ -106,8 +108,11 @@ impl Driver for HttpDriver {
         Ok(())
     }
 
-    fn act(&mut self, _obs: &Observation, obs_json: &Value) -> Result<Action> {
-        let body = json!({ "observation": obs_json, "episode_id": self.episode, "model": self.model });
+    fn act(&mut self, obs: &Observation, obs_json: &Value) -> Result<Action> {
+        let mut body = json!({ "observation": obs_json, "episode_id": self.episode, "model": self.model });
+        if let Some(f) = obs.forecast.as_ref().filter(|_| self.forecast) {
+            body["forecast"] = grid::forecast_to_json(&self.net, f);
+        }
         let resp = self.client.post(format!("{}/act", self.url)).json(&body).send().with_context(|| format!("server {} unreachable", self.url))?;
         let v = answer(resp, "POST /act")?;
         Ok(Action::from_grid2op_dict(&self.net, &v["action"])?)
@@ -126,11 +131,12 @@ struct GrpcFactory {
     client: AgentServiceClient<tonic::transport::Channel>,
     net: Arc<Network>,
     model: String,
+    forecast: bool,
 }
 
 impl DriverFactory for GrpcFactory {
     fn make(&self) -> Result<Box<dyn Driver>> {
-        Ok(Box::new(GrpcDriver { rt: self.rt.clone(), client: self.client.clone(), net: self.net.clone(), model: self.model.clone(), stream: None }))
+        Ok(Box::new(GrpcDriver { rt: self.rt.clone(), client: self.client.clone(), net: self.net.clone(), model: self.model.clone(), stream: None, forecast: self.forecast }))
     }
     fn describe(&self) -> String {
         format!("gRPC {}", self.url)
@@ -148,6 +154,7 @@ struct GrpcDriver {
     net: Arc<Network>,
     model: String,
     stream: Option<Stream>,
+    forecast: bool,
 }
 
 impl Driver for GrpcDriver {
@@ -166,7 +173,9 @@ impl Driver for GrpcDriver {
 
     fn act(&mut self, obs: &Observation, _obs_json: &Value) -> Result<Action> {
         let s = self.stream.as_mut().ok_or_else(|| anyhow!("no stream"))?;
-        let msg = EpisodeMessage { kind: Some(episode_message::Kind::Observation(proto::observation_to_proto(obs))) };
+        let mut o = proto::observation_to_proto(obs);
+        o.forecast = obs.forecast.as_ref().filter(|_| self.forecast).map(|f| proto::forecast_to_proto(&self.net, f));
+        let msg = EpisodeMessage { kind: Some(episode_message::Kind::Observation(o)) };
         let resp = self.rt.block_on(async {
             s.tx.send(msg).await.map_err(|_| anyhow!("RunEpisode: the server closed the stream"))?;
             match s.rx.next().await {

@@ -138,6 +138,8 @@ fn bad_arguments_end_with_one_line_and_exit_code_2() {
         (vec!["--env", "data/rte_case5_example", "--agent", "greedy", "--grpc", "http://127.0.0.1:9"], "unreachable"),
         (vec!["--env", "data/rte_case5_example", "--agent", "wizard"], "unknown agent"),
         (vec!["--env", "data/rte_case5_example", "--agent", "greedy", "--param", "NOPE=1"], "unknown parameter"),
+        (vec!["--env", "data/rte_case5_example", "--agent", "competition", "--model", MODEL], "actions.json"),
+        (vec!["--env", "data/rte_case5_example", "mine-actions", "--out", "data/nope"], "data/nope/model.json"),
     ] {
         let out = grid_eval(&args, &cache);
         assert_eq!(out.status.code(), Some(2), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
@@ -146,4 +148,50 @@ fn bad_arguments_end_with_one_line_and_exit_code_2() {
         assert_eq!(lines.len(), 1, "{args:?}: {err}");
         assert!(lines[0].starts_with("error: ") && lines[0].contains(needle), "{args:?}: {err}");
     }
+}
+
+/// `mine-actions` writes a valid table whatever --jobs (the counts are summed in scenario
+/// order), the competition agent plays with it, and its provenance says how it was made.
+#[test]
+fn mined_action_table_is_deterministic_and_served_by_the_competition_agent() {
+    let d = tmp("mine");
+    let cache = d.join("cache");
+    // three whole training scenarios of case5
+    let splits: Value = serde_json::from_str(&std::fs::read_to_string(root().join("train/splits.json")).unwrap()).unwrap();
+    let mut mine = splits.clone();
+    mine["rte_case5_example"]["train"]["scenarios"] = serde_json::json!(["00", "01", "02"]);
+    let splits_file = d.join("splits.json");
+    std::fs::write(&splits_file, mine.to_string()).unwrap();
+    let mut tables = Vec::new();
+    for jobs in ["1", "2"] {
+        let model = d.join(format!("model{jobs}"));
+        std::fs::create_dir_all(&model).unwrap();
+        for f in ["model.json", "policy.onnx"] {
+            std::fs::copy(root().join(MODEL).join(f), model.join(f)).unwrap();
+        }
+        let args = ["--env", "data/rte_case5_example", "mine-actions", "--out", model.to_str().unwrap(), "--splits-file", splits_file.to_str().unwrap(), "--size", "40", "--jobs", jobs];
+        let out = grid_eval(&args, &cache);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        assert!(String::from_utf8_lossy(&out.stdout).contains("topologies"), "{}", String::from_utf8_lossy(&out.stdout));
+        tables.push((model.clone(), report(&model.join("actions.json"))));
+    }
+    let (model, t) = &tables[0];
+    assert_eq!(t["actions"], tables[1].1["actions"], "the table depends on --jobs");
+    assert_eq!(t["format"], "gridagent-actions/1");
+    let actions = t["actions"].as_array().unwrap();
+    assert!(!actions.is_empty() && actions.len() <= 40, "{} entries", actions.len());
+    let wins: Vec<u64> = actions.iter().map(|a| a["wins"].as_u64().unwrap()).collect();
+    assert!(wins.windows(2).all(|w| w[0] >= w[1]) && wins[wins.len() - 1] >= 1, "most chosen first: {wins:?}");
+    let p = &t["provenance"];
+    assert_eq!(p["scenarios"], serde_json::json!(["00", "01", "02"]));
+    assert!(p["command"].as_str().unwrap().contains("mine-actions"));
+    assert!(p["searches"].as_u64().unwrap() >= p["topology_wins"].as_u64().unwrap());
+    assert!(p["topology_wins"].as_u64().unwrap() >= wins.iter().sum::<u64>());
+
+    let r = d.join("competition.json");
+    let out = grid_eval(&["--env", "data/rte_case5_example", "--agent", "competition", "--model", model.to_str().unwrap(), "--episodes", "2", "--max-steps", "300", "--report", r.to_str().unwrap()], &cache);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v = report(&r);
+    assert_eq!(v["agent"], "competition");
+    assert_eq!(v["episodes"].as_array().unwrap().iter().map(|e| e["n_illegal"].as_u64().unwrap()).sum::<u64>(), 0);
 }

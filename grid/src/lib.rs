@@ -15,6 +15,7 @@ pub mod action;
 pub mod chronics;
 pub mod env;
 pub mod error;
+pub mod forecast;
 pub mod network;
 pub mod observation;
 pub mod params;
@@ -23,6 +24,7 @@ pub mod score;
 
 pub use action::{Action, ActionError};
 pub use env::{simulate, Env, EnvSpec, GameOver, ResetError, ResetOptions, Scenario, StepInfo, StepResult};
+pub use forecast::{forecast_from_json, forecast_to_json};
 pub use error::{ElementKind, EnvError, PowerFlowError};
 pub use network::{BranchKind, Layout, Network, TopoElement};
 pub use observation::{ObsSchema, Observation};

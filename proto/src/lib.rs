@@ -55,7 +55,20 @@ pub fn observation_to_proto(o: &Observation) -> v1::Observation {
         current_step: o.current_step,
         max_step: o.max_step,
         delta_time: o.delta_time,
+        forecast: None,
     }
+}
+
+/// A forecast for the `forecast` field of an observation (voltages in kV).
+pub fn forecast_to_proto(net: &Network, f: &grid::observation::Forecast) -> v1::Forecast {
+    let v = grid::forecast_to_json(net, f);
+    let col = |k: &str| v[k].as_array().map(|a| a.iter().filter_map(Value::as_f64).collect()).unwrap_or_default();
+    v1::Forecast { load_p: col("load_p"), load_q: col("load_q"), prod_p: col("prod_p"), prod_v: col("prod_v") }
+}
+
+/// The JSON form of a typed forecast (what [`grid::forecast_from_json`] reads and checks).
+pub fn forecast_json_from_proto(f: &v1::Forecast) -> Value {
+    json!({ "load_p": f.load_p, "load_q": f.load_q, "prod_p": f.prod_p, "prod_v": f.prod_v })
 }
 
 /// The Grid2Op JSON of a typed observation (optional fields left out when empty).

@@ -40,6 +40,7 @@ fn response(out: Outcome) -> ActResponse {
             queue_len: r.queue_len as u32,
             simulated_max_rho: r.simulated_max_rho,
             note: r.note.clone().unwrap_or_default(),
+            forecast: r.forecast,
         }),
         latency_us: out.latency_us,
     }
@@ -48,7 +49,8 @@ fn response(out: Outcome) -> ActResponse {
 async fn decide(svc: &Arc<Service>, model: Option<String>, episode: Option<String>, obs: proto::v1::Observation) -> Result<ActResponse, Status> {
     let s = svc.clone();
     let json = proto::observation_json_from_proto(&obs);
-    let out = tokio::task::spawn_blocking(move || s.act(model.as_deref(), episode.as_deref(), &json)).await.map_err(|e| Status::internal(e.to_string()))?;
+    let forecast = obs.forecast.as_ref().map(proto::forecast_json_from_proto);
+    let out = tokio::task::spawn_blocking(move || s.act(model.as_deref(), episode.as_deref(), &json, forecast.as_ref())).await.map_err(|e| Status::internal(e.to_string()))?;
     match out {
         Ok(o) => Ok(response(o)),
         Err(e) => {

@@ -68,13 +68,14 @@ fn opt_str<'a>(v: &'a Value, key: &str) -> Result<Option<&'a str>, ApiError> {
 async fn act(State(svc): State<Arc<Service>>, body: Bytes) -> Result<Json<Value>, ApiError> {
     let req = parse_body(&body)?;
     if !req.is_object() {
-        return Err(ApiError(StatusCode::BAD_REQUEST, "expected a JSON object {\"observation\": ..., \"episode_id\"?, \"model\"?}".into(), "bad_request"));
+        return Err(ApiError(StatusCode::BAD_REQUEST, "expected a JSON object {\"observation\": ..., \"forecast\"?, \"episode_id\"?, \"model\"?}".into(), "bad_request"));
     }
     let obs = req.get("observation").cloned().ok_or_else(|| ApiError(StatusCode::UNPROCESSABLE_ENTITY, "field `observation`: missing".into(), "invalid_observation"))?;
     let episode = opt_str(&req, "episode_id")?.map(str::to_string);
     let model = opt_str(&req, "model")?.map(str::to_string);
+    let forecast = req.get("forecast").cloned();
     let s = svc.clone();
-    let out = tokio::task::spawn_blocking(move || s.act(model.as_deref(), episode.as_deref(), &obs))
+    let out = tokio::task::spawn_blocking(move || s.act(model.as_deref(), episode.as_deref(), &obs, forecast.as_ref()))
         .await
         .map_err(|e| ApiError(StatusCode::INTERNAL_SERVER_ERROR, format!("decision task failed: {e}"), "agent_failure"))??;
     let net = out.model.network().clone();

@@ -38,15 +38,20 @@ pub fn document() -> Value {
             "Error": error,
             "ActRequest": {"type": "object", "required": ["observation"], "properties": {
                 "observation": {"type": "object", "description": "Grid2Op's obs.to_json()"},
+                "forecast": {"type": "object", "nullable": true, "required": ["load_p", "load_q", "prod_p", "prod_v"],
+                    "description": "optional horizon-1 forecast, as Grid2Op's obs.get_forecasted_inj() (prod_v in kV): the search agents simulate with it instead of the current injections",
+                    "properties": {"load_p": {"type": "array", "items": {"type": "number"}}, "load_q": {"type": "array", "items": {"type": "number"}},
+                                   "prod_p": {"type": "array", "items": {"type": "number"}}, "prod_v": {"type": "array", "items": {"type": "number"}}}},
                 "episode_id": {"type": "string"},
                 "model": {"type": "string", "description": "model name (its environment); default: the first loaded"}}},
             "ActResponse": {"type": "object", "properties": {
                 "action": {"type": "object", "description": "Grid2Op action dict, as act.as_serializable_dict() writes it ({} = do nothing)"},
                 "episode_id": {"type": "string", "nullable": true},
                 "model": {"type": "string"},
-                "reason": {"type": "object", "properties": {"kind": {"type": "string", "enum": ["do_nothing", "reconnect", "goal_step", "greedy", "fallback", "recover"]},
+                "reason": {"type": "object", "properties": {"kind": {"type": "string", "enum": ["do_nothing", "reconnect", "goal_step", "greedy", "fallback", "recover", "prepare"]},
                     "hazard": {"type": "boolean"}, "max_rho": {"type": "number"}, "goal_active": {"type": "boolean"}, "new_goal": {"type": "boolean"},
-                    "queue_len": {"type": "integer"}, "simulated_max_rho": {"type": "number", "nullable": true}, "note": {"type": "string", "nullable": true}}},
+                    "queue_len": {"type": "integer"}, "simulated_max_rho": {"type": "number", "nullable": true}, "note": {"type": "string", "nullable": true},
+                    "forecast": {"type": "boolean", "description": "the decision's lookaheads used the forecast sent with the observation"}}},
                 "latency_us": {"type": "integer"}}}
         }}
     })

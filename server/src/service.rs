@@ -179,8 +179,9 @@ impl Service {
     }
 
     /// Decide on `obs_json` for `episode` (or statelessly), with `model` (or the episode's, or
-    /// the default). CPU-bound: call from a blocking thread.
-    pub fn act(&self, model: Option<&str>, episode: Option<&str>, obs_json: &Value) -> Result<Outcome, ServiceError> {
+    /// the default); `forecast_json`, Grid2Op's horizon-1 forecast, is what the search
+    /// agents' `simulate` then uses. CPU-bound: call from a blocking thread.
+    pub fn act(&self, model: Option<&str>, episode: Option<&str>, obs_json: &Value, forecast_json: Option<&Value>) -> Result<Outcome, ServiceError> {
         let t0 = Instant::now();
         let slot = match episode.filter(|e| !e.is_empty()) {
             Some(id) => Some(self.episodes.lock().unwrap().get(id).cloned().ok_or_else(|| ServiceError::UnknownEpisode(id.to_string()))?),
@@ -194,7 +195,10 @@ impl Service {
             }
             (None, m) => self.model(m)?,
         };
-        let obs = Self::parse_observation(&entry, obs_json)?;
+        let mut obs = Self::parse_observation(&entry, obs_json)?;
+        if let Some(f) = forecast_json.filter(|f| !f.is_null()) {
+            obs.forecast = Some(grid::forecast_from_json(entry.network(), f).map_err(|e| ServiceError::InvalidObservation { field: e.field, msg: e.msg })?);
+        }
         let decision = match &slot {
             Some(s) => {
                 *s.last_used.lock().unwrap() = Instant::now();
@@ -213,6 +217,8 @@ impl Service {
             }
         }
         .map_err(|e| ServiceError::Agent(e.to_string()))?;
+        let mut decision = decision;
+        decision.reason.forecast = obs.forecast.is_some() && entry.kind.simulates();
         let latency_us = t0.elapsed().as_micros() as u64;
         self.metrics.decision_seconds.observe(t0.elapsed().as_secs_f64());
         self.metrics.actions.with_label_values(&[decision.reason.kind.as_str()]).inc();

@@ -27,11 +27,13 @@ pub struct Options {
     pub max_episodes: usize,
     pub ttl: Duration,
     pub body_limit: usize,
+    /// The model folder of every entry (default: the test policy of each grid).
+    pub model_dir: Option<PathBuf>,
 }
 
 impl Default for Options {
     fn default() -> Self {
-        Options { kind: AgentKind::Smaac, models: vec!["rte_case5_example"], max_episodes: 128, ttl: Duration::from_secs(600), body_limit: 4 << 20 }
+        Options { kind: AgentKind::Smaac, models: vec!["rte_case5_example"], max_episodes: 128, ttl: Duration::from_secs(600), body_limit: 4 << 20, model_dir: None }
     }
 }
 
@@ -42,7 +44,7 @@ pub async fn start(opts: Options) -> RunningServer {
         .iter()
         .map(|m| {
             if opts.kind.needs_model() {
-                ModelEntry::load(opts.kind, Some(&test_model(m)), Some(&data(m)), &root().join("data"), &[]).unwrap()
+                ModelEntry::load(opts.kind, Some(&opts.model_dir.clone().unwrap_or_else(|| test_model(m))), Some(&data(m)), &root().join("data"), &[]).unwrap()
             } else {
                 ModelEntry::load(opts.kind, None, Some(&data(m)), &root().join("data"), &[]).unwrap()
             }

@@ -44,7 +44,7 @@ async fn grid2op_plays_legally_and_as_long_as_our_simulator() {
     // the same agent and chronic in our simulator
     let spec = Arc::new(grid::EnvSpec::from_dir(data("rte_case5_example")).unwrap());
     let ctx = GridContext::of(&spec);
-    let mut driver = InProcess { agent: make_agent(AgentKind::Greedy, &ctx, None).unwrap(), net: spec.network.clone() };
+    let mut driver = InProcess { agent: make_agent(AgentKind::Greedy, &ctx, None).unwrap(), net: spec.network.clone(), forecast: false };
     let ep = EpisodeSpec { scenario: "00".into(), seed: 0, start: 0, max_steps: Some(steps), stress: 1.0 };
     let reference = grid::score::ScoreReference::compute(&spec, &ep.reset_options()).unwrap();
     let ours = run_episode(&spec, &ep, &mut driver, &reference, None, &|_, _| {}).unwrap();
@@ -59,24 +59,40 @@ async fn grid2op_plays_legally_and_as_long_as_our_simulator() {
 /// its full length and stops early, since a shortened episode draws other maintenance).
 const GREEDY_SCENARIOS: [(&str, usize); 2] = [("Scenario_2012-09-03_s1062", 3000), ("Scenario_2012-05-30_s1038", 1800)];
 
+/// The same for the competition agent (models/l2rpn_wcci_2020 with its action table): it
+/// searches, prepares for maintenance and follows the policy's goals in these steps.
+const COMPETITION_SCENARIOS: [(&str, usize); 2] = [("Scenario_2012-08-10_s1056", 2500), ("Scenario_2012-09-03_s1062", 3000)];
+
 /// Served `greedy`, driven by real Grid2Op over HTTP, plays the episode that the same agent
 /// plays in process on our simulator: the same length and, after every step where it acted,
 /// the same topology and line status. Ties between candidates are where float32 noise used to
 /// make the two differ (agent::ranking).
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn served_greedy_plays_the_in_process_episode_in_grid2op() {
+    served_agent_plays_the_in_process_episode_in_grid2op(AgentKind::Greedy, None, &GREEDY_SCENARIOS, 10).await;
+}
+
+/// The competition agent likewise: policy (ONNX on float32 features), table search and
+/// maintenance preparation all decide the same on Grid2Op's observations.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn served_competition_agent_plays_the_in_process_episode_in_grid2op() {
+    served_agent_plays_the_in_process_episode_in_grid2op(AgentKind::Competition, Some(root().join("models/l2rpn_wcci_2020")), &COMPETITION_SCENARIOS, 10).await;
+}
+
+async fn served_agent_plays_the_in_process_episode_in_grid2op(kind: AgentKind, model_dir: Option<std::path::PathBuf>, scenarios: &[(&str, usize)], min_actions: usize) {
     use grid::chronics::MaintenanceSource;
     use grid::{Env, EnvSpec, ResetOptions, Scenario};
     use grid_eval::Driver;
 
     let py = python();
     let env_name = "l2rpn_wcci_2020_generated";
-    let srv = start(Options { kind: AgentKind::Greedy, models: vec![env_name], ..Options::default() }).await;
+    let srv = start(Options { kind, models: vec![env_name], model_dir: model_dir.clone(), ..Options::default() }).await;
     let url = format!("http://{}", srv.http_addr);
     let spec = Arc::new(EnvSpec::from_dir(data(env_name)).unwrap());
     let net = spec.network.clone();
     let ctx = GridContext::of(&spec);
-    for (scenario, steps) in GREEDY_SCENARIOS {
+    let model = model_dir.map(|d| agent::LoadedModel::load(&d, &net).unwrap());
+    for &(scenario, steps) in scenarios {
         let env = data(env_name);
         let args = ["--env", env.to_str().unwrap(), "--chronic", scenario, "--seed", "0", "--stop-after", &steps.to_string(), "--url", &url, "--trace"];
         let g2op = play_in_grid2op(&py, &args).await;
@@ -86,7 +102,7 @@ async fn served_greedy_plays_the_in_process_episode_in_grid2op() {
         let opts = ResetOptions { scenario: Scenario::Name(scenario.into()), seed: 0, max_steps: Some(steps), maintenance: MaintenanceSource::File(maint), ..ResetOptions::default() };
         let mut env = Env::new(spec.clone());
         env.reset(&opts).unwrap();
-        let mut driver = InProcess { agent: make_agent(AgentKind::Greedy, &ctx, None).unwrap(), net: net.clone() };
+        let mut driver = InProcess { agent: make_agent(kind, &ctx, model.as_ref()).unwrap(), net: net.clone(), forecast: false };
         driver.begin().unwrap();
         let mut ours = Vec::new();
         let mut played = 0;
@@ -102,10 +118,10 @@ async fn served_greedy_plays_the_in_process_episode_in_grid2op() {
                 break;
             }
         }
-        let label = format!("{scenario} ({steps} steps)");
+        let label = format!("{kind} on {scenario} ({steps} steps)");
         assert_eq!(g2op["illegal"], 0, "{label}: {g2op}");
         assert_eq!(played, g2op["steps_played"].as_u64().unwrap() as usize, "{label}: steps played, ours vs Grid2Op");
-        assert!(ours.len() >= 10, "{label}: greedy acted only {} times", ours.len());
+        assert!(ours.len() >= min_actions, "{label}: the agent acted only {} times", ours.len());
         for ((step, topo, status), t) in ours.iter().zip(theirs) {
             assert_eq!(*step as u64, t[0].as_u64().unwrap(), "{label}: an action at step {step} here, at step {} in Grid2Op", t[0]);
             let t_topo: Vec<i32> = t[1].as_array().unwrap().iter().map(|v| v.as_i64().unwrap() as i32).collect();

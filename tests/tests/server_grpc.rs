@@ -101,3 +101,25 @@ async fn a_client_that_disconnects_mid_stream_does_not_leak_its_episode() {
     wait_for(|| srv.service.active_episodes() == 0).await;
     srv.shutdown().await.unwrap();
 }
+
+/// The typed forecast of an observation reaches the search agent (reason.forecast) and is
+/// checked like the observation.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn act_with_a_forecast() {
+    let srv = start(Options { kind: agent::AgentKind::Greedy, ..Options::default() }).await;
+    let mut client = AgentServiceClient::connect(format!("http://{}", srv.grpc_addr)).await.unwrap();
+    let spec = std::sync::Arc::new(grid::EnvSpec::from_dir(data("rte_case5_example")).unwrap());
+    let mut env = grid::Env::new(spec.clone());
+    let obs = env.reset(&grid::ResetOptions::default()).unwrap().clone();
+    let mut o = proto::observation_to_proto(&obs);
+    let r = client.act(ActRequest { observation: Some(o.clone()), ..Default::default() }).await.unwrap().into_inner();
+    assert!(!r.reason.unwrap().forecast);
+    o.forecast = Some(proto::forecast_to_proto(&spec.network, obs.forecast.as_ref().unwrap()));
+    let r = client.act(ActRequest { observation: Some(o.clone()), ..Default::default() }).await.unwrap().into_inner();
+    assert!(r.reason.unwrap().forecast);
+    o.forecast.as_mut().unwrap().prod_v.pop();
+    let e = client.act(ActRequest { observation: Some(o), ..Default::default() }).await.unwrap_err();
+    assert_eq!(e.code(), tonic::Code::InvalidArgument);
+    assert!(e.message().contains("forecast.prod_v"), "{}", e.message());
+    srv.shutdown().await.unwrap();
+}

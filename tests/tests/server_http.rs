@@ -126,3 +126,60 @@ async fn oversized_bodies_are_refused() {
     assert_eq!(r.status(), 413);
     srv.shutdown().await.unwrap();
 }
+
+/// A hazard state of a do-nothing run of case5 (the search agents simulate there), with its
+/// horizon-1 forecast.
+fn hazard_state() -> (std::sync::Arc<grid::EnvSpec>, grid::Observation) {
+    let spec = std::sync::Arc::new(grid::EnvSpec::from_dir(data("rte_case5_example")).unwrap());
+    let mut env = grid::Env::new(spec.clone());
+    env.reset(&grid::ResetOptions::default()).unwrap();
+    while env.observation().max_rho() < 0.95 {
+        assert!(!env.step(&grid::Action::do_nothing()).done, "no hazard before the end");
+    }
+    let obs = env.observation().clone();
+    assert!(obs.forecast.is_some(), "case5 has forecasts");
+    (spec, obs)
+}
+
+/// `forecast` in POST /act is checked like the observation, and a search agent simulates with
+/// it exactly as the same agent in process does with the environment's forecast.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn forecast_is_validated_and_simulated_with() {
+    use agent::Agent;
+    let srv = start(Options { kind: agent::AgentKind::Greedy, ..Options::default() }).await;
+    let base = format!("http://{}", srv.http_addr);
+    let c = reqwest::Client::new();
+    let (spec, obs) = hazard_state();
+    let net = spec.network.clone();
+    let obs_json = obs.to_grid2op_json(&net, spec.obs_schema);
+    let forecast = grid::forecast_to_json(&net, obs.forecast.as_ref().unwrap());
+
+    let plain: Value = c.post(format!("{base}/act")).json(&json!({ "observation": obs_json })).send().await.unwrap().json().await.unwrap();
+    assert_eq!(plain["reason"]["forecast"], false, "{plain}");
+    let with: Value = c.post(format!("{base}/act")).json(&json!({ "observation": obs_json, "forecast": forecast })).send().await.unwrap().json().await.unwrap();
+    assert_eq!(with["reason"]["forecast"], true, "{with}");
+    let (a, b) = (plain["reason"]["simulated_max_rho"].as_f64().unwrap(), with["reason"]["simulated_max_rho"].as_f64().unwrap());
+    assert_ne!(a, b, "the forecast changes what is simulated");
+
+    // the same agent in process, on the same observation with the environment's forecast
+    let mut seen = grid::Observation::from_grid2op_json(&net, &obs_json).unwrap();
+    seen.forecast = Some(grid::forecast_from_json(&net, &forecast).unwrap());
+    let mut greedy = agent::make_agent(agent::AgentKind::Greedy, &agent::GridContext::of(&spec), None).unwrap();
+    let d = greedy.act(&seen).unwrap();
+    assert_eq!(Some(b), d.reason.simulated_max_rho, "served vs in-process simulated max rho");
+    assert_eq!(with["action"], serde_json::to_value(d.action.to_grid2op_dict(&net)).unwrap());
+
+    // refused like an observation: 422 naming the field
+    let mut bad = forecast.clone();
+    bad["load_p"] = json!([1.0]);
+    let r = c.post(format!("{base}/act")).json(&json!({ "observation": obs_json, "forecast": bad })).send().await.unwrap();
+    assert_eq!(r.status(), 422);
+    let e: Value = r.json().await.unwrap();
+    assert!(e["error"].as_str().unwrap().contains("forecast.load_p"), "{e}");
+    let r = c.post(format!("{base}/act")).json(&json!({ "observation": obs_json, "forecast": [1, 2] })).send().await.unwrap();
+    assert_eq!(r.status(), 422);
+    // null is "no forecast"
+    let r: Value = c.post(format!("{base}/act")).json(&json!({ "observation": obs_json, "forecast": null })).send().await.unwrap().json().await.unwrap();
+    assert_eq!(r["reason"]["forecast"], false);
+    srv.shutdown().await.unwrap();
+}

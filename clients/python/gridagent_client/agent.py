@@ -1,5 +1,7 @@
 """GridAgentClient: a grid2op BaseAgent whose act() posts obs.to_json() to a grid-agent
-server and plays the action it answers (the server's dict goes through env.action_space)."""
+server and plays the action it answers (the server's dict goes through env.action_space).
+With forecast=True it also sends the horizon-1 forecast (obs.get_forecasted_inj()), which the
+server's search agents then simulate with, as Grid2Op's own obs.simulate does."""
 import json
 import urllib.error
 import urllib.request
@@ -7,13 +9,21 @@ import urllib.request
 from grid2op.Agent import BaseAgent
 
 
+def forecast_json(observation):
+    """The `forecast` field of POST /act: Grid2Op's horizon-1 forecast of the injections."""
+    prod_p, prod_v, load_p, load_q = observation.get_forecasted_inj(1)
+    return {"prod_p": [float(x) for x in prod_p], "prod_v": [float(x) for x in prod_v],
+            "load_p": [float(x) for x in load_p], "load_q": [float(x) for x in load_q]}
+
+
 class ServerError(RuntimeError):
     """The server refused a request (the message is the server's)."""
 
 
 class GridAgentClient(BaseAgent):
-    def __init__(self, action_space, url="http://127.0.0.1:8080", model=None, timeout=30.0):
+    def __init__(self, action_space, url="http://127.0.0.1:8080", model=None, timeout=30.0, forecast=False):
         super().__init__(action_space)
+        self.forecast = forecast
         self.url = url.rstrip("/")
         self.model = model
         self.timeout = timeout
@@ -54,6 +64,8 @@ class GridAgentClient(BaseAgent):
         payload = {"observation": observation.to_json(), "episode_id": self.episode_id}
         if self.model:
             payload["model"] = self.model
+        if self.forecast:
+            payload["forecast"] = forecast_json(observation)
         answer = self._post("/act", payload)
         self.last_reason = answer.get("reason")
         return self.action_space(answer["action"])

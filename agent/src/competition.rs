@@ -1,0 +1,333 @@
+//! The competition agent (`competition`): SMAAC's policy and rule layer, checked and completed
+//! by one-step search with `simulate`, as an L2RPN submission runs within the time budget.
+//!
+//! Every step the rule layer (with the policy when there is one) proposes an action. The agent
+//! searches when the grid is in hazard now, when doing nothing would put it in hazard at the
+//! next step, or when a scheduled maintenance within `maintenance_lookahead` steps would (the
+//! grid is then simulated as if those lines went out at the next step, so the agent prepares
+//! while the line is still in). The search simulates, from that state: the proposal (a new
+//! goal's first CAPA step is also judged by its whole goal topology at once), the legal
+//! reconnections and the first `table_size` topologies of the model folder's `actions.json`
+//! (mined on training scenarios, see [`crate::actions`]); it plays the best by
+//! [`crate::ranking`] if it beats doing nothing, and drops the goal when the proposal lost.
+//! Outside a search, a proposal that `simulate` shows ending the game, or bringing a hazard
+//! that doing nothing avoids, is replaced by doing nothing. Deterministic: candidates come in a
+//! fixed order and ties go to the earlier one.
+//!
+//! Without a policy and with every split of every substation as its table, the same agent is
+//! the search expert that mines the table (`grid-eval mine-actions`).
+
+use std::sync::Arc;
+
+use grid::{simulate, Action, Network, Observation, Parameters, PowerFlow};
+
+use crate::actions::TableEntry;
+use crate::baselines::{reconnections, substation_splits};
+use crate::features::FeatureSpec;
+use crate::goal::sub_action;
+use crate::ranking::{best_over, Outcome};
+use crate::recovery::back_to_bus_1;
+use crate::{Agent, AgentError, Decision, DecisionKind, GridContext, Reason, SmaacAgent};
+
+/// What the search covers (`settings` of `actions.json`, chosen on validation scenarios).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CompetitionConfig {
+    /// Table entries simulated per search (the table's order: most chosen first).
+    pub table_size: usize,
+    /// A maintenance starting within this many steps is prepared for; 1 (or 0) leaves only
+    /// the next step's, which every simulation shows anyway.
+    pub maintenance_lookahead: i32,
+    /// Whether the SMAAC policy proposes (else the reconnection rule alone does).
+    #[serde(default = "yes")]
+    pub policy: bool,
+    /// Recovery (off when absent): with nothing else to do, put one split substation back on
+    /// bus 1 when the simulated max rho after it stays below this and no trouble is seen,
+    /// neither at the next step nor with the maintenance of the lookahead.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub recovery_rho: Option<f64>,
+}
+
+fn yes() -> bool {
+    true
+}
+
+impl Default for CompetitionConfig {
+    fn default() -> Self {
+        CompetitionConfig { table_size: 100, maintenance_lookahead: 24, policy: true, recovery_rho: None }
+    }
+}
+
+/// Where a candidate comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Source {
+    Proposal,
+    Reconnection,
+    Table(usize),
+}
+
+pub struct Competition {
+    ctx: GridContext,
+    features: FeatureSpec,
+    policy: Option<SmaacAgent>,
+    table: Vec<TableEntry>,
+    cfg: CompetitionConfig,
+    pf: PowerFlow,
+    /// The rules with any number of substations per action: a goal topology judged at once.
+    goal_params: Parameters,
+    last_topo: Vec<i32>,
+    /// Per table entry, how often this agent chose it (the mining statistic).
+    wins: Vec<u64>,
+    searches: u64,
+}
+
+impl Competition {
+    /// `policy`: SMAAC (its rule layer, goal and CAPA) proposes; without it the proposal is
+    /// the reconnection rule alone. `features` gives the hazard threshold.
+    pub fn new(ctx: GridContext, features: FeatureSpec, policy: Option<SmaacAgent>, table: Vec<TableEntry>, cfg: CompetitionConfig) -> Competition {
+        let policy = policy.filter(|_| cfg.policy);
+        let net = ctx.network.clone();
+        let mut pf = PowerFlow::new(net.clone());
+        // keep every candidate's structure: the same candidates come back at the next step
+        pf.options.cached_topologies = (cfg.table_size.min(table.len()) + net.n_line() + 8).min(1024);
+        let mut goal_params = ctx.params.clone();
+        goal_params.MAX_SUB_CHANGED = net.n_sub() as i32;
+        let wins = vec![0; table.len()];
+        Competition { last_topo: vec![1; net.dim_topo()], ctx, features, policy, table, cfg, pf, goal_params, wins, searches: 0 }
+    }
+
+    /// The search expert of the mining run: no policy, every split (at most `cap` per
+    /// substation, fewest elements on bus 2 first) of every substation as the table.
+    pub fn expert(ctx: GridContext, features: FeatureSpec, cap: usize, maintenance_lookahead: i32) -> Competition {
+        let table = every_split(&ctx.network, cap);
+        let cfg = CompetitionConfig { table_size: table.len(), maintenance_lookahead, policy: false, recovery_rho: None };
+        Competition::new(ctx, features, None, table, cfg)
+    }
+
+    pub fn table(&self) -> &[TableEntry] {
+        &self.table
+    }
+
+    /// Per table entry, the searches that chose it since this agent was made.
+    pub fn wins(&self) -> &[u64] {
+        &self.wins
+    }
+
+    /// Searches made since this agent was made.
+    pub fn searches(&self) -> u64 {
+        self.searches
+    }
+
+    fn net(&self) -> Arc<Network> {
+        self.ctx.network.clone()
+    }
+
+    /// The outcome of `action` from `obs`, and whether it is in trouble: the grid it leads to
+    /// is in hazard, or the action ends the game (or is refused).
+    fn evaluate(&mut self, obs: &Observation, action: &Action) -> (Outcome, bool) {
+        let r = simulate(&self.ctx.network, &self.ctx.params, obs, action, &mut self.pf);
+        let o = Outcome::of(obs, &r);
+        (o, !o.max_rho.is_finite() || self.features.hazard(&r.obs))
+    }
+
+    /// The reconnection rule, when there is no policy: the first line that can come back.
+    fn rule(&self, obs: &Observation) -> Decision {
+        let last = obs.last_topo.as_deref().unwrap_or(&self.last_topo);
+        match reconnections(&self.ctx.network, obs, last).into_iter().next() {
+            Some(action) => Decision { action, reason: reason(DecisionKind::Reconnect, obs, false) },
+            None => Decision { action: Action::do_nothing(), reason: reason(DecisionKind::DoNothing, obs, false) },
+        }
+    }
+
+    /// `obs` as if every connected line whose maintenance starts within the lookahead (and
+    /// not at the next step already) went out at the next step; `None` when there is none.
+    fn maintenance_ahead(&self, obs: &Observation) -> Option<Observation> {
+        let soon: Vec<usize> = (0..obs.line_status.len())
+            .filter(|&l| obs.line_status[l] && obs.time_next_maintenance[l] > 1 && obs.time_next_maintenance[l] <= self.cfg.maintenance_lookahead)
+            .collect();
+        if soon.is_empty() {
+            return None;
+        }
+        let mut o = obs.clone();
+        for l in soon {
+            o.time_next_maintenance[l] = 1;
+        }
+        Some(o)
+    }
+
+    /// The whole goal of a proposal that starts one: its first step and the substations CAPA
+    /// has queued, as one action.
+    fn goal_topology(&self, obs: &Observation, first: &Action) -> Option<Action> {
+        let core = self.policy.as_ref()?.core();
+        let net = self.net();
+        let mut a = first.clone();
+        for t in core.pending() {
+            let step = sub_action(&net, obs, t);
+            a = a.set_sub(&net, t.sub, &step.set_bus[net.layout.sub_range(t.sub)]);
+        }
+        Some(a)
+    }
+
+    /// With nothing else to do: the safest return of a split substation to bus 1, if its
+    /// simulated max rho stays below the recovery threshold and it brings no trouble, now or
+    /// with the lines of the maintenance lookahead out.
+    fn recovery(&mut self, obs: &Observation) -> Option<Decision> {
+        let limit = self.cfg.recovery_rho?;
+        let ahead = self.maintenance_ahead(obs);
+        let mut best: Option<(Action, f64)> = None;
+        for action in back_to_bus_1(&self.ctx.network, obs) {
+            let (o, trouble) = self.evaluate(obs, &action);
+            if trouble || o.max_rho >= limit || best.as_ref().is_some_and(|(_, b)| o.max_rho >= *b) {
+                continue;
+            }
+            if let Some(a) = &ahead {
+                if self.evaluate(a, &action).1 {
+                    continue;
+                }
+            }
+            best = Some((action, o.max_rho));
+        }
+        let (action, rho) = best?;
+        let mut r = reason(DecisionKind::Recover, obs, false);
+        r.simulated_max_rho = Some(rho);
+        Some(Decision { action, reason: r })
+    }
+
+    /// Outside a search: the proposal unless it ends the game or brings a hazard that doing
+    /// nothing avoids; recovery when there is nothing to do.
+    fn checked(&mut self, obs: &Observation, mut proposal: Decision, nothing_trouble: bool) -> Decision {
+        if proposal.action.is_do_nothing() {
+            return if proposal.reason.goal_active { proposal } else { self.recovery(obs).unwrap_or(proposal) };
+        }
+        let (o, trouble) = self.evaluate(obs, &proposal.action);
+        proposal.reason.simulated_max_rho = o.max_rho.is_finite().then_some(o.max_rho);
+        if !trouble || (o.max_rho.is_finite() && nothing_trouble) {
+            return proposal;
+        }
+        self.abandon(&proposal);
+        let mut r = reason(DecisionKind::DoNothing, obs, false);
+        r.note = Some(format!("{} refused: simulated {}", proposal.reason.kind.as_str(), if o.max_rho.is_finite() { "hazard" } else { "game over or illegal" }));
+        Decision { action: Action::do_nothing(), reason: r }
+    }
+
+    fn abandon(&mut self, proposal: &Decision) {
+        if proposal.reason.kind == DecisionKind::GoalStep {
+            if let Some(p) = self.policy.as_mut() {
+                p.abandon_goal();
+            }
+        }
+    }
+}
+
+impl Agent for Competition {
+    fn name(&self) -> &str {
+        "competition"
+    }
+
+    fn reset(&mut self) {
+        self.last_topo.iter_mut().for_each(|b| *b = 1);
+        if let Some(p) = self.policy.as_mut() {
+            p.reset();
+        }
+    }
+
+    fn act(&mut self, obs: &Observation) -> Result<Decision, AgentError> {
+        for (p, b) in obs.topo_vect.iter().enumerate() {
+            if *b > 0 {
+                self.last_topo[p] = *b;
+            }
+        }
+        let proposal = match self.policy.as_mut() {
+            Some(p) => p.act(obs)?,
+            None => self.rule(obs),
+        };
+        let hazard_now = self.features.hazard(obs);
+        let (nothing, nothing_trouble) = self.evaluate(obs, &Action::do_nothing());
+        // the state to search from: the next step, or the grid without the lines about to go
+        let ahead = if hazard_now || nothing_trouble { None } else { self.maintenance_ahead(obs) };
+        let (target, baseline) = match ahead {
+            Some(o) => match self.evaluate(&o, &Action::do_nothing()) {
+                (b, true) => (o, b),
+                _ => return Ok(self.checked(obs, proposal, nothing_trouble)),
+            },
+            None if hazard_now || nothing_trouble => (obs.clone(), nothing),
+            None => return Ok(self.checked(obs, proposal, nothing_trouble)),
+        };
+        let preparing = !(hazard_now || nothing_trouble);
+        self.searches += 1;
+
+        let net = self.net();
+        let mut candidates: Vec<(Action, Source)> = Vec::new();
+        if !proposal.action.is_do_nothing() {
+            candidates.push((proposal.action.clone(), Source::Proposal));
+        }
+        let last = target.last_topo.clone().unwrap_or_else(|| self.last_topo.clone());
+        candidates.extend(reconnections(&net, &target, &last).into_iter().map(|a| (a, Source::Reconnection)));
+        for (k, e) in self.table.iter().enumerate().take(self.cfg.table_size) {
+            if target.time_before_cooldown_sub[e.sub] == 0 {
+                if let Some(a) = e.change(&net, &target) {
+                    candidates.push((a, Source::Table(k)));
+                }
+            }
+        }
+        let outcomes: Vec<Outcome> = candidates.iter().map(|(a, _)| a.clone()).collect::<Vec<_>>().iter().map(|a| self.evaluate(&target, a).0).collect();
+        let mut chosen = best_over(&baseline, outcomes.iter().copied());
+        // a new goal is judged by where it leads, as long as its first step is not worse than
+        // doing nothing
+        if proposal.reason.new_goal && proposal.reason.kind == DecisionKind::GoalStep && !chosen.is_some_and(|(k, _)| k == 0) {
+            if let Some(goal) = self.goal_topology(&target, &proposal.action) {
+                let r = simulate(&net, &self.goal_params, &target, &goal, &mut self.pf);
+                let whole = Outcome::of(&target, &r);
+                let incumbent = chosen.map_or(baseline, |(_, o)| o);
+                if whole.better_than(&incumbent) && outcomes[0].max_rho.is_finite() && !baseline.flows_better_than(&outcomes[0]) {
+                    chosen = Some((0, outcomes[0]));
+                }
+            }
+        }
+        if preparing {
+            // what is played now must not bring a hazard now
+            if let Some((k, _)) = chosen {
+                if self.evaluate(obs, &candidates[k].0).1 {
+                    chosen = None;
+                }
+            }
+        }
+        let n = candidates.len();
+        let Some((k, best)) = chosen else {
+            self.abandon(&proposal);
+            let mut r = reason(DecisionKind::DoNothing, obs, hazard_now);
+            r.simulated_max_rho = Some(baseline.max_rho);
+            r.note = Some(format!("none of {n} candidates beats doing nothing{}", if preparing { " before the maintenance" } else { "" }));
+            return Ok(Decision { action: Action::do_nothing(), reason: r });
+        };
+        let (action, source) = candidates.swap_remove(k);
+        if source == Source::Proposal {
+            let mut d = proposal;
+            d.reason.simulated_max_rho = Some(best.max_rho);
+            d.reason.note = Some(format!("the proposal, best of {n} candidates"));
+            return Ok(d);
+        }
+        self.abandon(&proposal);
+        if let Source::Table(t) = source {
+            self.wins[t] += 1;
+        }
+        let kind = if preparing { DecisionKind::Prepare } else { DecisionKind::Greedy };
+        let mut r = reason(kind, obs, hazard_now);
+        r.simulated_max_rho = Some(best.max_rho);
+        r.note = Some(match source {
+            Source::Table(t) => format!("table entry {t} (substation {}), best of {n} candidates", self.table[t].sub),
+            _ => format!("reconnection, best of {n} candidates"),
+        });
+        Ok(Decision { action, reason: r })
+    }
+}
+
+fn reason(kind: DecisionKind, obs: &Observation, hazard: bool) -> Reason {
+    Reason { kind, hazard, max_rho: obs.max_rho(), goal_active: false, new_goal: false, queue_len: 0, simulated_max_rho: None, note: None, forecast: false }
+}
+
+/// Every split of every substation (at most `cap` each, "all on bus 1" included), substations
+/// in order: the expert's table.
+pub fn every_split(net: &Network, cap: usize) -> Vec<TableEntry> {
+    (0..net.n_sub()).flat_map(|s| substation_splits(net, s, cap).into_iter().map(move |buses| TableEntry { sub: s, buses, wins: 0 })).collect()
+}
