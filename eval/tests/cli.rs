@@ -86,22 +86,35 @@ fn report_traces_plot_and_determinism() {
 
 #[test]
 fn in_process_http_and_grpc_agree() {
+    agree(AgentKind::Smaac, &["--agent", "smaac", "--model", MODEL], "remote");
+}
+
+/// With `--forecast` the forecast travels in the HTTP body and the gRPC message, and the served
+/// search agent simulates with it as the in-process one does.
+#[test]
+fn in_process_http_and_grpc_agree_with_the_forecast() {
+    agree(AgentKind::Greedy, &["--agent", "greedy", "--forecast"], "forecast");
+}
+
+fn agree(kind: AgentKind, agent_args: &[&str], name: &str) {
     let rt = tokio::runtime::Runtime::new().unwrap();
-    let entry = ModelEntry::load(AgentKind::Smaac, Some(&root().join(MODEL)), Some(&root().join("data/rte_case5_example")), &root().join("data"), &[]).unwrap();
+    let model = kind.needs_model().then(|| root().join(MODEL));
+    let entry = ModelEntry::load(kind, model.as_deref(), Some(&root().join("data/rte_case5_example")), &root().join("data"), &[]).unwrap();
     let svc = Arc::new(Service::new(vec![entry], 64, Duration::from_secs(600)));
     let any: SocketAddr = "127.0.0.1:0".parse().unwrap();
     let cfg = ServeConfig { http: any, grpc: any, limits: HttpLimits { request_timeout: Duration::from_secs(30), body_limit: 4 << 20, concurrency: 16 }, grpc_max_message: 4 << 20 };
     let srv = rt.block_on(server::start(svc, cfg)).unwrap();
-    let d = tmp("remote");
+    let d = tmp(name);
     let cache = d.join("cache");
-    let common = ["--env", "data/rte_case5_example", "--agent", "smaac", "--model", MODEL, "--episodes", "3", "--max-steps", "200", "--jobs", "2"];
+    let mut common = vec!["--env", "data/rte_case5_example", "--episodes", "3", "--max-steps", "200", "--jobs", "2"];
+    common.extend(agent_args);
     let http = format!("http://{}", srv.http_addr);
     let grpc = format!("http://{}", srv.grpc_addr);
     let mut reports = Vec::new();
     for (label, extra) in [("in", vec![]), ("http", vec!["--server", http.as_str()]), ("grpc", vec!["--grpc", grpc.as_str()])] {
         let path = d.join(format!("{label}.json"));
         let traces = d.join(format!("traces-{label}"));
-        let mut args: Vec<&str> = common.to_vec();
+        let mut args: Vec<&str> = common.clone();
         args.extend(extra);
         let (p, t) = (path.to_str().unwrap().to_string(), traces.to_str().unwrap().to_string());
         args.extend(["--report", p.as_str(), "--trace-dir", t.as_str()]);
@@ -110,6 +123,7 @@ fn in_process_http_and_grpc_agree() {
         reports.push((label, report(&path), traces));
     }
     let (_, base, base_traces) = &reports[0];
+    assert!(base["episodes"].as_array().unwrap().iter().map(|e| e["n_actions"].as_u64().unwrap()).sum::<u64>() > 0, "{name}: the agent never acted");
     for (label, r, traces) in &reports[1..] {
         for (a, b) in base["episodes"].as_array().unwrap().iter().zip(r["episodes"].as_array().unwrap()) {
             for k in ["scenario", "steps_played", "game_over", "score", "n_actions", "n_illegal", "max_rho"] {
