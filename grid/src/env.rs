@@ -466,7 +466,8 @@ pub fn simulate(net: &Network, params: &Parameters, obs: &Observation, action: &
         Some(f) => Cow::Borrowed(f),
         None => Cow::Owned(obs.current_injections(net)),
     };
-    let next_time = obs.calendar.datetime().map(|t| t + chrono::Duration::minutes(obs.delta_time as i64));
+    // checked: a hand-made observation must not make the time arithmetic panic
+    let next_time = obs.calendar.datetime().and_then(|t| chrono::Duration::try_minutes(obs.delta_time as i64).and_then(|d| t.checked_add_signed(d)));
     let inputs = TransitionInputs {
         injections,
         forced_out,

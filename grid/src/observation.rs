@@ -94,6 +94,12 @@ pub struct ObsError {
     pub msg: String,
 }
 
+/// Largest rho an observation may carry (a line at 10,000 × its limit has long tripped).
+pub const MAX_RHO: f64 = 1e4;
+/// Range of `delta_time` (minutes between steps): more than zero, at most a day.
+pub const MIN_DELTA_TIME: f64 = 1e-3;
+pub const MAX_DELTA_TIME: f64 = 1440.0;
+
 fn obs_err(field: &str, msg: impl Into<String>) -> ObsError {
     ObsError { field: field.to_string(), msg: msg.into() }
 }
@@ -270,15 +276,35 @@ impl Observation {
         if let Some((i, b)) = topo_vect.iter().enumerate().find(|(_, b)| !matches!(**b, -1 | 1 | 2)) {
             return Err(obs_err("topo_vect", format!("[{i}] = {b} (expected 1, 2 or -1)")));
         }
-        let rho = floats("rho", nline)?;
-        let timestep_overflow = ints("timestep_overflow", nline)?;
+        // values no grid produces are refused, not carried into the agents' arithmetic
+        let in_range = |k: &str, v: Vec<f64>, lo: f64, hi: f64| -> Result<Vec<f64>, ObsError> {
+            match v.iter().enumerate().find(|(_, x)| !(lo..=hi).contains(*x)) {
+                Some((i, x)) => Err(obs_err(k, format!("[{i}] = {x} is outside [{lo}, {hi}]"))),
+                None => Ok(v),
+            }
+        };
+        let at_least = |k: &str, v: Vec<i32>, lo: i32| -> Result<Vec<i32>, ObsError> {
+            match v.iter().enumerate().find(|(_, x)| **x < lo) {
+                Some((i, x)) => Err(obs_err(k, format!("[{i}] = {x} is below {lo}"))),
+                None => Ok(v),
+            }
+        };
+        let rho = in_range("rho", floats("rho", nline)?, 0.0, MAX_RHO)?;
+        let timestep_overflow = at_least("timestep_overflow", ints("timestep_overflow", nline)?, 0)?;
+        let field = |k: &str, lo: i32, hi: i32| -> Result<i32, ObsError> {
+            let v = scalar(k)?;
+            if !(lo..=hi).contains(&v) {
+                return Err(obs_err(k, format!("{v} is outside [{lo}, {hi}]")));
+            }
+            Ok(v)
+        };
         let calendar = Calendar {
-            year: scalar("year")?,
-            month: scalar("month")?,
-            day: scalar("day")?,
-            hour_of_day: scalar("hour_of_day")?,
-            minute_of_hour: scalar("minute_of_hour")?,
-            day_of_week: scalar("day_of_week")?,
+            year: field("year", 0, 9999)?,
+            month: field("month", 1, 12)?,
+            day: field("day", 1, 31)?,
+            hour_of_day: field("hour_of_day", 0, 23)?,
+            minute_of_hour: field("minute_of_hour", 0, 59)?,
+            day_of_week: field("day_of_week", 0, 6)?,
         };
         let gen_p = floats("gen_p", ng)?;
         let nsh = net.shunts.len();
@@ -328,10 +354,10 @@ impl Observation {
             timestep_overflow,
             timestep_protection_engaged,
             topo_vect,
-            time_before_cooldown_line: ints("time_before_cooldown_line", nline)?,
-            time_before_cooldown_sub: ints("time_before_cooldown_sub", net.n_sub())?,
-            time_next_maintenance: ints("time_next_maintenance", nline)?,
-            duration_next_maintenance: ints("duration_next_maintenance", nline)?,
+            time_before_cooldown_line: at_least("time_before_cooldown_line", ints("time_before_cooldown_line", nline)?, 0)?,
+            time_before_cooldown_sub: at_least("time_before_cooldown_sub", ints("time_before_cooldown_sub", net.n_sub())?, 0)?,
+            time_next_maintenance: at_least("time_next_maintenance", ints("time_next_maintenance", nline)?, -1)?,
+            duration_next_maintenance: at_least("duration_next_maintenance", ints("duration_next_maintenance", nline)?, 0)?,
             target_dispatch: opt_floats("target_dispatch", ng, 0.0)?,
             actual_dispatch: opt_floats("actual_dispatch", ng, 0.0)?,
             shunt_p: opt_floats("_shunt_p", nsh, 0.0)?,
@@ -340,7 +366,7 @@ impl Observation {
             shunt_bus,
             current_step: if obj.contains_key("current_step") { scalar("current_step")? } else { 0 },
             max_step: if obj.contains_key("max_step") { scalar("max_step")? } else { -1 },
-            delta_time: if obj.contains_key("delta_time") { floats("delta_time", 1)?[0] } else { 5.0 },
+            delta_time: if obj.contains_key("delta_time") { in_range("delta_time", floats("delta_time", 1)?, MIN_DELTA_TIME, MAX_DELTA_TIME)?[0] } else { 5.0 },
             thermal_limit,
             gen_p_target,
             forecast: None,

@@ -200,3 +200,18 @@ proptest! {
         }
     }
 }
+
+/// `simulate` on a hand-made observation whose time step is absurd does not panic (the time
+/// arithmetic is checked; a served agent used to panic on `delta_time` 1e15).
+#[test]
+fn simulate_survives_an_absurd_time_step() {
+    let spec = std::sync::Arc::new(grid::EnvSpec::from_dir(common::env_dir("rte_case5_example")).unwrap());
+    let mut env = grid::Env::new(spec.clone());
+    let mut obs = env.reset(&grid::ResetOptions::default()).unwrap().clone();
+    let mut pf = grid::PowerFlow::new(spec.network.clone());
+    for dt in [1e15, -1e15, 1e12, f64::NAN] {
+        obs.delta_time = dt;
+        let r = grid::simulate(&spec.network, &spec.params, &obs, &grid::Action::do_nothing(), &mut pf);
+        assert!(r.obs.rho.iter().all(|x| x.is_finite()), "delta_time {dt}");
+    }
+}

@@ -127,7 +127,9 @@ pub fn observation_json_from_proto(p: &v1::Observation) -> Value {
     }
     put("current_step", json!([p.current_step]));
     put("max_step", json!([p.max_step]));
-    put("delta_time", json!([if p.delta_time > 0.0 { p.delta_time } else { 5.0 }]));
+    // proto3 cannot tell 0 from "not set": 0 means Grid2Op's default 5 minutes; anything else
+    // (negative, NaN) goes to the observation's own check
+    put("delta_time", json!([if p.delta_time == 0.0 { 5.0 } else { p.delta_time }]));
     Value::Object(m)
 }
 

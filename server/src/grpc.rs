@@ -50,7 +50,10 @@ async fn decide(svc: &Arc<Service>, model: Option<String>, episode: Option<Strin
     let s = svc.clone();
     let json = proto::observation_json_from_proto(&obs);
     let forecast = obs.forecast.as_ref().map(proto::forecast_json_from_proto);
-    let out = tokio::task::spawn_blocking(move || s.act(model.as_deref(), episode.as_deref(), &json, forecast.as_ref())).await.map_err(|e| Status::internal(e.to_string()))?;
+    let out = tokio::task::spawn_blocking(move || s.act(model.as_deref(), episode.as_deref(), &json, forecast.as_ref())).await.map_err(|e| {
+        tracing::error!("decision task failed: {e}");
+        Status::internal(crate::service::INTERNAL_FAILURE)
+    })?;
     match out {
         Ok(o) => Ok(response(o)),
         Err(e) => {

@@ -4,7 +4,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use axum::body::Bytes;
-use axum::extract::{MatchedPath, Path, Request, State};
+use axum::extract::{DefaultBodyLimit, MatchedPath, Path, Request, State};
 use axum::http::{header, HeaderValue, StatusCode};
 use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Response};
@@ -77,7 +77,10 @@ async fn act(State(svc): State<Arc<Service>>, body: Bytes) -> Result<Json<Value>
     let s = svc.clone();
     let out = tokio::task::spawn_blocking(move || s.act(model.as_deref(), episode.as_deref(), &obs, forecast.as_ref()))
         .await
-        .map_err(|e| ApiError(StatusCode::INTERNAL_SERVER_ERROR, format!("decision task failed: {e}"), "agent_failure"))??;
+        .map_err(|e| {
+            tracing::error!("decision task failed: {e}");
+            ApiError(StatusCode::INTERNAL_SERVER_ERROR, crate::service::INTERNAL_FAILURE.into(), "agent_failure")
+        })??;
     let net = out.model.network().clone();
     Ok(Json(json!({
         "action": out.action.to_grid2op_dict(&net),
@@ -90,11 +93,17 @@ async fn act(State(svc): State<Arc<Service>>, body: Bytes) -> Result<Json<Value>
 
 async fn create_episode(State(svc): State<Arc<Service>>, body: Bytes) -> Result<(StatusCode, Json<Value>), ApiError> {
     let req = parse_body(&body)?;
+    if !req.is_object() {
+        return Err(ApiError(StatusCode::BAD_REQUEST, "expected a JSON object {\"model\"?} (or no body)".into(), "bad_request"));
+    }
     let model = opt_str(&req, "model")?.map(str::to_string);
     let s = svc.clone();
     let id = tokio::task::spawn_blocking(move || s.create_episode(model.as_deref()))
         .await
-        .map_err(|e| ApiError(StatusCode::INTERNAL_SERVER_ERROR, e.to_string(), "agent_failure"))??;
+        .map_err(|e| {
+            tracing::error!("episode task failed: {e}");
+            ApiError(StatusCode::INTERNAL_SERVER_ERROR, crate::service::INTERNAL_FAILURE.into(), "agent_failure")
+        })??;
     Ok((StatusCode::CREATED, Json(json!({ "episode_id": id, "ttl_s": svc.episode_ttl.as_secs() }))))
 }
 
@@ -102,7 +111,7 @@ async fn delete_episode(State(svc): State<Arc<Service>>, Path(id): Path<String>)
     if svc.delete_episode(&id) {
         Ok(StatusCode::NO_CONTENT)
     } else {
-        Err(ServiceError::UnknownEpisode(id).into())
+        Err(ServiceError::UnknownEpisode(crate::service::shown(&id)).into())
     }
 }
 
@@ -132,6 +141,44 @@ async fn openapi() -> Json<Value> {
 
 async fn not_found() -> ApiError {
     ApiError(StatusCode::NOT_FOUND, "no such route (see /openapi.json)".into(), "not_found")
+}
+
+/// Every error leaves as `{"error", "kind"}` JSON, also those the layers answer themselves
+/// (413 body too large, 405, 408 timeout) with a text body.
+async fn json_errors(req: Request, next: Next) -> Response {
+    let resp = next.run(req).await;
+    let status = resp.status();
+    let is_json = resp.headers().get(header::CONTENT_TYPE).and_then(|v| v.to_str().ok()).is_some_and(|v| v.starts_with("application/json"));
+    if !(status.is_client_error() || status.is_server_error()) || is_json {
+        return resp;
+    }
+    let kind = match status {
+        StatusCode::PAYLOAD_TOO_LARGE => "body_too_large",
+        StatusCode::METHOD_NOT_ALLOWED => "method_not_allowed",
+        StatusCode::REQUEST_TIMEOUT => "timeout",
+        StatusCode::UNSUPPORTED_MEDIA_TYPE => "unsupported_media_type",
+        s if s.is_server_error() => "internal",
+        _ => "bad_request",
+    };
+    let text = axum::body::to_bytes(resp.into_body(), 4096).await.map(|b| String::from_utf8_lossy(&b).trim().to_string()).unwrap_or_default();
+    let msg = if text.is_empty() { status.canonical_reason().unwrap_or("error").to_lowercase() } else { text };
+    ApiError(status, msg, kind).into_response()
+}
+
+/// POST bodies are JSON: a request with a body of another content type (a web form,
+/// text/plain, which a browser page can send without a CORS preflight) is refused with 415. An
+/// empty body (`POST /episodes` with no model) needs none.
+async fn require_json(req: Request, next: Next) -> Response {
+    let has_body = req.headers().get(header::CONTENT_LENGTH).map_or(req.headers().contains_key(header::TRANSFER_ENCODING), |v| v.as_bytes() != b"0");
+    if req.method() == axum::http::Method::POST && has_body {
+        let ct = req.headers().get(header::CONTENT_TYPE).and_then(|v| v.to_str().ok()).unwrap_or("");
+        let essence = ct.split(';').next().unwrap_or("").trim();
+        if !essence.eq_ignore_ascii_case("application/json") {
+            let shown: String = ct.chars().take(64).collect();
+            return ApiError(StatusCode::UNSUPPORTED_MEDIA_TYPE, format!("Content-Type must be application/json (got `{shown}`)"), "unsupported_media_type").into_response();
+        }
+    }
+    next.run(req).await
 }
 
 /// Count requests and their latency by route and status.
@@ -168,6 +215,10 @@ pub fn router(svc: Arc<Service>, limits: HttpLimits) -> Router {
                     tracing::info_span!("http", method = %req.method(), uri = %req.uri(), request_id = %id)
                 }))
                 .layer(PropagateRequestIdLayer::x_request_id())
+                .layer(middleware::from_fn(json_errors))
+                .layer(middleware::from_fn(require_json))
+                // axum's own extractor limit (2 MiB by default) is the same limit
+                .layer(DefaultBodyLimit::max(limits.body_limit))
                 .layer(RequestBodyLimitLayer::new(limits.body_limit))
                 .layer(TimeoutLayer::with_status_code(StatusCode::REQUEST_TIMEOUT, limits.request_timeout))
                 .layer(GlobalConcurrencyLimitLayer::new(limits.concurrency)),

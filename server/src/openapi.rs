@@ -18,8 +18,11 @@ pub fn document() -> Value {
                     "200": {"description": "the action", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/ActResponse"}}}},
                     "400": err("malformed JSON"),
                     "404": err("unknown episode"),
-                    "422": err("observation that does not fit the model's grid, non-finite values, bad topology, unknown model"),
-                    "500": err("agent failure")
+                    "408": err("the decision took longer than --request-timeout"),
+                    "413": err("body larger than --body-limit"),
+                    "415": err("a body whose Content-Type is not application/json"),
+                    "422": err("observation or forecast that does not fit the model's grid, non-finite or out-of-range values (calendar fields, delta_time, rho, negative cooldowns), bad topology, unknown model"),
+                    "500": err("agent failure (a generic message; the server logs the cause)")
                 }}},
             "/episodes": {"post": {
                 "summary": "Start an episode",

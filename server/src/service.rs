@@ -3,7 +3,8 @@
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex};
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::sync::{Arc, Mutex, PoisonError};
 use std::time::{Duration, Instant};
 
 use agent::{make_agent, Agent, AgentKind, GridContext, LoadedModel, Reason};
@@ -11,6 +12,18 @@ use grid::{Action, EnvSpec, Network, ObsSchema, Observation};
 use serde_json::Value;
 
 use crate::metrics::Metrics;
+
+/// A client's string as an error message shows it: at most 64 characters (an error never
+/// echoes a megabyte back).
+pub fn shown(s: &str) -> String {
+    match s.char_indices().nth(64) {
+        Some((i, _)) => format!("{}…", &s[..i]),
+        None => s.to_string(),
+    }
+}
+
+/// What a client is told when a decision failed inside the server (the details are logged).
+pub const INTERNAL_FAILURE: &str = "the agent failed on this observation (an internal error; the server logged it)";
 
 /// What a request can get wrong, or the server cannot do. Maps to HTTP statuses and gRPC codes.
 #[derive(Debug, thiserror::Error)]
@@ -88,7 +101,8 @@ impl ModelEntry {
         serde_json::json!({
             "name": self.name,
             "agent": self.kind.as_str(),
-            "env": self.env_dir.display().to_string(),
+            // the folder name only: the server's file layout is not the client's business
+            "env": self.env_dir.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default(),
             "dim_topo": net.dim_topo(),
             "n_line": net.n_line(),
             "n_sub": net.n_sub(),
@@ -135,18 +149,18 @@ impl Service {
     pub fn model(&self, name: Option<&str>) -> Result<Arc<ModelEntry>, ServiceError> {
         match name.filter(|n| !n.is_empty()) {
             None => self.models.first().cloned().ok_or_else(|| ServiceError::UnknownModel(String::new(), String::new())),
-            Some(n) => self.models.iter().find(|m| m.name == n).cloned().ok_or_else(|| ServiceError::UnknownModel(n.to_string(), self.models.iter().map(|m| m.name.as_str()).collect::<Vec<_>>().join(", "))),
+            Some(n) => self.models.iter().find(|m| m.name == n).cloned().ok_or_else(|| ServiceError::UnknownModel(shown(n), self.models.iter().map(|m| m.name.as_str()).collect::<Vec<_>>().join(", "))),
         }
     }
 
     pub fn active_episodes(&self) -> usize {
-        self.episodes.lock().unwrap().len()
+        self.episodes.lock().unwrap_or_else(PoisonError::into_inner).len()
     }
 
     pub fn create_episode(&self, model: Option<&str>) -> Result<String, ServiceError> {
         let m = self.model(model)?;
         let agent = m.new_agent()?;
-        let mut eps = self.episodes.lock().unwrap();
+        let mut eps = self.episodes.lock().unwrap_or_else(PoisonError::into_inner);
         if eps.len() >= self.max_episodes {
             return Err(ServiceError::TooManyEpisodes(self.max_episodes));
         }
@@ -157,7 +171,7 @@ impl Service {
     }
 
     pub fn delete_episode(&self, id: &str) -> bool {
-        let mut eps = self.episodes.lock().unwrap();
+        let mut eps = self.episodes.lock().unwrap_or_else(PoisonError::into_inner);
         let found = eps.remove(id).is_some();
         self.metrics.active_episodes.set(eps.len() as i64);
         found
@@ -165,10 +179,10 @@ impl Service {
 
     /// Drop the episodes idle for longer than the TTL; returns how many.
     pub fn expire_idle(&self) -> usize {
-        let mut eps = self.episodes.lock().unwrap();
+        let mut eps = self.episodes.lock().unwrap_or_else(PoisonError::into_inner);
         let before = eps.len();
         let ttl = self.episode_ttl;
-        eps.retain(|_, s| s.last_used.lock().unwrap().elapsed() < ttl);
+        eps.retain(|_, s| s.last_used.lock().unwrap_or_else(PoisonError::into_inner).elapsed() < ttl);
         self.metrics.active_episodes.set(eps.len() as i64);
         before - eps.len()
     }
@@ -184,14 +198,14 @@ impl Service {
     pub fn act(&self, model: Option<&str>, episode: Option<&str>, obs_json: &Value, forecast_json: Option<&Value>) -> Result<Outcome, ServiceError> {
         let t0 = Instant::now();
         let slot = match episode.filter(|e| !e.is_empty()) {
-            Some(id) => Some(self.episodes.lock().unwrap().get(id).cloned().ok_or_else(|| ServiceError::UnknownEpisode(id.to_string()))?),
+            Some(id) => Some(self.episodes.lock().unwrap_or_else(PoisonError::into_inner).get(id).cloned().ok_or_else(|| ServiceError::UnknownEpisode(shown(id)))?),
             None => None,
         };
         let entry = match (&slot, model.filter(|m| !m.is_empty())) {
             (Some(s), None) => s.model.clone(),
             (Some(s), Some(m)) if s.model.name == m => s.model.clone(),
             (Some(s), Some(m)) => {
-                return Err(ServiceError::BadRequest(format!("episode `{}` plays model `{}`, not `{m}`", episode.unwrap_or(""), s.model.name)));
+                return Err(ServiceError::BadRequest(format!("episode `{}` plays model `{}`, not `{}`", shown(episode.unwrap_or("")), s.model.name, shown(m))));
             }
             (None, m) => self.model(m)?,
         };
@@ -199,24 +213,36 @@ impl Service {
         if let Some(f) = forecast_json.filter(|f| !f.is_null()) {
             obs.forecast = Some(grid::forecast_from_json(entry.network(), f).map_err(|e| ServiceError::InvalidObservation { field: e.field, msg: e.msg })?);
         }
+        // a panic in a decision fails this request only: it is logged, the client gets a
+        // generic message, and no lock is left poisoned (the episode takes the next request)
+        let guarded = |agent: &mut Box<dyn Agent>| match catch_unwind(AssertUnwindSafe(|| agent.act(&obs))) {
+            Ok(d) => d.map_err(|e| ServiceError::Agent(e.to_string())),
+            Err(panic) => {
+                let msg = panic.downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| panic.downcast_ref::<String>().cloned()).unwrap_or_default();
+                tracing::error!(model = %entry.name, episode = episode.unwrap_or("-"), "decision panicked: {msg}");
+                Err(ServiceError::Agent(INTERNAL_FAILURE.into()))
+            }
+        };
         let decision = match &slot {
             Some(s) => {
-                *s.last_used.lock().unwrap() = Instant::now();
-                let mut agent = s.agent.lock().unwrap();
-                agent.act(&obs)
+                *s.last_used.lock().unwrap_or_else(PoisonError::into_inner) = Instant::now();
+                let mut agent = s.agent.lock().unwrap_or_else(PoisonError::into_inner);
+                guarded(&mut agent)
             }
             None => {
-                let mut agent = match entry.pool.lock().unwrap().pop() {
+                let mut agent = match entry.pool.lock().unwrap_or_else(PoisonError::into_inner).pop() {
                     Some(a) => a,
                     None => entry.new_agent()?,
                 };
                 agent.reset();
-                let d = agent.act(&obs);
-                entry.pool.lock().unwrap().push(agent);
+                let d = guarded(&mut agent);
+                if d.is_ok() {
+                    // an agent that failed is not reused
+                    entry.pool.lock().unwrap_or_else(PoisonError::into_inner).push(agent);
+                }
                 d
             }
-        }
-        .map_err(|e| ServiceError::Agent(e.to_string()))?;
+        }?;
         let mut decision = decision;
         decision.reason.forecast = obs.forecast.is_some() && entry.kind.simulates();
         let latency_us = t0.elapsed().as_micros() as u64;

@@ -40,11 +40,11 @@ async fn routes_and_errors() {
     assert_eq!(r.status(), 200);
 
     // errors: malformed JSON 400, not an object 400
-    let r = c.post(format!("{base}/act")).body("{not json").send().await.unwrap();
+    let r = c.post(format!("{base}/act")).header("content-type", "application/json").body("{not json").send().await.unwrap();
     assert_eq!(r.status(), 400);
     let e: Value = r.json().await.unwrap();
     assert!(e["error"].as_str().unwrap().contains("malformed JSON"));
-    assert_eq!(c.post(format!("{base}/act")).body("[1, 2]").send().await.unwrap().status(), 400);
+    assert_eq!(c.post(format!("{base}/act")).header("content-type", "application/json").body("[1, 2]").send().await.unwrap().status(), 400);
     // an observation of another grid: 422 naming the field
     let r = c.post(format!("{base}/act")).json(&json!({ "observation": obs14 })).send().await.unwrap();
     assert_eq!(r.status(), 422);
@@ -122,8 +122,103 @@ async fn oversized_bodies_are_refused() {
     let srv = start(Options { body_limit: 16 << 10, ..Options::default() }).await;
     let base = format!("http://{}", srv.http_addr);
     let big = "x".repeat(48 << 10);
-    let r = reqwest::Client::new().post(format!("{base}/act")).body(big).send().await.unwrap();
+    let r = reqwest::Client::new().post(format!("{base}/act")).header("content-type", "application/json").body(big).send().await.unwrap();
     assert_eq!(r.status(), 413);
+    let e: Value = r.json().await.unwrap();
+    assert_eq!(e["kind"], "body_too_large", "413 is JSON: {e}");
+    srv.shutdown().await.unwrap();
+}
+
+/// `--body-limit` above axum's 2 MiB default is the limit (a 3 MiB body used to get a text 413).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_body_limit_is_the_configured_one_above_axums_default() {
+    let srv = start(Options { body_limit: 8 << 20, ..Options::default() }).await;
+    let base = format!("http://{}", srv.http_addr);
+    let c = reqwest::Client::new();
+    let mut obs = obs_json("rte_case5_example");
+    // a valid request padded to 3 MiB with a field the server ignores
+    obs["padding"] = json!("x".repeat(3 << 20));
+    let r = c.post(format!("{base}/act")).json(&json!({ "observation": obs })).send().await.unwrap();
+    assert_eq!(r.status(), 200, "{}", r.text().await.unwrap());
+    srv.shutdown().await.unwrap();
+}
+
+/// Errors are JSON whoever answers them, POST needs a JSON content type, and what a client
+/// sent is never echoed back whole.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn errors_are_json_and_inputs_are_bounded() {
+    let srv = start(Options::default()).await;
+    let base = format!("http://{}", srv.http_addr);
+    let c = reqwest::Client::new();
+    let obs = obs_json("rte_case5_example");
+    // 405 from the router
+    let r = c.get(format!("{base}/act")).send().await.unwrap();
+    assert_eq!(r.status(), 405);
+    assert_eq!(r.json::<Value>().await.unwrap()["kind"], "method_not_allowed");
+    // 415: a text/plain or form body (what a web page can send without a CORS preflight)
+    for ct in ["text/plain", "application/x-www-form-urlencoded"] {
+        let r = c.post(format!("{base}/act")).header("content-type", ct).body(json!({ "observation": obs }).to_string()).send().await.unwrap();
+        assert_eq!(r.status(), 415, "{ct}");
+        assert_eq!(r.json::<Value>().await.unwrap()["kind"], "unsupported_media_type");
+    }
+    let r = c.post(format!("{base}/act")).body(json!({ "observation": obs }).to_string()).send().await.unwrap();
+    assert_eq!(r.status(), 415, "no content type");
+    let r = c.post(format!("{base}/act")).header("content-type", "application/json; charset=utf-8").body(json!({ "observation": obs }).to_string()).send().await.unwrap();
+    assert_eq!(r.status(), 200, "a charset parameter is fine");
+    // POST /episodes takes an object or nothing
+    for body in ["[null, null]", "42", "\"abc\""] {
+        let r = c.post(format!("{base}/episodes")).header("content-type", "application/json").body(body).send().await.unwrap();
+        assert_eq!(r.status(), 400, "{body}");
+    }
+    assert_eq!(c.post(format!("{base}/episodes")).header("content-type", "application/json").send().await.unwrap().status(), 201);
+    // a 1 MB episode id is not echoed back
+    let long = "e".repeat(1 << 20);
+    let r = c.post(format!("{base}/act")).json(&json!({ "observation": obs, "episode_id": long })).send().await.unwrap();
+    assert_eq!(r.status(), 404);
+    let text = r.text().await.unwrap();
+    assert!(text.len() < 512, "{} bytes", text.len());
+    let r = c.delete(format!("{base}/episodes/{}", "d".repeat(10_000))).send().await.unwrap();
+    assert_eq!(r.status(), 404);
+    assert!(r.text().await.unwrap().len() < 512);
+    // the models list names env folders, not the server's paths
+    let models: Value = c.get(format!("{base}/v1/models")).send().await.unwrap().json().await.unwrap();
+    assert_eq!(models["models"][0]["env"], "rte_case5_example");
+    srv.shutdown().await.unwrap();
+}
+
+/// Values no grid produces are refused with the field named (they used to reach the agent:
+/// `delta_time` 1e15 panicked in the time arithmetic and poisoned the episode).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn out_of_range_values_are_refused_and_an_episode_survives_a_bad_request() {
+    let srv = start(Options { kind: agent::AgentKind::Greedy, ..Options::default() }).await;
+    let base = format!("http://{}", srv.http_addr);
+    let c = reqwest::Client::new();
+    let obs = obs_json("rte_case5_example");
+    let id = c.post(format!("{base}/episodes")).json(&json!({})).send().await.unwrap().json::<Value>().await.unwrap()["episode_id"].as_str().unwrap().to_string();
+    for (field, value) in [
+        ("delta_time", json!([1e15])),
+        ("delta_time", json!([-1e15])),
+        ("delta_time", json!([0.0])),
+        ("month", json!([13])),
+        ("hour_of_day", json!([99])),
+        ("minute_of_hour", json!([-1])),
+        ("day_of_week", json!([7])),
+        ("rho", json!(vec![1e308; obs["rho"].as_array().unwrap().len()])),
+        ("rho", json!(vec![-5.0; obs["rho"].as_array().unwrap().len()])),
+        ("time_before_cooldown_sub", json!(vec![-3; obs["time_before_cooldown_sub"].as_array().unwrap().len()])),
+        ("time_before_cooldown_line", json!(vec![-1; obs["time_before_cooldown_line"].as_array().unwrap().len()])),
+        ("time_next_maintenance", json!(vec![-2; obs["time_next_maintenance"].as_array().unwrap().len()])),
+    ] {
+        let mut bad = obs.clone();
+        bad[field] = value.clone();
+        let r = c.post(format!("{base}/act")).json(&json!({ "observation": bad, "episode_id": id })).send().await.unwrap();
+        assert_eq!(r.status(), 422, "{field} = {value}");
+        let e: Value = r.json().await.unwrap();
+        assert!(e["error"].as_str().unwrap().contains(field), "{field}: {e}");
+        // the episode goes on
+        let r = c.post(format!("{base}/act")).json(&json!({ "observation": obs, "episode_id": id })).send().await.unwrap();
+        assert_eq!(r.status(), 200, "after {field} = {value}");
+    }
     srv.shutdown().await.unwrap();
 }
 
