@@ -24,7 +24,11 @@ pub fn factory(kind: AgentKind, ctx: &GridContext, http: Option<&str>, grpc: Opt
     match (http, grpc) {
         (Some(url), _) => {
             let url = url.trim_end_matches('/').to_string();
-            let client = reqwest::blocking::Client::builder().timeout(Duration::from_secs(60)).build()?;
+            let mut headers = reqwest::header::HeaderMap::new();
+            if let Some(key) = api_key() {
+                headers.insert(reqwest::header::AUTHORIZATION, format!("Bearer {key}").parse().context("GRIDAGENT_API_KEY is not a valid header value")?);
+            }
+            let client = reqwest::blocking::Client::builder().timeout(Duration::from_secs(60)).default_headers(headers).build()?;
             let models: Value = client
                 .get(format!("{url}/v1/models"))
                 .send()
@@ -44,6 +48,11 @@ pub fn factory(kind: AgentKind, ctx: &GridContext, http: Option<&str>, grpc: Opt
         }
         (None, None) => bail!("no server given"),
     }
+}
+
+/// The server's API key, from `GRIDAGENT_API_KEY` (as `grid-agent serve` reads it).
+fn api_key() -> Option<String> {
+    std::env::var("GRIDAGENT_API_KEY").ok().filter(|k| !k.is_empty())
 }
 
 fn net_name(ctx: &GridContext) -> String {
@@ -164,7 +173,11 @@ impl Driver for GrpcDriver {
         let start = EpisodeMessage { kind: Some(episode_message::Kind::Start(EpisodeStart { model: self.model.clone() })) };
         let stream = self.rt.block_on(async move {
             tx.send(start).await.map_err(|_| anyhow!("stream closed"))?;
-            let resp = client.run_episode(ReceiverStream::new(rx)).await.map_err(|s| anyhow!("RunEpisode: {}", s.message()))?;
+            let mut req = tonic::Request::new(ReceiverStream::new(rx));
+            if let Some(key) = api_key() {
+                req.metadata_mut().insert("authorization", format!("Bearer {key}").parse().map_err(|_| anyhow!("GRIDAGENT_API_KEY is not a valid header value"))?);
+            }
+            let resp = client.run_episode(req).await.map_err(|s| anyhow!("RunEpisode: {}", s.message()))?;
             Ok::<_, anyhow::Error>(Stream { tx, rx: resp.into_inner() })
         })?;
         self.stream = Some(stream);

@@ -1,7 +1,6 @@
 //! The grid-eval binary: report schema, traces and plot, determinism whatever --jobs,
 //! in-process = HTTP = gRPC, and one-line errors with exit code 2.
 
-use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::Arc;
@@ -101,8 +100,8 @@ fn agree(kind: AgentKind, agent_args: &[&str], name: &str) {
     let model = kind.needs_model().then(|| root().join(MODEL));
     let entry = ModelEntry::load(kind, model.as_deref(), Some(&root().join("data/rte_case5_example")), &root().join("data"), &[]).unwrap();
     let svc = Arc::new(Service::new(vec![entry], 64, Duration::from_secs(600)));
-    let any: SocketAddr = "127.0.0.1:0".parse().unwrap();
-    let cfg = ServeConfig { http: any, grpc: any, limits: HttpLimits { request_timeout: Duration::from_secs(30), body_limit: 4 << 20, concurrency: 16 }, grpc_max_message: 4 << 20 };
+    let mut cfg = ServeConfig::loopback();
+    cfg.limits = HttpLimits { request_timeout: Duration::from_secs(30), concurrency: 16, ..HttpLimits::default() };
     let srv = rt.block_on(server::start(svc, cfg)).unwrap();
     let d = tmp(name);
     let cache = d.join("cache");

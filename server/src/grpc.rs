@@ -10,10 +10,12 @@ use tokio_stream::wrappers::ReceiverStream;
 use tokio_stream::{Stream, StreamExt};
 use tonic::{Request, Response, Status, Streaming};
 
+use crate::limits::Gate;
 use crate::service::{Outcome, Service, ServiceError};
 
 pub struct Grpc {
     pub svc: Arc<Service>,
+    pub gate: Gate,
 }
 
 fn status(e: ServiceError) -> Status {
@@ -21,6 +23,7 @@ fn status(e: ServiceError) -> Status {
         ServiceError::BadRequest(_) | ServiceError::InvalidObservation { .. } | ServiceError::UnknownModel(..) => Status::invalid_argument(e.to_string()),
         ServiceError::UnknownEpisode(_) => Status::not_found(e.to_string()),
         ServiceError::TooManyEpisodes(_) => Status::resource_exhausted(e.to_string()),
+        ServiceError::Timeout(_) => Status::deadline_exceeded(e.to_string()),
         ServiceError::Agent(_) => Status::internal(e.to_string()),
     }
 }
@@ -46,14 +49,11 @@ fn response(out: Outcome) -> ActResponse {
     }
 }
 
-async fn decide(svc: &Arc<Service>, model: Option<String>, episode: Option<String>, obs: proto::v1::Observation) -> Result<ActResponse, Status> {
+async fn decide(svc: &Arc<Service>, gate: &Gate, model: Option<String>, episode: Option<String>, obs: proto::v1::Observation) -> Result<ActResponse, Status> {
     let s = svc.clone();
     let json = proto::observation_json_from_proto(&obs);
     let forecast = obs.forecast.as_ref().map(proto::forecast_json_from_proto);
-    let out = tokio::task::spawn_blocking(move || s.act(model.as_deref(), episode.as_deref(), &json, forecast.as_ref())).await.map_err(|e| {
-        tracing::error!("decision task failed: {e}");
-        Status::internal(crate::service::INTERNAL_FAILURE)
-    })?;
+    let out = gate.decide(move || s.act(model.as_deref(), episode.as_deref(), &json, forecast.as_ref())).await;
     match out {
         Ok(o) => Ok(response(o)),
         Err(e) => {
@@ -83,7 +83,7 @@ impl AgentService for Grpc {
         let t0 = std::time::Instant::now();
         let req = request.into_inner();
         let obs = req.observation.ok_or_else(|| Status::invalid_argument("field `observation`: missing"))?;
-        let r = decide(&self.svc, Some(req.model).filter(|m| !m.is_empty()), Some(req.episode_id).filter(|e| !e.is_empty()), obs).await;
+        let r = decide(&self.svc, &self.gate, Some(req.model).filter(|m| !m.is_empty()), Some(req.episode_id).filter(|e| !e.is_empty()), obs).await;
         let code = match &r {
             Ok(_) => "0".to_string(),
             Err(s) => (s.code() as i32).to_string(),
@@ -99,16 +99,22 @@ impl AgentService for Grpc {
         let mut inbound = request.into_inner();
         let (tx, rx) = mpsc::channel::<Result<ActResponse, Status>>(4);
         let svc = self.svc.clone();
+        let gate = self.gate.clone();
         tokio::spawn(async move {
             let mut guard = EpisodeGuard { svc: svc.clone(), id: None };
             while let Some(msg) = inbound.next().await {
                 let msg = match msg {
                     Ok(m) => m,
-                    Err(_) => break, // client gone
+                    Err(st) => {
+                        // a frame that does not decode (or the client gone): end with its status
+                        let _ = tx.send(Err(st)).await;
+                        break;
+                    }
                 };
                 let reply = match msg.kind {
                     Some(episode_message::Kind::Start(start)) if guard.id.is_none() => match svc.create_episode(Some(start.model.as_str()).filter(|m| !m.is_empty())) {
                         Ok(id) => {
+                            svc.pin_episode(&id);
                             guard.id = Some(id);
                             continue;
                         }
@@ -118,7 +124,10 @@ impl AgentService for Grpc {
                     Some(episode_message::Kind::Observation(obs)) => {
                         if guard.id.is_none() {
                             match svc.create_episode(None) {
-                                Ok(id) => guard.id = Some(id),
+                                Ok(id) => {
+                                    svc.pin_episode(&id);
+                                    guard.id = Some(id)
+                                }
                                 Err(e) => {
                                     let _ = tx.send(Err(status(e))).await;
                                     break;
@@ -126,7 +135,7 @@ impl AgentService for Grpc {
                             }
                         }
                         let t0 = std::time::Instant::now();
-                        let r = decide(&svc, None, guard.id.clone(), obs).await;
+                        let r = decide(&svc, &gate, None, guard.id.clone(), obs).await;
                         svc.metrics.request_seconds.with_label_values(&["grpc RunEpisode"]).observe(t0.elapsed().as_secs_f64());
                         r
                     }
@@ -142,6 +151,23 @@ impl AgentService for Grpc {
     }
 }
 
-pub fn service(svc: Arc<Service>, max_message: usize) -> AgentServiceServer<Grpc> {
-    AgentServiceServer::new(Grpc { svc }).max_decoding_message_size(max_message)
+/// With an API key, every call needs `authorization: Bearer <key>` metadata.
+#[derive(Clone)]
+pub struct ApiKeyCheck(Gate);
+
+impl tonic::service::Interceptor for ApiKeyCheck {
+    fn call(&mut self, req: Request<()>) -> Result<Request<()>, Status> {
+        let header = req.metadata().get("authorization").and_then(|v| v.to_str().ok());
+        if self.0.authorized(header) {
+            Ok(req)
+        } else {
+            Err(Status::unauthenticated("missing or wrong API key (authorization: Bearer <key>)"))
+        }
+    }
+}
+
+pub fn service(svc: Arc<Service>, gate: Gate) -> tonic::service::interceptor::InterceptedService<AgentServiceServer<Grpc>, ApiKeyCheck> {
+    let max = gate.limits.body_limit;
+    let check = ApiKeyCheck(gate.clone());
+    tonic::service::interceptor::InterceptedService::new(AgentServiceServer::new(Grpc { svc, gate }).max_decoding_message_size(max), check)
 }

@@ -1,31 +1,41 @@
 //! The HTTP front end (axum): translation and validation only, decisions are the service's.
 
 use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
-use axum::body::Bytes;
-use axum::extract::{DefaultBodyLimit, MatchedPath, Path, Request, State};
+use axum::body::{Body, Bytes};
+use axum::extract::{DefaultBodyLimit, FromRef, MatchedPath, Path, Request, State};
 use axum::http::{header, HeaderValue, StatusCode};
 use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Response};
 use axum::routing::{delete, get, post};
 use axum::{Json, Router};
 use serde_json::{json, Value};
-use tower::limit::GlobalConcurrencyLimitLayer;
 use tower::ServiceBuilder;
 use tower_http::limit::RequestBodyLimitLayer;
 use tower_http::request_id::{MakeRequestUuid, PropagateRequestIdLayer, SetRequestIdLayer};
-use tower_http::timeout::TimeoutLayer;
 use tower_http::trace::TraceLayer;
 
+use crate::limits::{Gate, HttpLimits};
 use crate::service::{Service, ServiceError};
 
-/// Limits of the HTTP front end.
-#[derive(Debug, Clone, Copy)]
-pub struct HttpLimits {
-    pub request_timeout: Duration,
-    pub body_limit: usize,
-    pub concurrency: usize,
+/// The router's state: the service and the limits it is reached through.
+#[derive(Clone)]
+struct Http {
+    svc: Arc<Service>,
+    gate: Gate,
+}
+
+impl FromRef<Http> for Arc<Service> {
+    fn from_ref(h: &Http) -> Arc<Service> {
+        h.svc.clone()
+    }
+}
+
+impl FromRef<Http> for Gate {
+    fn from_ref(h: &Http) -> Gate {
+        h.gate.clone()
+    }
 }
 
 pub struct ApiError(pub StatusCode, pub String, pub &'static str);
@@ -38,6 +48,7 @@ impl From<ServiceError> for ApiError {
             ServiceError::UnknownModel(..) => (StatusCode::UNPROCESSABLE_ENTITY, "unknown_model"),
             ServiceError::UnknownEpisode(_) => (StatusCode::NOT_FOUND, "unknown_episode"),
             ServiceError::TooManyEpisodes(_) => (StatusCode::TOO_MANY_REQUESTS, "too_many_episodes"),
+            ServiceError::Timeout(_) => (StatusCode::REQUEST_TIMEOUT, "timeout"),
             ServiceError::Agent(_) => (StatusCode::INTERNAL_SERVER_ERROR, "agent_failure"),
         };
         ApiError(status, e.to_string(), kind)
@@ -65,7 +76,7 @@ fn opt_str<'a>(v: &'a Value, key: &str) -> Result<Option<&'a str>, ApiError> {
     }
 }
 
-async fn act(State(svc): State<Arc<Service>>, body: Bytes) -> Result<Json<Value>, ApiError> {
+async fn act(State(svc): State<Arc<Service>>, State(gate): State<Gate>, body: Bytes) -> Result<Json<Value>, ApiError> {
     let req = parse_body(&body)?;
     if !req.is_object() {
         return Err(ApiError(StatusCode::BAD_REQUEST, "expected a JSON object {\"observation\": ..., \"forecast\"?, \"episode_id\"?, \"model\"?}".into(), "bad_request"));
@@ -75,12 +86,7 @@ async fn act(State(svc): State<Arc<Service>>, body: Bytes) -> Result<Json<Value>
     let model = opt_str(&req, "model")?.map(str::to_string);
     let forecast = req.get("forecast").cloned();
     let s = svc.clone();
-    let out = tokio::task::spawn_blocking(move || s.act(model.as_deref(), episode.as_deref(), &obs, forecast.as_ref()))
-        .await
-        .map_err(|e| {
-            tracing::error!("decision task failed: {e}");
-            ApiError(StatusCode::INTERNAL_SERVER_ERROR, crate::service::INTERNAL_FAILURE.into(), "agent_failure")
-        })??;
+    let out = gate.decide(move || s.act(model.as_deref(), episode.as_deref(), &obs, forecast.as_ref())).await?;
     let net = out.model.network().clone();
     Ok(Json(json!({
         "action": out.action.to_grid2op_dict(&net),
@@ -91,19 +97,14 @@ async fn act(State(svc): State<Arc<Service>>, body: Bytes) -> Result<Json<Value>
     })))
 }
 
-async fn create_episode(State(svc): State<Arc<Service>>, body: Bytes) -> Result<(StatusCode, Json<Value>), ApiError> {
+async fn create_episode(State(svc): State<Arc<Service>>, State(gate): State<Gate>, body: Bytes) -> Result<(StatusCode, Json<Value>), ApiError> {
     let req = parse_body(&body)?;
     if !req.is_object() {
         return Err(ApiError(StatusCode::BAD_REQUEST, "expected a JSON object {\"model\"?} (or no body)".into(), "bad_request"));
     }
     let model = opt_str(&req, "model")?.map(str::to_string);
     let s = svc.clone();
-    let id = tokio::task::spawn_blocking(move || s.create_episode(model.as_deref()))
-        .await
-        .map_err(|e| {
-            tracing::error!("episode task failed: {e}");
-            ApiError(StatusCode::INTERNAL_SERVER_ERROR, crate::service::INTERNAL_FAILURE.into(), "agent_failure")
-        })??;
+    let id = gate.decide(move || s.create_episode(model.as_deref())).await?;
     Ok((StatusCode::CREATED, Json(json!({ "episode_id": id, "ttl_s": svc.episode_ttl.as_secs() }))))
 }
 
@@ -181,6 +182,30 @@ async fn require_json(req: Request, next: Next) -> Response {
     next.run(req).await
 }
 
+/// The body is read within `body_timeout` before the request may wait for a decision
+/// permit: a client that sends its body slowly holds nothing but its own connection.
+async fn read_body(State(limits): State<HttpLimits>, req: Request, next: Next) -> Response {
+    let (parts, body) = req.into_parts();
+    match tokio::time::timeout(limits.body_timeout, axum::body::to_bytes(body, limits.body_limit)).await {
+        Err(_) => ApiError(StatusCode::REQUEST_TIMEOUT, format!("the body did not arrive within {:?}", limits.body_timeout), "timeout").into_response(),
+        Ok(Err(_)) => ApiError(StatusCode::PAYLOAD_TOO_LARGE, format!("body larger than {} bytes (or cut short)", limits.body_limit), "body_too_large").into_response(),
+        Ok(Ok(bytes)) => next.run(Request::from_parts(parts, Body::from(bytes))).await,
+    }
+}
+
+/// With an API key, every route but the probes (`/healthz`, `/readyz`) needs
+/// `Authorization: Bearer <key>`.
+async fn authenticate(State(gate): State<Gate>, req: Request, next: Next) -> Response {
+    let path = req.uri().path();
+    let header = req.headers().get(header::AUTHORIZATION).and_then(|v| v.to_str().ok());
+    if path == "/healthz" || path == "/readyz" || gate.authorized(header) {
+        return next.run(req).await;
+    }
+    let mut r = ApiError(StatusCode::UNAUTHORIZED, "missing or wrong API key (Authorization: Bearer <key>)".into(), "unauthorized").into_response();
+    r.headers_mut().insert(header::WWW_AUTHENTICATE, HeaderValue::from_static("Bearer"));
+    r
+}
+
 /// Count requests and their latency by route and status.
 async fn observe(State(svc): State<Arc<Service>>, req: Request, next: Next) -> Response {
     let route = req.extensions().get::<MatchedPath>().map(|p| p.as_str().to_string()).unwrap_or_else(|| "unmatched".into());
@@ -195,11 +220,18 @@ async fn observe(State(svc): State<Arc<Service>>, req: Request, next: Next) -> R
     resp
 }
 
-pub fn router(svc: Arc<Service>, limits: HttpLimits) -> Router {
-    Router::new()
+/// The routes. Decisions (`/act`, `/episodes`) read their body within the body deadline and
+/// then wait for one of the decision permits shared with gRPC; the probes, metrics and
+/// documents take no permit, so a busy or stalled server still answers its health checks.
+pub fn router(svc: Arc<Service>, gate: Gate) -> Router {
+    let limits = gate.limits;
+    let decisions = Router::new()
         .route("/act", post(act))
         .route("/episodes", post(create_episode))
         .route("/episodes/{id}", delete(delete_episode))
+        .route_layer(ServiceBuilder::new().layer(middleware::from_fn(require_json)).layer(middleware::from_fn_with_state(limits, read_body)));
+    Router::new()
+        .merge(decisions)
         .route("/healthz", get(healthz))
         .route("/readyz", get(readyz))
         .route("/metrics", get(metrics))
@@ -216,12 +248,10 @@ pub fn router(svc: Arc<Service>, limits: HttpLimits) -> Router {
                 }))
                 .layer(PropagateRequestIdLayer::x_request_id())
                 .layer(middleware::from_fn(json_errors))
-                .layer(middleware::from_fn(require_json))
+                .layer(middleware::from_fn_with_state(gate.clone(), authenticate))
                 // axum's own extractor limit (2 MiB by default) is the same limit
                 .layer(DefaultBodyLimit::max(limits.body_limit))
-                .layer(RequestBodyLimitLayer::new(limits.body_limit))
-                .layer(TimeoutLayer::with_status_code(StatusCode::REQUEST_TIMEOUT, limits.request_timeout))
-                .layer(GlobalConcurrencyLimitLayer::new(limits.concurrency)),
+                .layer(RequestBodyLimitLayer::new(limits.body_limit)),
         )
-        .with_state(svc)
+        .with_state(Http { svc, gate })
 }

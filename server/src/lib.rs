@@ -3,10 +3,12 @@
 
 pub mod grpc;
 pub mod http;
+pub mod limits;
 pub mod metrics;
 pub mod openapi;
 pub mod service;
 
+use std::future::IntoFuture;
 use std::net::SocketAddr;
 use std::sync::Arc;
 use std::time::Duration;
@@ -14,7 +16,7 @@ use std::time::Duration;
 use tokio::net::TcpListener;
 use tokio::sync::watch;
 
-pub use http::HttpLimits;
+pub use limits::{Gate, HttpLimits};
 pub use service::{ModelEntry, Service, ServiceError};
 
 /// Where and how to serve.
@@ -22,9 +24,21 @@ pub use service::{ModelEntry, Service, ServiceError};
 pub struct ServeConfig {
     pub http: SocketAddr,
     pub grpc: SocketAddr,
+    /// Both transports' limits (the body limit is also the largest gRPC message).
     pub limits: HttpLimits,
-    /// Largest gRPC message accepted.
-    pub grpc_max_message: usize,
+    /// After the stop signal, open requests and streams get this long; then their
+    /// connections are closed.
+    pub drain_timeout: Duration,
+    /// Required on every call but the probes when set (see [`limits::Gate::authorized`]).
+    pub api_key: Option<String>,
+}
+
+impl ServeConfig {
+    /// Any free loopback ports, default limits, no key.
+    pub fn loopback() -> ServeConfig {
+        let any: SocketAddr = "127.0.0.1:0".parse().expect("address");
+        ServeConfig { http: any, grpc: any, limits: HttpLimits::default(), drain_timeout: Duration::from_secs(10), api_key: None }
+    }
 }
 
 /// A server started by [`start`].
@@ -76,19 +90,37 @@ pub async fn start(service: Arc<Service>, cfg: ServeConfig) -> anyhow::Result<Ru
         }
     };
 
-    let app = http::router(service.clone(), cfg.limits);
-    let rx = stop.subscribe();
+    // the stop signal, then the drain deadline: what is still open after it is dropped
+    let drain = cfg.drain_timeout;
+    let drained = move |rx: watch::Receiver<bool>, what: &'static str| async move {
+        wait_stop(rx).await;
+        tokio::time::sleep(drain).await;
+        tracing::warn!("{what}: drain deadline of {drain:?} passed, closing the connections still open");
+    };
+
+    let gate = Gate::new(cfg.limits, cfg.api_key.clone());
+    let app = http::router(service.clone(), gate.clone());
+    let (rx, rx2) = (stop.subscribe(), stop.subscribe());
     let http_task = tokio::spawn(async move {
-        axum::serve(http_listener, app).with_graceful_shutdown(wait_stop(rx)).await?;
+        tokio::select! {
+            r = axum::serve(http_listener, app).with_graceful_shutdown(wait_stop(rx)).into_future() => r?,
+            _ = drained(rx2, "HTTP") => {}
+        }
         Ok(())
     });
 
-    let grpc_svc = grpc::service(service.clone(), cfg.grpc_max_message);
-    let rx = stop.subscribe();
+    let grpc_svc = grpc::service(service.clone(), gate.clone());
+    let (health, health_svc) = tonic_health::server::health_reporter();
+    health.set_serving::<proto::v1::agent_service_server::AgentServiceServer<grpc::Grpc>>().await;
+    let (rx, rx2) = (stop.subscribe(), stop.subscribe());
     let grpc_task = tokio::spawn(async move {
         // Nagle's algorithm costs ~80 µs per streamed message: off
         let incoming = tonic::transport::server::TcpIncoming::from(grpc_listener).with_nodelay(Some(true));
-        tonic::transport::Server::builder().add_service(grpc_svc).serve_with_incoming_shutdown(incoming, wait_stop(rx)).await?;
+        let serve = tonic::transport::Server::builder().add_service(health_svc).add_service(grpc_svc).serve_with_incoming_shutdown(incoming, wait_stop(rx));
+        tokio::select! {
+            r = serve => r?,
+            _ = drained(rx2, "gRPC") => {}
+        }
         Ok(())
     });
 

@@ -51,14 +51,27 @@ struct ServeArgs {
     /// Episodes held at most (POST /episodes answers 429 beyond).
     #[arg(long, env = "GRIDAGENT_MAX_EPISODES", default_value_t = 256)]
     max_episodes: usize,
+    /// A decision (waiting for a permit included) that takes longer fails (HTTP 408, gRPC
+    /// DEADLINE_EXCEEDED).
     #[arg(long, env = "GRIDAGENT_REQUEST_TIMEOUT", default_value = "10s", value_parser = humantime::parse_duration)]
     request_timeout: Duration,
-    /// Largest request body (bytes).
+    /// An HTTP body must arrive within this (408 otherwise), before it waits for a permit.
+    #[arg(long, env = "GRIDAGENT_BODY_TIMEOUT", default_value = "5s", value_parser = humantime::parse_duration)]
+    body_timeout: Duration,
+    /// Largest request body and gRPC message (bytes).
     #[arg(long, env = "GRIDAGENT_BODY_LIMIT", default_value_t = 4 << 20)]
     body_limit: usize,
-    /// HTTP requests processed at once.
+    /// Decisions in flight at once, HTTP and gRPC together (the others wait).
     #[arg(long, env = "GRIDAGENT_CONCURRENCY", default_value_t = 64)]
     concurrency: usize,
+    /// After SIGTERM/SIGINT, open requests and streams get this long; then they are closed.
+    #[arg(long, env = "GRIDAGENT_DRAIN_TIMEOUT", default_value = "10s", value_parser = humantime::parse_duration)]
+    drain_timeout: Duration,
+    /// A file holding the API key: every call but /healthz and /readyz then needs
+    /// `Authorization: Bearer <key>` (gRPC: `authorization` metadata). GRIDAGENT_API_KEY holds
+    /// the key itself.
+    #[arg(long, env = "GRIDAGENT_API_KEY_FILE")]
+    api_key_file: Option<PathBuf>,
     /// Grid2Op parameter override NAME=VALUE for the agents' lookahead (repeatable).
     #[arg(long = "param")]
     params: Vec<String>,
@@ -99,11 +112,25 @@ async fn serve(args: ServeArgs) -> Result<()> {
         }
     }
     let service = Arc::new(Service::new(entries, args.max_episodes, args.episode_ttl));
+    let api_key = match (&args.api_key_file, std::env::var("GRIDAGENT_API_KEY").ok().filter(|k| !k.is_empty())) {
+        (Some(f), _) => {
+            let key = std::fs::read_to_string(f).map_err(|e| anyhow::anyhow!("{}: cannot read the API key: {e}", f.display()))?.trim().to_string();
+            anyhow::ensure!(!key.is_empty(), "{}: the API key file is empty", f.display());
+            Some(key)
+        }
+        (None, k) => k,
+    };
+    for addr in [args.http, args.grpc] {
+        if api_key.is_none() && !addr.ip().is_loopback() {
+            tracing::warn!(%addr, "serving a non-loopback address without an API key: anyone who reaches it can drive the agent (--api-key-file)");
+        }
+    }
     let cfg = ServeConfig {
         http: args.http,
         grpc: args.grpc,
-        limits: HttpLimits { request_timeout: args.request_timeout, body_limit: args.body_limit, concurrency: args.concurrency },
-        grpc_max_message: args.body_limit,
+        limits: HttpLimits { request_timeout: args.request_timeout, body_limit: args.body_limit, concurrency: args.concurrency, body_timeout: args.body_timeout },
+        drain_timeout: args.drain_timeout,
+        api_key,
     };
     let running = server::start(service, cfg).await?;
     tracing::info!(http = %running.http_addr, grpc = %running.grpc_addr, "grid-agent serving");

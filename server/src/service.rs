@@ -37,6 +37,9 @@ pub enum ServiceError {
     /// 422: unknown model name.
     #[error("field `model`: unknown model `{0}` (loaded: {1})")]
     UnknownModel(String, String),
+    /// 408 / DEADLINE_EXCEEDED: the decision (waiting for a permit included) took too long.
+    #[error("no decision within {0:?} (the server is busy or the agent slow)")]
+    Timeout(Duration),
     /// 404
     #[error("unknown episode `{0}` (expired or deleted?)")]
     UnknownEpisode(String),
@@ -117,6 +120,8 @@ struct EpisodeSlot {
     model: Arc<ModelEntry>,
     agent: Mutex<Box<dyn Agent>>,
     last_used: Mutex<Instant>,
+    /// Held by an open gRPC stream: not reaped by the TTL (the stream's end deletes it).
+    pinned: std::sync::atomic::AtomicBool,
 }
 
 /// A decision as the front ends return it.
@@ -165,9 +170,16 @@ impl Service {
             return Err(ServiceError::TooManyEpisodes(self.max_episodes));
         }
         let id = uuid::Uuid::new_v4().to_string();
-        eps.insert(id.clone(), Arc::new(EpisodeSlot { model: m, agent: Mutex::new(agent), last_used: Mutex::new(Instant::now()) }));
+        eps.insert(id.clone(), Arc::new(EpisodeSlot { model: m, agent: Mutex::new(agent), last_used: Mutex::new(Instant::now()), pinned: false.into() }));
         self.metrics.active_episodes.set(eps.len() as i64);
         Ok(id)
+    }
+
+    /// Keep episode `id` out of the TTL's reach (an open stream holds it).
+    pub fn pin_episode(&self, id: &str) {
+        if let Some(s) = self.episodes.lock().unwrap_or_else(PoisonError::into_inner).get(id) {
+            s.pinned.store(true, std::sync::atomic::Ordering::Relaxed);
+        }
     }
 
     pub fn delete_episode(&self, id: &str) -> bool {
@@ -182,7 +194,7 @@ impl Service {
         let mut eps = self.episodes.lock().unwrap_or_else(PoisonError::into_inner);
         let before = eps.len();
         let ttl = self.episode_ttl;
-        eps.retain(|_, s| s.last_used.lock().unwrap_or_else(PoisonError::into_inner).elapsed() < ttl);
+        eps.retain(|_, s| s.pinned.load(std::sync::atomic::Ordering::Relaxed) || s.last_used.lock().unwrap_or_else(PoisonError::into_inner).elapsed() < ttl);
         self.metrics.active_episodes.set(eps.len() as i64);
         before - eps.len()
     }

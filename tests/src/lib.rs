@@ -1,6 +1,5 @@
 //! Helpers of the end-to-end tests (tests/tests/*.rs): a real grid-agent on loopback.
 
-use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Duration;
@@ -29,11 +28,16 @@ pub struct Options {
     pub body_limit: usize,
     /// The model folder of every entry (default: the test policy of each grid).
     pub model_dir: Option<PathBuf>,
+    pub api_key: Option<String>,
+    pub drain_timeout: Duration,
+    /// Decisions in flight at once, and the time a body may take to arrive.
+    pub concurrency: usize,
+    pub body_timeout: Duration,
 }
 
 impl Default for Options {
     fn default() -> Self {
-        Options { kind: AgentKind::Smaac, models: vec!["rte_case5_example"], max_episodes: 128, ttl: Duration::from_secs(600), body_limit: 4 << 20, model_dir: None }
+        Options { kind: AgentKind::Smaac, models: vec!["rte_case5_example"], max_episodes: 128, ttl: Duration::from_secs(600), body_limit: 4 << 20, model_dir: None, api_key: None, drain_timeout: Duration::from_secs(10), concurrency: 128, body_timeout: Duration::from_secs(5) }
     }
 }
 
@@ -51,8 +55,10 @@ pub async fn start(opts: Options) -> RunningServer {
         })
         .collect();
     let svc = Arc::new(Service::new(entries, opts.max_episodes, opts.ttl));
-    let any: SocketAddr = "127.0.0.1:0".parse().unwrap();
-    let cfg = ServeConfig { http: any, grpc: any, limits: HttpLimits { request_timeout: Duration::from_secs(30), body_limit: opts.body_limit, concurrency: 128 }, grpc_max_message: 4 << 20 };
+    let mut cfg = ServeConfig::loopback();
+    cfg.limits = HttpLimits { request_timeout: Duration::from_secs(30), body_limit: opts.body_limit, concurrency: opts.concurrency, body_timeout: opts.body_timeout };
+    cfg.api_key = opts.api_key.clone();
+    cfg.drain_timeout = opts.drain_timeout;
     server::start(svc, cfg).await.unwrap()
 }
 

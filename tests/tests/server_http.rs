@@ -240,7 +240,6 @@ fn hazard_state() -> (std::sync::Arc<grid::EnvSpec>, grid::Observation) {
 /// it exactly as the same agent in process does with the environment's forecast.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn forecast_is_validated_and_simulated_with() {
-    use agent::Agent;
     let srv = start(Options { kind: agent::AgentKind::Greedy, ..Options::default() }).await;
     let base = format!("http://{}", srv.http_addr);
     let c = reqwest::Client::new();

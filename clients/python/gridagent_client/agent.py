@@ -3,6 +3,7 @@ server and plays the action it answers (the server's dict goes through env.actio
 With forecast=True it also sends the horizon-1 forecast (obs.get_forecasted_inj()), which the
 server's search agents then simulate with, as Grid2Op's own obs.simulate does."""
 import json
+import os
 import urllib.error
 import urllib.request
 
@@ -21,18 +22,25 @@ class ServerError(RuntimeError):
 
 
 class GridAgentClient(BaseAgent):
-    def __init__(self, action_space, url="http://127.0.0.1:8080", model=None, timeout=30.0, forecast=False):
+    def __init__(self, action_space, url="http://127.0.0.1:8080", model=None, timeout=30.0, forecast=False, api_key=None):
         super().__init__(action_space)
         self.forecast = forecast
+        # the server's --api-key-file key, if it has one (default: $GRIDAGENT_API_KEY)
+        self.api_key = api_key if api_key is not None else os.environ.get("GRIDAGENT_API_KEY") or None
         self.url = url.rstrip("/")
         self.model = model
         self.timeout = timeout
         self.episode_id = None
         self.last_reason = None
 
+    def _headers(self, h):
+        if self.api_key:
+            h["Authorization"] = f"Bearer {self.api_key}"
+        return h
+
     def _post(self, path, payload):
         req = urllib.request.Request(self.url + path, data=json.dumps(payload).encode(), method="POST",
-                                     headers={"Content-Type": "application/json"})
+                                     headers=self._headers({"Content-Type": "application/json"}))
         try:
             with urllib.request.urlopen(req, timeout=self.timeout) as r:
                 return json.loads(r.read())
@@ -45,7 +53,7 @@ class GridAgentClient(BaseAgent):
 
     def _end_episode(self):
         if self.episode_id is not None:
-            req = urllib.request.Request(f"{self.url}/episodes/{self.episode_id}", method="DELETE")
+            req = urllib.request.Request(f"{self.url}/episodes/{self.episode_id}", method="DELETE", headers=self._headers({}))
             try:
                 urllib.request.urlopen(req, timeout=self.timeout).close()
             except urllib.error.URLError:

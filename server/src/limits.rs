@@ -1,0 +1,100 @@
+//! One set of limits for both transports: decisions in flight (a semaphore shared by HTTP and
+//! gRPC; the others wait), the time a decision may take (waiting included), the body size and
+//! the time to receive a body; and the optional API key.
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use tokio::sync::Semaphore;
+
+use crate::service::ServiceError;
+
+/// The limits of both front ends.
+#[derive(Debug, Clone, Copy)]
+pub struct HttpLimits {
+    /// A decision (waiting for a permit included) that takes longer fails: 408 / DEADLINE_EXCEEDED.
+    pub request_timeout: Duration,
+    /// Largest HTTP body and gRPC message.
+    pub body_limit: usize,
+    /// Decisions in flight at once, HTTP and gRPC together.
+    pub concurrency: usize,
+    /// An HTTP body must arrive within this, before it may wait for a decision permit.
+    pub body_timeout: Duration,
+}
+
+impl Default for HttpLimits {
+    fn default() -> Self {
+        HttpLimits { request_timeout: Duration::from_secs(10), body_limit: 4 << 20, concurrency: 64, body_timeout: Duration::from_secs(5) }
+    }
+}
+
+/// What the front ends share at run time.
+#[derive(Clone)]
+pub struct Gate {
+    pub limits: HttpLimits,
+    permits: Arc<Semaphore>,
+    /// `Authorization: Bearer <key>` (HTTP) / `authorization` metadata (gRPC) required when set.
+    pub api_key: Option<Arc<str>>,
+}
+
+impl Gate {
+    pub fn new(limits: HttpLimits, api_key: Option<String>) -> Gate {
+        Gate { limits, permits: Arc::new(Semaphore::new(limits.concurrency.max(1))), api_key: api_key.map(Into::into) }
+    }
+
+    /// Run a CPU-bound decision on the blocking pool once a permit is free, within the
+    /// request timeout. The permit goes with the work: a decision that outlives its
+    /// request still counts until it ends.
+    pub async fn decide<T: Send + 'static>(&self, work: impl FnOnce() -> Result<T, ServiceError> + Send + 'static) -> Result<T, ServiceError> {
+        let permits = self.permits.clone();
+        let run = async move {
+            let permit = permits.acquire_owned().await.map_err(|_| ServiceError::Agent("the server is shutting down".into()))?;
+            tokio::task::spawn_blocking(move || {
+                let _permit = permit;
+                work()
+            })
+            .await
+            .map_err(|e| {
+                tracing::error!("decision task failed: {e}");
+                ServiceError::Agent(crate::service::INTERNAL_FAILURE.into())
+            })?
+        };
+        tokio::time::timeout(self.limits.request_timeout, run).await.map_err(|_| ServiceError::Timeout(self.limits.request_timeout))?
+    }
+
+    /// Whether `header` (the value of `Authorization`) carries the key; true without a key.
+    pub fn authorized(&self, header: Option<&str>) -> bool {
+        let Some(key) = &self.api_key else { return true };
+        let Some(token) = header.and_then(|h| h.strip_prefix("Bearer ")) else { return false };
+        // constant time in the token's content
+        token.len() == key.len() && token.bytes().zip(key.bytes()).fold(0u8, |acc, (a, b)| acc | (a ^ b)) == 0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_key_is_checked_exactly() {
+        let open = Gate::new(HttpLimits::default(), None);
+        assert!(open.authorized(None));
+        let g = Gate::new(HttpLimits::default(), Some("s3cret".into()));
+        assert!(g.authorized(Some("Bearer s3cret")));
+        for h in [None, Some("s3cret"), Some("Bearer s3cre"), Some("Bearer s3cret "), Some("bearer s3cret"), Some("Bearer S3cret")] {
+            assert!(!g.authorized(h), "{h:?}");
+        }
+    }
+
+    #[tokio::test]
+    async fn decisions_wait_for_a_permit_and_time_out() {
+        let g = Gate::new(HttpLimits { concurrency: 1, request_timeout: Duration::from_millis(200), ..HttpLimits::default() }, None);
+        let slow = g.clone();
+        let first = tokio::spawn(async move { slow.decide(|| { std::thread::sleep(Duration::from_millis(600)); Ok(1) }).await });
+        tokio::time::sleep(Duration::from_millis(50)).await;
+        // the only permit is taken: this one waits, then times out
+        let second = g.decide(|| Ok(2)).await;
+        assert!(matches!(second, Err(ServiceError::Timeout(_))), "{:?}", second.err());
+        assert!(matches!(first.await.unwrap(), Err(ServiceError::Timeout(_))));
+    }
+}

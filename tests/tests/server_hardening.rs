@@ -1,0 +1,141 @@
+//! One client must not stall, lock out or keep alive the service for others: slow bodies,
+//! partial request heads and idle streams at shutdown, the API key, gRPC health, and a stream
+//! that outlives the episode TTL. A real server on loopback, raw sockets where a polite client
+//! would not do it.
+
+use std::time::{Duration, Instant};
+
+use gridagent_e2e::*;
+use proto::v1::agent_service_client::AgentServiceClient;
+use proto::v1::{episode_message, ActRequest, EpisodeMessage};
+use serde_json::{json, Value};
+use tokio::io::AsyncWriteExt;
+use tokio::net::TcpStream;
+use tokio::sync::mpsc;
+use tokio_stream::wrappers::ReceiverStream;
+use tokio_stream::StreamExt;
+
+fn obs_json() -> Value {
+    let spec = grid::EnvSpec::from_dir(data("rte_case5_example")).unwrap();
+    observations("rte_case5_example", 0, 0)[0].to_grid2op_json(&spec.network, spec.obs_schema)
+}
+
+/// Open `n` connections that send a request head announcing a body and then only part of it.
+async fn slow_bodies(addr: std::net::SocketAddr, n: usize) -> Vec<TcpStream> {
+    let mut out = Vec::new();
+    for _ in 0..n {
+        let mut s = TcpStream::connect(addr).await.unwrap();
+        s.write_all(b"POST /act HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nContent-Length: 100000\r\n\r\n{\"observation\": ").await.unwrap();
+        out.push(s);
+    }
+    out
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn slow_bodies_hold_no_decision_permit_and_time_out() {
+    let srv = start(Options { concurrency: 2, body_timeout: Duration::from_millis(800), ..Options::default() }).await;
+    let base = format!("http://{}", srv.http_addr);
+    let _held = slow_bodies(srv.http_addr, 70).await;
+    tokio::time::sleep(Duration::from_millis(100)).await;
+    let c = reqwest::Client::new();
+    let t = Instant::now();
+    assert_eq!(c.get(format!("{base}/healthz")).send().await.unwrap().status(), 200);
+    let health = t.elapsed();
+    // a decision goes through too: the slow bodies wait for their bytes, not for a permit
+    let t = Instant::now();
+    let r = c.post(format!("{base}/act")).json(&json!({ "observation": obs_json() })).send().await.unwrap();
+    assert_eq!(r.status(), 200);
+    let decision = t.elapsed();
+    eprintln!("with 70 slow bodies: /healthz in {health:?}, a decision in {decision:?}");
+    assert!(health < Duration::from_secs(2) && decision < Duration::from_secs(2), "{health:?} {decision:?}");
+    // and the slow ones are answered 408 once their deadline passes
+    let mut s = slow_bodies(srv.http_addr, 1).await.pop().unwrap();
+    let mut answer = vec![0u8; 256];
+    let n = tokio::time::timeout(Duration::from_secs(5), tokio::io::AsyncReadExt::read(&mut s, &mut answer)).await.expect("an answer").unwrap();
+    let text = String::from_utf8_lossy(&answer[..n]);
+    assert!(text.starts_with("HTTP/1.1 408"), "{text}");
+    srv.shutdown().await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn shutdown_is_bounded_by_the_drain_deadline() {
+    let srv = start(Options { drain_timeout: Duration::from_millis(700), ..Options::default() }).await;
+    // a partial request head, then silence
+    let mut partial = TcpStream::connect(srv.http_addr).await.unwrap();
+    partial.write_all(b"GET /healthz HTTP/1.1\r\nHost: x\r\n").await.unwrap();
+    // an idle gRPC stream
+    let mut client = AgentServiceClient::connect(format!("http://{}", srv.grpc_addr)).await.unwrap();
+    let (tx, rx) = mpsc::channel::<EpisodeMessage>(1);
+    let _stream = client.run_episode(ReceiverStream::new(rx)).await.unwrap();
+    tokio::time::sleep(Duration::from_millis(100)).await;
+    let t = Instant::now();
+    tokio::time::timeout(Duration::from_secs(10), srv.shutdown()).await.expect("shutdown within 10 s").unwrap();
+    eprintln!("shutdown with a partial request head and an idle stream open: {:?}", t.elapsed());
+    assert!(t.elapsed() < Duration::from_secs(3), "{:?}", t.elapsed());
+    drop(tx);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_api_key_guards_http_and_grpc_but_not_the_probes() {
+    let srv = start(Options { api_key: Some("k3y-for-tests".into()), ..Options::default() }).await;
+    let base = format!("http://{}", srv.http_addr);
+    let c = reqwest::Client::new();
+    let body = json!({ "observation": obs_json() });
+    assert_eq!(c.get(format!("{base}/healthz")).send().await.unwrap().status(), 200);
+    assert_eq!(c.get(format!("{base}/readyz")).send().await.unwrap().status(), 200);
+    for auth in [None, Some("Bearer wrong"), Some("k3y-for-tests")] {
+        let mut req = c.post(format!("{base}/act")).json(&body);
+        if let Some(a) = auth {
+            req = req.header("authorization", a);
+        }
+        let r = req.send().await.unwrap();
+        assert_eq!(r.status(), 401, "{auth:?}");
+        assert_eq!(r.headers()["www-authenticate"], "Bearer");
+        assert_eq!(r.json::<Value>().await.unwrap()["kind"], "unauthorized");
+    }
+    assert_eq!(c.get(format!("{base}/v1/models")).send().await.unwrap().status(), 401);
+    let r = c.post(format!("{base}/act")).bearer_auth("k3y-for-tests").json(&body).send().await.unwrap();
+    assert_eq!(r.status(), 200);
+
+    let mut client = AgentServiceClient::connect(format!("http://{}", srv.grpc_addr)).await.unwrap();
+    let obs = observations("rte_case5_example", 0, 0);
+    let req = || ActRequest { observation: Some(proto::observation_to_proto(&obs[0])), ..Default::default() };
+    assert_eq!(client.act(req()).await.unwrap_err().code(), tonic::Code::Unauthenticated);
+    let mut with_key = tonic::Request::new(req());
+    with_key.metadata_mut().insert("authorization", "Bearer k3y-for-tests".parse().unwrap());
+    assert!(client.act(with_key).await.is_ok());
+    srv.shutdown().await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn grpc_health_says_serving() {
+    use tonic_health::pb::health_check_response::ServingStatus;
+    use tonic_health::pb::{health_client::HealthClient, HealthCheckRequest};
+    let srv = start(Options::default()).await;
+    let channel = tonic::transport::Channel::from_shared(format!("http://{}", srv.grpc_addr)).unwrap().connect().await.unwrap();
+    let mut health = HealthClient::new(channel);
+    for service in ["", "gridagent.v1.AgentService"] {
+        let r = health.check(HealthCheckRequest { service: service.into() }).await.unwrap().into_inner();
+        assert_eq!(r.status(), ServingStatus::Serving, "`{service}`");
+    }
+    srv.shutdown().await.unwrap();
+}
+
+/// An open stream keeps its episode past the TTL (it used to be reaped: NOT_FOUND after a pause).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_open_stream_keeps_its_episode_past_the_ttl() {
+    let srv = start(Options { ttl: Duration::from_millis(300), ..Options::default() }).await;
+    let mut client = AgentServiceClient::connect(format!("http://{}", srv.grpc_addr)).await.unwrap();
+    let obs = observations("rte_case5_example", 0, 3);
+    let (tx, rx) = mpsc::channel::<EpisodeMessage>(4);
+    let mut answers = client.run_episode(ReceiverStream::new(rx)).await.unwrap().into_inner();
+    for o in &obs {
+        tx.send(EpisodeMessage { kind: Some(episode_message::Kind::Observation(proto::observation_to_proto(o))) }).await.unwrap();
+        let r = answers.next().await.expect("an answer");
+        assert!(r.is_ok(), "{:?}", r.err());
+        tokio::time::sleep(Duration::from_millis(1000)).await;
+    }
+    assert_eq!(srv.service.active_episodes(), 1);
+    drop(tx);
+    srv.shutdown().await.unwrap();
+}
