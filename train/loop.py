@@ -192,6 +192,10 @@ class Trainer:
         if self.cfg.get("demo_fixed"):
             # `demo_fixed`: the consistent demonstrator's goal (train/demo.py) at every decision
             return None if self.fixed_demo is None else np.asarray(self.fixed_demo, np.float32)
+        if self.cfg.get("demonstrator") == "search":
+            # DAgger-style: what `greedy` would play in the state the policy reached
+            found = sim.search_goal(keep=bool(self.cfg.get("demo_keep", True)))
+            return None if found is None else np.asarray(found, np.float32)
         horizon = max(1, sim.max_steps() - sim.steps_played())
         if not first and self.cfg.get("demo_horizon"):
             # later decisions (hazards) are not cached: a shorter lookahead keeps them cheap

@@ -165,6 +165,25 @@ class Training(unittest.TestCase):
         ahead = sim.expert_goal(horizon=20)
         self.assertTrue(ahead is None or len(ahead[0]) == meta["goal"]["dim"])
 
+    def test_search_demonstrator(self):
+        # case14's first state is not in hazard (max rho 0.80): no demonstration, or with keep
+        # the current topology
+        sim = gridagent_py.SmaacSim(str(CASE14), META14)
+        sim.reset("0000", seed=0)
+        self.assertIsNone(sim.search_goal(keep=False))
+        self.assertEqual(sim.search_goal(), sim.current_goal())
+        # case5's is (max rho 0.90): what greedy plays there, a change of topology
+        meta = json.loads((ROOT / "agent/tests/fixtures/test_policy_rte_case5_example/model.json").read_text())
+        sim = gridagent_py.SmaacSim(str(CASE5), json.dumps(meta))
+        sim.reset("00", seed=0)
+        goal = sim.search_goal(keep=False)
+        self.assertEqual(len(goal), meta["goal"]["dim"])
+        self.assertTrue(all(abs(abs(v) - 0.8) < 1e-6 for v in goal))
+        self.assertNotEqual(goal, sim.current_goal())
+        # the trainer uses it with {"demonstrator": "search"}
+        counters = self.run_trainer(1, demo_prob=1.0, config={"demonstrator": "search"})
+        self.assertGreater(counters["demonstrations"], 0)
+
     def test_consistent_demonstrator(self):
         from train.demo import consistent_goal, play_fixed_goal, training_windows
         meta = json.loads((ROOT / "models/l2rpn_wcci_2020/model.json").read_text())

@@ -9,7 +9,7 @@ use std::sync::Arc;
 
 use agent::features::{adjacency, topology_input, FeatureSpec, History, PolicyInput};
 use agent::smaac::{Observed, SmaacCore};
-use agent::{CheapestChange, GridContext, ModelMeta};
+use agent::{CheapestChange, GreedyTopology, GridContext, ModelMeta};
 use grid::chronics::MaintenanceSource;
 use grid::score::{EpisodeCosts, ScoreReference};
 use grid::{Action, EnvSpec, ResetOptions, Scenario};
@@ -148,6 +148,8 @@ struct SmaacSim {
     costs: EpisodeCosts,
     /// The demonstrator and its cap, built on first use.
     expert: Option<(usize, CheapestChange)>,
+    /// The search demonstrator (`greedy` over the goal space) and its cap, built on first use.
+    searcher: Option<(usize, GreedyTopology)>,
 }
 
 /// The demonstrator for `cap` splits per substation, built on first use (and again when the cap changes).
@@ -186,7 +188,7 @@ impl SmaacSim {
         let meta: ModelMeta = serde_json::from_str(meta_json).map_err(err)?;
         meta.grid.check(&spec.network).map_err(err)?;
         let core = SmaacCore::new(&GridContext::of(&spec), &meta);
-        Ok(SmaacSim { env: grid::Env::new(spec), core, costs: EpisodeCosts::default(), expert: None })
+        Ok(SmaacSim { env: grid::Env::new(spec), core, costs: EpisodeCosts::default(), expert: None, searcher: None })
     }
 
     /// (nodes, features per node, goal dimension)
@@ -278,6 +280,33 @@ impl SmaacSim {
                 return keep.then(|| (current_goal(env, core, value), 0.0));
             };
             Some((goal_after(env, core, &action, value), rel))
+        })
+    }
+
+    /// The search demonstrator (DAgger-style, on the states the policy itself reaches): what
+    /// `greedy` over the goal space would play now, simulated one step ahead on the
+    /// observation as a served agent sees it (no forecast), as a goal vector with entries
+    /// ±`value`. Outside hazard, or when nothing beats doing nothing: None, or with `keep` the
+    /// goal of the current topology (the demonstrator also shows when not to act).
+    #[pyo3(signature = (cap=24, value=0.8, keep=true))]
+    fn search_goal(&mut self, py: Python<'_>, cap: usize, value: f32, keep: bool) -> Option<Vec<f32>> {
+        let (env, core, slot) = (&self.env, &self.core, &mut self.searcher);
+        py.detach(|| {
+            if slot.as_ref().is_none_or(|(c, _)| *c != cap) {
+                *slot = Some((cap, GreedyTopology::new(GridContext::of(env.spec()), core.goal_space.mask, cap, core.features.clone())));
+            }
+            let greedy = &mut slot.as_mut().expect("set above").1;
+            let mut seen = env.observation().clone();
+            seen.forecast = None;
+            if !core.features.hazard(&seen) {
+                return keep.then(|| current_goal(env, core, value));
+            }
+            let baseline = greedy.evaluate(&seen, &Action::do_nothing());
+            let d = greedy.search(&seen, baseline);
+            if d.action.is_do_nothing() || d.action.set_bus.iter().all(|b| *b == 0) {
+                return keep.then(|| current_goal(env, core, value));
+            }
+            Some(goal_after(env, core, &d.action, value))
         })
     }
 
