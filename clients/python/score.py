@@ -3,11 +3,17 @@
 Runner plays the episodes, this client asks the server for every action).
 
     python clients/python/score.py --env data/l2rpn_wcci_2020 --episodes 1 --url http://127.0.0.1:8080
+    python clients/python/score.py --env data/l2rpn_wcci_2020_generated --split test --json scores.json
+
+With --split, the episodes are the split's of train/splits.json (its scenarios, whole, with its
+seeds), as `grid-eval --split` plays them; `grid-eval --maintenance-dir` (with the schedules of
+tools/reference/freeze_maintenance.py) then replays the maintenance Grid2Op draws here.
 
 The env folder is copied to a temporary directory first: ScoreL2RPN2020 writes its
 reference statistics next to the data.
 """
 import argparse
+import json
 import os
 import pathlib
 import shutil
@@ -33,20 +39,38 @@ def main():
     ap.add_argument("--url", default="http://127.0.0.1:8080")
     ap.add_argument("--model")
     ap.add_argument("--forecast", action="store_true", help="send the horizon-1 forecast with every observation")
+    ap.add_argument("--split", help="play this split of --splits-file instead of the first --episodes scenarios")
+    ap.add_argument("--splits-file", default=str(pathlib.Path(__file__).resolve().parents[2] / "train/splits.json"))
+    ap.add_argument("--json", help="write the per-episode scores here")
     args = ap.parse_args()
     tmp = tempfile.mkdtemp()
     try:
-        dst = os.path.join(tmp, pathlib.Path(args.env).name)
-        shutil.copytree(args.env, dst)
+        name = pathlib.Path(args.env).name
+        dst = os.path.join(tmp, name)
+        if args.split:
+            # only the split's scenarios, in name order (Grid2Op's), each with its seed
+            entries = sorted(json.loads(pathlib.Path(args.splits_file).read_text())[name][args.split], key=lambda e: e["scenario"])
+            keep = {e["scenario"] for e in entries}
+            shutil.copytree(args.env, dst, ignore=lambda d, files: [f for f in files if d.endswith("chronics") and f not in keep])
+            seeds = [int(e["seed"]) for e in entries]
+            names = [e["scenario"] for e in entries]
+        else:
+            shutil.copytree(args.env, dst)
+            seeds = list(range(args.episodes))
+            names = None
         env = grid2op.make(dst, backend=LightSimBackend())
-        seeds = list(range(args.episodes))
-        scorer = ScoreL2RPN2020(env, nb_scenario=args.episodes, env_seeds=seeds, agent_seeds=seeds, max_step=args.max_steps)
+        scorer = ScoreL2RPN2020(env, nb_scenario=len(seeds), env_seeds=seeds, agent_seeds=seeds, max_step=args.max_steps)
         agent = GridAgentClient(env.action_space, args.url, args.model, forecast=args.forecast)
         scores, steps, total = scorer.get(agent)
         agent.close()
+        rows = []
         for i, (s, n, t) in enumerate(zip(scores, steps, total)):
-            print(f"episode {i}: score {s:.4f}, {n}/{t} steps")
+            label = names[i] if names else str(i)
+            print(f"episode {label} (seed {seeds[i]}): score {s:.4f}, {n}/{t} steps")
+            rows.append({"scenario": label, "seed": seeds[i], "score": float(s), "steps_played": int(n), "max_steps": int(t)})
         print(f"ScoreL2RPN2020 (Grid2Op {grid2op.__version__}): mean {sum(scores) / len(scores):.4f}")
+        if args.json:
+            pathlib.Path(args.json).write_text(json.dumps({"grid2op": grid2op.__version__, "mean_score": sum(scores) / len(scores), "episodes": rows}, indent=1))
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 

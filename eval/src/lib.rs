@@ -32,18 +32,31 @@ pub struct EpisodeSpec {
     pub start: usize,
     pub max_steps: Option<usize>,
     pub stress: f64,
+    /// A maintenance schedule to replay instead of the scenario's (e.g. the one Grid2Op drew
+    /// for this seed, `--maintenance-dir`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub maintenance_file: Option<PathBuf>,
 }
 
 impl EpisodeSpec {
+    pub fn new(scenario: String, seed: u64, start: usize, max_steps: Option<usize>, stress: f64) -> EpisodeSpec {
+        EpisodeSpec { scenario, seed, start, max_steps, stress, maintenance_file: None }
+    }
+
     pub fn reset_options(&self) -> ResetOptions {
         ResetOptions {
             scenario: Scenario::Name(self.scenario.clone()),
             seed: self.seed,
             start: self.start,
             max_steps: self.max_steps,
-            maintenance: MaintenanceSource::FromScenario,
+            maintenance: self.maintenance_file.clone().map_or(MaintenanceSource::FromScenario, MaintenanceSource::File),
             stress: self.stress,
         }
+    }
+
+    /// The file `tools/reference/freeze_maintenance.py` writes for this episode in `dir`.
+    pub fn frozen_maintenance(&self, dir: &Path, env_name: &str) -> PathBuf {
+        dir.join(format!("maintenance_{env_name}_{}_seed{}.csv.bz2", self.scenario, self.seed))
     }
 }
 
@@ -53,7 +66,7 @@ pub fn episode_list(spec: &EnvSpec, scenarios: &[String], n_episodes: Option<usi
     let n = n_episodes.unwrap_or(scenarios.len());
     let _ = spec;
     (0..n)
-        .map(|i| EpisodeSpec { scenario: scenarios[i % scenarios.len()].clone(), seed: seed + (i / scenarios.len()) as u64, start, max_steps, stress })
+        .map(|i| EpisodeSpec::new(scenarios[i % scenarios.len()].clone(), seed + (i / scenarios.len()) as u64, start, max_steps, stress))
         .collect()
 }
 
@@ -65,13 +78,13 @@ pub fn split_episodes(splits_file: &Path, env_name: &str, split: &str) -> Result
     entries
         .iter()
         .map(|e| {
-            Ok(EpisodeSpec {
-                scenario: e["scenario"].as_str().context("split entry without scenario")?.to_string(),
-                seed: e["seed"].as_u64().unwrap_or(0),
-                start: e["start"].as_u64().unwrap_or(0) as usize,
-                max_steps: e["max_steps"].as_u64().map(|m| m as usize),
-                stress: e["stress"].as_f64().unwrap_or(1.0),
-            })
+            Ok(EpisodeSpec::new(
+                e["scenario"].as_str().context("split entry without scenario")?.to_string(),
+                e["seed"].as_u64().unwrap_or(0),
+                e["start"].as_u64().unwrap_or(0) as usize,
+                e["max_steps"].as_u64().map(|m| m as usize),
+                e["stress"].as_f64().unwrap_or(1.0),
+            ))
         })
         .collect()
 }
@@ -89,7 +102,7 @@ pub fn split_scenarios(splits_file: &Path, env_name: &str, split: &str, seed: u6
     if names.is_empty() {
         bail!("{}: the `{split}` split for {env_name} names no scenario", splits_file.display());
     }
-    Ok(names.into_iter().enumerate().map(|(i, scenario)| EpisodeSpec { scenario, seed: seed + i as u64, start: 0, max_steps: None, stress: 1.0 }).collect())
+    Ok(names.into_iter().enumerate().map(|(i, scenario)| EpisodeSpec::new(scenario, seed + i as u64, 0, None, 1.0)).collect())
 }
 
 /// Who decides: an in-process agent, or a running server.

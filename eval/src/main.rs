@@ -121,6 +121,11 @@ struct RunArgs {
     /// so that in-process and served runs see what a plain Grid2Op `obs.to_json()` carries.
     #[arg(long, global = true)]
     forecast: bool,
+    /// Replay the maintenance Grid2Op drew for each episode's scenario and seed, from the files
+    /// `tools/reference/freeze_maintenance.py` writes here
+    /// (`maintenance_<env>_<scenario>_seed<seed>.csv.bz2`), instead of our own draw.
+    #[arg(long, global = true)]
+    maintenance_dir: Option<PathBuf>,
     /// Cache of the score's reference runs.
     #[arg(long, global = true, env = "GRIDAGENT_CACHE")]
     cache_dir: Option<PathBuf>,
@@ -208,6 +213,16 @@ fn run(cli: Cli) -> Result<()> {
             episode_list(&spec, &scenarios, run.episodes, run.seed, run.start, run.max_steps, run.stress)
         }
     };
+    let mut episodes = episodes;
+    if let Some(dir) = &run.maintenance_dir {
+        for ep in &mut episodes {
+            let f = ep.frozen_maintenance(dir, &name);
+            if !f.is_file() {
+                bail!("--maintenance-dir: no {} (tools/reference/freeze_maintenance.py writes it)", f.display());
+            }
+            ep.maintenance_file = Some(f);
+        }
+    }
     let ctx = GridContext::of(&spec);
     let remote = run.server.is_some() || run.grpc.is_some();
     let model = if kinds.iter().any(|k| k.needs_model()) && !remote {

@@ -45,7 +45,7 @@ async fn grid2op_plays_legally_and_as_long_as_our_simulator() {
     let spec = Arc::new(grid::EnvSpec::from_dir(data("rte_case5_example")).unwrap());
     let ctx = GridContext::of(&spec);
     let mut driver = InProcess { agent: make_agent(AgentKind::Greedy, &ctx, None).unwrap(), net: spec.network.clone(), forecast: false };
-    let ep = EpisodeSpec { scenario: "00".into(), seed: 0, start: 0, max_steps: Some(steps), stress: 1.0 };
+    let ep = EpisodeSpec::new("00".into(), 0, 0, Some(steps), 1.0);
     let reference = grid::score::ScoreReference::compute(&spec, &ep.reset_options()).unwrap();
     let ours = run_episode(&spec, &ep, &mut driver, &reference, None, &|_, _| {}).unwrap();
     assert_eq!(ours.steps_played, played, "Grid2Op played {played} steps, our simulator {}", ours.steps_played);
