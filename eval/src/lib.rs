@@ -169,6 +169,9 @@ pub struct EpisodeResult {
     pub seed: u64,
     pub start: usize,
     pub stress: f64,
+    /// The maintenance schedule replayed (`--maintenance-dir`), when not our own draw.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub maintenance_file: Option<PathBuf>,
     pub steps_played: usize,
     pub max_steps: usize,
     /// `null` when the episode reached its end.
@@ -254,6 +257,7 @@ pub fn run_episode(spec: &Arc<EnvSpec>, ep: &EpisodeSpec, driver: &mut dyn Drive
         seed: ep.seed,
         start: ep.start,
         stress: ep.stress,
+        maintenance_file: ep.maintenance_file.clone(),
         steps_played: played,
         max_steps,
         game_over,

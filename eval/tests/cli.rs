@@ -208,3 +208,24 @@ fn mined_action_table_is_deterministic_and_served_by_the_competition_agent() {
     assert_eq!(v["agent"], "competition");
     assert_eq!(v["episodes"].as_array().unwrap().iter().map(|e| e["n_illegal"].as_u64().unwrap()).sum::<u64>(), 0);
 }
+
+/// `--maintenance-dir` replays a frozen schedule for each episode (named by scenario and seed),
+/// and says which file is missing.
+#[test]
+fn frozen_maintenance_is_replayed() {
+    let d = tmp("maintenance");
+    let cache = d.join("cache");
+    let name = "maintenance_l2rpn_wcci_2020_generated_Scenario_2012-09-03_s1062_seed0.csv.bz2";
+    let common = ["--env", "data/l2rpn_wcci_2020_generated", "--agent", "do-nothing", "--scenarios", "Scenario_2012-09-03_s1062", "--max-steps", "200", "--maintenance-dir", d.to_str().unwrap()];
+    let out = grid_eval(&common, &cache);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains(name), "{}", String::from_utf8_lossy(&out.stderr));
+    std::fs::copy(root().join("grid/tests/fixtures").join(name), d.join(name)).unwrap();
+    let r = d.join("r.json");
+    let mut args = common.to_vec();
+    args.extend(["--report", r.to_str().unwrap()]);
+    let out = grid_eval(&args, &cache);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v = report(&r);
+    assert!(v["episodes"][0]["maintenance_file"].as_str().unwrap().ends_with(name), "{v}");
+}
