@@ -22,7 +22,7 @@ fn status(e: ServiceError) -> Status {
     match &e {
         ServiceError::BadRequest(_) | ServiceError::InvalidObservation { .. } | ServiceError::UnknownModel(..) => Status::invalid_argument(e.to_string()),
         ServiceError::UnknownEpisode(_) => Status::not_found(e.to_string()),
-        ServiceError::TooManyEpisodes(_) => Status::resource_exhausted(e.to_string()),
+        ServiceError::TooManyEpisodes(_) | ServiceError::ClientQuota(..) => Status::resource_exhausted(e.to_string()),
         ServiceError::Timeout(_) => Status::deadline_exceeded(e.to_string()),
         ServiceError::Agent(_) => Status::internal(e.to_string()),
     }
@@ -96,6 +96,7 @@ impl AgentService for Grpc {
     type RunEpisodeStream = Pin<Box<dyn Stream<Item = Result<ActResponse, Status>> + Send + 'static>>;
 
     async fn run_episode(&self, request: Request<Streaming<EpisodeMessage>>) -> Result<Response<Self::RunEpisodeStream>, Status> {
+        let client = request.remote_addr().map(|a| a.ip());
         let mut inbound = request.into_inner();
         let (tx, rx) = mpsc::channel::<Result<ActResponse, Status>>(4);
         let svc = self.svc.clone();
@@ -112,7 +113,7 @@ impl AgentService for Grpc {
                     }
                 };
                 let reply = match msg.kind {
-                    Some(episode_message::Kind::Start(start)) if guard.id.is_none() => match svc.create_episode(Some(start.model.as_str()).filter(|m| !m.is_empty())) {
+                    Some(episode_message::Kind::Start(start)) if guard.id.is_none() => match svc.create_episode(Some(start.model.as_str()).filter(|m| !m.is_empty()), client) {
                         Ok(id) => {
                             svc.pin_episode(&id);
                             guard.id = Some(id);
@@ -123,7 +124,7 @@ impl AgentService for Grpc {
                     Some(episode_message::Kind::Start(_)) => Err(Status::invalid_argument("the episode already started")),
                     Some(episode_message::Kind::Observation(obs)) => {
                         if guard.id.is_none() {
-                            match svc.create_episode(None) {
+                            match svc.create_episode(None, client) {
                                 Ok(id) => {
                                     svc.pin_episode(&id);
                                     guard.id = Some(id)

@@ -4,7 +4,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use axum::body::{Body, Bytes};
-use axum::extract::{DefaultBodyLimit, FromRef, MatchedPath, Path, Request, State};
+use axum::extract::{ConnectInfo, DefaultBodyLimit, FromRef, MatchedPath, Path, Request, State};
 use axum::http::{header, HeaderValue, StatusCode};
 use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Response};
@@ -47,7 +47,7 @@ impl From<ServiceError> for ApiError {
             ServiceError::InvalidObservation { .. } => (StatusCode::UNPROCESSABLE_ENTITY, "invalid_observation"),
             ServiceError::UnknownModel(..) => (StatusCode::UNPROCESSABLE_ENTITY, "unknown_model"),
             ServiceError::UnknownEpisode(_) => (StatusCode::NOT_FOUND, "unknown_episode"),
-            ServiceError::TooManyEpisodes(_) => (StatusCode::TOO_MANY_REQUESTS, "too_many_episodes"),
+            ServiceError::TooManyEpisodes(_) | ServiceError::ClientQuota(..) => (StatusCode::TOO_MANY_REQUESTS, "too_many_episodes"),
             ServiceError::Timeout(_) => (StatusCode::REQUEST_TIMEOUT, "timeout"),
             ServiceError::Agent(_) => (StatusCode::INTERNAL_SERVER_ERROR, "agent_failure"),
         };
@@ -97,14 +97,14 @@ async fn act(State(svc): State<Arc<Service>>, State(gate): State<Gate>, body: By
     })))
 }
 
-async fn create_episode(State(svc): State<Arc<Service>>, State(gate): State<Gate>, body: Bytes) -> Result<(StatusCode, Json<Value>), ApiError> {
+async fn create_episode(State(svc): State<Arc<Service>>, State(gate): State<Gate>, ConnectInfo(peer): ConnectInfo<std::net::SocketAddr>, body: Bytes) -> Result<(StatusCode, Json<Value>), ApiError> {
     let req = parse_body(&body)?;
     if !req.is_object() {
         return Err(ApiError(StatusCode::BAD_REQUEST, "expected a JSON object {\"model\"?} (or no body)".into(), "bad_request"));
     }
     let model = opt_str(&req, "model")?.map(str::to_string);
     let s = svc.clone();
-    let id = gate.decide(move || s.create_episode(model.as_deref())).await?;
+    let id = gate.decide(move || s.create_episode(model.as_deref(), Some(peer.ip()))).await?;
     Ok((StatusCode::CREATED, Json(json!({ "episode_id": id, "ttl_s": svc.episode_ttl.as_secs() }))))
 }
 

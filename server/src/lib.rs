@@ -103,7 +103,7 @@ pub async fn start(service: Arc<Service>, cfg: ServeConfig) -> anyhow::Result<Ru
     let (rx, rx2) = (stop.subscribe(), stop.subscribe());
     let http_task = tokio::spawn(async move {
         tokio::select! {
-            r = axum::serve(http_listener, app).with_graceful_shutdown(wait_stop(rx)).into_future() => r?,
+            r = axum::serve(http_listener, app.into_make_service_with_connect_info::<SocketAddr>()).with_graceful_shutdown(wait_stop(rx)).into_future() => r?,
             _ = drained(rx2, "HTTP") => {}
         }
         Ok(())

@@ -51,6 +51,9 @@ struct ServeArgs {
     /// Episodes held at most (POST /episodes answers 429 beyond).
     #[arg(long, env = "GRIDAGENT_MAX_EPISODES", default_value_t = 256)]
     max_episodes: usize,
+    /// Episodes one client address may hold at once (429 / RESOURCE_EXHAUSTED beyond).
+    #[arg(long, env = "GRIDAGENT_MAX_EPISODES_PER_CLIENT", default_value_t = 64)]
+    max_episodes_per_client: usize,
     /// A decision (waiting for a permit included) that takes longer fails (HTTP 408, gRPC
     /// DEADLINE_EXCEEDED).
     #[arg(long, env = "GRIDAGENT_REQUEST_TIMEOUT", default_value = "10s", value_parser = humantime::parse_duration)]
@@ -111,7 +114,9 @@ async fn serve(args: ServeArgs) -> Result<()> {
             entries.push(entry);
         }
     }
-    let service = Arc::new(Service::new(entries, args.max_episodes, args.episode_ttl));
+    let mut service = Service::new(entries, args.max_episodes, args.episode_ttl);
+    service.max_episodes_per_client = args.max_episodes_per_client;
+    let service = Arc::new(service);
     let api_key = match (&args.api_key_file, std::env::var("GRIDAGENT_API_KEY").ok().filter(|k| !k.is_empty())) {
         (Some(f), _) => {
             let key = std::fs::read_to_string(f).map_err(|e| anyhow::anyhow!("{}: cannot read the API key: {e}", f.display()))?.trim().to_string();

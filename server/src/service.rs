@@ -46,6 +46,9 @@ pub enum ServiceError {
     /// 429
     #[error("too many episodes held ({0}): delete finished episodes or wait for idle ones to expire")]
     TooManyEpisodes(usize),
+    /// 429: this client already holds its share.
+    #[error("client {0} holds {1} episodes, its quota (--max-episodes-per-client): delete finished ones or wait for idle ones to expire")]
+    ClientQuota(String, usize),
     /// 500
     #[error("agent failure: {0}")]
     Agent(String),
@@ -122,6 +125,8 @@ struct EpisodeSlot {
     last_used: Mutex<Instant>,
     /// Held by an open gRPC stream: not reaped by the TTL (the stream's end deletes it).
     pinned: std::sync::atomic::AtomicBool,
+    /// The address that created it (the per-client quota counts by it).
+    client: Option<std::net::IpAddr>,
 }
 
 /// A decision as the front ends return it.
@@ -137,13 +142,15 @@ pub struct Service {
     models: Vec<Arc<ModelEntry>>,
     episodes: Mutex<HashMap<String, Arc<EpisodeSlot>>>,
     pub max_episodes: usize,
+    /// Episodes one client address may hold (default: `max_episodes`, no extra limit).
+    pub max_episodes_per_client: usize,
     pub episode_ttl: Duration,
     pub metrics: Metrics,
 }
 
 impl Service {
     pub fn new(models: Vec<ModelEntry>, max_episodes: usize, episode_ttl: Duration) -> Service {
-        Service { models: models.into_iter().map(Arc::new).collect(), episodes: Mutex::new(HashMap::new()), max_episodes, episode_ttl, metrics: Metrics::new() }
+        Service { models: models.into_iter().map(Arc::new).collect(), episodes: Mutex::new(HashMap::new()), max_episodes, max_episodes_per_client: max_episodes, episode_ttl, metrics: Metrics::new() }
     }
 
     pub fn models(&self) -> &[Arc<ModelEntry>] {
@@ -162,15 +169,22 @@ impl Service {
         self.episodes.lock().unwrap_or_else(PoisonError::into_inner).len()
     }
 
-    pub fn create_episode(&self, model: Option<&str>) -> Result<String, ServiceError> {
+    /// A new episode for `client` (its address, when the transport knows it).
+    pub fn create_episode(&self, model: Option<&str>, client: Option<std::net::IpAddr>) -> Result<String, ServiceError> {
         let m = self.model(model)?;
         let agent = m.new_agent()?;
         let mut eps = self.episodes.lock().unwrap_or_else(PoisonError::into_inner);
         if eps.len() >= self.max_episodes {
             return Err(ServiceError::TooManyEpisodes(self.max_episodes));
         }
+        if let Some(ip) = client {
+            let held = eps.values().filter(|s| s.client == Some(ip)).count();
+            if held >= self.max_episodes_per_client {
+                return Err(ServiceError::ClientQuota(ip.to_string(), held));
+            }
+        }
         let id = uuid::Uuid::new_v4().to_string();
-        eps.insert(id.clone(), Arc::new(EpisodeSlot { model: m, agent: Mutex::new(agent), last_used: Mutex::new(Instant::now()), pinned: false.into() }));
+        eps.insert(id.clone(), Arc::new(EpisodeSlot { model: m, agent: Mutex::new(agent), last_used: Mutex::new(Instant::now()), pinned: false.into(), client }));
         self.metrics.active_episodes.set(eps.len() as i64);
         Ok(id)
     }

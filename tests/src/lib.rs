@@ -32,12 +32,14 @@ pub struct Options {
     pub drain_timeout: Duration,
     /// Decisions in flight at once, and the time a body may take to arrive.
     pub concurrency: usize,
+    /// Episodes one client address may hold (default: no extra limit).
+    pub client_quota: Option<usize>,
     pub body_timeout: Duration,
 }
 
 impl Default for Options {
     fn default() -> Self {
-        Options { kind: AgentKind::Smaac, models: vec!["rte_case5_example"], max_episodes: 128, ttl: Duration::from_secs(600), body_limit: 4 << 20, model_dir: None, api_key: None, drain_timeout: Duration::from_secs(10), concurrency: 128, body_timeout: Duration::from_secs(5) }
+        Options { kind: AgentKind::Smaac, models: vec!["rte_case5_example"], max_episodes: 128, ttl: Duration::from_secs(600), body_limit: 4 << 20, model_dir: None, api_key: None, drain_timeout: Duration::from_secs(10), concurrency: 128, body_timeout: Duration::from_secs(5), client_quota: None }
     }
 }
 
@@ -54,7 +56,11 @@ pub async fn start(opts: Options) -> RunningServer {
             }
         })
         .collect();
-    let svc = Arc::new(Service::new(entries, opts.max_episodes, opts.ttl));
+    let mut svc = Service::new(entries, opts.max_episodes, opts.ttl);
+    if let Some(q) = opts.client_quota {
+        svc.max_episodes_per_client = q;
+    }
+    let svc = Arc::new(svc);
     let mut cfg = ServeConfig::loopback();
     cfg.limits = HttpLimits { request_timeout: Duration::from_secs(30), body_limit: opts.body_limit, concurrency: opts.concurrency, body_timeout: opts.body_timeout };
     cfg.api_key = opts.api_key.clone();

@@ -139,3 +139,32 @@ async fn an_open_stream_keeps_its_episode_past_the_ttl() {
     drop(tx);
     srv.shutdown().await.unwrap();
 }
+
+/// One client cannot hold every episode: beyond its quota it gets 429 (the others still get theirs).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_client_gets_its_quota_of_episodes() {
+    let srv = start(Options { client_quota: Some(2), max_episodes: 8, ..Options::default() }).await;
+    let base = format!("http://{}", srv.http_addr);
+    let c = reqwest::Client::new();
+    let mut ids = Vec::new();
+    for _ in 0..2 {
+        let r = c.post(format!("{base}/episodes")).send().await.unwrap();
+        assert_eq!(r.status(), 201);
+        ids.push(r.json::<Value>().await.unwrap()["episode_id"].as_str().unwrap().to_string());
+    }
+    let r = c.post(format!("{base}/episodes")).send().await.unwrap();
+    assert_eq!(r.status(), 429);
+    let e: Value = r.json().await.unwrap();
+    assert!(e["error"].as_str().unwrap().contains("127.0.0.1 holds 2 episodes"), "{e}");
+    // over gRPC too: a stream is an episode of the same client
+    let mut client = AgentServiceClient::connect(format!("http://{}", srv.grpc_addr)).await.unwrap();
+    let (tx, rx) = mpsc::channel::<EpisodeMessage>(1);
+    let mut answers = client.run_episode(ReceiverStream::new(rx)).await.unwrap().into_inner();
+    let obs = observations("rte_case5_example", 0, 0);
+    tx.send(EpisodeMessage { kind: Some(episode_message::Kind::Observation(proto::observation_to_proto(&obs[0]))) }).await.unwrap();
+    assert_eq!(answers.next().await.unwrap().unwrap_err().code(), tonic::Code::ResourceExhausted);
+    // a finished episode frees its place
+    assert_eq!(c.delete(format!("{base}/episodes/{}", ids[0])).send().await.unwrap().status(), 204);
+    assert_eq!(c.post(format!("{base}/episodes")).send().await.unwrap().status(), 201);
+    srv.shutdown().await.unwrap();
+}
