@@ -207,15 +207,27 @@ async fn authenticate(State(gate): State<Gate>, req: Request, next: Next) -> Res
 }
 
 /// Count requests and their latency by route and status.
+/// Every request, whoever answers it (the router, the fallback, the limit and key layers):
+/// the route label is the matched route (a bounded set), `unrouted` for everything else.
 async fn observe(State(svc): State<Arc<Service>>, req: Request, next: Next) -> Response {
-    let route = req.extensions().get::<MatchedPath>().map(|p| p.as_str().to_string()).unwrap_or_else(|| "unmatched".into());
     let t0 = Instant::now();
     let resp = next.run(req).await;
+    let route = resp.extensions().get::<MatchedPath>().map(|p| p.as_str().to_string()).unwrap_or_else(|| "unrouted".into());
     let status = resp.status();
     svc.metrics.requests.with_label_values(&[route.as_str(), status.as_str()]).inc();
     svc.metrics.request_seconds.with_label_values(&[route.as_str()]).observe(t0.elapsed().as_secs_f64());
     if status.is_client_error() || status.is_server_error() {
         svc.metrics.errors.with_label_values(&[status.as_str()]).inc();
+    }
+    resp
+}
+
+/// Hands the matched route to [`observe`], which runs before routing.
+async fn tag_route(req: Request, next: Next) -> Response {
+    let route = req.extensions().get::<MatchedPath>().cloned();
+    let mut resp = next.run(req).await;
+    if let Some(r) = route {
+        resp.extensions_mut().insert(r);
     }
     resp
 }
@@ -238,9 +250,10 @@ pub fn router(svc: Arc<Service>, gate: Gate) -> Router {
         .route("/v1/models", get(models))
         .route("/openapi.json", get(openapi))
         .fallback(not_found)
-        .route_layer(middleware::from_fn_with_state(svc.clone(), observe))
+        .route_layer(middleware::from_fn(tag_route))
         .layer(
             ServiceBuilder::new()
+                .layer(middleware::from_fn_with_state(svc.clone(), observe))
                 .layer(SetRequestIdLayer::x_request_id(MakeRequestUuid))
                 .layer(TraceLayer::new_for_http().make_span_with(|req: &Request| {
                     let id = req.headers().get("x-request-id").and_then(|v| v.to_str().ok()).unwrap_or("-").to_string();

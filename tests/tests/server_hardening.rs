@@ -96,6 +96,9 @@ async fn the_api_key_guards_http_and_grpc_but_not_the_probes() {
     assert_eq!(c.get(format!("{base}/v1/models")).send().await.unwrap().status(), 401);
     let r = c.post(format!("{base}/act")).bearer_auth("k3y-for-tests").json(&body).send().await.unwrap();
     assert_eq!(r.status(), 200);
+    // refused calls are counted too
+    let m = c.get(format!("{base}/metrics")).bearer_auth("k3y-for-tests").send().await.unwrap().text().await.unwrap();
+    assert!(m.contains("status=\"401\""), "{m}");
 
     let mut client = AgentServiceClient::connect(format!("http://{}", srv.grpc_addr)).await.unwrap();
     let obs = observations("rte_case5_example", 0, 0);

@@ -93,9 +93,10 @@ async fn routes_and_errors() {
     // an episode for an unknown model: 422
     assert_eq!(c.post(format!("{base}/episodes")).json(&json!({ "model": "nope" })).send().await.unwrap().status(), 422);
 
-    // metrics count all of this
+    // metrics count all of this, unrouted requests too
+    let _ = c.get(format!("{base}/no/such/route")).send().await.unwrap();
     let m = c.get(format!("{base}/metrics")).send().await.unwrap().text().await.unwrap();
-    for needle in ["gridagent_requests_total", "gridagent_request_duration_seconds_bucket", "gridagent_active_episodes 0", "gridagent_actions_total", "gridagent_errors_total", "status=\"422\"", "status=\"429\""] {
+    for needle in ["gridagent_requests_total", "gridagent_request_duration_seconds_bucket", "gridagent_active_episodes 0", "gridagent_actions_total", "gridagent_errors_total", "status=\"422\"", "status=\"429\"", "route=\"/act\",status=\"200\"", "route=\"unrouted\",status=\"404\""] {
         assert!(m.contains(needle), "metrics lack {needle}:\n{m}");
     }
     // the server still serves after all these errors
