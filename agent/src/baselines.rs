@@ -9,7 +9,7 @@ use crate::goal::GoalSpace;
 use crate::ranking::{best_over, Outcome};
 use crate::{Agent, AgentError, Decision, DecisionKind, GridContext, Reason};
 
-fn plain_reason(kind: DecisionKind, obs: &Observation, hazard: bool) -> Reason {
+pub(crate) fn plain_reason(kind: DecisionKind, obs: &Observation, hazard: bool) -> Reason {
     Reason { kind, hazard, max_rho: obs.max_rho(), goal_active: false, new_goal: false, queue_len: 0, simulated_max_rho: None, note: None, forecast: false }
 }
 
@@ -49,19 +49,10 @@ impl Reconnect {
         Reconnect { features: FeatureSpec::unnormalised(&net), last_topo: vec![1; net.dim_topo()], net }
     }
 
-    /// The reconnection to make now, if any.
+    /// The reconnection to make now, if any: the first line that can come back.
     pub fn reconnection(&mut self, obs: &Observation) -> Option<Action> {
-        for (p, b) in obs.topo_vect.iter().enumerate() {
-            if *b > 0 {
-                self.last_topo[p] = *b;
-            }
-        }
-        let lay = &self.net.layout;
-        let l = (0..self.net.n_line()).find(|&l| !obs.line_status[l] && obs.time_next_maintenance[l] != 0 && obs.time_before_cooldown_line[l] == 0)?;
-        let last = obs.last_topo.as_deref().unwrap_or(&self.last_topo);
-        let (o, e) = (lay.line_or_pos_topo_vect[l], lay.line_ex_pos_topo_vect[l]);
-        let bus = |p: usize| if last[p] > 0 { last[p] } else { 1 };
-        Some(Action::do_nothing().set_pos(&self.net, o, bus(o)).set_pos(&self.net, e, bus(e)))
+        remember_buses(&mut self.last_topo, obs);
+        reconnections(&self.net, obs, obs.last_topo.as_deref().unwrap_or(&self.last_topo)).into_iter().next()
     }
 }
 
@@ -125,11 +116,7 @@ impl GreedyTopology {
     /// ranked by [`crate::ranking`].
     pub fn search(&mut self, obs: &Observation, baseline: Outcome) -> Decision {
         let net = self.ctx.network.clone();
-        for (p, b) in obs.topo_vect.iter().enumerate() {
-            if *b > 0 {
-                self.last_topo[p] = *b;
-            }
-        }
+        remember_buses(&mut self.last_topo, obs);
         let mut candidates = split_changes(&net, obs, &self.splits);
         candidates.extend(reconnections(&net, obs, obs.last_topo.as_deref().unwrap_or(&self.last_topo)));
         let outcomes: Vec<Outcome> = candidates.iter().map(|a| self.evaluate(obs, a)).collect();
@@ -186,18 +173,31 @@ fn split_changes(net: &Network, obs: &Observation, splits: &[(usize, Vec<Vec<i32
     out
 }
 
-/// The reconnection of every line that is out, out of cooldown and not in maintenance, to its
-/// last buses (`last`, bus 1 where it has none).
-pub(crate) fn reconnections(net: &Network, obs: &Observation, last: &[i32]) -> Vec<Action> {
+/// Whether line `l` can be reconnected now: out, out of cooldown, not in maintenance.
+pub(crate) fn can_reconnect(obs: &Observation, l: usize) -> bool {
+    !obs.line_status[l] && obs.time_before_cooldown_line[l] == 0 && obs.time_next_maintenance[l] != 0
+}
+
+/// The action that puts line `l` back on its last buses (`last`, bus 1 where it has none).
+pub(crate) fn reconnect_line(net: &Network, l: usize, last: &[i32]) -> Action {
     let lay = &net.layout;
     let bus = |p: usize| if last[p] > 0 { last[p] } else { 1 };
-    (0..net.n_line())
-        .filter(|&l| !obs.line_status[l] && obs.time_before_cooldown_line[l] == 0 && obs.time_next_maintenance[l] != 0)
-        .map(|l| {
-            let (o, e) = (lay.line_or_pos_topo_vect[l], lay.line_ex_pos_topo_vect[l]);
-            Action::do_nothing().set_pos(net, o, bus(o)).set_pos(net, e, bus(e))
-        })
-        .collect()
+    let (o, e) = (lay.line_or_pos_topo_vect[l], lay.line_ex_pos_topo_vect[l]);
+    Action::do_nothing().set_pos(net, o, bus(o)).set_pos(net, e, bus(e))
+}
+
+/// The reconnection of every line that [`can_reconnect`], in line order.
+pub(crate) fn reconnections(net: &Network, obs: &Observation, last: &[i32]) -> Vec<Action> {
+    (0..net.n_line()).filter(|&l| can_reconnect(obs, l)).map(|l| reconnect_line(net, l, last)).collect()
+}
+
+/// Record the bus of every connected element: where a line goes back when reconnected.
+pub(crate) fn remember_buses(last: &mut [i32], obs: &Observation) {
+    for (p, b) in obs.topo_vect.iter().enumerate() {
+        if *b > 0 {
+            last[p] = *b;
+        }
+    }
 }
 
 /// Bus vectors of a substation: all on bus 1, then splits with at least one line end on

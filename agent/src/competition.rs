@@ -22,12 +22,12 @@ use std::sync::Arc;
 use grid::{simulate, Action, Network, Observation, Parameters, PowerFlow};
 
 use crate::actions::TableEntry;
-use crate::baselines::{reconnections, substation_splits};
+use crate::baselines::{plain_reason, reconnections, remember_buses, substation_splits};
 use crate::features::FeatureSpec;
 use crate::goal::sub_action;
 use crate::ranking::{best_over, Outcome};
 use crate::recovery::back_to_bus_1;
-use crate::{Agent, AgentError, Decision, DecisionKind, GridContext, Reason, SmaacAgent};
+use crate::{Agent, AgentError, Decision, DecisionKind, GridContext, SmaacAgent};
 
 /// What the search covers (`settings` of `actions.json`, chosen on validation scenarios).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -134,8 +134,8 @@ impl Competition {
     fn rule(&self, obs: &Observation) -> Decision {
         let last = obs.last_topo.as_deref().unwrap_or(&self.last_topo);
         match reconnections(&self.ctx.network, obs, last).into_iter().next() {
-            Some(action) => Decision { action, reason: reason(DecisionKind::Reconnect, obs, false) },
-            None => Decision { action: Action::do_nothing(), reason: reason(DecisionKind::DoNothing, obs, false) },
+            Some(action) => Decision { action, reason: plain_reason(DecisionKind::Reconnect, obs, false) },
+            None => Decision { action: Action::do_nothing(), reason: plain_reason(DecisionKind::DoNothing, obs, false) },
         }
     }
 
@@ -171,16 +171,15 @@ impl Competition {
     /// With nothing else to do: the safest return of a split substation to bus 1, if its
     /// simulated max rho stays below the recovery threshold and it brings no trouble, now or
     /// with the lines of the maintenance lookahead out.
-    fn recovery(&mut self, obs: &Observation) -> Option<Decision> {
+    fn recovery(&mut self, obs: &Observation, ahead: Option<&Observation>) -> Option<Decision> {
         let limit = self.cfg.recovery_rho?;
-        let ahead = self.maintenance_ahead(obs);
         let mut best: Option<(Action, f64)> = None;
         for action in back_to_bus_1(&self.ctx.network, obs) {
             let (o, trouble) = self.evaluate(obs, &action);
             if trouble || o.max_rho >= limit || best.as_ref().is_some_and(|(_, b)| o.max_rho >= *b) {
                 continue;
             }
-            if let Some(a) = &ahead {
+            if let Some(a) = ahead {
                 if self.evaluate(a, &action).1 {
                     continue;
                 }
@@ -188,16 +187,16 @@ impl Competition {
             best = Some((action, o.max_rho));
         }
         let (action, rho) = best?;
-        let mut r = reason(DecisionKind::Recover, obs, false);
+        let mut r = plain_reason(DecisionKind::Recover, obs, false);
         r.simulated_max_rho = Some(rho);
         Some(Decision { action, reason: r })
     }
 
     /// Outside a search: the proposal unless it ends the game or brings a hazard that doing
     /// nothing avoids; recovery when there is nothing to do.
-    fn checked(&mut self, obs: &Observation, mut proposal: Decision, nothing_trouble: bool) -> Decision {
+    fn checked(&mut self, obs: &Observation, ahead: Option<&Observation>, mut proposal: Decision, nothing_trouble: bool) -> Decision {
         if proposal.action.is_do_nothing() {
-            return if proposal.reason.goal_active { proposal } else { self.recovery(obs).unwrap_or(proposal) };
+            return if proposal.reason.goal_active { proposal } else { self.recovery(obs, ahead).unwrap_or(proposal) };
         }
         let (o, trouble) = self.evaluate(obs, &proposal.action);
         proposal.reason.simulated_max_rho = o.max_rho.is_finite().then_some(o.max_rho);
@@ -205,7 +204,7 @@ impl Competition {
             return proposal;
         }
         self.abandon(&proposal);
-        let mut r = reason(DecisionKind::DoNothing, obs, false);
+        let mut r = plain_reason(DecisionKind::DoNothing, obs, false);
         r.note = Some(format!("{} refused: simulated {}", proposal.reason.kind.as_str(), if o.max_rho.is_finite() { "hazard" } else { "game over or illegal" }));
         Decision { action: Action::do_nothing(), reason: r }
     }
@@ -232,11 +231,7 @@ impl Agent for Competition {
     }
 
     fn act(&mut self, obs: &Observation) -> Result<Decision, AgentError> {
-        for (p, b) in obs.topo_vect.iter().enumerate() {
-            if *b > 0 {
-                self.last_topo[p] = *b;
-            }
-        }
+        remember_buses(&mut self.last_topo, obs);
         let proposal = match self.policy.as_mut() {
             Some(p) => p.act(obs)?,
             None => self.rule(obs),
@@ -248,10 +243,10 @@ impl Agent for Competition {
         let (target, baseline) = match ahead {
             Some(o) => match self.evaluate(&o, &Action::do_nothing()) {
                 (b, true) => (o, b),
-                _ => return Ok(self.checked(obs, proposal, nothing_trouble)),
+                _ => return Ok(self.checked(obs, Some(&o), proposal, nothing_trouble)),
             },
             None if hazard_now || nothing_trouble => (obs.clone(), nothing),
-            None => return Ok(self.checked(obs, proposal, nothing_trouble)),
+            None => return Ok(self.checked(obs, None, proposal, nothing_trouble)),
         };
         let preparing = !(hazard_now || nothing_trouble);
         self.searches += 1;
@@ -270,7 +265,7 @@ impl Agent for Competition {
                 }
             }
         }
-        let outcomes: Vec<Outcome> = candidates.iter().map(|(a, _)| a.clone()).collect::<Vec<_>>().iter().map(|a| self.evaluate(&target, a).0).collect();
+        let outcomes: Vec<Outcome> = candidates.iter().map(|(a, _)| self.evaluate(&target, a).0).collect();
         let mut chosen = best_over(&baseline, outcomes.iter().copied());
         // a new goal is judged by where it leads, as long as its first step is not worse than
         // doing nothing
@@ -295,7 +290,7 @@ impl Agent for Competition {
         let n = candidates.len();
         let Some((k, best)) = chosen else {
             self.abandon(&proposal);
-            let mut r = reason(DecisionKind::DoNothing, obs, hazard_now);
+            let mut r = plain_reason(DecisionKind::DoNothing, obs, hazard_now);
             r.simulated_max_rho = Some(baseline.max_rho);
             r.note = Some(format!("none of {n} candidates beats doing nothing{}", if preparing { " before the maintenance" } else { "" }));
             return Ok(Decision { action: Action::do_nothing(), reason: r });
@@ -312,7 +307,7 @@ impl Agent for Competition {
             self.wins[t] += 1;
         }
         let kind = if preparing { DecisionKind::Prepare } else { DecisionKind::Greedy };
-        let mut r = reason(kind, obs, hazard_now);
+        let mut r = plain_reason(kind, obs, hazard_now);
         r.simulated_max_rho = Some(best.max_rho);
         r.note = Some(match source {
             Source::Table(t) => format!("table entry {t} (substation {}), best of {n} candidates", self.table[t].sub),
@@ -320,10 +315,6 @@ impl Agent for Competition {
         });
         Ok(Decision { action, reason: r })
     }
-}
-
-fn reason(kind: DecisionKind, obs: &Observation, hazard: bool) -> Reason {
-    Reason { kind, hazard, max_rho: obs.max_rho(), goal_active: false, new_goal: false, queue_len: 0, simulated_max_rho: None, note: None, forecast: false }
 }
 
 /// Every split of every substation (at most `cap` each, "all on bus 1" included), substations

@@ -7,7 +7,7 @@ use std::sync::Arc;
 
 use grid::{Action, Network, Observation};
 
-use crate::baselines::GreedyTopology;
+use crate::baselines::{can_reconnect, reconnect_line, remember_buses, GreedyTopology};
 use crate::features::{adjacency, topology_input, FeatureSpec, History, PolicyInput};
 use crate::goal::{capa, sub_action, GoalSpace, SubTarget};
 use crate::model::{ModelMeta, Reconnection, Thresholds};
@@ -132,8 +132,7 @@ impl SmaacCore {
     /// ends outside the controllable substations, goes back to its last buses; with
     /// [`Reconnection::Any`] so does any other such line while no goal is being executed.
     pub fn reconnection(&self, obs: &Observation) -> Option<Action> {
-        let lay = &self.net.layout;
-        let eligible = |l: usize| !obs.line_status[l] && obs.time_next_maintenance[l] != 0 && obs.time_before_cooldown_line[l] == 0;
+        let eligible = |l: usize| can_reconnect(obs, l);
         let any = self.thresholds.reconnection == Reconnection::Any && !self.goal_active();
         // lonely lines first, as in the paper; then, with `Any`, the first other eligible line
         let l = match self.lonely_lines.iter().copied().find(|&l| eligible(l)) {
@@ -141,21 +140,14 @@ impl SmaacCore {
             None if any => (0..self.net.n_line()).find(|&l| eligible(l))?,
             None => return None,
         };
-        let (o, e) = (lay.line_or_pos_topo_vect[l], lay.line_ex_pos_topo_vect[l]);
-        let last = obs.last_topo.as_deref().unwrap_or(&self.last_topo);
-        let bus = |p: usize| if last[p] > 0 { last[p] } else { 1 };
-        Some(Action::do_nothing().set_pos(&self.net, o, bus(o)).set_pos(&self.net, e, bus(e)))
+        Some(reconnect_line(&self.net, l, obs.last_topo.as_deref().unwrap_or(&self.last_topo)))
     }
 
     /// See an observation (every step, the history needs them all).
     pub fn observe(&mut self, obs: &Observation) -> Observed {
         let frame = self.features.frame(&self.net, obs);
         self.history.push(&self.features, frame);
-        for (p, b) in obs.topo_vect.iter().enumerate() {
-            if *b > 0 {
-                self.last_topo[p] = *b;
-            }
-        }
+        remember_buses(&mut self.last_topo, obs);
         self.hazard = self.features.hazard(obs);
         if obs.line_status.iter().any(|s| !s) {
             if let Some(a) = self.reconnection(obs) {

@@ -295,6 +295,31 @@ pub trait Progress: Sync {
 pub struct NoProgress;
 impl Progress for NoProgress {}
 
+/// `work` on every item, `jobs` threads at a time; the results in item order, or the first error
+/// in item order (after one fails no more are started).
+pub fn in_parallel<T: Sync, R: Send>(items: &[T], jobs: usize, work: impl Fn(usize, &T) -> Result<R> + Sync) -> Result<Vec<R>> {
+    let next = AtomicUsize::new(0);
+    let results: Mutex<Vec<Option<Result<R>>>> = Mutex::new((0..items.len()).map(|_| None).collect());
+    let worker = || loop {
+        let i = next.fetch_add(1, Ordering::SeqCst);
+        if i >= items.len() {
+            break;
+        }
+        let r = work(i, &items[i]);
+        if r.is_err() {
+            // no point starting more
+            next.store(items.len(), Ordering::SeqCst);
+        }
+        results.lock().unwrap()[i] = Some(r);
+    };
+    std::thread::scope(|s| {
+        for _ in 0..jobs.max(1).min(items.len().max(1)) {
+            s.spawn(worker);
+        }
+    });
+    results.into_inner().unwrap().into_iter().flatten().collect()
+}
+
 /// Score `episodes` with drivers from `factory`, `jobs` at a time. Results are in episode
 /// order and do not depend on `jobs`.
 #[allow(clippy::too_many_arguments)]
@@ -303,42 +328,15 @@ pub fn evaluate(spec: &Arc<EnvSpec>, episodes: &[EpisodeSpec], factory: &dyn Dri
     if let Some(d) = trace_dir {
         std::fs::create_dir_all(d).with_context(|| format!("{}: cannot create", d.display()))?;
     }
-    let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<Option<Result<EpisodeResult>>>> = Mutex::new((0..episodes.len()).map(|_| None).collect());
-    let worker = || {
-        loop {
-            let i = next.fetch_add(1, Ordering::SeqCst);
-            if i >= episodes.len() {
-                break;
-            }
-            let ep = &episodes[i];
-            progress.started(i, ep);
-            let r = (|| -> Result<EpisodeResult> {
-                let reference = ScoreReference::cached(cache_dir, spec, &ep.reset_options()).with_context(|| format!("reference runs for scenario {}", ep.scenario))?;
-                let mut driver = factory.make()?;
-                let trace = trace_dir.map(|d| d.join(format!("{:03}_{}_seed{}.jsonl", i, ep.scenario, ep.seed)));
-                run_episode(spec, ep, driver.as_mut(), &reference, trace.as_deref(), &|s, m| progress.step(i, s, m))
-            })();
-            if let Ok(res) = &r {
-                progress.finished(i, res);
-            }
-            let failed = r.is_err();
-            results.lock().unwrap()[i] = Some(r);
-            if failed {
-                // no point starting more episodes
-                next.store(episodes.len(), Ordering::SeqCst);
-            }
-        }
-    };
-    std::thread::scope(|s| {
-        for _ in 0..jobs.max(1).min(episodes.len().max(1)) {
-            s.spawn(worker);
-        }
-    });
-    let mut out = Vec::with_capacity(episodes.len());
-    for r in results.into_inner().unwrap().into_iter().flatten() {
-        out.push(r?);
-    }
+    let out = in_parallel(episodes, jobs, |i, ep| {
+        progress.started(i, ep);
+        let reference = ScoreReference::cached(cache_dir, spec, &ep.reset_options()).with_context(|| format!("reference runs for scenario {}", ep.scenario))?;
+        let mut driver = factory.make()?;
+        let trace = trace_dir.map(|d| d.join(format!("{:03}_{}_seed{}.jsonl", i, ep.scenario, ep.seed)));
+        let res = run_episode(spec, ep, driver.as_mut(), &reference, trace.as_deref(), &|s, m| progress.step(i, s, m))?;
+        progress.finished(i, &res);
+        Ok(res)
+    })?;
     if out.is_empty() {
         bail!("no episode was played");
     }

@@ -6,8 +6,7 @@
 //! once, most chosen first (ties in the expert's candidate order), at most `size`. Counts are
 //! summed in scenario order, so the table does not depend on `jobs`.
 
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 
 use agent::actions::{TableEntry, TableProvenance, TABLE_FORMAT};
 use agent::features::FeatureSpec;
@@ -63,25 +62,10 @@ fn mine_one(spec: &Arc<EnvSpec>, ep: &EpisodeSpec, features: &FeatureSpec, opts:
 /// Mine the table on `episodes` (whole scenarios) with the hazard threshold of `features`.
 pub fn mine(spec: &Arc<EnvSpec>, episodes: &[EpisodeSpec], features: &FeatureSpec, opts: &MineOptions, progress: &dyn Progress) -> Result<ActionTable> {
     let candidates = agent::competition::every_split(&spec.network, opts.cap);
-    let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<Option<Result<Mined>>>> = Mutex::new((0..episodes.len()).map(|_| None).collect());
-    let worker = || loop {
-        let i = next.fetch_add(1, Ordering::SeqCst);
-        if i >= episodes.len() {
-            break;
-        }
-        progress.started(i, &episodes[i]);
-        let r = mine_one(spec, &episodes[i], features, opts, &|s, m| progress.step(i, s, m));
-        if r.is_err() {
-            next.store(episodes.len(), Ordering::SeqCst);
-        }
-        results.lock().unwrap()[i] = Some(r);
-    };
-    std::thread::scope(|s| {
-        for _ in 0..opts.jobs.max(1).min(episodes.len().max(1)) {
-            s.spawn(worker);
-        }
-    });
+    let mined = crate::in_parallel(episodes, opts.jobs, |i, ep| {
+        progress.started(i, ep);
+        mine_one(spec, ep, features, opts, &|s, m| progress.step(i, s, m))
+    })?;
     let mut wins = vec![0u64; candidates.len()];
     let mut prov = TableProvenance {
         command: opts.command.clone(),
@@ -93,8 +77,7 @@ pub fn mine(spec: &Arc<EnvSpec>, episodes: &[EpisodeSpec], features: &FeatureSpe
         expert_lookahead: opts.maintenance_lookahead,
         ..TableProvenance::default()
     };
-    for r in results.into_inner().unwrap().into_iter().flatten() {
-        let m = r?;
+    for m in mined {
         wins.iter_mut().zip(&m.wins).for_each(|(w, x)| *w += x);
         prov.searches += m.searches;
         prov.steps_played += m.steps;
