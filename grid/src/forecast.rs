@@ -47,10 +47,14 @@ pub fn forecast_from_json(net: &Network, v: &Value) -> Result<Forecast, ObsError
     })
 }
 
+/// The forecast's voltage set-points back in kV (float32, as Grid2Op carries them).
+pub fn prod_v_kv(net: &Network, f: &Forecast) -> Vec<f64> {
+    f.gen_v_pu.iter().enumerate().map(|(g, v)| ((*v as f32) * net.gen_vn_kv(g) as f32) as f64).collect()
+}
+
 /// The JSON form of a forecast (voltages back in kV).
 pub fn forecast_to_json(net: &Network, f: &Forecast) -> Value {
-    let prod_v: Vec<f64> = f.gen_v_pu.iter().enumerate().map(|(g, v)| ((*v as f32) * net.gen_vn_kv(g) as f32) as f64).collect();
-    json!({ "load_p": f.load_p, "load_q": f.load_q, "prod_p": f.gen_p, "prod_v": prod_v })
+    json!({ "load_p": f.load_p, "load_q": f.load_q, "prod_p": f.gen_p, "prod_v": prod_v_kv(net, f) })
 }
 
 #[cfg(test)]

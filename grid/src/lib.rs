@@ -24,7 +24,7 @@ pub mod score;
 
 pub use action::{Action, ActionError};
 pub use env::{simulate, Env, EnvSpec, GameOver, ResetError, ResetOptions, Scenario, StepInfo, StepResult};
-pub use forecast::{forecast_from_json, forecast_to_json};
+pub use forecast::{forecast_from_json, forecast_to_json, prod_v_kv};
 pub use error::{ElementKind, EnvError, PowerFlowError};
 pub use network::{BranchKind, Layout, Network, TopoElement};
 pub use observation::{ObsSchema, Observation};

@@ -61,9 +61,7 @@ pub fn observation_to_proto(o: &Observation) -> v1::Observation {
 
 /// A forecast for the `forecast` field of an observation (voltages in kV).
 pub fn forecast_to_proto(net: &Network, f: &grid::observation::Forecast) -> v1::Forecast {
-    let v = grid::forecast_to_json(net, f);
-    let col = |k: &str| v[k].as_array().map(|a| a.iter().filter_map(Value::as_f64).collect()).unwrap_or_default();
-    v1::Forecast { load_p: col("load_p"), load_q: col("load_q"), prod_p: col("prod_p"), prod_v: col("prod_v") }
+    v1::Forecast { load_p: f.load_p.clone(), load_q: f.load_q.clone(), prod_p: f.gen_p.clone(), prod_v: grid::prod_v_kv(net, f) }
 }
 
 /// The JSON form of a typed forecast (what [`grid::forecast_from_json`] reads and checks).

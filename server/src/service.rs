@@ -249,7 +249,7 @@ impl Service {
                 Err(ServiceError::Agent(INTERNAL_FAILURE.into()))
             }
         };
-        let decision = match &slot {
+        let mut decision = match &slot {
             Some(s) => {
                 *s.last_used.lock().unwrap_or_else(PoisonError::into_inner) = Instant::now();
                 let mut agent = s.agent.lock().unwrap_or_else(PoisonError::into_inner);
@@ -269,7 +269,6 @@ impl Service {
                 d
             }
         }?;
-        let mut decision = decision;
         decision.reason.forecast = obs.forecast.is_some() && entry.kind.simulates();
         let latency_us = t0.elapsed().as_micros() as u64;
         self.metrics.decision_seconds.observe(t0.elapsed().as_secs_f64());
