@@ -4,6 +4,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         std::env::set_var("PROTOC", protoc_bin_vendored::protoc_bin_path()?);
     }
     println!("cargo:rerun-if-changed=proto/gridagent/v1/agent.proto");
-    tonic_prost_build::configure().compile_protos(&["proto/gridagent/v1/agent.proto"], &["proto"])?;
+    // the descriptor set serves gRPC reflection (grpcurl and friends)
+    let out = std::path::PathBuf::from(std::env::var("OUT_DIR")?);
+    tonic_prost_build::configure().file_descriptor_set_path(out.join("gridagent_descriptor.bin")).compile_protos(&["proto/gridagent/v1/agent.proto"], &["proto"])?;
     Ok(())
 }

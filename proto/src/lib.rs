@@ -6,6 +6,9 @@
 
 pub mod v1 {
     tonic::include_proto!("gridagent.v1");
+
+    /// The encoded descriptors of `gridagent.v1`, for gRPC reflection.
+    pub const FILE_DESCRIPTOR_SET: &[u8] = tonic::include_file_descriptor_set!("gridagent_descriptor");
 }
 
 use grid::{Action, ActionError, Network, Observation};

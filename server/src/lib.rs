@@ -4,11 +4,12 @@
 pub mod grpc;
 pub mod http;
 pub mod limits;
+pub mod listen;
 pub mod metrics;
 pub mod openapi;
 pub mod service;
+pub mod tls;
 
-use std::future::IntoFuture;
 use std::net::SocketAddr;
 use std::sync::Arc;
 use std::time::Duration;
@@ -18,6 +19,7 @@ use tokio::sync::watch;
 
 pub use limits::{Gate, HttpLimits};
 pub use service::{ModelEntry, Service, ServiceError};
+pub use tls::{TlsFiles, TlsIdentity};
 
 /// Where and how to serve.
 #[derive(Debug, Clone)]
@@ -31,13 +33,15 @@ pub struct ServeConfig {
     pub drain_timeout: Duration,
     /// Required on every call but the probes when set (see [`limits::Gate::authorized`]).
     pub api_key: Option<String>,
+    /// Both transports over TLS when set.
+    pub tls: Option<TlsIdentity>,
 }
 
 impl ServeConfig {
     /// Any free loopback ports, default limits, no key.
     pub fn loopback() -> ServeConfig {
         let any: SocketAddr = "127.0.0.1:0".parse().expect("address");
-        ServeConfig { http: any, grpc: any, limits: HttpLimits::default(), drain_timeout: Duration::from_secs(10), api_key: None }
+        ServeConfig { http: any, grpc: any, limits: HttpLimits::default(), drain_timeout: Duration::from_secs(10), api_key: None, tls: None }
     }
 }
 
@@ -82,44 +86,40 @@ pub async fn start(service: Arc<Service>, cfg: ServeConfig) -> anyhow::Result<Ru
     let grpc_addr = grpc_listener.local_addr()?;
     let (stop, _) = watch::channel(false);
 
-    let wait_stop = |mut rx: watch::Receiver<bool>| async move {
-        while !*rx.borrow() {
-            if rx.changed().await.is_err() {
-                break;
-            }
-        }
-    };
-
-    // the stop signal, then the drain deadline: what is still open after it is dropped
-    let drain = cfg.drain_timeout;
-    let drained = move |rx: watch::Receiver<bool>, what: &'static str| async move {
-        wait_stop(rx).await;
-        tokio::time::sleep(drain).await;
-        tracing::warn!("{what}: drain deadline of {drain:?} passed, closing the connections still open");
-    };
-
     let gate = Gate::new(cfg.limits, cfg.api_key.clone());
     let app = http::router(service.clone(), gate.clone());
-    let (rx, rx2) = (stop.subscribe(), stop.subscribe());
-    let http_task = tokio::spawn(async move {
-        tokio::select! {
-            r = axum::serve(http_listener, app.into_make_service_with_connect_info::<SocketAddr>()).with_graceful_shutdown(wait_stop(rx)).into_future() => r?,
-            _ = drained(rx2, "HTTP") => {}
-        }
-        Ok(())
-    });
+    let http_tls = cfg.tls.as_ref().map(|t| t.http_config().map(tokio_rustls::TlsAcceptor::from)).transpose()?;
+    let http_task = tokio::spawn(listen::serve_http(http_listener, app, cfg.limits, http_tls, stop.subscribe(), cfg.drain_timeout));
 
     let grpc_svc = grpc::service(service.clone(), gate.clone());
     let (health, health_svc) = tonic_health::server::health_reporter();
     health.set_serving::<proto::v1::agent_service_server::AgentServiceServer<grpc::Grpc>>().await;
+    let reflection = tonic_reflection::server::Builder::configure()
+        .register_encoded_file_descriptor_set(proto::v1::FILE_DESCRIPTOR_SET)
+        .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
+        .build_v1()?;
+    let mut builder = tonic::transport::Server::builder();
+    if let Some(t) = &cfg.tls {
+        builder = builder.tls_config(t.grpc_config())?;
+    }
     let (rx, rx2) = (stop.subscribe(), stop.subscribe());
+    let (drain, limits) = (cfg.drain_timeout, cfg.limits);
     let grpc_task = tokio::spawn(async move {
-        // Nagle's algorithm costs ~80 µs per streamed message: off
-        let incoming = tonic::transport::server::TcpIncoming::from(grpc_listener).with_nodelay(Some(true));
-        let serve = tonic::transport::Server::builder().add_service(health_svc).add_service(grpc_svc).serve_with_incoming_shutdown(incoming, wait_stop(rx));
+        let incoming = listen::capped_incoming(grpc_listener, limits.max_connections);
+        let serve = builder
+            .add_service(health_svc)
+            .add_service(reflection)
+            .add_service(grpc_svc)
+            .serve_with_incoming_shutdown(incoming, listen::stopped(rx));
+        // the stop signal, then the drain deadline: the streams still open after it are dropped
+        let drained = async move {
+            listen::stopped(rx2).await;
+            tokio::time::sleep(drain).await;
+            tracing::warn!("gRPC: drain deadline of {drain:?} passed, closing the connections still open");
+        };
         tokio::select! {
             r = serve => r?,
-            _ = drained(rx2, "gRPC") => {}
+            _ = drained => {}
         }
         Ok(())
     });

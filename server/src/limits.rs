@@ -20,11 +20,23 @@ pub struct HttpLimits {
     pub concurrency: usize,
     /// An HTTP body must arrive within this, before it may wait for a decision permit.
     pub body_timeout: Duration,
+    /// An HTTP request head (and a TLS handshake) must arrive within this; the connection is
+    /// closed otherwise.
+    pub header_timeout: Duration,
+    /// Connections open at once, per transport; further ones are closed as they arrive.
+    pub max_connections: usize,
 }
 
 impl Default for HttpLimits {
     fn default() -> Self {
-        HttpLimits { request_timeout: Duration::from_secs(10), body_limit: 4 << 20, concurrency: 64, body_timeout: Duration::from_secs(5) }
+        HttpLimits {
+            request_timeout: Duration::from_secs(10),
+            body_limit: 4 << 20,
+            concurrency: 64,
+            body_timeout: Duration::from_secs(5),
+            header_timeout: Duration::from_secs(5),
+            max_connections: 1024,
+        }
     }
 }
 

@@ -8,7 +8,7 @@ use std::time::Duration;
 use agent::AgentKind;
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand};
-use server::{HttpLimits, ModelEntry, ServeConfig, Service};
+use server::{HttpLimits, ModelEntry, ServeConfig, Service, TlsFiles, TlsIdentity};
 
 #[derive(Parser, Debug)]
 #[command(name = "grid-agent", version, about = "Operates a Grid2Op power grid with SMAAC over HTTP and gRPC")]
@@ -25,6 +25,12 @@ enum Command {
     Healthcheck {
         #[arg(long, env = "GRIDAGENT_HTTP", default_value = "127.0.0.1:8080")]
         http: SocketAddr,
+        /// Speak TLS, trusting this PEM certificate (the server's --tls-cert, or its CA).
+        #[arg(long, env = "GRIDAGENT_TLS_CERT")]
+        tls_cert: Option<PathBuf>,
+        /// The name the certificate is checked against.
+        #[arg(long, env = "GRIDAGENT_TLS_NAME", default_value = "localhost")]
+        tls_name: String,
     },
 }
 
@@ -75,6 +81,19 @@ struct ServeArgs {
     /// the key itself.
     #[arg(long, env = "GRIDAGENT_API_KEY_FILE")]
     api_key_file: Option<PathBuf>,
+    /// An HTTP request head, and a TLS handshake, must arrive within this; the connection is
+    /// closed otherwise.
+    #[arg(long, env = "GRIDAGENT_HEADER_TIMEOUT", default_value = "5s", value_parser = humantime::parse_duration)]
+    header_timeout: Duration,
+    /// Connections open at once, per transport (HTTP, gRPC); further ones are closed on arrival.
+    #[arg(long, env = "GRIDAGENT_MAX_CONNECTIONS", default_value_t = 1024)]
+    max_connections: usize,
+    /// PEM certificate chain: both transports then speak TLS only (with --tls-key).
+    #[arg(long, env = "GRIDAGENT_TLS_CERT", requires = "tls_key")]
+    tls_cert: Option<PathBuf>,
+    /// PEM private key of --tls-cert.
+    #[arg(long, env = "GRIDAGENT_TLS_KEY", requires = "tls_cert")]
+    tls_key: Option<PathBuf>,
     /// Grid2Op parameter override NAME=VALUE for the agents' lookahead (repeatable).
     #[arg(long = "param")]
     params: Vec<String>,
@@ -125,6 +144,10 @@ async fn serve(args: ServeArgs) -> Result<()> {
         }
         (None, k) => k,
     };
+    let tls = match (args.tls_cert, args.tls_key) {
+        (Some(cert), Some(key)) => Some(TlsIdentity::load(&TlsFiles { cert, key })?),
+        _ => None,
+    };
     for addr in [args.http, args.grpc] {
         if api_key.is_none() && !addr.ip().is_loopback() {
             tracing::warn!(%addr, "serving a non-loopback address without an API key: anyone who reaches it can drive the agent (--api-key-file)");
@@ -133,13 +156,23 @@ async fn serve(args: ServeArgs) -> Result<()> {
     let cfg = ServeConfig {
         http: args.http,
         grpc: args.grpc,
-        limits: HttpLimits { request_timeout: args.request_timeout, body_limit: args.body_limit, concurrency: args.concurrency, body_timeout: args.body_timeout },
+        limits: HttpLimits {
+            request_timeout: args.request_timeout,
+            body_limit: args.body_limit,
+            concurrency: args.concurrency,
+            body_timeout: args.body_timeout,
+            header_timeout: args.header_timeout,
+            max_connections: args.max_connections,
+        },
         drain_timeout: args.drain_timeout,
         api_key,
+        tls,
     };
+    let tls_on = cfg.tls.is_some();
     let running = server::start(service, cfg).await?;
     tracing::info!(http = %running.http_addr, grpc = %running.grpc_addr, "grid-agent serving");
-    println!("grid-agent: HTTP on http://{}, gRPC on http://{}", running.http_addr, running.grpc_addr);
+    let scheme = if tls_on { "https" } else { "http" };
+    println!("grid-agent: HTTP on {scheme}://{}, gRPC on {scheme}://{}", running.http_addr, running.grpc_addr);
     let stop = running.stopper();
     tokio::spawn(async move {
         shutdown_signal().await;
@@ -149,16 +182,30 @@ async fn serve(args: ServeArgs) -> Result<()> {
     running.wait().await
 }
 
-/// GET /healthz over a plain socket: the runtime image needs no curl.
-fn healthcheck(addr: SocketAddr) -> Result<()> {
-    use std::io::{Read, Write};
+/// GET /healthz over a plain (or TLS) socket: the runtime image needs no curl.
+async fn healthcheck(addr: SocketAddr, tls: Option<(PathBuf, String)>) -> Result<()> {
+    use tokio::io::{AsyncRead, AsyncReadExt, AsyncWrite, AsyncWriteExt};
+    async fn get<S: AsyncRead + AsyncWrite + Unpin>(mut s: S, target: SocketAddr) -> Result<String> {
+        s.write_all(format!("GET /healthz HTTP/1.1\r\nHost: {target}\r\nConnection: close\r\n\r\n").as_bytes()).await?;
+        let mut answer = Vec::new();
+        // a TLS peer may close without close_notify once the answer is sent: what arrived counts
+        let _ = s.read_to_end(&mut answer).await;
+        Ok(String::from_utf8_lossy(&answer).into_owned())
+    }
     // a server bound to 0.0.0.0 is reached on loopback
     let target = if addr.ip().is_unspecified() { SocketAddr::new([127, 0, 0, 1].into(), addr.port()) } else { addr };
-    let mut s = std::net::TcpStream::connect_timeout(&target, Duration::from_secs(2))?;
-    s.set_read_timeout(Some(Duration::from_secs(2)))?;
-    write!(s, "GET /healthz HTTP/1.1\r\nHost: {target}\r\nConnection: close\r\n\r\n")?;
-    let mut answer = String::new();
-    s.read_to_string(&mut answer)?;
+    let probe = async {
+        let tcp = tokio::net::TcpStream::connect(target).await?;
+        match &tls {
+            None => get(tcp, target).await,
+            Some((cert, name)) => {
+                let connector = server::tls::client_connector(cert)?;
+                let name = tokio_rustls::rustls::pki_types::ServerName::try_from(name.clone()).map_err(|e| anyhow::anyhow!("--tls-name {name}: {e}"))?;
+                get(connector.connect(name, tcp).await?, target).await
+            }
+        }
+    };
+    let answer = tokio::time::timeout(Duration::from_secs(3), probe).await.map_err(|_| anyhow::anyhow!("{target}: no answer within 3 s"))??;
     let status = answer.lines().next().unwrap_or_default();
     anyhow::ensure!(status.split_whitespace().nth(1) == Some("200"), "{target}: /healthz answered `{status}`");
     println!("ok");
@@ -172,7 +219,7 @@ fn main() {
     let r = rt.block_on(async {
         match cli.command {
             Command::Serve(a) => serve(a).await,
-            Command::Healthcheck { http } => healthcheck(http),
+            Command::Healthcheck { http, tls_cert, tls_name } => healthcheck(http, tls_cert.map(|c| (c, tls_name))).await,
         }
     });
     if let Err(e) = r {

@@ -70,6 +70,7 @@ fn bad_arguments_give_one_line_and_exit_code_2() {
         (vec!["serve", "--model", "/nonexistent/model"], "/nonexistent/model"),
         (vec!["serve", "--agent", "genius"], "unknown agent"),
         (vec!["serve", "--agent", "greedy", "--env", "/nonexistent/env"], "/nonexistent/env"),
+        (vec!["serve", "--tls-cert", "/nonexistent/cert.pem", "--tls-key", "/nonexistent/key.pem"], "/nonexistent/cert.pem"),
         // nothing listens on port 9 of loopback
         (vec!["healthcheck", "--http", "127.0.0.1:9"], "refused"),
     ] {
@@ -79,4 +80,27 @@ fn bad_arguments_give_one_line_and_exit_code_2() {
         let last = err.lines().last().unwrap_or("");
         assert!(last.starts_with("error: ") && last.contains(needle), "{args:?}: {err}");
     }
+}
+
+#[test]
+fn the_healthcheck_speaks_tls_to_a_tls_server() {
+    let model = root().join("agent/tests/fixtures/test_policy_rte_case5_example");
+    let tls = root().join("tests/fixtures/tls");
+    let arg = |p: PathBuf| p.to_str().unwrap().to_string();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_grid-agent"))
+        .args(["serve", "--model", &arg(model), "--data-dir", &arg(root().join("data")), "--http", "127.0.0.1:0", "--grpc", "127.0.0.1:0"])
+        .args(["--tls-cert", &arg(tls.join("cert.pem")), "--tls-key", &arg(tls.join("key.pem"))])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
+    let http = line.split("HTTP on https://").nth(1).unwrap_or_else(|| panic!("{line}")).split(',').next().unwrap().to_string();
+    let tls_check = Command::new(env!("CARGO_BIN_EXE_grid-agent")).args(["healthcheck", "--http", &http, "--tls-cert", &arg(tls.join("ca.pem"))]).output().unwrap();
+    let plain_check = Command::new(env!("CARGO_BIN_EXE_grid-agent")).args(["healthcheck", "--http", &http]).output().unwrap();
+    let _ = child.kill();
+    let _ = child.wait();
+    assert!(tls_check.status.success(), "{}", String::from_utf8_lossy(&tls_check.stderr));
+    assert_eq!(plain_check.status.code(), Some(2), "plain text to a TLS port fails");
 }

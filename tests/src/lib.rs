@@ -35,11 +35,22 @@ pub struct Options {
     /// Episodes one client address may hold (default: no extra limit).
     pub client_quota: Option<usize>,
     pub body_timeout: Duration,
+    /// Deadline of a request head (and a TLS handshake), and connections open at once.
+    pub header_timeout: Duration,
+    pub max_connections: usize,
+    /// Both transports over TLS with the test identity (`tls_fixture`).
+    pub tls: bool,
+}
+
+/// The self-signed test identity (CN and SAN localhost, 127.0.0.1): `tests/fixtures/tls`.
+pub fn tls_fixture() -> server::TlsFiles {
+    let dir = root().join("tests/fixtures/tls");
+    server::TlsFiles { cert: dir.join("cert.pem"), key: dir.join("key.pem") }
 }
 
 impl Default for Options {
     fn default() -> Self {
-        Options { kind: AgentKind::Smaac, models: vec!["rte_case5_example"], max_episodes: 128, ttl: Duration::from_secs(600), body_limit: 4 << 20, model_dir: None, api_key: None, drain_timeout: Duration::from_secs(10), concurrency: 128, body_timeout: Duration::from_secs(5), client_quota: None }
+        Options { kind: AgentKind::Smaac, models: vec!["rte_case5_example"], max_episodes: 128, ttl: Duration::from_secs(600), body_limit: 4 << 20, model_dir: None, api_key: None, drain_timeout: Duration::from_secs(10), concurrency: 128, body_timeout: Duration::from_secs(5), client_quota: None, header_timeout: Duration::from_secs(5), max_connections: 1024, tls: false }
     }
 }
 
@@ -62,9 +73,10 @@ pub async fn start(opts: Options) -> RunningServer {
     }
     let svc = Arc::new(svc);
     let mut cfg = ServeConfig::loopback();
-    cfg.limits = HttpLimits { request_timeout: Duration::from_secs(30), body_limit: opts.body_limit, concurrency: opts.concurrency, body_timeout: opts.body_timeout };
+    cfg.limits = HttpLimits { request_timeout: Duration::from_secs(30), body_limit: opts.body_limit, concurrency: opts.concurrency, body_timeout: opts.body_timeout, header_timeout: opts.header_timeout, max_connections: opts.max_connections };
     cfg.api_key = opts.api_key.clone();
     cfg.drain_timeout = opts.drain_timeout;
+    cfg.tls = opts.tls.then(|| server::TlsIdentity::load(&tls_fixture()).unwrap());
     server::start(svc, cfg).await.unwrap()
 }
 

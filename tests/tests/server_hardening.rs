@@ -171,3 +171,141 @@ async fn a_client_gets_its_quota_of_episodes() {
     assert_eq!(c.post(format!("{base}/episodes")).send().await.unwrap().status(), 201);
     srv.shutdown().await.unwrap();
 }
+
+/// Read until the peer closes (EOF or reset); returns what arrived, or None past `limit`.
+async fn until_closed(s: &mut TcpStream, limit: Duration) -> Option<Vec<u8>> {
+    let mut got = Vec::new();
+    let mut buf = [0u8; 1024];
+    tokio::time::timeout(limit, async {
+        loop {
+            match tokio::io::AsyncReadExt::read(s, &mut buf).await {
+                Ok(0) | Err(_) => break,
+                Ok(n) => got.extend_from_slice(&buf[..n]),
+            }
+        }
+    })
+    .await
+    .ok()?;
+    Some(got)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn partial_and_silent_request_heads_are_closed_at_the_header_deadline() {
+    let srv = start(Options { header_timeout: Duration::from_millis(500), ..Options::default() }).await;
+    let mut held = Vec::new();
+    for i in 0..200 {
+        let mut s = TcpStream::connect(srv.http_addr).await.unwrap();
+        if i % 2 == 0 {
+            s.write_all(b"GET /healthz HTTP/1.1\r\nHost: x\r\n").await.unwrap();
+        }
+        held.push(s);
+    }
+    let t = Instant::now();
+    for s in &mut held {
+        until_closed(s, Duration::from_secs(5)).await.expect("closed by the server at the header deadline");
+    }
+    let closed = t.elapsed();
+    eprintln!("200 slow or silent request heads closed {closed:?} after they were opened (deadline 500 ms)");
+    assert!(closed < Duration::from_secs(3), "{closed:?}");
+    // a complete request on a fresh connection is served
+    assert_eq!(reqwest::get(format!("http://{}/healthz", srv.http_addr)).await.unwrap().status(), 200);
+    srv.shutdown().await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn connections_beyond_the_cap_are_closed_and_freed_permits_serve_again() {
+    use tonic_health::pb::health_client::HealthClient;
+    let srv = start(Options { max_connections: 4, header_timeout: Duration::from_secs(30), ..Options::default() }).await;
+    // four keep-alive connections, each served once and left open
+    let mut held = Vec::new();
+    for _ in 0..4 {
+        let mut s = TcpStream::connect(srv.http_addr).await.unwrap();
+        s.write_all(b"GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n").await.unwrap();
+        let mut buf = [0u8; 512];
+        let n = tokio::io::AsyncReadExt::read(&mut s, &mut buf).await.unwrap();
+        assert!(String::from_utf8_lossy(&buf[..n]).starts_with("HTTP/1.1 200"));
+        held.push(s);
+    }
+    let mut fifth = TcpStream::connect(srv.http_addr).await.unwrap();
+    let _ = fifth.write_all(b"GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n").await;
+    let answer = until_closed(&mut fifth, Duration::from_secs(3)).await.expect("the fifth connection is closed");
+    assert!(answer.is_empty(), "{}", String::from_utf8_lossy(&answer));
+    drop(held.pop());
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    assert_eq!(reqwest::get(format!("http://{}/healthz", srv.http_addr)).await.unwrap().status(), 200);
+
+    // gRPC has a cap of its own
+    let grpc = format!("http://{}", srv.grpc_addr);
+    async fn health(addr: &str) -> Result<HealthClient<tonic::transport::Channel>, tonic::transport::Error> {
+        Ok(HealthClient::new(tonic::transport::Channel::from_shared(addr.to_string()).unwrap().connect().await?))
+    }
+    let mut clients = Vec::new();
+    for _ in 0..4 {
+        let mut c = health(&grpc).await.unwrap();
+        c.check(tonic_health::pb::HealthCheckRequest { service: String::new() }).await.unwrap();
+        clients.push(c);
+    }
+    let fifth = async {
+        let mut c = health(&grpc).await.ok()?;
+        c.check(tonic_health::pb::HealthCheckRequest { service: String::new() }).await.ok()
+    };
+    assert!(tokio::time::timeout(Duration::from_secs(3), fifth).await.ok().flatten().is_none(), "a fifth gRPC connection is refused");
+    drop(clients.pop());
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    let mut c = health(&grpc).await.unwrap();
+    c.check(tonic_health::pb::HealthCheckRequest { service: String::new() }).await.unwrap();
+    srv.shutdown().await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn tls_serves_http_and_grpc_and_refuses_plain_text() {
+    let srv = start(Options { tls: true, ..Options::default() }).await;
+    let pem = std::fs::read(root().join("tests/fixtures/tls/ca.pem")).unwrap();
+    let https = reqwest::Client::builder().add_root_certificate(reqwest::Certificate::from_pem(&pem).unwrap()).build().unwrap();
+    let base = format!("https://localhost:{}", srv.http_addr.port());
+    assert_eq!(https.get(format!("{base}/healthz")).send().await.unwrap().status(), 200);
+    let r = https.post(format!("{base}/act")).json(&json!({ "observation": obs_json() })).send().await.unwrap();
+    assert_eq!(r.status(), 200);
+    assert!(r.json::<Value>().await.unwrap()["action"].is_object());
+    // plain HTTP on the TLS port gets no answer
+    let plain = reqwest::Client::builder().timeout(Duration::from_secs(3)).build().unwrap();
+    assert!(plain.get(format!("http://{}/healthz", srv.http_addr)).send().await.is_err());
+    // an untrusting client fails the handshake
+    assert!(reqwest::Client::new().get(format!("{base}/healthz")).send().await.is_err());
+
+    let tls = tonic::transport::ClientTlsConfig::new().ca_certificate(tonic::transport::Certificate::from_pem(&pem)).domain_name("localhost");
+    let channel = tonic::transport::Channel::from_shared(format!("https://localhost:{}", srv.grpc_addr.port())).unwrap().tls_config(tls).unwrap().connect().await.unwrap();
+    let mut client = AgentServiceClient::new(channel);
+    let obs: grid::Observation = observations("rte_case5_example", 0, 0).remove(0);
+    let answer = client.act(ActRequest { observation: Some(proto::observation_to_proto(&obs)), ..Default::default() }).await.unwrap().into_inner();
+    assert!(answer.action.is_some());
+    let plain = AgentServiceClient::connect(format!("http://{}", srv.grpc_addr)).await;
+    let refused = match plain {
+        Err(_) => true,
+        Ok(mut c) => c.act(ActRequest { observation: Some(proto::observation_to_proto(&obs)), ..Default::default() }).await.is_err(),
+    };
+    assert!(refused, "plain-text gRPC on the TLS port is refused");
+    srv.shutdown().await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn grpc_reflection_lists_the_services() {
+    use tonic_reflection::pb::v1::server_reflection_client::ServerReflectionClient;
+    use tonic_reflection::pb::v1::{server_reflection_request::MessageRequest, server_reflection_response::MessageResponse, ServerReflectionRequest};
+    let srv = start(Options::default()).await;
+    let channel = tonic::transport::Channel::from_shared(format!("http://{}", srv.grpc_addr)).unwrap().connect().await.unwrap();
+    let mut c = ServerReflectionClient::new(channel);
+    let req = ServerReflectionRequest { host: String::new(), message_request: Some(MessageRequest::ListServices(String::new())) };
+    let mut answers = c.server_reflection_info(tokio_stream::iter([req])).await.unwrap().into_inner();
+    let Some(MessageResponse::ListServicesResponse(list)) = answers.next().await.unwrap().unwrap().message_response else { panic!("no service list") };
+    let names: Vec<String> = list.service.into_iter().map(|s| s.name).collect();
+    for want in ["gridagent.v1.AgentService", "grpc.health.v1.Health", "grpc.reflection.v1.ServerReflection"] {
+        assert!(names.iter().any(|n| n == want), "{want} missing from {names:?}");
+    }
+    // and the descriptor of the service (what grpcurl describes)
+    let req = ServerReflectionRequest { host: String::new(), message_request: Some(MessageRequest::FileContainingSymbol("gridagent.v1.AgentService".into())) };
+    let mut answers = c.server_reflection_info(tokio_stream::iter([req])).await.unwrap().into_inner();
+    let Some(MessageResponse::FileDescriptorResponse(fd)) = answers.next().await.unwrap().unwrap().message_response else { panic!("no descriptor") };
+    assert!(!fd.file_descriptor_proto.is_empty());
+    srv.shutdown().await.unwrap();
+}

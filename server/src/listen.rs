@@ -1,0 +1,177 @@
+//! How connections are taken in: a cap on the connections open at once (per transport), TLS
+//! when configured, a deadline for the TLS handshake and each HTTP request head, and graceful
+//! shutdown with a drain deadline. axum's `serve` has none of the first three, so the HTTP
+//! accept loop is written here over hyper's connection builder.
+
+use std::convert::Infallible;
+use std::net::SocketAddr;
+use std::pin::Pin;
+use std::sync::Arc;
+use std::task::{Context, Poll};
+use std::time::Duration;
+
+use axum::extract::ConnectInfo;
+use axum::Router;
+use hyper::body::Incoming;
+use hyper_util::rt::{TokioIo, TokioTimer};
+use hyper_util::server::graceful::GracefulShutdown;
+use tokio::io::{AsyncRead, AsyncWrite, ReadBuf};
+use tokio::net::{TcpListener, TcpStream};
+use tokio::sync::{watch, OwnedSemaphorePermit, Semaphore};
+use tokio_rustls::TlsAcceptor;
+use tower::ServiceExt;
+
+use crate::limits::HttpLimits;
+
+/// Resolves once `true` was sent (or the sender is gone).
+pub async fn stopped(mut rx: watch::Receiver<bool>) {
+    while !*rx.borrow() {
+        if rx.changed().await.is_err() {
+            break;
+        }
+    }
+}
+
+/// Connection permits of one transport.
+#[derive(Clone)]
+pub struct ConnectionCap(Arc<Semaphore>);
+
+impl ConnectionCap {
+    pub fn new(max: usize) -> ConnectionCap {
+        ConnectionCap(Arc::new(Semaphore::new(max.max(1))))
+    }
+
+    /// A permit, or None when `max` connections are open.
+    pub fn try_take(&self) -> Option<OwnedSemaphorePermit> {
+        self.0.clone().try_acquire_owned().ok()
+    }
+}
+
+/// Accept errors (too many open files, ...) are transient: wait a little and go on.
+async fn accept(listener: &TcpListener) -> (TcpStream, SocketAddr) {
+    loop {
+        match listener.accept().await {
+            Ok(c) => return c,
+            Err(e) => {
+                tracing::warn!(error = %e, "accept failed");
+                tokio::time::sleep(Duration::from_millis(20)).await;
+            }
+        }
+    }
+}
+
+/// Serve `app` on `listener` until `stop`, then give open requests `drain` to finish.
+pub async fn serve_http(listener: TcpListener, app: Router, limits: HttpLimits, tls: Option<TlsAcceptor>, stop: watch::Receiver<bool>, drain: Duration) -> anyhow::Result<()> {
+    let cap = ConnectionCap::new(limits.max_connections);
+    let graceful = GracefulShutdown::new();
+    let mut builder = hyper::server::conn::http1::Builder::new();
+    builder.timer(TokioTimer::new()).header_read_timeout(limits.header_timeout);
+    let builder = Arc::new(builder);
+    let stop_fut = stopped(stop);
+    tokio::pin!(stop_fut);
+    loop {
+        let (tcp, peer) = tokio::select! {
+            c = accept(&listener) => c,
+            _ = &mut stop_fut => break,
+        };
+        let Some(permit) = cap.try_take() else {
+            tracing::debug!(%peer, "connection cap reached: connection closed");
+            continue;
+        };
+        let _ = tcp.set_nodelay(true);
+        let (app, tls, builder, watcher) = (app.clone(), tls.clone(), builder.clone(), graceful.watcher());
+        let handshake = limits.header_timeout;
+        tokio::spawn(async move {
+            let _permit = permit;
+            let svc = hyper::service::service_fn(move |mut req: hyper::Request<Incoming>| {
+                req.extensions_mut().insert(ConnectInfo(peer));
+                let app = app.clone();
+                async move { Ok::<_, Infallible>(app.oneshot(req).await.unwrap_or_else(|e| match e {})) }
+            });
+            let io: Box<dyn Io> = match tls {
+                None => Box::new(tcp),
+                Some(acceptor) => match tokio::time::timeout(handshake, acceptor.accept(tcp)).await {
+                    Ok(Ok(s)) => Box::new(s),
+                    Ok(Err(e)) => return tracing::debug!(%peer, error = %e, "TLS handshake failed"),
+                    Err(_) => return tracing::debug!(%peer, "TLS handshake timed out"),
+                },
+            };
+            let conn = builder.serve_connection(TokioIo::new(io), svc);
+            if let Err(e) = watcher.watch(conn).await {
+                tracing::debug!(%peer, error = %e, "connection ended with an error");
+            }
+        });
+    }
+    drop(listener);
+    tokio::select! {
+        _ = graceful.shutdown() => {}
+        _ = tokio::time::sleep(drain) => tracing::warn!("HTTP: drain deadline of {drain:?} passed, closing the connections still open"),
+    }
+    Ok(())
+}
+
+/// A plain or TLS stream.
+trait Io: AsyncRead + AsyncWrite + Send + Unpin {}
+impl<T: AsyncRead + AsyncWrite + Send + Unpin> Io for T {}
+
+/// A gRPC connection that holds its permit of the cap for as long as it is open.
+pub struct Capped {
+    inner: TcpStream,
+    _permit: OwnedSemaphorePermit,
+}
+
+impl tonic::transport::server::Connected for Capped {
+    type ConnectInfo = tonic::transport::server::TcpConnectInfo;
+    fn connect_info(&self) -> Self::ConnectInfo {
+        self.inner.connect_info()
+    }
+}
+
+impl AsyncRead for Capped {
+    fn poll_read(mut self: Pin<&mut Self>, cx: &mut Context<'_>, buf: &mut ReadBuf<'_>) -> Poll<std::io::Result<()>> {
+        Pin::new(&mut self.inner).poll_read(cx, buf)
+    }
+}
+
+impl AsyncWrite for Capped {
+    fn poll_write(mut self: Pin<&mut Self>, cx: &mut Context<'_>, buf: &[u8]) -> Poll<std::io::Result<usize>> {
+        Pin::new(&mut self.inner).poll_write(cx, buf)
+    }
+    fn poll_flush(mut self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<std::io::Result<()>> {
+        Pin::new(&mut self.inner).poll_flush(cx)
+    }
+    fn poll_shutdown(mut self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<std::io::Result<()>> {
+        Pin::new(&mut self.inner).poll_shutdown(cx)
+    }
+    fn poll_write_vectored(mut self: Pin<&mut Self>, cx: &mut Context<'_>, bufs: &[std::io::IoSlice<'_>]) -> Poll<std::io::Result<usize>> {
+        Pin::new(&mut self.inner).poll_write_vectored(cx, bufs)
+    }
+    fn is_write_vectored(&self) -> bool {
+        self.inner.is_write_vectored()
+    }
+}
+
+/// The gRPC front end's incoming connections under the cap (Nagle off: it costs ~80 µs per
+/// streamed message). Connections beyond the cap are closed as they arrive.
+pub fn capped_incoming(listener: TcpListener, max: usize) -> impl tokio_stream::Stream<Item = std::io::Result<Capped>> {
+    let cap = ConnectionCap::new(max);
+    // the accept loop ends when the server drops the stream
+    let (tx, rx) = tokio::sync::mpsc::channel(16);
+    tokio::spawn(async move {
+        loop {
+            let (tcp, peer) = tokio::select! {
+                c = accept(&listener) => c,
+                _ = tx.closed() => break,
+            };
+            let Some(permit) = cap.try_take() else {
+                tracing::debug!(%peer, "gRPC connection cap reached: connection closed");
+                continue;
+            };
+            let _ = tcp.set_nodelay(true);
+            if tx.send(Ok(Capped { inner: tcp, _permit: permit })).await.is_err() {
+                break;
+            }
+        }
+    });
+    tokio_stream::wrappers::ReceiverStream::new(rx)
+}
