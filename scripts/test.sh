@@ -11,6 +11,9 @@ export GRIDAGENT_CACHE="$PWD/target/score-cache"
 
 cargo test --workspace --locked
 
+echo "== API fuzzing: schemathesis, every check, against the generated /openapi.json (bounded)"
+./tools/api/fuzz.sh target/debug/grid-agent 150
+
 echo "== generated scenario sets (data/*_generated) against their plan, and in real Grid2Op"
 .venv/bin/python -m unittest tools/scenarios/test_generated.py
 

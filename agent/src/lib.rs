@@ -50,6 +50,7 @@ pub enum AgentError {
 
 /// What kind of decision an agent made.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum DecisionKind {
     DoNothing,
@@ -78,6 +79,7 @@ impl DecisionKind {
 
 /// A short structured account of a decision, for logs and for the API.
 #[derive(Debug, Clone, PartialEq, Serialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct Reason {
     pub kind: DecisionKind,
     /// Some line's rho is above the hazard threshold.

@@ -16,6 +16,7 @@ use tower_http::limit::RequestBodyLimitLayer;
 use tower_http::request_id::{MakeRequestUuid, PropagateRequestIdLayer, SetRequestIdLayer};
 use tower_http::trace::TraceLayer;
 
+use crate::api::{ActRequest, ActResponse, EpisodeCreated, EpisodeRequest, ErrorBody, Models, Readiness};
 use crate::limits::{Gate, HttpLimits};
 use crate::service::{Service, ServiceError};
 
@@ -57,7 +58,7 @@ impl From<ServiceError> for ApiError {
 
 impl IntoResponse for ApiError {
     fn into_response(self) -> Response {
-        (self.0, Json(json!({ "error": self.1, "kind": self.2 }))).into_response()
+        (self.0, Json(ErrorBody { error: self.1, kind: self.2.to_string() })).into_response()
     }
 }
 
@@ -76,7 +77,20 @@ fn opt_str<'a>(v: &'a Value, key: &str) -> Result<Option<&'a str>, ApiError> {
     }
 }
 
-async fn act(State(svc): State<Arc<Service>>, State(gate): State<Gate>, body: Bytes) -> Result<Json<Value>, ApiError> {
+/// Decide on an observation
+#[utoipa::path(post, path = "/act", tag = "decisions", request_body = ActRequest,
+    responses(
+        (status = 200, description = "the action", body = ActResponse),
+        (status = 400, description = "malformed JSON, not an object, or a field of the wrong type", body = ErrorBody),
+        (status = 401, description = "missing or wrong API key (when the server has one)", body = ErrorBody),
+        (status = 404, description = "unknown episode", body = ErrorBody),
+        (status = 408, description = "the body did not arrive within --body-timeout, or the decision took longer than --request-timeout", body = ErrorBody),
+        (status = 413, description = "body larger than --body-limit", body = ErrorBody),
+        (status = 415, description = "a body whose Content-Type is not application/json", body = ErrorBody),
+        (status = 422, description = "observation or forecast that does not fit the model's grid, non-finite or out-of-range values, bad topology, unknown model", body = ErrorBody),
+        (status = 500, description = "agent failure (a generic message; the server logs the cause)", body = ErrorBody),
+    ))]
+pub(crate) async fn act(State(svc): State<Arc<Service>>, State(gate): State<Gate>, body: Bytes) -> Result<Json<ActResponse>, ApiError> {
     let req = parse_body(&body)?;
     if !req.is_object() {
         return Err(ApiError(StatusCode::BAD_REQUEST, "expected a JSON object {\"observation\": ..., \"forecast\"?, \"episode_id\"?, \"model\"?}".into(), "bad_request"));
@@ -88,16 +102,22 @@ async fn act(State(svc): State<Arc<Service>>, State(gate): State<Gate>, body: By
     let s = svc.clone();
     let out = gate.decide(move || s.act(model.as_deref(), episode.as_deref(), &obs, forecast.as_ref())).await?;
     let net = out.model.network().clone();
-    Ok(Json(json!({
-        "action": out.action.to_grid2op_dict(&net),
-        "episode_id": out.episode_id,
-        "model": out.model.name,
-        "reason": out.reason,
-        "latency_us": out.latency_us,
-    })))
+    Ok(Json(ActResponse { action: out.action.to_grid2op_dict(&net), episode_id: out.episode_id, model: out.model.name.clone(), reason: out.reason, latency_us: out.latency_us }))
 }
 
-async fn create_episode(State(svc): State<Arc<Service>>, State(gate): State<Gate>, ConnectInfo(peer): ConnectInfo<std::net::SocketAddr>, body: Bytes) -> Result<(StatusCode, Json<Value>), ApiError> {
+/// Start an episode
+#[utoipa::path(post, path = "/episodes", tag = "decisions", request_body(content = Option<EpisodeRequest>, description = "optional"),
+    responses(
+        (status = 201, description = "created", body = EpisodeCreated),
+        (status = 400, description = "malformed JSON, not an object, or `model` not a string", body = ErrorBody),
+        (status = 401, description = "missing or wrong API key (when the server has one)", body = ErrorBody),
+        (status = 408, description = "the body did not arrive within --body-timeout", body = ErrorBody),
+        (status = 413, description = "body larger than --body-limit", body = ErrorBody),
+        (status = 415, description = "a body whose Content-Type is not application/json", body = ErrorBody),
+        (status = 422, description = "unknown model", body = ErrorBody),
+        (status = 429, description = "too many episodes held (in all, or by this client)", body = ErrorBody),
+    ))]
+pub(crate) async fn create_episode(State(svc): State<Arc<Service>>, State(gate): State<Gate>, ConnectInfo(peer): ConnectInfo<std::net::SocketAddr>, body: Bytes) -> Result<(StatusCode, Json<EpisodeCreated>), ApiError> {
     let req = parse_body(&body)?;
     if !req.is_object() {
         return Err(ApiError(StatusCode::BAD_REQUEST, "expected a JSON object {\"model\"?} (or no body)".into(), "bad_request"));
@@ -105,10 +125,17 @@ async fn create_episode(State(svc): State<Arc<Service>>, State(gate): State<Gate
     let model = opt_str(&req, "model")?.map(str::to_string);
     let s = svc.clone();
     let id = gate.decide(move || s.create_episode(model.as_deref(), Some(peer.ip()))).await?;
-    Ok((StatusCode::CREATED, Json(json!({ "episode_id": id, "ttl_s": svc.episode_ttl.as_secs() }))))
+    Ok((StatusCode::CREATED, Json(EpisodeCreated { episode_id: id, ttl_s: svc.episode_ttl.as_secs() })))
 }
 
-async fn delete_episode(State(svc): State<Arc<Service>>, Path(id): Path<String>) -> Result<StatusCode, ApiError> {
+/// End an episode
+#[utoipa::path(delete, path = "/episodes/{id}", tag = "decisions", params(("id" = String, Path, description = "the episode id")),
+    responses(
+        (status = 204, description = "deleted"),
+        (status = 401, description = "missing or wrong API key (when the server has one)", body = ErrorBody),
+        (status = 404, description = "unknown episode", body = ErrorBody),
+    ))]
+pub(crate) async fn delete_episode(State(svc): State<Arc<Service>>, Path(id): Path<String>) -> Result<StatusCode, ApiError> {
     if svc.delete_episode(&id) {
         Ok(StatusCode::NO_CONTENT)
     } else {
@@ -116,27 +143,43 @@ async fn delete_episode(State(svc): State<Arc<Service>>, Path(id): Path<String>)
     }
 }
 
-async fn healthz() -> &'static str {
+/// Liveness (no API key, no decision permit)
+#[utoipa::path(get, path = "/healthz", tag = "probes", responses((status = 200, description = "ok", body = String, content_type = "text/plain")))]
+pub(crate) async fn healthz() -> &'static str {
     "ok"
 }
 
-async fn readyz(State(svc): State<Arc<Service>>) -> (StatusCode, Json<Value>) {
+/// Readiness: models loaded (no API key, no decision permit)
+#[utoipa::path(get, path = "/readyz", tag = "probes", responses((status = 200, description = "ready", body = Readiness), (status = 503, description = "not ready", body = Readiness)))]
+pub(crate) async fn readyz(State(svc): State<Arc<Service>>) -> (StatusCode, Json<Readiness>) {
     let ready = !svc.models().is_empty();
     let status = if ready { StatusCode::OK } else { StatusCode::SERVICE_UNAVAILABLE };
-    (status, Json(json!({ "ready": ready, "models": svc.models().iter().map(|m| m.name.clone()).collect::<Vec<_>>() })))
+    (status, Json(Readiness { ready, models: svc.models().iter().map(|m| m.name.clone()).collect() }))
 }
 
-async fn metrics(State(svc): State<Arc<Service>>) -> Response {
+/// Prometheus metrics
+#[utoipa::path(get, path = "/metrics", tag = "probes",
+    responses((status = 200, description = "text exposition format", body = String, content_type = "text/plain"),
+              (status = 401, description = "missing or wrong API key (when the server has one)", body = ErrorBody)))]
+pub(crate) async fn metrics(State(svc): State<Arc<Service>>) -> Response {
     let mut r = svc.metrics.render().into_response();
     r.headers_mut().insert(header::CONTENT_TYPE, HeaderValue::from_static("text/plain; version=0.0.4"));
     r
 }
 
-async fn models(State(svc): State<Arc<Service>>) -> Json<Value> {
-    Json(json!({ "models": svc.models().iter().map(|m| m.describe()).collect::<Vec<_>>() }))
+/// Loaded models
+#[utoipa::path(get, path = "/v1/models", tag = "models",
+    responses((status = 200, description = "the models", body = Models),
+              (status = 401, description = "missing or wrong API key (when the server has one)", body = ErrorBody)))]
+pub(crate) async fn models(State(svc): State<Arc<Service>>) -> Json<Models> {
+    Json(Models { models: svc.models().iter().map(|m| m.describe()).collect() })
 }
 
-async fn openapi() -> Json<Value> {
+/// This document
+#[utoipa::path(get, path = "/openapi.json", tag = "models",
+    responses((status = 200, description = "OpenAPI 3.1", body = Object),
+              (status = 401, description = "missing or wrong API key (when the server has one)", body = ErrorBody)))]
+pub(crate) async fn openapi() -> Json<utoipa::openapi::OpenApi> {
     Json(crate::openapi::document())
 }
 

@@ -1,6 +1,7 @@
 //! `grid-agent`: the agent crate behind an HTTP (axum) and a gRPC (tonic) front end.
 //! Both share one [`service::Service`]: the loaded models and the episode registry.
 
+pub mod api;
 pub mod grpc;
 pub mod http;
 pub mod limits;

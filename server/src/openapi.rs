@@ -1,61 +1,65 @@
-//! `GET /openapi.json`.
+//! `GET /openapi.json`, generated from the handlers' annotations and the body types of
+//! [`crate::api`].
 
-use serde_json::{json, Value};
+use utoipa::openapi::security::{Http, HttpAuthScheme, SecurityScheme};
+use utoipa::{Modify, OpenApi};
 
-pub fn document() -> Value {
-    let error = json!({"type": "object", "properties": {"error": {"type": "string"}, "kind": {"type": "string"}}, "required": ["error"]});
-    let err = |d: &str| json!({"description": d, "content": {"application/json": {"schema": {"$ref": "#/components/schemas/Error"}}}});
-    json!({
-        "openapi": "3.0.3",
-        "info": {"title": "grid-agent", "version": env!("CARGO_PKG_VERSION"),
-                 "description": "Operates a Grid2Op power grid with SMAAC (or a baseline): one observation in, one topology action out."},
-        "paths": {
-            "/act": {"post": {
-                "summary": "Decide on an observation",
-                "description": "Without episode_id the call is stateless: the agent's history is this observation repeated and no goal is pending. With one, the server keeps that episode's history and pending goal.",
-                "requestBody": {"required": true, "content": {"application/json": {"schema": {"$ref": "#/components/schemas/ActRequest"}}}},
-                "responses": {
-                    "200": {"description": "the action", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/ActResponse"}}}},
-                    "400": err("malformed JSON"),
-                    "404": err("unknown episode"),
-                    "408": err("the decision took longer than --request-timeout"),
-                    "413": err("body larger than --body-limit"),
-                    "415": err("a body whose Content-Type is not application/json"),
-                    "422": err("observation or forecast that does not fit the model's grid, non-finite or out-of-range values (calendar fields, delta_time, rho, negative cooldowns), bad topology, unknown model"),
-                    "500": err("agent failure (a generic message; the server logs the cause)")
-                }}},
-            "/episodes": {"post": {
-                "summary": "Start an episode",
-                "requestBody": {"required": false, "content": {"application/json": {"schema": {"type": "object", "properties": {"model": {"type": "string"}}}}}},
-                "responses": {"201": {"description": "created", "content": {"application/json": {"schema": {"type": "object", "properties": {"episode_id": {"type": "string"}, "ttl_s": {"type": "integer"}}}}}},
-                              "422": err("unknown model"), "429": err("too many episodes held")}}},
-            "/episodes/{id}": {"delete": {"summary": "End an episode", "parameters": [{"name": "id", "in": "path", "required": true, "schema": {"type": "string"}}],
-                                          "responses": {"204": {"description": "deleted"}, "404": err("unknown episode")}}},
-            "/healthz": {"get": {"summary": "Liveness", "responses": {"200": {"description": "ok"}}}},
-            "/readyz": {"get": {"summary": "Readiness (models loaded)", "responses": {"200": {"description": "ready"}, "503": {"description": "not ready"}}}},
-            "/metrics": {"get": {"summary": "Prometheus metrics", "responses": {"200": {"description": "text exposition format"}}}},
-            "/v1/models": {"get": {"summary": "Loaded models", "responses": {"200": {"description": "the models"}}}},
-            "/openapi.json": {"get": {"summary": "This document", "responses": {"200": {"description": "OpenAPI 3"}}}}
-        },
-        "components": {"schemas": {
-            "Error": error,
-            "ActRequest": {"type": "object", "required": ["observation"], "properties": {
-                "observation": {"type": "object", "description": "Grid2Op's obs.to_json()"},
-                "forecast": {"type": "object", "nullable": true, "required": ["load_p", "load_q", "prod_p", "prod_v"],
-                    "description": "optional horizon-1 forecast, as Grid2Op's obs.get_forecasted_inj() (prod_v in kV): the search agents simulate with it instead of the current injections",
-                    "properties": {"load_p": {"type": "array", "items": {"type": "number"}}, "load_q": {"type": "array", "items": {"type": "number"}},
-                                   "prod_p": {"type": "array", "items": {"type": "number"}}, "prod_v": {"type": "array", "items": {"type": "number"}}}},
-                "episode_id": {"type": "string"},
-                "model": {"type": "string", "description": "model name (its environment); default: the first loaded"}}},
-            "ActResponse": {"type": "object", "properties": {
-                "action": {"type": "object", "description": "Grid2Op action dict, as act.as_serializable_dict() writes it ({} = do nothing)"},
-                "episode_id": {"type": "string", "nullable": true},
-                "model": {"type": "string"},
-                "reason": {"type": "object", "properties": {"kind": {"type": "string", "enum": ["do_nothing", "reconnect", "goal_step", "greedy", "fallback", "recover", "prepare"]},
-                    "hazard": {"type": "boolean"}, "max_rho": {"type": "number"}, "goal_active": {"type": "boolean"}, "new_goal": {"type": "boolean"},
-                    "queue_len": {"type": "integer"}, "simulated_max_rho": {"type": "number", "nullable": true}, "note": {"type": "string", "nullable": true},
-                    "forecast": {"type": "boolean", "description": "the decision's lookaheads used the forecast sent with the observation"}}},
-                "latency_us": {"type": "integer"}}}
-        }}
-    })
+use crate::api;
+use crate::http;
+
+#[derive(OpenApi)]
+#[openapi(
+    info(title = "grid-agent", description = "Operates a Grid2Op power grid with SMAAC (or a baseline): one observation in, one topology action out."),
+    paths(http::act, http::create_episode, http::delete_episode, http::healthz, http::readyz, http::metrics, http::models, http::openapi),
+    components(schemas(api::ActRequest, api::ActResponse, api::Grid2OpObservation, api::Forecast, api::EpisodeRequest, api::EpisodeCreated,
+                        api::ErrorBody, api::Readiness, api::Models, api::ModelInfo, agent::Reason, agent::DecisionKind)),
+    modifiers(&BearerKey),
+)]
+struct ApiDoc;
+
+/// The optional API key (`--api-key-file`): every route but the probes then needs it.
+struct BearerKey;
+
+impl Modify for BearerKey {
+    fn modify(&self, doc: &mut utoipa::openapi::OpenApi) {
+        let components = doc.components.get_or_insert_with(Default::default);
+        components.add_security_scheme("api_key", SecurityScheme::Http(Http::new(HttpAuthScheme::Bearer)));
+    }
+}
+
+pub fn document() -> utoipa::openapi::OpenApi {
+    ApiDoc::openapi()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_route_and_its_error_statuses_are_described() {
+        let doc = serde_json::to_value(document()).unwrap();
+        let paths = &doc["paths"];
+        for (path, method) in [("/act", "post"), ("/episodes", "post"), ("/episodes/{id}", "delete"), ("/healthz", "get"), ("/readyz", "get"), ("/metrics", "get"), ("/v1/models", "get"), ("/openapi.json", "get")] {
+            assert!(paths[path][method].is_object(), "{method} {path}");
+        }
+        for status in ["200", "400", "401", "404", "408", "413", "415", "422", "500"] {
+            let r = &paths["/act"]["post"]["responses"][status];
+            assert!(r.is_object(), "/act {status}");
+            if status != "200" {
+                assert_eq!(r["content"]["application/json"]["schema"]["$ref"], "#/components/schemas/ErrorBody", "/act {status}");
+            }
+        }
+        assert!(paths["/episodes"]["post"]["responses"]["429"].is_object());
+        let schemas = &doc["components"]["schemas"];
+        let obs_required: Vec<&str> = schemas["Grid2OpObservation"]["required"].as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
+        for f in ["rho", "topo_vect", "month", "line_status", "time_next_maintenance"] {
+            assert!(obs_required.contains(&f), "{f} required");
+        }
+        assert!(!obs_required.contains(&"delta_time"));
+        assert_eq!(schemas["ActRequest"]["required"], serde_json::json!(["observation"]));
+        let kinds = schemas["DecisionKind"]["enum"].as_array().unwrap();
+        assert!(kinds.iter().any(|k| k == "prepare") && kinds.iter().any(|k| k == "do_nothing"));
+        assert!(schemas["Reason"]["properties"]["simulated_max_rho"].is_object());
+        assert_eq!(doc["info"]["version"], env!("CARGO_PKG_VERSION"));
+    }
 }

@@ -102,20 +102,20 @@ impl ModelEntry {
         make_agent(self.kind, &self.ctx, self.model.as_deref()).map_err(|e| ServiceError::Agent(e.to_string()))
     }
 
-    pub fn describe(&self) -> Value {
+    pub fn describe(&self) -> crate::api::ModelInfo {
         let net = self.network();
-        serde_json::json!({
-            "name": self.name,
-            "agent": self.kind.as_str(),
+        crate::api::ModelInfo {
+            name: self.name.clone(),
+            agent: self.kind.as_str().to_string(),
             // the folder name only: the server's file layout is not the client's business
-            "env": self.env_dir.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default(),
-            "dim_topo": net.dim_topo(),
-            "n_line": net.n_line(),
-            "n_sub": net.n_sub(),
-            "fingerprint": net.fingerprint(),
-            "goal_dim": self.model.as_ref().map(|m| m.meta.goal.dim),
-            "provenance": self.model.as_ref().map(|m| serde_json::to_value(&m.meta.provenance).unwrap_or(Value::Null)),
-        })
+            env: self.env_dir.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default(),
+            dim_topo: net.dim_topo(),
+            n_line: net.n_line(),
+            n_sub: net.n_sub(),
+            fingerprint: net.fingerprint(),
+            goal_dim: self.model.as_ref().map(|m| m.meta.goal.dim),
+            provenance: self.model.as_ref().map(|m| serde_json::to_value(&m.meta.provenance).unwrap_or(Value::Null)),
+        }
     }
 }
 
