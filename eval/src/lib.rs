@@ -169,7 +169,7 @@ pub struct EpisodeResult {
     pub seed: u64,
     pub start: usize,
     pub stress: f64,
-    /// The maintenance schedule replayed (`--maintenance-dir`), when not our own draw.
+    /// The maintenance schedule replayed (`--maintenance-dir`), when not the seed's draw.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub maintenance_file: Option<PathBuf>,
     pub steps_played: usize,

@@ -80,7 +80,7 @@ struct RunArgs {
     split: Option<String>,
     #[arg(long, default_value = "train/splits.json", global = true)]
     splits_file: PathBuf,
-    /// Seed of the first pass over the scenarios (random maintenance), +1 each pass.
+    /// Seed of the first pass over the scenarios, +1 each pass: Grid2Op's `env.reset(seed=...)` for each episode (it draws the random maintenance).
     #[arg(long, default_value_t = 0, global = true)]
     seed: u64,
     /// Number of episodes (default: one per scenario).
@@ -123,7 +123,7 @@ struct RunArgs {
     forecast: bool,
     /// Replay the maintenance Grid2Op drew for each episode's scenario and seed, from the files
     /// `tools/reference/freeze_maintenance.py` writes here
-    /// (`maintenance_<env>_<scenario>_seed<seed>.csv.bz2`), instead of our own draw.
+    /// (`maintenance_<env>_<scenario>_seed<seed>.csv.bz2`), instead of the seed's draw (which is Grid2Op's).
     #[arg(long, global = true)]
     maintenance_dir: Option<PathBuf>,
     /// Cache of the score's reference runs.

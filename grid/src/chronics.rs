@@ -8,11 +8,10 @@ use std::io::Read;
 use std::path::{Path, PathBuf};
 
 use chrono::{Datelike, Duration, NaiveDate, NaiveDateTime, Timelike};
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 
 use crate::error::EnvError;
 use crate::network::Network;
+use crate::numpy_random::{grid2op_maintenance_stream, RandomState};
 
 /// Scenarios of an environment: the sub-folders of `chronics/`, sorted by name as Grid2Op's
 /// `Multifolder` does.
@@ -188,7 +187,8 @@ impl Chronic {
                     let meta_path = path.join("maintenance_meta.json");
                     let text = std::fs::read_to_string(&meta_path).map_err(|e| EnvError::io(&meta_path, e))?;
                     let meta: MaintenanceMeta = serde_json::from_str(&text).map_err(|e| EnvError::format(&meta_path, "(document)", e.to_string()))?;
-                    let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
+                    // the stream Grid2Op draws from after env.seed(seed) and reset
+                    let mut rng = grid2op_maintenance_stream(opts.seed).map_err(|msg| EnvError::format(&meta_path, "(seed)", msg))?;
                     generate_maintenance(&meta, &line_names, n_rows, start, interval_minutes, &mut rng)
                         .map_err(|msg| EnvError::format(&meta_path, "line_to_maintenance", msg))?
                 } else {
@@ -480,17 +480,22 @@ fn starts_ends(m: &[bool]) -> (Vec<usize>, Vec<usize>) {
     (start, end)
 }
 
+/// How random maintenance is drawn from a seed (part of the score cache's key).
+pub const MAINTENANCE_DRAW: &str = "grid2op-1.12-numpy-legacy-mt19937";
+
 /// Grid2Op's random maintenance (`GridStateFromFileWithForecastsWithMaintenance`): on each
 /// maintenance weekday but the last day of data, each candidate line enters maintenance
 /// between the two hours with the month's daily probability, at most the month's number of
-/// lines per day. Same algorithm, our own seeded generator (numpy's stream cannot be shared).
+/// lines per day. The same draws from the same stream (numpy's legacy `RandomState`): for the
+/// generator of [`grid2op_maintenance_stream`]`(seed)`, the schedule Grid2Op draws after
+/// `env.seed(seed)` for a whole scenario.
 pub fn generate_maintenance(
     meta: &MaintenanceMeta,
     line_names: &[&str],
     n_rows: usize,
     start: NaiveDateTime,
     interval_minutes: i64,
-    rng: &mut ChaCha8Rng,
+    rng: &mut RandomState,
 ) -> Result<Vec<bool>, String> {
     let n_line = line_names.len();
     let mut res = vec![false; n_rows * n_line];
@@ -521,10 +526,12 @@ pub fn generate_maintenance(
         let month = day.month() as usize - 1;
         let p = meta.daily_proba_per_month_maintenance[month];
         let max_n = meta.max_daily_number_per_month_maintenance[month].max(0) as usize;
-        let mut chosen: Vec<usize> = candidates.iter().copied().filter(|_| rng.random::<f64>() < p).collect();
-        while chosen.len() > max_n {
-            let k = rng.random_range(0..chosen.len());
-            chosen.remove(k);
+        let drawn = rng.choice_bernoulli(p, candidates.len());
+        let mut chosen: Vec<usize> = candidates.iter().zip(&drawn).filter(|(_, d)| **d).map(|(l, _)| *l).collect();
+        if chosen.len() > max_n {
+            // as Grid2Op: `choice(n, replace=False, size=n - max)` of the drawn lines are dropped
+            let dropped = rng.choice_without_replacement(chosen.len(), chosen.len() - max_n);
+            chosen = chosen.iter().enumerate().filter(|(k, _)| !dropped.contains(k)).map(|(_, l)| *l).collect();
         }
         for &l in &chosen {
             for r in (day_idx * rows_per_day + beg)..(day_idx * rows_per_day + end).min((day_idx + 1) * rows_per_day) {
@@ -571,7 +578,7 @@ mod tests {
         let names = ["a", "b", "c"];
         let start = NaiveDate::from_ymd_opt(2012, 4, 2).unwrap().and_hms_opt(0, 0, 0).unwrap(); // a Monday
         let rows = 288 * 3;
-        let draw = |seed| generate_maintenance(&meta, &names, rows, start, 5, &mut ChaCha8Rng::seed_from_u64(seed)).unwrap();
+        let draw = |seed| generate_maintenance(&meta, &names, rows, start, 5, &mut grid2op_maintenance_stream(seed).unwrap()).unwrap();
         let a = draw(1);
         assert_eq!(a, draw(1));
         for r in 0..rows {

@@ -17,6 +17,7 @@ pub mod env;
 pub mod error;
 pub mod forecast;
 pub mod network;
+pub mod numpy_random;
 pub mod observation;
 pub mod params;
 pub mod powerflow;

@@ -205,7 +205,8 @@ impl ScoreReference {
 
 /// File name of a cached reference: the grid, the rules and the episode options.
 fn cache_key(spec: &EnvSpec, opts: &ResetOptions) -> String {
-    let text = format!("{:?}|{:?}|{:?}|{}", spec.network.fingerprint(), spec.params, opts, env!("CARGO_PKG_VERSION"));
+    // the maintenance draw is part of what a seed means: references drawn otherwise are not reused
+    let text = format!("{:?}|{:?}|{:?}|{}|{}", spec.network.fingerprint(), spec.params, opts, env!("CARGO_PKG_VERSION"), crate::chronics::MAINTENANCE_DRAW);
     let mut h: u64 = 0xcbf29ce484222325;
     for b in text.bytes() {
         h ^= b as u64;

@@ -4,7 +4,7 @@
 Writes grid/tests/fixtures/:
   * episodes_<env>.json.bz2 — do-nothing on every chronic (seed 0): steps played and rho per
     step; for scenarios with random maintenance, the schedule Grid2Op drew is exported to
-    maintenance_<env>_<scenario>_seed0.csv.bz2 (numpy's stream cannot be reproduced, so the
+    maintenance_<env>_<scenario>_seed0.csv.bz2 (written when the seed-equal draw did not exist yet; the
     Rust test replays that schedule);
   * traces_<env>.json.bz2 — scripted action sequences: per step the info flags, cooldowns,
     line status, topology, overflow counters, rho and done;

@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """The maintenance schedules real Grid2Op 1.12.6 draws for the episodes of a split, frozen into
-files that `grid-eval --maintenance-dir DIR` replays (numpy's stream cannot be reproduced in
-Rust). With them, an in-process evaluation plays the episodes Grid2Op itself plays for the same
-scenarios and seeds (clients/python/score.py --split).
+files that `grid-eval --maintenance-dir DIR` replays. Our seeds draw the same schedules
+(grid::numpy_random, checked by grid/tests/seeds.rs), so this is a cross-check, or a way to
+replay a schedule with another simulator's episode.
 
     .venv/bin/python tools/reference/freeze_maintenance.py l2rpn_wcci_2020_generated --split test --out target/maintenance
 

@@ -1,0 +1,62 @@
+//! A seed here is Grid2Op's seed: for a whole scenario, `ResetOptions { seed: k }` draws the
+//! random maintenance `env.set_id(scenario); env.reset(seed=k)` draws in real Grid2Op 1.12.6
+//! (numpy's legacy MT19937 stream and its draws, grid::numpy_random), and do-nothing then lives
+//! as long. Fixture: tools/reference/seeds.py.
+
+mod common;
+
+use std::sync::Arc;
+
+use common::*;
+use grid::{Action, Env, EnvSpec, ResetOptions, Scenario};
+
+#[test]
+fn seeds_draw_grid2ops_maintenance_and_do_nothing_lives_as_long() {
+    let fx = fixture("seeds.json.bz2");
+    let mut summary = Vec::new();
+    for ep in fx["episodes"].as_array().unwrap() {
+        let (name, scenario, seed) = (ep["env"].as_str().unwrap(), ep["scenario"].as_str().unwrap(), ep["seed"].as_u64().unwrap());
+        let label = format!("{name} {scenario} seed {seed}");
+        let spec = Arc::new(EnvSpec::from_dir(env_dir(name)).unwrap());
+        let mut env = Env::new(spec.clone());
+        env.reset(&ResetOptions { scenario: Scenario::Name(scenario.into()), seed, ..ResetOptions::default() }).unwrap();
+        let chronic = env.chronic().unwrap().clone();
+        let net = env.network().clone();
+        let expected = ep["maintenance"].as_object().unwrap();
+        for (l, line) in net.lines.iter().map(|x| &x.name).enumerate() {
+            let runs: Vec<[usize; 2]> = {
+                let mut out = Vec::new();
+                let mut start = None;
+                for r in 0..chronic.n_rows {
+                    let on = chronic.maintenance_row(r)[l];
+                    match (on, start) {
+                        (true, None) => start = Some(r),
+                        (false, Some(s)) => {
+                            out.push([s, r]);
+                            start = None;
+                        }
+                        _ => {}
+                    }
+                }
+                if let Some(s) = start {
+                    out.push([s, chronic.n_rows]);
+                }
+                out
+            };
+            let want: Vec<[usize; 2]> = expected.get(line.as_str()).map(|v| v.as_array().unwrap().iter().map(|r| [r[0].as_u64().unwrap() as usize, r[1].as_u64().unwrap() as usize]).collect()).unwrap_or_default();
+            assert_eq!(runs, want, "{label}: maintenance of line {line}");
+        }
+        if let Some(steps) = ep["do_nothing_steps"].as_u64() {
+            let mut played = 0;
+            loop {
+                played += 1;
+                if env.step(&Action::do_nothing()).done {
+                    break;
+                }
+            }
+            assert_eq!(played, steps as usize, "{label}: do-nothing steps");
+            summary.push(format!("seed {seed}: {played}"));
+        }
+    }
+    eprintln!("do-nothing on l2rpn_wcci_2020 Scenario_april_000 as in Grid2Op: {summary:?}");
+}
