@@ -1,6 +1,7 @@
 """Episode splits (train/splits.json), feature normalisation statistics, and the glue to
 the Rust simulator (gridagent_py)."""
 import json
+import os
 import pathlib
 
 import numpy as np
@@ -48,3 +49,16 @@ def power_statistics(env_dir, split, rng, episodes=6, params=None):
     std = arr.std(axis=0)
     std[std < 1e-5] = 1.0
     return mean.astype(np.float32).tolist(), std.astype(np.float32).tolist(), len(samples)
+
+
+def cache_dir():
+    """Where do-nothing reference runs of the score are cached: $GRIDAGENT_CACHE, as for
+    `grid-eval`, else target/score-cache."""
+    return os.environ.get("GRIDAGENT_CACHE") or str(ROOT / "target" / "score-cache")
+
+
+def score_reference(env_dir, ep, params=None):
+    """The L2RPN 2020 score's reference runs (do-nothing and its losses) of episode `ep` (JSON)."""
+    ep = {"seed": 0, "stress": 1.0} | ep
+    return gridagent_py.score_reference(str(env_dir), ep["scenario"], seed=ep["seed"], start=ep["start"], max_steps=ep["max_steps"],
+                                        stress=ep["stress"], cache_dir=cache_dir(), params=params)

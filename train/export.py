@@ -32,13 +32,24 @@ def parity_inputs(env_dir, meta, split, count=4):
 
 
 def export(checkpoint, env_dir, out_dir, extra_provenance=None):
+    """A SAC checkpoint (python -m train) to a model folder."""
     ck = torch.load(checkpoint, map_location="cpu", weights_only=False)
     meta = ck["meta"]
-    sim = gridagent_py.SmaacSim(env_dir, json.dumps(meta))
-    n, f, g = sim.shapes
+    n, f, g = gridagent_py.SmaacSim(env_dir, json.dumps(meta)).shapes
     agent = SMAAC(n, f, g, ck["cfg"], torch.device("cpu"))
     agent.load_state_dict(ck["agent"])
-    policy = agent.policy().eval()
+    counters = ck.get("counters", {})
+    provenance = {"trainer": "train/ (PyTorch SMAAC, python -m train)", "updates": int(ck.get("updates", agent.updates)),
+                  "env_steps": int(ck.get("env_steps", counters.get("env_steps", 0))), "seed": int(ck.get("seed", 0)),
+                  "notes": json.dumps({"cfg": ck["cfg"], "valid_score": ck.get("valid_score"), "valid_survival": ck.get("valid_survival")})}
+    # best.pt carries its counts; a resumable checkpoint.pt keeps them in the agent and counters
+    return export_policy(agent.policy(), meta, env_dir, out_dir, provenance | (extra_provenance or {}))
+
+
+def export_policy(policy, meta, env_dir, out_dir, provenance):
+    """Any module (features, adjacency, topology) -> goal to policy.onnx, with parity.json and
+    model.json (`meta` with `provenance`, the commit added)."""
+    policy = policy.eval()
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     states = parity_inputs(env_dir, meta, split_of(env_dir))
@@ -53,12 +64,7 @@ def export(checkpoint, env_dir, out_dir, extra_provenance=None):
             cases.append({"features": s[0].ravel().tolist(), "adjacency": s[1].ravel().tolist(), "topology": s[2].ravel().tolist(),
                           "goal": goal.tolist()})
     (out / "parity.json").write_text(json.dumps({"tolerance": 1e-4, "cases": cases}))
-    # best.pt carries its counts; a resumable checkpoint.pt keeps them in the agent and counters
-    counters = ck.get("counters", {})
-    meta["provenance"] = {"trainer": "train/ (PyTorch SMAAC, python -m train)", "commit": git_commit(),
-                          "updates": int(ck.get("updates", agent.updates)),
-                          "env_steps": int(ck.get("env_steps", counters.get("env_steps", 0))), "seed": int(ck.get("seed", 0)),
-                          "notes": json.dumps({"cfg": ck["cfg"], "valid_score": ck.get("valid_score"), "valid_survival": ck.get("valid_survival")})}
-    meta["provenance"] |= extra_provenance or {}
+    meta = dict(meta)
+    meta["provenance"] = {"trainer": provenance.get("trainer"), "commit": git_commit()} | provenance
     (out / "model.json").write_text(json.dumps(meta, indent=2))
     return out

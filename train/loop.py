@@ -14,7 +14,7 @@ import torch
 
 import gridagent_py
 
-from .data import ROOT, env_name, power_statistics, split_of, to_state
+from .data import ROOT, env_name, power_statistics, score_reference, split_of, to_state
 from .priority import WindowPriority
 from .sac import SMAAC, Replay
 
@@ -233,9 +233,7 @@ class Trainer:
     def reference(self, ep):
         key = json.dumps(ep, sort_keys=True)
         if key not in self.references:
-            self.references[key] = gridagent_py.score_reference(self.env_dir, ep["scenario"], seed=ep["seed"], start=ep["start"],
-                                                                max_steps=ep["max_steps"], stress=ep["stress"],
-                                                                cache_dir=str(ROOT / "target" / "score-cache"), params=self.params)
+            self.references[key] = score_reference(self.env_dir, ep, self.params)
         return self.references[key]
 
     def evaluate(self, episodes):

@@ -112,6 +112,16 @@ impl GreedyTopology {
         Outcome::of(obs, &r)
     }
 
+    /// Every substation-split candidate (reconnections aside) with what simulating it leads
+    /// to, in the search's order: what an imitation learner is taught from (train/clone.py).
+    pub fn split_outcomes(&mut self, obs: &Observation) -> Vec<(Action, Outcome)> {
+        let net = self.ctx.network.clone();
+        split_changes(&net, obs, &self.splits).into_iter().map(|a| {
+            let o = self.evaluate(obs, &a);
+            (a, o)
+        }).collect()
+    }
+
     /// The best candidate if it beats `baseline` (doing nothing, simulated), else do-nothing;
     /// ranked by [`crate::ranking`].
     pub fn search(&mut self, obs: &Observation, baseline: Outcome) -> Decision {

@@ -65,6 +65,12 @@ impl GoalSpace {
             .collect()
     }
 
+    /// The topology node each goal entry drives (the elements after the first of every
+    /// controllable substation, in goal order).
+    pub fn goal_nodes(&self, net: &Network) -> Vec<usize> {
+        self.subs.iter().flat_map(|&sub| net.layout.sub_range(sub).skip(1)).collect()
+    }
+
     /// The goal vector that asks for topology `topo` (the inverse of [`GoalSpace::targets`]):
     /// `value` for an element on bus 2, `-value` otherwise (disconnected elements included).
     pub fn goal_of(&self, net: &Network, topo: &[i32], value: f32) -> Vec<f32> {

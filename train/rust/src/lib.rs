@@ -310,6 +310,31 @@ impl SmaacSim {
         })
     }
 
+    /// What the search demonstrator sees at the current observation (as a served agent sees
+    /// it, no forecast): (doing nothing's simulated max rho, [(goal vector with entries
+    /// ±`value`, simulated max rho)] for every split of the goal space's substations that is
+    /// legal now). Refused or game-ending candidates have an infinite max rho. Outside hazard
+    /// the list is empty: the rules ask for no change there.
+    #[pyo3(signature = (cap=24, value=0.8))]
+    #[allow(clippy::type_complexity)]
+    fn search_outcomes(&mut self, py: Python<'_>, cap: usize, value: f32) -> (f64, Vec<(Vec<f32>, f64)>) {
+        let (env, core, slot) = (&self.env, &self.core, &mut self.searcher);
+        py.detach(|| {
+            if slot.as_ref().is_none_or(|(c, _)| *c != cap) {
+                *slot = Some((cap, GreedyTopology::new(GridContext::of(env.spec()), core.goal_space.mask, cap, core.features.clone())));
+            }
+            let greedy = &mut slot.as_mut().expect("set above").1;
+            let mut seen = env.observation().clone();
+            seen.forecast = None;
+            let baseline = greedy.evaluate(&seen, &Action::do_nothing()).max_rho;
+            if !core.features.hazard(&seen) {
+                return (baseline, Vec::new());
+            }
+            let found = greedy.split_outcomes(&seen).into_iter().map(|(a, o)| (goal_after(env, core, &a, value), o.max_rho)).collect();
+            (baseline, found)
+        })
+    }
+
     /// Every safe change cheaper than doing nothing at the current observation
     /// (`CheapestChange::candidates`), cheapest first, as (goal vector with entries ±`value`,
     /// step cost relative to doing nothing). The trainer's consistent demonstrator
@@ -321,6 +346,15 @@ impl SmaacSim {
             let found = demonstrator(expert, env, core, cap).candidates(env.observation(), safe_rho);
             found.into_iter().map(|(action, rel)| (goal_after(env, core, &action, value), rel)).collect()
         })
+    }
+
+    /// For every goal entry, (topology node it drives, its substation): what a policy head
+    /// that picks one substation configuration needs to compose its goal (train/clone.py).
+    #[getter]
+    fn goal_nodes(&self) -> Vec<(usize, usize)> {
+        let net = self.env.network();
+        let gs = &self.core.goal_space;
+        gs.goal_nodes(net).into_iter().map(|n| (n, net.layout.sub_of_pos(n))).collect()
     }
 
     /// The goal vector (entries ±`value`) that asks for the current topology.

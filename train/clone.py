@@ -1,0 +1,463 @@
+"""python -m train.clone --env data/l2rpn_wcci_2020_generated --rounds 4 --out runs/wcci_clone
+
+Beyond the paper: the goal policy learnt by imitation (DAgger, Ross et al. 2011) of the search
+expert instead of by SAC. At every state where SMAAC's rules ask for a goal (hazard, or the
+first step), the expert (`SmaacSim.search_outcomes`: every split of the goal space's 11
+substations simulated one step ahead on the observation as a served agent sees it, what
+`greedy` searches) labels the state; round 0 plays the expert's choice, later rounds the
+policy's own (with probability 1 - beta**round), so that the policy is taught on the states it
+reaches.
+
+What the policy picks: one *configuration*: keep the current topology, or set one controllable
+substation to one of its candidate splits (the table grows as candidates are met). A regression
+of the goal vector would average different one-substation changes into a goal that splits many
+substations at once (what the consistent demonstrator of train/demo.py had to work around).
+The target is soft: every candidate the expert simulated, weighted by exp(-(max rho - best max
+rho) / temperature), "keep" weighted by doing nothing's max rho. Many splits relieve the same
+overload about as well; a one-hot target on the expert's argmin would teach noise between them.
+The exported graph composes the goal from the chosen configuration and the topology input
+(ArgMax, Gather, Where): serving sees the usual (features, adjacency, topology) -> goal policy,
+and CAPA, reconnection and the hazard rules stay the agent's.
+
+Training windows are those of train/splits.json (maintenance drawn at random); the policy is
+chosen on the validation scenarios only (whole episodes, the split's seeds); the test split is
+never read. Each round's rollouts, fit and validation are logged in <out>/clone_log.csv.
+"""
+import argparse
+import csv
+import json
+import pathlib
+import time
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+import gridagent_py
+
+from .data import env_name, power_statistics, score_reference, split_of, to_state
+from .loop import DEFAULTS, FALLBACK
+from .model import Encoder, GATBlock, mask_bias
+
+VALUE = 0.8  # the goal entries' magnitude (SmaacSim's goals use the same)
+
+
+class ConfigHead(nn.Module):
+    """Graph-attention blocks, a per-node scalar concatenated with the topology, one logit
+    per configuration (the actor's shape, with configurations in place of goal entries)."""
+
+    def __init__(self, d, heads, blocks, n_nodes, n_configs, gate):
+        super().__init__()
+        self.blocks = nn.ModuleList([GATBlock(d, heads, gate) for _ in range(blocks)])
+        self.down = nn.Linear(d, 1)
+        self.out = nn.Linear(2 * n_nodes, n_configs)
+
+    def forward(self, h, topo, bias):
+        for blk in self.blocks:
+            h = blk(h, bias)
+        return self.out(F.leaky_relu(torch.cat([self.down(h).squeeze(-1), topo], dim=-1)))
+
+    def grow(self, n_configs):
+        """More configurations: the known ones keep their weights, new ones start at the
+        lowest logit so that they are not chosen before they are learnt."""
+        old = self.out
+        if n_configs <= old.out_features:
+            return
+        new = nn.Linear(old.in_features, n_configs)
+        with torch.no_grad():
+            new.weight.zero_()
+            new.weight[: old.out_features] = old.weight
+            new.bias.fill_(float(old.bias.min()) - 1.0)
+            new.bias[: old.out_features] = old.bias
+        self.out = new
+
+
+class ConfigPolicy(nn.Module):
+    """What is exported: (features, adjacency, topology) -> goal. `table` holds, per
+    configuration, +1 / -1 (bus 2 / bus 1) on the entries of its substation and 0 elsewhere
+    (row 0: keep everything); `nodes` the topology node each goal entry drives. A change is
+    played only when its logit beats keeping the topology by more than `margin` (0: the plain
+    argmax): without `simulate` at decision time, a wrong split costs more than a missed one,
+    and the margin that serves best is chosen on the validation episodes."""
+
+    def __init__(self, encoder, head, table, nodes, margin=0.0):
+        super().__init__()
+        self.encoder, self.head = encoder, head
+        self.register_buffer("table", torch.as_tensor(table, dtype=torch.float32))
+        self.register_buffer("nodes", torch.as_tensor(nodes, dtype=torch.long))
+        self.register_buffer("margin", torch.tensor(float(margin)))
+
+    def logits(self, features, adjacency, topology):
+        bias = mask_bias(adjacency)
+        return self.head(self.encoder(features, bias), topology, bias)
+
+    def compose(self, k, topology):
+        cfg = self.table[k]
+        current = torch.where(topology[:, self.nodes] > 0.5, VALUE, -VALUE)
+        return torch.where(cfg != 0, cfg * VALUE, current)
+
+    def choice(self, logits):
+        change = logits[:, 1:].argmax(-1) + 1
+        gain = logits[:, 1:].max(-1).values - logits[:, 0]
+        return torch.where(gain > self.margin, change, torch.zeros_like(change))
+
+    def forward(self, features, adjacency, topology):
+        return self.compose(self.choice(self.logits(features, adjacency, topology)), topology)
+
+
+class Configs:
+    """The configuration table: row 0 keeps the topology; the others are (substation, buses)
+    pairs as the expert chose them, in the order first seen."""
+
+    def __init__(self, goal_nodes):
+        self.sub_of = np.array([s for _n, s in goal_nodes])
+        self.nodes = [n for n, _s in goal_nodes]
+        self.index = {None: 0}
+        self.rows = [np.zeros(len(goal_nodes), np.float32)]
+
+    def class_of(self, current, target):
+        """The configuration that turns goal `current` into goal `target` (None when the
+        target changes more than one substation)."""
+        diff = np.sign(current) != np.sign(target)
+        if not diff.any():
+            return 0
+        subs = np.unique(self.sub_of[diff])
+        if len(subs) > 1:
+            return None
+        entries = self.sub_of == subs[0]
+        key = (int(subs[0]), tuple(np.sign(target[entries]).astype(int)))
+        if key not in self.index:
+            row = np.zeros(len(self.sub_of), np.float32)
+            row[entries] = np.sign(target[entries])
+            self.index[key] = len(self.rows)
+            self.rows.append(row)
+        return self.index[key]
+
+    def goal(self, k, current):
+        """Goal vector of configuration `k` from goal `current` (what ConfigPolicy composes)."""
+        row = self.rows[k]
+        return np.where(row != 0, row * VALUE, current).astype(np.float32)
+
+    def __len__(self):
+        return len(self.rows)
+
+    def table(self):
+        return np.stack(self.rows)
+
+    def state_dict(self):
+        return {"keys": [k for k, _ in sorted(self.index.items(), key=lambda kv: kv[1]) if k is not None]}
+
+
+class Samples:
+    """Labelled states, compact (features float16, adjacency as packed bits), each with the
+    configurations the expert simulated and their max rho."""
+
+    def __init__(self, n):
+        self.n = n
+        self.x, self.a, self.t, self.k, self.rho, self.round = [], [], [], [], [], []
+
+    def add(self, state, classes, rhos, rnd):
+        x, a, t = state
+        self.x.append(x.astype(np.float16))
+        self.a.append(np.packbits(a.reshape(-1) > 0))
+        self.t.append(t.astype(np.int8))
+        self.k.append(np.asarray(classes, np.int32))
+        self.rho.append(np.asarray(rhos, np.float32))
+        self.round.append(rnd)
+
+    def __len__(self):
+        return len(self.k)
+
+    def target(self, i, n_classes, temperature):
+        """Soft target of sample i: exp(-(rho - best) / temperature) over what was simulated."""
+        p = np.zeros(n_classes, np.float32)
+        rho = self.rho[i]
+        ok = np.isfinite(rho)
+        if not ok.any():
+            p[0] = 1.0
+            return p
+        w = np.exp(-(rho[ok] - rho[ok].min()) / temperature)
+        np.add.at(p, self.k[i][ok], w)
+        return p / p.sum()
+
+    def regret(self, i, k):
+        """Simulated max rho of configuration k minus the best, at sample i (None when k was
+        not simulated there: a split not legal in that state)."""
+        hit = self.k[i] == k
+        if not hit.any():
+            return None
+        rho = self.rho[i]
+        return float(rho[hit].min() - rho[np.isfinite(rho)].min()) if np.isfinite(rho).any() else 0.0
+
+    def batch(self, idx, n_classes, temperature):
+        nn2 = self.n * self.n
+        x = torch.from_numpy(np.stack([self.x[i] for i in idx]).astype(np.float32))
+        a = torch.from_numpy(np.unpackbits(np.stack([self.a[i] for i in idx]), axis=1)[:, :nn2].reshape(len(idx), self.n, self.n).astype(np.float32))
+        t = torch.from_numpy(np.stack([self.t[i] for i in idx]).astype(np.float32))
+        y = torch.from_numpy(np.stack([self.target(i, n_classes, temperature) for i in idx]))
+        return x, a, t, y
+
+
+class Cloner:
+    def __init__(self, args):
+        self.args = args
+        self.env_dir = str(pathlib.Path(args.env).resolve())
+        self.name = env_name(self.env_dir)
+        self.split = split_of(self.env_dir)
+        self.out = pathlib.Path(args.out)
+        self.out.mkdir(parents=True, exist_ok=True)
+        torch.set_num_threads(args.threads)
+        torch.manual_seed(args.seed)
+        self.rng = np.random.default_rng(args.seed)
+        self.cfg = FALLBACK | DEFAULTS.get(self.name, {}) | json.loads(args.config or "{}")
+        mean, std, n = power_statistics(self.env_dir, self.split, self.rng)
+        self.meta = json.loads(gridagent_py.default_meta(self.env_dir, mean, std, int(self.split["mask"])))
+        self.meta["thresholds"]["reconnection"] = "any"
+        print(f"normalisation fitted on {n} do-nothing observations")
+        self.sims = [gridagent_py.SmaacSim(self.env_dir, json.dumps(self.meta)) for _ in range(max(1, args.workers))]
+        self.n, self.f, self.g = self.sims[0].shapes
+        self.configs = Configs(self.sims[0].goal_nodes)
+        c = self.cfg
+        self.encoder = Encoder(self.f, c["width"], c["heads"], c["enc_blocks"], c["gate"])
+        self.head = ConfigHead(c["width"], c["heads"], c["actor_blocks"], self.n, 1, c["gate"])
+        self.data = Samples(self.n)
+        self.references = {}
+        self.best = -np.inf
+        self.log_path = self.out / "clone_log.csv"
+        (self.out / "config.json").write_text(json.dumps({"env": self.name, "cfg": self.cfg, "args": vars(args)}, indent=2))
+
+    def policy(self, margin=0.0):
+        return ConfigPolicy(self.encoder, self.head, self.configs.table(), self.configs.nodes, margin)
+
+    # ------------------------------------------------------------------ rollouts
+    def windows(self, count):
+        tr = self.split["train"]
+        return [dict(scenario=tr["scenarios"][self.rng.integers(len(tr["scenarios"]))], start=int(tr["starts"][self.rng.integers(len(tr["starts"]))]),
+                     max_steps=int(tr["max_steps"]), stress=1.0, seed=int(self.rng.integers(1 << 30)), draw=float(self.rng.random()))
+                for _ in range(count)]
+
+    @torch.no_grad()
+    def goal_of_policy(self, policy, state):
+        x, a, t = (torch.from_numpy(np.ascontiguousarray(s)).float().unsqueeze(0) for s in state)
+        return policy(x, a, t).squeeze(0).numpy()
+
+    def label(self, sim):
+        """(classes, max rhos) the expert simulated at the current state: "keep" (class 0)
+        with doing nothing's, every legal split with its own; and the expert's own choice."""
+        baseline, found = sim.search_outcomes(value=VALUE)
+        current = np.asarray(sim.current_goal(VALUE), np.float32)
+        classes, rhos = [0], [baseline]
+        for goal, rho in found:
+            k = self.configs.class_of(current, np.asarray(goal, np.float32))
+            if k is not None:
+                classes.append(k)
+                rhos.append(rho)
+        rhos = np.asarray(rhos, np.float64)
+        # the expert plays the lowest max rho when it beats doing nothing beyond the ranking's
+        # tolerance (agent::ranking), else keeps the topology
+        best = int(np.argmin(rhos))
+        choice = classes[best] if np.isfinite(rhos[best]) and rhos[best] < baseline - 1e-4 else 0
+        return classes, rhos, self.configs.goal(choice, current)
+
+    def play(self, sim, ep, beta, policy, label):
+        """One episode; returns (labelled states, steps played, max steps). With `label`, every
+        state that asks for a goal is labelled by the expert; the goal played is the expert's
+        with probability `beta` (a per-decision draw from the episode's own generator)."""
+        rng = np.random.default_rng(int(ep["draw"] * (1 << 30)))
+        s = to_state(sim.reset(ep["scenario"], seed=ep["seed"], start=ep["start"], max_steps=ep["max_steps"], stress=ep["stress"]), self.n, self.f)
+        out = []
+        while True:
+            if label:
+                classes, rhos, expert = self.label(sim)
+                out.append((s, classes, rhos))
+            goal = expert if (label and (policy is None or rng.random() < beta)) else self.goal_of_policy(policy, s)
+            raw, _r, done, _died, _steps, _acc = sim.advance(goal.astype(np.float32).tolist())
+            if done:
+                return out, sim.steps_played(), sim.max_steps()
+            s = to_state(raw, self.n, self.f)
+
+    def collect(self, rnd, beta, count):
+        policy = None if rnd == 0 else self.policy().eval()
+        eps = self.windows(count)
+        t0 = time.time()
+        with ThreadPoolExecutor(len(self.sims)) as pool:
+            chunks = [eps[k::len(self.sims)] for k in range(len(self.sims))]
+            results = list(pool.map(lambda kc: [self.play(self.sims[kc[0]], ep, beta, policy, True) for ep in kc[1]], enumerate(chunks)))
+        added, steps, survived = 0, 0, []
+        for chunk in results:
+            for states, played, max_steps in chunk:
+                steps += played
+                survived.append(played / max_steps)
+                for s, classes, rhos in states:
+                    self.data.add(s, classes, rhos, rnd)
+                    added += 1
+        self.head.grow(len(self.configs))
+        return {"windows": count, "env_steps": steps, "labelled": added, "train_survival": round(float(np.mean(survived)), 4),
+                "collect_s": round(time.time() - t0, 1)}
+
+    # ------------------------------------------------------------------ fit
+    def fit(self, updates):
+        params = list(self.encoder.parameters()) + list(self.head.parameters())
+        opt = torch.optim.Adam(params, lr=self.cfg.get("clone_lr", 1e-3))
+        n, k = len(self.data), len(self.configs)
+        temp = float(self.cfg.get("clone_temperature", 0.02))
+        batch = int(self.cfg.get("batch", 64))
+        # hold out 10 % of the states for a fit diagnostic (the choice is made on validation episodes)
+        held = self.rng.random(n) < 0.1
+        train_idx, held_idx = np.flatnonzero(~held), np.flatnonzero(held)
+        t0 = time.time()
+        self.encoder.train()
+        self.head.train()
+        loss_sum = 0.0
+        done = 0
+        while done < updates:
+            self.rng.shuffle(train_idx)
+            loss_sum, seen = 0.0, 0
+            for b in range(0, len(train_idx), batch):
+                if done >= updates:
+                    break
+                done += 1
+                x, a, t, y = self.data.batch(train_idx[b:b + batch], k, temp)
+                bias = mask_bias(a)
+                logp = F.log_softmax(self.head(self.encoder(x, bias), t, bias), dim=-1)
+                loss = -(y * logp).sum(-1).mean()
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
+                loss_sum += loss.item() * len(y)
+                seen += len(y)
+            loss_sum /= max(seen, 1)
+        self.encoder.eval()
+        self.head.eval()
+        regrets, unsimulated, hazard = [], 0, 0
+        with torch.no_grad():
+            for b in range(0, len(held_idx), 256):
+                idx = held_idx[b:b + 256]
+                x, a, t, _y = self.data.batch(idx, k, temp)
+                bias = mask_bias(a)
+                pred = self.head(self.encoder(x, bias), t, bias).argmax(-1).numpy()
+                for i, p in zip(idx, pred):
+                    if len(self.data.k[i]) <= 1:
+                        continue  # outside hazard: nothing was simulated
+                    hazard += 1
+                    r = self.data.regret(i, int(p))
+                    if r is None:
+                        unsimulated += 1
+                    else:
+                        regrets.append(r)
+        # a refused or game-ending choice counts as a regret of 1 (rho units) in the mean
+        regrets = np.minimum(np.asarray(regrets), 1.0) if regrets else np.zeros(1)
+        return {"samples": n, "configs": k, "loss": round(loss_sum, 4), "held_hazard_states": hazard,
+                "held_mean_regret": round(float(np.mean(regrets)), 4), "held_within_0.01": round(float(np.mean(regrets <= 0.01)), 4),
+                "held_not_legal": unsimulated, "fit_s": round(time.time() - t0, 1)}
+
+    # ------------------------------------------------------------------ validation
+    def reference(self, ep):
+        key = json.dumps(ep, sort_keys=True)
+        if key not in self.references:
+            self.references[key] = score_reference(self.env_dir, ep)
+        return self.references[key]
+
+    def validate(self, margin):
+        policy = self.policy(margin).eval()
+        eps = [{"seed": 0, "stress": 1.0} | ep for ep in self.split["valid"]]
+
+        def run(k):
+            sim, scores = self.sims[k], []
+            for ep in eps[k::len(self.sims)]:
+                _, played, max_steps = self.play(sim, ep | {"draw": 0.0}, 0.0, policy, False)
+                scores.append((ep["scenario"], gridagent_py.l2rpn_score(self.reference(ep), sim.episode_costs_json()), played / max_steps))
+            return scores
+
+        for ep in eps:
+            self.reference(ep)  # computed once, outside the threads
+        with ThreadPoolExecutor(len(self.sims)) as pool:
+            found = {sc: (score, surv) for part in pool.map(run, range(len(self.sims))) for sc, score, surv in part}
+        scores = [found[ep["scenario"]][0] for ep in eps]
+        survival = [found[ep["scenario"]][1] for ep in eps]
+        return float(np.mean(scores)), float(np.mean(survival)), scores
+
+    def save(self, path, extra):
+        torch.save({"encoder": self.encoder.state_dict(), "head": self.head.state_dict(), "table": self.configs.table(),
+                    "nodes": self.configs.nodes, "configs": self.configs.state_dict(), "meta": self.meta, "cfg": self.cfg} | extra, path)
+
+    # ------------------------------------------------------------------ main loop
+    def run(self):
+        t0 = time.time()
+        env_steps = 0
+        for rnd in range(self.args.rounds):
+            beta = 1.0 if rnd == 0 else self.args.beta ** rnd
+            info = {"round": rnd, "beta": round(beta, 3)} | self.collect(rnd, beta, self.args.windows)
+            env_steps += info["env_steps"]
+            info |= self.fit(self.args.updates)
+            # the margin is chosen with the round, on the validation episodes
+            sweep = {m: self.validate(m) for m in self.args.margins}
+            margin = max(sweep, key=lambda m: sweep[m][0])
+            score, survival, scores = sweep[margin]
+            info |= {"margin": margin, "valid_score": round(score, 3), "valid_survival": round(survival, 4),
+                     "valid_scores": " ".join(f"{s:.2f}" for s in scores),
+                     "valid_by_margin": " ".join(f"{m}:{v[0]:.2f}" for m, v in sweep.items()),
+                     "total_env_steps": env_steps, "wall_s": round(time.time() - t0, 1)}
+            print(json.dumps(info), flush=True)
+            new = not self.log_path.exists()
+            with open(self.log_path, "a", newline="") as f:
+                w = csv.DictWriter(f, fieldnames=list(info))
+                if new:
+                    w.writeheader()
+                w.writerow(info)
+            if score > self.best:
+                self.best = score
+                self.save(self.out / "best.pt", {"round": rnd, "margin": margin, "valid_score": score, "valid_survival": survival, "env_steps": env_steps,
+                                                 "samples": len(self.data)})
+        return self.out / "best.pt"
+
+
+def load_policy(checkpoint):
+    ck = torch.load(checkpoint, map_location="cpu", weights_only=False)
+    c = ck["cfg"]
+    n = len(ck["table"][0])  # goal entries
+    nodes = ck["nodes"]
+    n_nodes = ck["head"]["out.weight"].shape[1] // 2
+    f = ck["encoder"]["inp.weight"].shape[1]
+    encoder = Encoder(f, c["width"], c["heads"], c["enc_blocks"], c["gate"])
+    head = ConfigHead(c["width"], c["heads"], c["actor_blocks"], n_nodes, len(ck["table"]), c["gate"])
+    encoder.load_state_dict(ck["encoder"])
+    head.load_state_dict(ck["head"])
+    assert len(nodes) == n
+    return ConfigPolicy(encoder, head, ck["table"], nodes, ck.get("margin", 0.0)), ck
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="python -m train.clone", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--env", required=True)
+    ap.add_argument("--out", help="run folder; default runs/<env>_clone")
+    ap.add_argument("--export", help="model folder for the best round's policy; default: not exported")
+    ap.add_argument("--rounds", type=int, default=4)
+    ap.add_argument("--windows", type=int, default=400, help="training windows played per round")
+    ap.add_argument("--updates", type=int, default=600, help="gradient steps per round (batches of `batch` states drawn from all rounds' states)")
+    ap.add_argument("--beta", type=float, default=0.5, help="round r plays the expert's goal with probability beta**r (round 0: 1)")
+    ap.add_argument("--margins", type=float, nargs="+", default=[0.0, 1.0, 2.0, 3.0, 5.0],
+                    help="logit margins by which a change must beat keeping the topology, tried on validation each round")
+    ap.add_argument("--workers", type=int, default=2, help="episodes played at once (threads; the simulator releases the GIL)")
+    ap.add_argument("--threads", type=int, default=2, help="torch CPU threads")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--config", help="JSON overriding the network settings, e.g. '{\"width\": 64}'")
+    args = ap.parse_args(argv)
+    args.out = args.out or f"runs/{env_name(args.env)}_clone"
+    cloner = Cloner(args)
+    best = cloner.run()
+    if args.export:
+        from .export import export_policy
+        policy, ck = load_policy(best)
+        out = export_policy(policy, ck["meta"], cloner.env_dir, args.export,
+                            {"trainer": "train/clone.py (DAgger of the search expert, python -m train.clone)", "updates": 0,
+                             "env_steps": int(ck["env_steps"]), "seed": args.seed,
+                             "notes": json.dumps({"cfg": ck["cfg"], "round": ck["round"], "margin": ck.get("margin"), "samples": ck["samples"], "configs": len(ck["table"]),
+                                                  "valid_score": ck["valid_score"], "valid_survival": ck["valid_survival"]})})
+        print(f"exported {best} -> {out}")
+
+
+if __name__ == "__main__":
+    main()
