@@ -126,7 +126,7 @@ impl StepInfo {
 #[derive(Debug, Clone)]
 pub struct StepResult {
     pub obs: Observation,
-    /// The SMAAC training reward (see [`crate::score::loss_reward`]).
+    /// The SMAAC training reward (see [`crate::cost::loss_reward`]).
     pub reward: f64,
     /// This step's operational cost as Grid2Op's `L2RPNSandBoxScore` computes it.
     pub score_cost: f64,
@@ -399,8 +399,8 @@ fn transition(
         forecast: inputs.forecast,
         last_topo: Some(new_last),
     };
-    let reward = crate::score::loss_reward(&obs.load_p, &obs.gen_p);
-    let score_cost = crate::score::step_cost(net, &obs.gen_p, &obs.load_p, inputs.delta_time);
+    let reward = crate::cost::loss_reward(&obs.load_p, &obs.gen_p);
+    let score_cost = crate::cost::step_cost(net, &obs.gen_p, &obs.load_p, inputs.delta_time);
     StepResult { obs, reward, score_cost, done: false, info }
 }
 

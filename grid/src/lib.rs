@@ -13,6 +13,7 @@
 
 pub mod action;
 pub mod chronics;
+pub mod cost;
 pub mod env;
 pub mod error;
 pub mod forecast;

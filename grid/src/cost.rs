@@ -1,0 +1,39 @@
+//! What one step costs and earns, computed from its injections: the operational cost the
+//! L2RPN 2020 score sums (losses × the marginal cost) and SMAAC's training reward. Below
+//! `env` (which reports both for every step) and `score` (which sums the costs).
+
+use crate::network::Network;
+
+/// SMAAC's training reward (`LossReward`): `(Σload / Σprod × 10 − 9) × 0.1`, about 0.01 a
+/// step on a healthy grid; −1 on a game over, −0.5 on one after an illegal action.
+pub fn loss_reward(load_p: &[f64], gen_p: &[f64]) -> f64 {
+    let prod: f64 = gen_p.iter().sum();
+    let load: f64 = load_p.iter().sum();
+    if prod.abs() < 1e-9 {
+        return -1.0;
+    }
+    (load / prod * 10.0 - 9.0) * 0.1
+}
+
+/// Highest marginal cost among the generators producing (Grid2Op's `p_t`).
+pub fn marginal_cost(net: &Network, gen_p: &[f64]) -> f64 {
+    net.gens.iter().zip(gen_p).filter(|(_, p)| **p > 0.0).map(|(g, _)| g.marginal_cost).fold(f64::NEG_INFINITY, f64::max).max(0.0)
+}
+
+/// One step's operational cost (`L2RPNSandBoxScore` without redispatching, storage or
+/// curtailment, which this simulator has none of): losses in MWh × marginal cost.
+pub fn step_cost(net: &Network, gen_p: &[f64], load_p: &[f64], delta_minutes: f64) -> f64 {
+    let losses_mwh = (gen_p.iter().sum::<f64>() - load_p.iter().sum::<f64>()) * (delta_minutes * 60.0 / 3600.0);
+    losses_mwh * marginal_cost(net, gen_p)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn loss_reward_is_small_on_a_healthy_grid() {
+        let r = loss_reward(&[100.0], &[102.0]);
+        assert!((r - (100.0 / 102.0 * 10.0 - 9.0) * 0.1).abs() < 1e-12);
+    }
+}
