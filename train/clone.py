@@ -411,7 +411,44 @@ class Cloner:
                 self.best = score
                 self.save(self.out / "best.pt", {"round": rnd, "margin": margin, "valid_score": score, "valid_survival": survival, "env_steps": env_steps,
                                                  "samples": len(self.data)})
+        plot_rounds(self.log_path, self.out / "clone_curve.png")
         return self.out / "best.pt"
+
+
+def plot_rounds(log_csv, out_png, references=None):
+    """Validation score per round (the chosen margin, and every margin tried), and the fit
+    diagnostics; `references` draws horizontal lines (e.g. {"greedy": 61.4})."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    with open(log_csv, newline="") as f:
+        rows = list(csv.DictReader(f))
+    rounds = [int(r["round"]) for r in rows]
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4))
+    a.plot(rounds, [float(r["valid_score"]) for r in rows], marker="o", label="chosen margin", color="black")
+    margins = [kv.split(":")[0] for kv in rows[0]["valid_by_margin"].split()]
+    for m in margins:
+        ys = [float(dict(kv.split(":") for kv in r["valid_by_margin"].split())[m]) for r in rows]
+        a.plot(rounds, ys, marker=".", alpha=0.5, label=f"margin {m}")
+    for name, y in (references or {}).items():
+        a.axhline(y, linestyle="--", linewidth=1, color="grey")
+        a.text(rounds[0], y + 1, name, fontsize=8, color="grey")
+    a.set_xticks(rounds)
+    a.set_xlabel("DAgger round")
+    a.set_ylabel("validation L2RPN 2020 score")
+    a.set_title("validation (8 whole scenarios)")
+    a.legend(fontsize=7)
+    a.grid(alpha=0.3)
+    b.plot(rounds, [float(r["held_within_0.01"]) for r in rows], marker="o", label="held-out states: choice within 0.01 of the best max rho")
+    b.plot(rounds, [float(r["train_survival"]) for r in rows], marker="o", label="training windows survived (played goals)")
+    b.set_xticks(rounds)
+    b.set_ylim(0, 1.05)
+    b.set_xlabel("DAgger round")
+    b.set_title("fit and rollouts")
+    b.legend(fontsize=7)
+    b.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out_png, dpi=90)
 
 
 def load_policy(checkpoint):

@@ -6,7 +6,7 @@
 //! `cargo bench -p agent --bench decision` (needs ONNX Runtime: ORT_DYLIB_PATH or .venv).
 //! After criterion's groups it prints p50 / p99 of 2000 timed decisions.
 //!
-//! The competition agent (when the model folder has `actions.json`): criterion times its
+//! The competition agent (models/l2rpn_wcci_2020_generated, with its `actions.json`): criterion times its
 //! searching decisions, from states of a generated WCCI validation scenario where it searched
 //! (hazard, trouble at the next step, or a maintenance to prepare for); then it prints p50 /
 //! p99 / max of every decision of that episode and of its searching ones.
@@ -104,7 +104,8 @@ fn bench(c: &mut Criterion) {
 const SEARCH_SCENARIO: &str = "Scenario_2012-07-31_s1153";
 
 fn bench_competition(c: &mut Criterion) {
-    let dir = model_dir();
+    // the generated set's own folder (policy + action table)
+    let dir = root().join("models/l2rpn_wcci_2020_generated");
     let generated = root().join("data/l2rpn_wcci_2020_generated");
     if !dir.join("actions.json").exists() || !generated.is_dir() {
         eprintln!("competition bench skipped: no {} or no {}", dir.join("actions.json").display(), generated.display());
