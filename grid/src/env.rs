@@ -34,6 +34,15 @@ pub struct EnvSpec {
 impl EnvSpec {
     pub fn from_dir(dir: impl AsRef<Path>) -> Result<EnvSpec, EnvError> {
         let dir = dir.as_ref().to_path_buf();
+        if !dir.join("grid.json").exists() {
+            let mut mixes: Vec<String> = std::fs::read_dir(&dir)
+                .map(|rd| rd.filter_map(|e| e.ok()).filter(|e| e.path().join("grid.json").is_file()).map(|e| e.file_name().to_string_lossy().into_owned()).collect())
+                .unwrap_or_default();
+            if !mixes.is_empty() {
+                mixes.sort();
+                return Err(EnvError::MultiMix { path: dir, mixes });
+            }
+        }
         let network = Arc::new(Network::from_env_dir(&dir)?);
         let params = Parameters::from_env_dir(&dir)?;
         let config = dir.join("config.py");

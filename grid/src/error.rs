@@ -13,6 +13,10 @@ pub enum EnvError {
     },
     #[error("{}: field `{field}`: {msg}", path.display())]
     Format { path: PathBuf, field: String, msg: String },
+    /// A multi-mix env folder (Grid2Op's `MultiMixEnvironment`, e.g. l2rpn_neurips_2020_track2):
+    /// one mix is played at a time, by its subfolder.
+    #[error("{} is a multi-mix env folder: play one of its mixes, {}", path.display(), mixes.iter().map(|m| path.join(m).display().to_string()).collect::<Vec<_>>().join(", "))]
+    MultiMix { path: PathBuf, mixes: Vec<String> },
 }
 
 impl EnvError {
