@@ -49,7 +49,12 @@ mod tests {
                 assert_eq!(r["content"]["application/json"]["schema"]["$ref"], "#/components/schemas/ErrorBody", "/act {status}");
             }
         }
-        assert!(paths["/episodes"]["post"]["responses"]["429"].is_object());
+        // what schemathesis found undocumented or unconstrained before the document was generated
+        for status in ["400", "415", "422", "429"] {
+            assert!(paths["/episodes"]["post"]["responses"][status].is_object(), "/episodes {status}");
+        }
+        assert_eq!(doc["components"]["schemas"]["ActRequest"]["properties"]["model"]["maxLength"], 256);
+        assert_eq!(doc["components"]["schemas"]["EpisodeRequest"]["properties"]["model"]["maxLength"], 256);
         let schemas = &doc["components"]["schemas"];
         let obs_required: Vec<&str> = schemas["Grid2OpObservation"]["required"].as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
         for f in ["rho", "topo_vect", "month", "line_status", "time_next_maintenance"] {
