@@ -5,7 +5,9 @@
 # the Rust agent.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-export ORT_DYLIB_PATH="$PWD/$(./scripts/setup.sh --train | tail -n 1)"
+# a plain assignment, so that a failed set-up (pipefail) stops the run; `export X=$(...)` would hide it
+ORT=$(./scripts/setup.sh --train | tail -n 1)
+export ORT_DYLIB_PATH="$PWD/$ORT"
 export GRIDAGENT_PYTHON="$PWD/.venv/bin/python"
 export GRIDAGENT_CACHE="$PWD/target/score-cache"
 
