@@ -37,7 +37,7 @@ import torch.nn.functional as F
 
 import gridagent_py
 
-from .data import env_name, power_statistics, score_reference, split_of, to_state
+from .data import References, env_name, fitted_meta, split_of, to_state
 from .loop import DEFAULTS, FALLBACK
 from .model import Encoder, GATBlock, mask_bias
 
@@ -212,9 +212,7 @@ class Cloner:
         torch.manual_seed(args.seed)
         self.rng = np.random.default_rng(args.seed)
         self.cfg = FALLBACK | DEFAULTS.get(self.name, {}) | json.loads(args.config or "{}")
-        mean, std, n = power_statistics(self.env_dir, self.split, self.rng)
-        self.meta = json.loads(gridagent_py.default_meta(self.env_dir, mean, std, int(self.split["mask"])))
-        self.meta["thresholds"]["reconnection"] = "any"
+        self.meta, n = fitted_meta(self.env_dir, self.split, self.rng)
         print(f"normalisation fitted on {n} do-nothing observations")
         self.sims = [gridagent_py.SmaacSim(self.env_dir, json.dumps(self.meta)) for _ in range(max(1, args.workers))]
         self.n, self.f, self.g = self.sims[0].shapes
@@ -223,7 +221,7 @@ class Cloner:
         self.encoder = Encoder(self.f, c["width"], c["heads"], c["enc_blocks"], c["gate"])
         self.head = ConfigHead(c["width"], c["heads"], c["actor_blocks"], self.n, 1, c["gate"])
         self.data = Samples(self.n)
-        self.references = {}
+        self.reference = References(self.env_dir)
         self.best = -np.inf
         self.log_path = self.out / "clone_log.csv"
         (self.out / "config.json").write_text(json.dumps({"env": self.name, "cfg": self.cfg, "args": vars(args)}, indent=2))
@@ -354,12 +352,6 @@ class Cloner:
                 "held_not_legal": unsimulated, "fit_s": round(time.time() - t0, 1)}
 
     # ------------------------------------------------------------------ validation
-    def reference(self, ep):
-        key = json.dumps(ep, sort_keys=True)
-        if key not in self.references:
-            self.references[key] = score_reference(self.env_dir, ep)
-        return self.references[key]
-
     def validate(self, margin):
         policy = self.policy(margin).eval()
         eps = [{"seed": 0, "stress": 1.0} | ep for ep in self.split["valid"]]

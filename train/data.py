@@ -62,3 +62,28 @@ def score_reference(env_dir, ep, params=None):
     ep = {"seed": 0, "stress": 1.0} | ep
     return gridagent_py.score_reference(str(env_dir), ep["scenario"], seed=ep["seed"], start=ep["start"], max_steps=ep["max_steps"],
                                         stress=ep["stress"], cache_dir=cache_dir(), params=params)
+
+
+class References:
+    """The score's reference runs per episode, computed once per episode (memoised)."""
+
+    def __init__(self, env_dir, params=None):
+        self.env_dir, self.params, self.cache = env_dir, params, {}
+
+    def __call__(self, ep):
+        key = json.dumps(ep, sort_keys=True)
+        if key not in self.cache:
+            self.cache[key] = score_reference(self.env_dir, ep, self.params)
+        return self.cache[key]
+
+
+def fitted_meta(env_dir, split, rng, params=None, reconnection="any", recovery_rho=None):
+    """A fresh `model.json` for the env: SMAAC defaults, the feature normalisation fitted on
+    do-nothing runs of training windows, the agent's reconnection (and recovery) rule.
+    Returns (meta, number of observations fitted on)."""
+    mean, std, n = power_statistics(env_dir, split, rng, params=params)
+    meta = json.loads(gridagent_py.default_meta(str(env_dir), mean, std, int(split["mask"])))
+    meta["thresholds"]["reconnection"] = reconnection
+    if recovery_rho is not None:
+        meta["thresholds"]["recovery_rho"] = recovery_rho
+    return meta, n

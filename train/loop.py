@@ -14,7 +14,7 @@ import torch
 
 import gridagent_py
 
-from .data import ROOT, env_name, power_statistics, score_reference, split_of, to_state
+from .data import ROOT, References, env_name, fitted_meta, split_of, to_state
 from .priority import WindowPriority
 from .sac import SMAAC, Replay
 
@@ -117,11 +117,7 @@ class Trainer:
             self.cfg = self.state["cfg"]
         else:
             self.state = None
-            mean, std, n = power_statistics(self.env_dir, self.split, self.rng, params=self.params)
-            self.meta = json.loads(gridagent_py.default_meta(self.env_dir, mean, std, int(self.split["mask"])))
-            self.meta["thresholds"]["reconnection"] = args.reconnection
-            if args.recovery_rho is not None:
-                self.meta["thresholds"]["recovery_rho"] = args.recovery_rho
+            self.meta, n = fitted_meta(self.env_dir, self.split, self.rng, self.params, args.reconnection, args.recovery_rho)
             print(f"normalisation fitted on {n} do-nothing observations")
         self.sim = gridagent_py.SmaacSim(self.env_dir, json.dumps(self.meta), self.params)
         # validation runs in the middle of training episodes: its own simulator
@@ -151,7 +147,7 @@ class Trainer:
             self.tb = SummaryWriter(str(self.out / "tb"))
         except Exception:
             pass
-        self.references = {}
+        self.reference = References(self.env_dir, self.params)
         self.demos = {}
         # the consistent demonstrator: one goal for every window, chosen before training
         self.demo_prob = getattr(args, "demo_prob", 0.0) or 0.0
@@ -230,11 +226,6 @@ class Trainer:
                 self.checkpoint()
 
     # ------------------------------------------------------------------ validation
-    def reference(self, ep):
-        key = json.dumps(ep, sort_keys=True)
-        if key not in self.references:
-            self.references[key] = score_reference(self.env_dir, ep, self.params)
-        return self.references[key]
 
     def evaluate(self, episodes):
         scores, steps = [], []

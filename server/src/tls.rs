@@ -16,6 +16,13 @@ pub struct TlsFiles {
     pub key: PathBuf,
 }
 
+/// The crypto provider of both sides: ring rather than aws-lc-rs (which needs cmake and a long
+/// C build); ring has no post-quantum key exchange, hence the deprecation.
+#[allow(deprecated)]
+fn provider() -> Arc<tokio_rustls::rustls::crypto::CryptoProvider> {
+    Arc::new(tokio_rustls::rustls::crypto::ring::default_provider())
+}
+
 /// The PEM texts, read and checked once at start (a bad file is an error naming it).
 #[derive(Clone)]
 pub struct TlsIdentity {
@@ -51,11 +58,7 @@ impl TlsIdentity {
     /// The HTTP front end's configuration (HTTP/1.1 over ALPN).
     pub fn http_config(&self) -> Result<Arc<ServerConfig>> {
         let key = PrivateKeyDer::from_pem_slice(&self.key_pem)?;
-        // ring rather than aws-lc-rs (which needs cmake and a long C build); ring has no
-        // post-quantum key exchange, hence the deprecation
-        #[allow(deprecated)]
-        let provider = Arc::new(tokio_rustls::rustls::crypto::ring::default_provider());
-        let mut cfg = ServerConfig::builder_with_provider(provider).with_safe_default_protocol_versions()?.with_no_client_auth().with_single_cert(self.certs.clone(), key)?;
+        let mut cfg = ServerConfig::builder_with_provider(provider()).with_safe_default_protocol_versions()?.with_no_client_auth().with_single_cert(self.certs.clone(), key)?;
         cfg.alpn_protocols = vec![b"http/1.1".to_vec()];
         Ok(Arc::new(cfg))
     }
@@ -73,9 +76,7 @@ pub fn client_connector(ca: &Path) -> Result<tokio_rustls::TlsConnector> {
     for c in CertificateDer::pem_slice_iter(&pem) {
         roots.add(c.with_context(|| format!("{}: not a PEM certificate", ca.display()))?)?;
     }
-    #[allow(deprecated)] // see TlsIdentity::http_config
-    let provider = Arc::new(tokio_rustls::rustls::crypto::ring::default_provider());
-    let cfg = tokio_rustls::rustls::ClientConfig::builder_with_provider(provider).with_safe_default_protocol_versions()?.with_root_certificates(roots).with_no_client_auth();
+    let cfg = tokio_rustls::rustls::ClientConfig::builder_with_provider(provider()).with_safe_default_protocol_versions()?.with_root_certificates(roots).with_no_client_auth();
     Ok(tokio_rustls::TlsConnector::from(Arc::new(cfg)))
 }
 

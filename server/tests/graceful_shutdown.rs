@@ -16,17 +16,29 @@ fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn sigterm_lets_open_streams_finish() {
+fn arg(p: PathBuf) -> String {
+    p.to_str().unwrap().to_string()
+}
+
+/// `grid-agent serve` of the case5 test policy on free loopback ports, with `extra` flags;
+/// returns the process and its first stdout line (where it says its addresses).
+fn serve(extra: &[String]) -> (std::process::Child, String) {
     let model = root().join("agent/tests/fixtures/test_policy_rte_case5_example");
     let mut child = Command::new(env!("CARGO_BIN_EXE_grid-agent"))
-        .args(["serve", "--model", model.to_str().unwrap(), "--data-dir", root().join("data").to_str().unwrap(), "--http", "127.0.0.1:0", "--grpc", "127.0.0.1:0"])
+        .args(["serve", "--model", &arg(model), "--data-dir", &arg(root().join("data")), "--http", "127.0.0.1:0", "--grpc", "127.0.0.1:0"])
+        .args(extra)
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
     let mut line = String::new();
     BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
+    (child, line)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn sigterm_lets_open_streams_finish() {
+    let (mut child, line) = serve(&[]);
     // "grid-agent: HTTP on http://A, gRPC on http://B"
     let grpc = line.trim().rsplit("gRPC on ").next().unwrap().to_string();
     let http = line.split("HTTP on http://").nth(1).unwrap().split(',').next().unwrap().to_string();
@@ -84,18 +96,8 @@ fn bad_arguments_give_one_line_and_exit_code_2() {
 
 #[test]
 fn the_healthcheck_speaks_tls_to_a_tls_server() {
-    let model = root().join("agent/tests/fixtures/test_policy_rte_case5_example");
     let tls = root().join("tests/fixtures/tls");
-    let arg = |p: PathBuf| p.to_str().unwrap().to_string();
-    let mut child = Command::new(env!("CARGO_BIN_EXE_grid-agent"))
-        .args(["serve", "--model", &arg(model), "--data-dir", &arg(root().join("data")), "--http", "127.0.0.1:0", "--grpc", "127.0.0.1:0"])
-        .args(["--tls-cert", &arg(tls.join("cert.pem")), "--tls-key", &arg(tls.join("key.pem"))])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let mut line = String::new();
-    BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
+    let (mut child, line) = serve(&["--tls-cert".into(), arg(tls.join("cert.pem")), "--tls-key".into(), arg(tls.join("key.pem"))]);
     let http = line.split("HTTP on https://").nth(1).unwrap_or_else(|| panic!("{line}")).split(',').next().unwrap().to_string();
     let tls_check = Command::new(env!("CARGO_BIN_EXE_grid-agent")).args(["healthcheck", "--http", &http, "--tls-cert", &arg(tls.join("ca.pem"))]).output().unwrap();
     let plain_check = Command::new(env!("CARGO_BIN_EXE_grid-agent")).args(["healthcheck", "--http", &http]).output().unwrap();

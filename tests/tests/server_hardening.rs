@@ -15,6 +15,11 @@ use tokio::sync::mpsc;
 use tokio_stream::wrappers::ReceiverStream;
 use tokio_stream::StreamExt;
 
+/// A plain-text gRPC channel to `addr`.
+async fn grpc_channel(addr: std::net::SocketAddr) -> Result<tonic::transport::Channel, tonic::transport::Error> {
+    tonic::transport::Channel::from_shared(format!("http://{addr}")).unwrap().connect().await
+}
+
 fn obs_json() -> Value {
     let spec = grid::EnvSpec::from_dir(data("rte_case5_example")).unwrap();
     observations("rte_case5_example", 0, 0)[0].to_grid2op_json(&spec.network, spec.obs_schema)
@@ -115,7 +120,7 @@ async fn grpc_health_says_serving() {
     use tonic_health::pb::health_check_response::ServingStatus;
     use tonic_health::pb::{health_client::HealthClient, HealthCheckRequest};
     let srv = start(Options::default()).await;
-    let channel = tonic::transport::Channel::from_shared(format!("http://{}", srv.grpc_addr)).unwrap().connect().await.unwrap();
+    let channel = grpc_channel(srv.grpc_addr).await.unwrap();
     let mut health = HealthClient::new(channel);
     for service in ["", "gridagent.v1.AgentService"] {
         let r = health.check(HealthCheckRequest { service: service.into() }).await.unwrap().into_inner();
@@ -235,9 +240,9 @@ async fn connections_beyond_the_cap_are_closed_and_freed_permits_serve_again() {
     assert_eq!(reqwest::get(format!("http://{}/healthz", srv.http_addr)).await.unwrap().status(), 200);
 
     // gRPC has a cap of its own
-    let grpc = format!("http://{}", srv.grpc_addr);
-    async fn health(addr: &str) -> Result<HealthClient<tonic::transport::Channel>, tonic::transport::Error> {
-        Ok(HealthClient::new(tonic::transport::Channel::from_shared(addr.to_string()).unwrap().connect().await?))
+    let grpc = srv.grpc_addr;
+    async fn health(addr: &std::net::SocketAddr) -> Result<HealthClient<tonic::transport::Channel>, tonic::transport::Error> {
+        Ok(HealthClient::new(grpc_channel(*addr).await?))
     }
     let mut clients = Vec::new();
     for _ in 0..4 {
@@ -293,7 +298,7 @@ async fn grpc_reflection_lists_the_services() {
     use tonic_reflection::pb::v1::server_reflection_client::ServerReflectionClient;
     use tonic_reflection::pb::v1::{server_reflection_request::MessageRequest, server_reflection_response::MessageResponse, ServerReflectionRequest};
     let srv = start(Options::default()).await;
-    let channel = tonic::transport::Channel::from_shared(format!("http://{}", srv.grpc_addr)).unwrap().connect().await.unwrap();
+    let channel = grpc_channel(srv.grpc_addr).await.unwrap();
     let mut c = ServerReflectionClient::new(channel);
     let req = ServerReflectionRequest { host: String::new(), message_request: Some(MessageRequest::ListServices(String::new())) };
     let mut answers = c.server_reflection_info(tokio_stream::iter([req])).await.unwrap().into_inner();

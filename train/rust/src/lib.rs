@@ -160,6 +160,22 @@ fn demonstrator<'a>(slot: &'a mut Option<(usize, CheapestChange)>, env: &grid::E
     &mut slot.as_mut().expect("set above").1
 }
 
+/// The search demonstrator (`greedy` over the goal space) for `cap` splits per substation,
+/// built on first use (and again when the cap changes).
+fn searcher<'a>(slot: &'a mut Option<(usize, GreedyTopology)>, env: &grid::Env, core: &SmaacCore, cap: usize) -> &'a mut GreedyTopology {
+    if slot.as_ref().is_none_or(|(c, _)| *c != cap) {
+        *slot = Some((cap, GreedyTopology::new(GridContext::of(env.spec()), core.goal_space.mask, cap, core.features.clone())));
+    }
+    &mut slot.as_mut().expect("set above").1
+}
+
+/// The observation as a served agent sees it (Grid2Op's `obs.to_json()` carries no forecast).
+fn served_view(env: &grid::Env) -> grid::Observation {
+    let mut seen = env.observation().clone();
+    seen.forecast = None;
+    seen
+}
+
 /// The goal of the current topology.
 fn current_goal(env: &grid::Env, core: &SmaacCore, value: f32) -> Vec<f32> {
     core.goal_space.goal_of(&env.spec().network, &env.observation().topo_vect, value)
@@ -292,12 +308,8 @@ impl SmaacSim {
     fn search_goal(&mut self, py: Python<'_>, cap: usize, value: f32, keep: bool) -> Option<Vec<f32>> {
         let (env, core, slot) = (&self.env, &self.core, &mut self.searcher);
         py.detach(|| {
-            if slot.as_ref().is_none_or(|(c, _)| *c != cap) {
-                *slot = Some((cap, GreedyTopology::new(GridContext::of(env.spec()), core.goal_space.mask, cap, core.features.clone())));
-            }
-            let greedy = &mut slot.as_mut().expect("set above").1;
-            let mut seen = env.observation().clone();
-            seen.forecast = None;
+            let greedy = searcher(slot, env, core, cap);
+            let seen = served_view(env);
             if !core.features.hazard(&seen) {
                 return keep.then(|| current_goal(env, core, value));
             }
@@ -320,12 +332,8 @@ impl SmaacSim {
     fn search_outcomes(&mut self, py: Python<'_>, cap: usize, value: f32) -> (f64, Vec<(Vec<f32>, f64)>) {
         let (env, core, slot) = (&self.env, &self.core, &mut self.searcher);
         py.detach(|| {
-            if slot.as_ref().is_none_or(|(c, _)| *c != cap) {
-                *slot = Some((cap, GreedyTopology::new(GridContext::of(env.spec()), core.goal_space.mask, cap, core.features.clone())));
-            }
-            let greedy = &mut slot.as_mut().expect("set above").1;
-            let mut seen = env.observation().clone();
-            seen.forecast = None;
+            let greedy = searcher(slot, env, core, cap);
+            let seen = served_view(env);
             let baseline = greedy.evaluate(&seen, &Action::do_nothing()).max_rho;
             if !core.features.hazard(&seen) {
                 return (baseline, Vec::new());
