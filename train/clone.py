@@ -212,7 +212,7 @@ class Cloner:
         torch.manual_seed(args.seed)
         self.rng = np.random.default_rng(args.seed)
         self.cfg = FALLBACK | DEFAULTS.get(self.name, {}) | json.loads(args.config or "{}")
-        self.meta, n = fitted_meta(self.env_dir, self.split, self.rng)
+        self.meta, n = fitted_meta(self.env_dir, self.split, self.rng, maintenance_horizon=args.maintenance_horizon)
         print(f"normalisation fitted on {n} do-nothing observations")
         self.sims = [gridagent_py.SmaacSim(self.env_dir, json.dumps(self.meta)) for _ in range(max(1, args.workers))]
         self.n, self.f, self.g = self.sims[0].shapes
@@ -244,7 +244,7 @@ class Cloner:
     def label(self, sim):
         """(classes, max rhos) the expert simulated at the current state: "keep" (class 0)
         with doing nothing's, every legal split with its own; and the expert's own choice."""
-        baseline, found = sim.search_outcomes(value=VALUE)
+        baseline, found = sim.search_outcomes(value=VALUE, lookahead=self.args.lookahead)
         current = np.asarray(sim.current_goal(VALUE), np.float32)
         classes, rhos = [0], [baseline]
         for goal, rho in found:
@@ -352,23 +352,29 @@ class Cloner:
                 "held_not_legal": unsimulated, "fit_s": round(time.time() - t0, 1)}
 
     # ------------------------------------------------------------------ validation
+    def validation_episodes(self):
+        """The validation scenarios, whole, with the split's seeds; each further repeat draws
+        their maintenance again (seed + 1000 r): one lost episode of 8 moves a mean by 10."""
+        base = [{"seed": 0, "stress": 1.0} | ep for ep in self.split["valid"]]
+        return [ep | {"seed": int(ep["seed"]) + 1000 * r} for r in range(self.args.valid_repeats) for ep in base]
+
     def validate(self, margin):
         policy = self.policy(margin).eval()
-        eps = [{"seed": 0, "stress": 1.0} | ep for ep in self.split["valid"]]
+        eps = self.validation_episodes()
 
         def run(k):
             sim, scores = self.sims[k], []
             for ep in eps[k::len(self.sims)]:
                 _, played, max_steps = self.play(sim, ep | {"draw": 0.0}, 0.0, policy, False)
-                scores.append((ep["scenario"], gridagent_py.l2rpn_score(self.reference(ep), sim.episode_costs_json()), played / max_steps))
+                scores.append(((ep["scenario"], ep["seed"]), gridagent_py.l2rpn_score(self.reference(ep), sim.episode_costs_json()), played / max_steps))
             return scores
 
         for ep in eps:
             self.reference(ep)  # computed once, outside the threads
         with ThreadPoolExecutor(len(self.sims)) as pool:
             found = {sc: (score, surv) for part in pool.map(run, range(len(self.sims))) for sc, score, surv in part}
-        scores = [found[ep["scenario"]][0] for ep in eps]
-        survival = [found[ep["scenario"]][1] for ep in eps]
+        scores = [found[(ep["scenario"], ep["seed"])][0] for ep in eps]
+        survival = [found[(ep["scenario"], ep["seed"])][1] for ep in eps]
         return float(np.mean(scores)), float(np.mean(survival)), scores
 
     def save(self, path, extra):
@@ -428,7 +434,7 @@ def plot_rounds(log_csv, out_png, references=None):
     a.set_xticks(rounds)
     a.set_xlabel("DAgger round")
     a.set_ylabel("validation L2RPN 2020 score")
-    a.set_title("validation (8 whole scenarios)")
+    a.set_title("validation (whole validation scenarios)")
     a.legend(fontsize=7)
     a.grid(alpha=0.3)
     b.plot(rounds, [float(r["held_within_0.01"]) for r in rows], marker="o", label="held-out states: choice within 0.01 of the best max rho")
@@ -473,6 +479,12 @@ def main(argv=None):
     ap.add_argument("--threads", type=int, default=2, help="torch CPU threads")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--config", help="JSON overriding the network settings, e.g. '{\"width\": 64}'")
+    ap.add_argument("--maintenance-horizon", type=int, default=0,
+                    help="steps ahead the features see a scheduled maintenance (a sixth feature per frame; 0: the paper's five)")
+    ap.add_argument("--lookahead", type=int, default=0,
+                    help="the expert also simulates the lines whose maintenance starts within this many steps out, and scores each split by the worse max rho")
+    ap.add_argument("--valid-repeats", type=int, default=1,
+                    help="validation plays the validation scenarios this many times (maintenance seeds: the split's, then + 1000 r)")
     args = ap.parse_args(argv)
     args.out = args.out or f"runs/{env_name(args.env)}_clone"
     cloner = Cloner(args)

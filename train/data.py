@@ -77,12 +77,13 @@ class References:
         return self.cache[key]
 
 
-def fitted_meta(env_dir, split, rng, params=None, reconnection="any", recovery_rho=None):
+def fitted_meta(env_dir, split, rng, params=None, reconnection="any", recovery_rho=None, maintenance_horizon=0):
     """A fresh `model.json` for the env: SMAAC defaults, the feature normalisation fitted on
-    do-nothing runs of training windows, the agent's reconnection (and recovery) rule.
+    do-nothing runs of training windows, the agent's reconnection (and recovery) rule, and
+    how far ahead the features see scheduled maintenance (0: not at all, the paper's input).
     Returns (meta, number of observations fitted on)."""
     mean, std, n = power_statistics(env_dir, split, rng, params=params)
-    meta = json.loads(gridagent_py.default_meta(str(env_dir), mean, std, int(split["mask"])))
+    meta = json.loads(gridagent_py.default_meta(str(env_dir), mean, std, int(split["mask"]), int(maintenance_horizon)))
     meta["thresholds"]["reconnection"] = reconnection
     if recovery_rho is not None:
         meta["thresholds"]["recovery_rho"] = recovery_rho

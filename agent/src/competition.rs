@@ -25,6 +25,7 @@ use crate::actions::TableEntry;
 use crate::baselines::{plain_reason, reconnections, remember_buses, substation_splits};
 use crate::features::FeatureSpec;
 use crate::goal::sub_action;
+use crate::maintenance::maintenance_ahead;
 use crate::ranking::{best_over, Outcome};
 use crate::recovery::back_to_bus_1;
 use crate::{Agent, AgentError, Decision, DecisionKind, GridContext, SmaacAgent};
@@ -139,22 +140,6 @@ impl Competition {
         }
     }
 
-    /// `obs` as if every connected line whose maintenance starts within the lookahead (and
-    /// not at the next step already) went out at the next step; `None` when there is none.
-    fn maintenance_ahead(&self, obs: &Observation) -> Option<Observation> {
-        let soon: Vec<usize> = (0..obs.line_status.len())
-            .filter(|&l| obs.line_status[l] && obs.time_next_maintenance[l] > 1 && obs.time_next_maintenance[l] <= self.cfg.maintenance_lookahead)
-            .collect();
-        if soon.is_empty() {
-            return None;
-        }
-        let mut o = obs.clone();
-        for l in soon {
-            o.time_next_maintenance[l] = 1;
-        }
-        Some(o)
-    }
-
     /// The whole goal of a proposal that starts one: its first step and the substations CAPA
     /// has queued, as one action.
     fn goal_topology(&self, obs: &Observation, first: &Action) -> Option<Action> {
@@ -239,7 +224,7 @@ impl Agent for Competition {
         let hazard_now = self.features.hazard(obs);
         let (nothing, nothing_trouble) = self.evaluate(obs, &Action::do_nothing());
         // the state to search from: the next step, or the grid without the lines about to go
-        let ahead = if hazard_now || nothing_trouble { None } else { self.maintenance_ahead(obs) };
+        let ahead = if hazard_now || nothing_trouble { None } else { maintenance_ahead(obs, self.cfg.maintenance_lookahead) };
         let (target, baseline) = match ahead {
             Some(o) => match self.evaluate(&o, &Action::do_nothing()) {
                 (b, true) => (o, b),

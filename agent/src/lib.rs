@@ -14,6 +14,7 @@ pub mod baselines;
 pub mod competition;
 pub mod features;
 pub mod goal;
+pub mod maintenance;
 pub mod model;
 pub mod policy;
 pub mod ranking;

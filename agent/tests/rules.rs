@@ -6,6 +6,7 @@ mod common;
 use std::sync::Arc;
 
 use agent::features::{adjacency, topology_input, FeatureSpec, History};
+use agent::maintenance::maintenance_ahead;
 use agent::goal::{capa, isolation_guard, sub_action, GoalSpace, SubTarget};
 use agent::smaac::{Observed, SmaacCore};
 use agent::model::Reconnection;
@@ -263,6 +264,61 @@ fn features_adjacency_and_history() {
     assert_eq!(a[o * n + e], 1.0);
     assert_eq!(topology_input(&obs), vec![0.0; n]);
     let _ = Arc::clone(&net);
+}
+
+/// `maintenance_horizon`: a sixth feature per frame on line nodes, 1 when the maintenance starts
+/// at the next step, 1/horizon at the horizon, 0 beyond, while under way, and on other nodes;
+/// the paper's five come first, unchanged, and `model.json` without the field keeps five.
+#[test]
+fn maintenance_horizon_adds_how_soon_a_maintenance_starts() {
+    let spec = spec("rte_case5_example");
+    let net = spec.network.clone();
+    let lay = &net.layout;
+    let plain = FeatureSpec::unnormalised(&net);
+    let f = FeatureSpec { maintenance_horizon: 4, ..plain.clone() };
+    assert_eq!((f.per_frame(), f.features_per_node()), (6, 36));
+    let mut obs = first_obs(&spec, 0);
+    obs.time_next_maintenance.iter_mut().for_each(|t| *t = -1);
+    let soon = |obs: &grid::Observation, l: usize| {
+        let frame = f.frame(&net, obs);
+        (frame[lay.line_or_pos_topo_vect[l] * 6 + 5], frame[lay.line_ex_pos_topo_vect[l] * 6 + 5])
+    };
+    for (t, want) in [(-1, 0.0), (0, 0.0), (1, 1.0), (2, 0.75), (4, 0.25), (5, 0.0)] {
+        obs.time_next_maintenance[1] = t;
+        assert_eq!(soon(&obs, 1), (want, want), "time_next_maintenance {t}");
+    }
+    let (wide, narrow) = (f.frame(&net, &obs), plain.frame(&net, &obs));
+    for n in 0..net.dim_topo() {
+        assert_eq!(&wide[n * 6..n * 6 + 5], &narrow[n * 5..n * 5 + 5]);
+    }
+    assert_eq!(wide[lay.gen_pos_topo_vect[0] * 6 + 5], 0.0);
+    let mut h = History::default();
+    h.push(&f, wide);
+    assert_eq!(h.stacked(net.dim_topo()).len(), net.dim_topo() * 36);
+    // older model.json files have no such field
+    let mut v = serde_json::to_value(&plain).unwrap();
+    assert!(v.get("maintenance_horizon").is_none(), "0 is not written");
+    v.as_object_mut().unwrap().remove("maintenance_horizon");
+    assert_eq!(serde_json::from_value::<FeatureSpec>(v).unwrap(), plain);
+}
+
+/// What the competition agent prepares on and the imitation expert scores: lines whose
+/// maintenance starts within the lookahead (from 2 steps on) are marked as starting next step.
+#[test]
+fn maintenance_ahead_marks_the_lines_going_out_within_the_lookahead() {
+    let spec = spec("rte_case5_example");
+    let mut obs = first_obs(&spec, 0);
+    obs.time_next_maintenance.iter_mut().for_each(|t| *t = -1);
+    assert!(maintenance_ahead(&obs, 24).is_none());
+    obs.time_next_maintenance[0] = 1;
+    assert!(maintenance_ahead(&obs, 24).is_none(), "next step: every simulation shows it already");
+    obs.time_next_maintenance[2] = 10;
+    obs.time_next_maintenance[3] = 30;
+    let ahead = maintenance_ahead(&obs, 24).expect("line 2 within 24 steps");
+    assert_eq!(&ahead.time_next_maintenance[..4], &[1, -1, 1, 30]);
+    assert!(maintenance_ahead(&obs, 9).is_none());
+    obs.line_status[2] = false;
+    assert!(maintenance_ahead(&obs, 24).is_none(), "a line already out is not taken out again");
 }
 
 /// The recovery rule (`thresholds.recovery_rho`): out of hazard and between goals, a split

@@ -4,6 +4,8 @@ policy's goal composition and margin, and a tiny run exported and checked in ONN
     .venv/bin/python -m unittest train.tests.test_clone
 """
 import argparse
+import csv
+import io
 import json
 import tempfile
 import unittest
@@ -12,7 +14,7 @@ import numpy as np
 import torch
 
 from train.clone import VALUE, Cloner, ConfigPolicy, Configs, Samples, load_policy
-from train.data import ROOT
+from train.data import ROOT, SPLITS
 
 CASE14 = ROOT / "data" / "l2rpn_case14_sandbox"
 
@@ -87,18 +89,24 @@ class SoftTargets(unittest.TestCase):
 
 class TinyRun(unittest.TestCase):
     def test_one_round_on_case14_exports_a_policy_onnx_runtime_agrees_with(self):
+        """With the maintenance horizon (a sixth feature per frame), the lookahead expert and two
+        validation repeats: the pieces a WCCI run uses."""
         import onnxruntime as ort
 
         from train.export import export_policy
 
         with tempfile.TemporaryDirectory() as d:
             args = argparse.Namespace(env=str(CASE14), out=f"{d}/run", rounds=1, windows=3, updates=3, beta=0.5, workers=2, threads=1, seed=0,
-                                      margins=[0.0, 2.0], config=json.dumps({"width": 8, "heads": 2, "enc_blocks": 1, "actor_blocks": 1, "batch": 8}))
+                                      margins=[0.0, 2.0], maintenance_horizon=12, lookahead=12, valid_repeats=2, config=json.dumps({"width": 8, "heads": 2, "enc_blocks": 1, "actor_blocks": 1, "batch": 8}))
             best = Cloner(args).run()
             log = open(f"{d}/run/clone_log.csv").read()
             self.assertIn("valid_score", log.splitlines()[0])
             policy, ck = load_policy(best)
             self.assertIn(ck["margin"], [0.0, 2.0])
+            self.assertEqual(ck["meta"]["features"]["maintenance_horizon"], 12)
+            self.assertEqual(ck["encoder"]["inp.weight"].shape[1], 6 * ck["meta"]["features"]["history"])
+            row = next(csv.DictReader(io.StringIO(log)))
+            self.assertEqual(len(row["valid_scores"].split()), 2 * len(SPLITS[CASE14.name]["valid"]), "each validation episode twice")
             out = export_policy(policy, ck["meta"], str(CASE14), f"{d}/model", {"trainer": "test", "updates": 0, "env_steps": 0, "seed": 0, "notes": "{}"})
             parity = json.loads((out / "parity.json").read_text())
             sess = ort.InferenceSession(str(out / "policy.onnx"))

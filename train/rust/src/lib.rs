@@ -8,6 +8,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use agent::features::{adjacency, topology_input, FeatureSpec, History, PolicyInput};
+use agent::maintenance::maintenance_ahead;
 use agent::smaac::{Observed, SmaacCore};
 use agent::{CheapestChange, GreedyTopology, GridContext, ModelMeta};
 use grid::chronics::MaintenanceSource;
@@ -326,19 +327,28 @@ impl SmaacSim {
     /// it, no forecast): (doing nothing's simulated max rho, [(goal vector with entries
     /// ±`value`, simulated max rho)] for every split of the goal space's substations that is
     /// legal now). Refused or game-ending candidates have an infinite max rho. Outside hazard
-    /// the list is empty: the rules ask for no change there.
-    #[pyo3(signature = (cap=24, value=0.8))]
+    /// the list is empty: the rules ask for no change there. With `lookahead` > 0, a line
+    /// whose maintenance starts within that many steps is also simulated out
+    /// (`agent::maintenance::maintenance_ahead`) and each max rho is the worse of the two: the
+    /// expert prefers the splits that also hold once the line goes.
+    #[pyo3(signature = (cap=24, value=0.8, lookahead=0))]
     #[allow(clippy::type_complexity)]
-    fn search_outcomes(&mut self, py: Python<'_>, cap: usize, value: f32) -> (f64, Vec<(Vec<f32>, f64)>) {
+    fn search_outcomes(&mut self, py: Python<'_>, cap: usize, value: f32, lookahead: i32) -> (f64, Vec<(Vec<f32>, f64)>) {
         let (env, core, slot) = (&self.env, &self.core, &mut self.searcher);
         py.detach(|| {
             let greedy = searcher(slot, env, core, cap);
             let seen = served_view(env);
-            let baseline = greedy.evaluate(&seen, &Action::do_nothing()).max_rho;
+            let ahead = maintenance_ahead(&seen, lookahead);
+            let judge = |greedy: &mut GreedyTopology, action: &Action, now: f64| match &ahead {
+                Some(o) => now.max(greedy.evaluate(o, action).max_rho),
+                None => now,
+            };
+            let now = greedy.evaluate(&seen, &Action::do_nothing()).max_rho;
+            let baseline = judge(greedy, &Action::do_nothing(), now);
             if !core.features.hazard(&seen) {
                 return (baseline, Vec::new());
             }
-            let found = greedy.split_outcomes(&seen).into_iter().map(|(a, o)| (goal_after(env, core, &a, value), o.max_rho)).collect();
+            let found = greedy.split_outcomes(&seen).into_iter().map(|(a, o)| (goal_after(env, core, &a, value), judge(greedy, &a, o.max_rho))).collect();
             (baseline, found)
         })
     }
@@ -452,14 +462,15 @@ impl FeatureExtractor {
 
 /// `model.json` with SMAAC's defaults for this grid and normalisation (JSON text).
 #[pyfunction]
-#[pyo3(signature = (env_dir, p_mean, p_std, mask=5))]
-fn default_meta(env_dir: &str, p_mean: Vec<f32>, p_std: Vec<f32>, mask: usize) -> PyResult<String> {
+#[pyo3(signature = (env_dir, p_mean, p_std, mask=5, maintenance_horizon=0))]
+fn default_meta(env_dir: &str, p_mean: Vec<f32>, p_std: Vec<f32>, mask: usize, maintenance_horizon: u32) -> PyResult<String> {
     let spec = EnvSpec::from_dir(env_dir).map_err(err)?;
     let n = spec.network.dim_topo();
     if p_mean.len() != n || p_std.len() != n {
         return Err(PyValueError::new_err(format!("p_mean / p_std need {n} values")));
     }
-    let meta = ModelMeta::smaac_defaults(&spec.network, FeatureSpec::smaac(p_mean, p_std), mask);
+    let features = FeatureSpec { maintenance_horizon, ..FeatureSpec::smaac(p_mean, p_std) };
+    let meta = ModelMeta::smaac_defaults(&spec.network, features, mask);
     Ok(serde_json::to_string_pretty(&meta).unwrap_or_default())
 }
 
