@@ -229,3 +229,24 @@ fn frozen_maintenance_is_replayed() {
     let v = report(&r);
     assert!(v["episodes"][0]["maintenance_file"].as_str().unwrap().ends_with(name), "{v}");
 }
+
+/// An env with an opponent (l2rpn_neurips_2020_track1): the trace shows each attack as
+/// Grid2Op's info does, and do-nothing lives as long as in Grid2Op (seed 0: attacked at step 18
+/// on line 13, game over at step 432; grid/tests/fixtures/opponent.json.bz2).
+#[test]
+fn the_opponent_shows_in_the_trace_as_in_grid2op() {
+    let d = tmp("opponent");
+    let cache = d.join("cache");
+    let (r, traces) = (d.join("r.json"), d.join("traces"));
+    let out = grid_eval(&["--env", "data/l2rpn_neurips_2020_track1", "--agent", "do-nothing", "--scenarios", "Scenario_august_dummy", "--seed", "0",
+                          "--report", r.to_str().unwrap(), "--trace-dir", traces.to_str().unwrap()], &cache);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(report(&r)["episodes"][0]["steps_played"], 432);
+    let trace = std::fs::read_dir(&traces).unwrap().flatten().next().unwrap().path();
+    let lines: Vec<Value> = std::fs::read_to_string(trace).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert!(lines[16]["opponent_attack_line"].is_null() && lines[16]["opponent_attack_duration"] == 0);
+    let attacked: Vec<usize> = lines[17]["opponent_attack_line"].as_array().unwrap().iter().enumerate().filter(|(_, b)| b.as_bool().unwrap()).map(|(l, _)| l).collect();
+    assert_eq!((lines[17]["step"].as_u64(), attacked, lines[17]["opponent_attack_duration"].as_i64()), (Some(18), vec![13], Some(48)));
+    assert_eq!(lines[18]["opponent_attack_duration"], 47);
+    assert_eq!(lines[17]["line_status"][13], false);
+}

@@ -18,6 +18,7 @@ use crate::chronics::{list_scenarios, Calendar, Chronic, ChronicOptions, Mainten
 use crate::error::{EnvError, PowerFlowError};
 use crate::network::Network;
 use crate::observation::{ObsSchema, Observation};
+use crate::opponent::{Attack, Opponent, OpponentSpec};
 use crate::params::Parameters;
 use crate::powerflow::{Injections, PfResults, PowerFlow};
 
@@ -29,6 +30,8 @@ pub struct EnvSpec {
     pub params: Parameters,
     pub obs_schema: ObsSchema,
     pub scenarios: Vec<String>,
+    /// The opponent `config.py` declares (`None`: none).
+    pub opponent: Option<OpponentSpec>,
 }
 
 impl EnvSpec {
@@ -46,12 +49,15 @@ impl EnvSpec {
         let network = Arc::new(Network::from_env_dir(&dir)?);
         let params = Parameters::from_env_dir(&dir)?;
         let config = dir.join("config.py");
-        let obs_schema = match std::fs::read_to_string(&config) {
-            Ok(text) => ObsSchema::from_config_text(&text),
-            Err(_) => ObsSchema::Complete,
+        let (obs_schema, opponent) = match std::fs::read_to_string(&config) {
+            Ok(text) => {
+                let opponent = OpponentSpec::from_config_text(&text, &network).map_err(|(field, msg)| EnvError::format(&config, field, msg))?;
+                (ObsSchema::from_config_text(&text), opponent)
+            }
+            Err(_) => (ObsSchema::Complete, None),
         };
         let scenarios = list_scenarios(&dir)?;
-        Ok(EnvSpec { dir, network, params, obs_schema, scenarios })
+        Ok(EnvSpec { dir, network, params, obs_schema, scenarios, opponent })
     }
 
     /// Index of a scenario given by name or by index (as text).
@@ -123,6 +129,9 @@ pub struct StepInfo {
     /// Per line: the cascade iteration it tripped at, -1 if it did not (Grid2Op's `disc_lines`).
     pub disc_lines: Vec<i32>,
     pub game_over: Option<GameOver>,
+    /// The opponent's attack this step (Grid2Op's `opponent_attack_line` / `_duration`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub attack: Option<Attack>,
 }
 
 impl StepInfo {
@@ -166,6 +175,9 @@ struct TransitionInputs<'a> {
     max_step: i32,
     delta_time: f64,
     forecast: Option<Injections>,
+    /// The opponent's attack: its line is forced out, after everything else, for as long as
+    /// the attack lasts.
+    attack: Option<Attack>,
 }
 
 /// Which of `prev`'s lines are connected.
@@ -227,8 +239,13 @@ fn transition(
 
     // topology: the agent's action and the environment's forced disconnections
     let mut env_act = Action::do_nothing();
-    if inputs.forced_out.iter().any(|x| *x) {
-        env_act.set_line_status = inputs.forced_out.iter().map(|x| if *x { -1 } else { 0 }).collect();
+    let mut forced_out = inputs.forced_out.clone();
+    if let Some(a) = inputs.attack {
+        forced_out[a.line] = true;
+        info.attack = Some(a);
+    }
+    if forced_out.iter().any(|x| *x) {
+        env_act.set_line_status = forced_out.iter().map(|x| if *x { -1 } else { 0 }).collect();
     }
     let mut topo = prev.topo_vect.clone();
     if mode == Mode::Simulate {
@@ -320,6 +337,11 @@ fn transition(
             cd_line[l] = cd_line[l].max(inputs.duration_next_maintenance[l]);
         }
         cd_line[l] = cd_line[l].max(inputs.hazard_duration[l]);
+    }
+    if let Some(a) = inputs.attack {
+        // Grid2Op raises the cooldown to the attack's remaining steps before the power flow
+        // and counts it down after, with every other cooldown
+        cd_line[a.line] = cd_line[a.line].max(a.remaining - 1);
     }
     let mut timestep_overflow = prev.timestep_overflow.clone();
     let mut protection = prev.timestep_protection_engaged.clone();
@@ -488,6 +510,8 @@ pub fn simulate(net: &Network, params: &Parameters, obs: &Observation, action: &
         max_step: obs.max_step,
         delta_time: obs.delta_time,
         forecast: None,
+        // Grid2Op's simulate has no opponent
+        attack: None,
     };
     let fallback_last;
     let last_topo: &[i32] = match &obs.last_topo {
@@ -516,6 +540,7 @@ pub struct Env {
     steps: usize,
     max_steps: usize,
     done: bool,
+    opponent: Option<Opponent>,
 }
 
 /// A copy of the episode in progress, to play ahead of it (a lookahead search) while the
@@ -533,6 +558,7 @@ impl Clone for Env {
             steps: self.steps,
             max_steps: self.max_steps,
             done: self.done,
+            opponent: self.opponent.clone(),
         }
     }
 }
@@ -556,12 +582,14 @@ pub enum ResetError {
     StartOutOfRange { scenario: String, start: usize, rows: usize },
     #[error("the initial power flow failed: {0}")]
     InitialPowerFlow(String),
+    #[error("opponent: {0}")]
+    Opponent(String),
 }
 
 impl Env {
     pub fn new(spec: Arc<EnvSpec>) -> Env {
         let net = spec.network.clone();
-        Env { pf: PowerFlow::new(net.clone()), sim_pf: PowerFlow::new(net), spec, chronic: None, obs: None, row: 0, steps: 0, max_steps: 0, done: true }
+        Env { pf: PowerFlow::new(net.clone()), sim_pf: PowerFlow::new(net), spec, chronic: None, obs: None, row: 0, steps: 0, max_steps: 0, done: true, opponent: None }
     }
 
     pub fn spec(&self) -> &Arc<EnvSpec> {
@@ -613,6 +641,7 @@ impl Env {
             max_step: self.max_steps as i32,
             delta_time: chronic.interval_minutes as f64,
             forecast,
+            attack: None,
         }
     }
 
@@ -635,6 +664,12 @@ impl Env {
         }
         let available = chronic.n_rows - 1 - opts.start;
         self.max_steps = opts.max_steps.map_or(available, |m| m.min(available));
+        // the opponent of `env.reset(seed=k)`: seeded afresh, no draw at reset but a geometric
+        // opponent's schedule
+        self.opponent = match &self.spec.opponent {
+            Some(o) => Some(Opponent::new(o, opts.seed, self.max_steps, chronic.interval_minutes as f64).map_err(ResetError::Opponent)?),
+            None => None,
+        };
         self.row = opts.start;
         self.steps = 0;
         self.done = false;
@@ -660,8 +695,10 @@ impl Env {
         let chronic = self.chronic.as_ref().expect("reset first").1.clone();
         self.row += 1;
         self.steps += 1;
-        let inputs = self.inputs_for_row(&chronic, self.row);
+        let mut inputs = self.inputs_for_row(&chronic, self.row);
         let prev = self.obs.take().expect("reset first");
+        // the opponent sees the observation the agent acted on
+        inputs.attack = self.opponent.as_mut().and_then(|o| o.step(&prev));
         let last_topo = prev.last_topo.clone().unwrap_or_else(|| self.spec.network.initial_topo_vect());
         let mut r = transition(&self.spec.network, &self.spec.params, &prev, &last_topo, action, inputs, &mut self.pf, Mode::Step);
         if r.info.game_over.is_none() && self.steps >= self.max_steps {

@@ -20,6 +20,7 @@ pub mod forecast;
 pub mod network;
 pub mod numpy_random;
 pub mod observation;
+pub mod opponent;
 pub mod params;
 pub mod powerflow;
 pub mod score;

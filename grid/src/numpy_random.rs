@@ -78,6 +78,25 @@ impl RandomState {
         v
     }
 
+    /// `choice(len(p), p=p)`: the CDF as numpy builds it (cumsum, divided by its last entry),
+    /// searched to the right of one `random_sample()`.
+    pub fn choice_p(&mut self, p: &[f64]) -> usize {
+        let mut cdf: Vec<f64> = p.iter().scan(0.0, |acc, x| {
+            *acc += x;
+            Some(*acc)
+        }).collect();
+        let last = *cdf.last().expect("choice from an empty population");
+        cdf.iter_mut().for_each(|c| *c /= last);
+        let u = self.random_sample();
+        cdf.partition_point(|c| *c <= u).min(p.len() - 1)
+    }
+
+    /// `geometric(p)` for `p` < 1/3 (numpy's legacy inversion: ceil(log1p(-U) / log(1 - p))).
+    pub fn geometric(&mut self, p: f64) -> i64 {
+        assert!(p > 0.0 && p < 1.0 / 3.0, "geometric({p}): only the inversion branch (p < 1/3) is implemented");
+        ((-self.random_sample()).ln_1p() / (1.0 - p).ln()).ceil() as i64
+    }
+
     /// `choice(n, replace=False, size=k)`: the first `k` of a permutation.
     pub fn choice_without_replacement(&mut self, n: usize, k: usize) -> Vec<usize> {
         let mut p = self.permutation(n);
@@ -116,6 +135,12 @@ mod tests {
         assert_eq!(RandomState::new(7).choice_without_replacement(10, 4), [8, 5, 0, 2]);
         let t = [false, true, false, false, true, true, false, false, false, false, false, false];
         assert_eq!(RandomState::new(3).choice_bernoulli(0.3, 12), t);
+        let mut r = RandomState::new(3);
+        let p = [0.1, 0.2, 0.05, 0.15, 0.2, 0.1, 0.2];
+        assert_eq!((0..5).map(|_| r.choice_p(&p)).collect::<Vec<_>>(), [4, 5, 1, 4, 6]);
+        let mut r = RandomState::new(11);
+        assert_eq!((0..6).map(|_| r.geometric(1.0 / 36.0)).collect::<Vec<_>>(), [8, 1, 23, 46, 20, 24]);
+        assert_eq!((0..3).map(|_| r.geometric(1.0 / 240.0)).collect::<Vec<_>>(), [4, 161, 682]);
         let mut r = RandomState::new(2147483647);
         assert_eq!([r.randint(MAX_INT32), r.randint(5), r.randint(1 << 32)], [1689602031, 2, 2820341149]);
     }

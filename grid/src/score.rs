@@ -183,7 +183,11 @@ impl ScoreReference {
 /// File name of a cached reference: the grid, the rules and the episode options.
 fn cache_key(spec: &EnvSpec, opts: &ResetOptions) -> String {
     // the maintenance draw is part of what a seed means: references drawn otherwise are not reused
-    let text = format!("{:?}|{:?}|{:?}|{}|{}", spec.network.fingerprint(), spec.params, opts, env!("CARGO_PKG_VERSION"), crate::chronics::MAINTENANCE_DRAW);
+    let mut text = format!("{:?}|{:?}|{:?}|{}|{}", spec.network.fingerprint(), spec.params, opts, env!("CARGO_PKG_VERSION"), crate::chronics::MAINTENANCE_DRAW);
+    // ...and so is the opponent's (envs without one keep their keys)
+    if let Some(o) = &spec.opponent {
+        text.push_str(&format!("|{o:?}"));
+    }
     let mut h: u64 = 0xcbf29ce484222325;
     for b in text.bytes() {
         h ^= b as u64;

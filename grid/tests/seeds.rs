@@ -1,7 +1,7 @@
 //! A seed here is Grid2Op's seed: for a whole scenario, `ResetOptions { seed: k }` draws the
 //! random maintenance `env.set_id(scenario); env.reset(seed=k)` draws in real Grid2Op 1.12.6
 //! (numpy's legacy MT19937 stream and its draws, grid::numpy_random), and do-nothing then lives
-//! as long. Fixture: tools/reference/seeds.py.
+//! (and a reconnecting agent) as long. Fixture: tools/reference/seeds.py.
 
 mod common;
 
@@ -47,16 +47,33 @@ fn seeds_draw_grid2ops_maintenance_and_do_nothing_lives_as_long() {
             assert_eq!(runs, want, "{label}: maintenance of line {line}");
         }
         if let Some(steps) = ep["do_nothing_steps"].as_u64() {
-            let mut played = 0;
-            loop {
-                played += 1;
-                if env.step(&Action::do_nothing()).done {
-                    break;
-                }
-            }
+            let played = play_out(&mut env, false);
             assert_eq!(played, steps as usize, "{label}: do-nothing steps");
-            summary.push(format!("seed {seed}: {played}"));
+            env.reset(&ResetOptions { scenario: Scenario::Name(scenario.into()), seed, ..ResetOptions::default() }).unwrap();
+            let reconnecting = play_out(&mut env, true);
+            assert_eq!(reconnecting, ep["reconnect_steps"].as_u64().unwrap() as usize, "{label}: reconnecting agent's steps");
+            summary.push(format!("seed {seed}: {played} / {reconnecting}"));
         }
     }
-    eprintln!("do-nothing on l2rpn_wcci_2020 Scenario_april_000 as in Grid2Op: {summary:?}");
+    eprintln!("do-nothing / reconnecting agent on l2rpn_wcci_2020 Scenario_april_000 as in Grid2Op: {summary:?}");
+}
+
+/// Play to the end: do-nothing, or the first line out, out of cooldown and not in maintenance,
+/// reconnected (what tools/reference/seeds.py plays in Grid2Op).
+fn play_out(env: &mut Env, reconnect: bool) -> usize {
+    let net = env.network().clone();
+    let mut played = 0;
+    loop {
+        let obs = env.observation();
+        let mut action = Action::do_nothing();
+        if reconnect {
+            if let Some(l) = (0..net.n_line()).find(|&l| !obs.line_status[l] && obs.time_before_cooldown_line[l] == 0 && obs.time_next_maintenance[l] != 0) {
+                action = action.set_line(&net, l, 1);
+            }
+        }
+        played += 1;
+        if env.step(&action).done {
+            return played;
+        }
+    }
 }

@@ -15,8 +15,8 @@ from _common import FIXTURES, make_env, provenance
 from generated import scenario_ids
 
 CASES = {
-    # the example: do-nothing on Scenario_april_000, seeds 0-7
-    "l2rpn_wcci_2020": [("Scenario_april_000", s, True) for s in range(8)],
+    # do-nothing and the reconnecting agent on Scenario_april_000, seeds 0-19
+    "l2rpn_wcci_2020": [("Scenario_april_000", s, True) for s in range(20)],
     # generated scenarios: maintenance only (a validation and a test seed, a large one)
     "l2rpn_wcci_2020_generated": [("Scenario_2012-06-13_s1141", 100, False), ("Scenario_2012-06-07_s1040", 0, False),
                                   ("Scenario_2012-07-23_s1151", 3, False), ("Scenario_2012-08-24_s1159", 2147483647, False)],
@@ -37,6 +37,19 @@ def runs(col):
     return out
 
 
+def play_out(env, obs, reconnect):
+    done, steps = False, 0
+    while not done:
+        act = env.action_space({})
+        if reconnect:
+            out = [l for l in range(env.n_line) if not obs.line_status[l] and obs.time_before_cooldown_line[l] == 0 and obs.time_next_maintenance[l] != 0]
+            if out:
+                act = env.action_space({"set_line_status": [(int(out[0]), 1)]})
+        obs, _r, done, _info = env.step(act)
+        steps += 1
+    return steps
+
+
 def main():
     doc = {"provenance": provenance("seeds.py"), "episodes": []}
     for env_name, cases in CASES.items():
@@ -49,13 +62,11 @@ def main():
             maint = {type(env).name_line[l]: runs(m[:, l]) for l in range(m.shape[1]) if m[:, l].any()}
             entry = {"env": env_name, "scenario": scenario, "seed": seed, "maintenance": maint}
             if play:
-                done, steps = False, 0
-                while not done:
-                    obs, _r, done, _info = env.step(env.action_space({}))
-                    steps += 1
-                entry["do_nothing_steps"] = steps
+                entry["do_nothing_steps"] = play_out(env, obs, reconnect=False)
+                env.set_id(ids.index(scenario))
+                entry["reconnect_steps"] = play_out(env, env.reset(seed=seed), reconnect=True)
             doc["episodes"].append(entry)
-            print(env_name, scenario, seed, sum(len(v) for v in maint.values()), "maintenance runs", entry.get("do_nothing_steps", ""), flush=True)
+            print(env_name, scenario, seed, sum(len(v) for v in maint.values()), "maintenance runs", entry.get("do_nothing_steps", ""), entry.get("reconnect_steps", ""), flush=True)
     with bz2.open(FIXTURES / "seeds.json.bz2", "wt") as f:
         json.dump(doc, f)
 

@@ -1,6 +1,7 @@
 //! The static grid: elements in Grid2Op's order, their electrical models, and the layout of
 //! the topology vector. Built once from an environment folder ([`Network::from_env_dir`]).
 
+pub(crate) mod config_py;
 mod envdir;
 mod pandapower;
 

@@ -1,0 +1,401 @@
+//! Grid2Op's opponents, draw for draw: the attacker an env's `config.py` declares
+//! (`opponent_class`, `kwargs_opponent`, `opponent_*` budget and timing), which disconnects
+//! one of its attackable lines for a while.
+//!
+//! As Grid2Op 1.12.6 runs it (`grid2op/Opponent/opponentSpace.py`, `baseActionBudget.py` and
+//! the opponent classes): every step the opponent space gains `budget_per_ts`; an attack under
+//! way is played again until its duration runs out; outside one, and while the cooldown
+//! counter is at most `attack_cooldown`, the opponent is asked, on the *previous* step's
+//! observation; a launched attack must fit the budget (duration × 1 line), adds
+//! `attack_cooldown` to the counter, and costs 1 per attacked step. The attacked line is forced
+//! out after the agent's action and the scenario's disconnections, and cannot be reconnected
+//! before its cooldown (the attack's remaining duration) is over; nothing puts it back after.
+//! The draws come from the opponent's own numpy `RandomState`, seeded by the sixth seed
+//! `env.seed(k)` hands on ([`opponent_stream`]). `simulate` has no opponent, as in Grid2Op.
+
+use crate::network::config_py::{dict_entry, list_items, number, resolve, string, strip_comments};
+use crate::numpy_random::{RandomState, MAX_INT32};
+use crate::{Network, Observation};
+
+/// How an opponent picks its attacks (Grid2Op's opponent classes).
+#[derive(Debug, Clone, PartialEq)]
+pub enum OpponentKind {
+    /// `RandomLineOpponent`: whenever asked, a connected attackable line, uniformly.
+    RandomLine,
+    /// `WeightedRandomOpponent`: an attack at a uniform time within `attack_period` steps of
+    /// being allowed, on a connected line drawn with weight rho / `rho_normalization`.
+    WeightedRandom { rho_normalization: Vec<f64>, attack_period: u64 },
+    /// `GeometricOpponent`: attack times and durations drawn at reset (geometric waiting
+    /// times: one attack every `attack_every_hours` on average, lasting at least
+    /// `minimum_duration_hours` and `average_duration_hours` on average), the line drawn by its
+    /// rank in rho (the most loaded `pmax_pmin_ratio` times as likely as the least), only when
+    /// every attackable line is connected.
+    Geometric { attack_every_hours: f64, average_duration_hours: f64, minimum_duration_hours: f64, pmax_pmin_ratio: f64 },
+}
+
+/// An env's opponent, as its `config.py` declares it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OpponentSpec {
+    pub kind: OpponentKind,
+    /// Attackable lines, in the order of `lines_attacked`.
+    pub lines: Vec<usize>,
+    pub init_budget: f32,
+    pub budget_per_ts: f32,
+    /// Longest attack (steps); also the duration of attacks that do not choose one.
+    pub attack_duration: i32,
+    pub attack_cooldown: i32,
+}
+
+impl OpponentSpec {
+    /// The opponent a `config.py` declares (`None`: none, or one that never attacks).
+    /// Errors name the key.
+    pub fn from_config_text(text: &str, net: &Network) -> Result<Option<OpponentSpec>, (String, String)> {
+        let text = strip_comments(text);
+        let raw = |key: &str| dict_entry(&text, key).map(|v| resolve(&text, v));
+        let num = |key: &str, default: f64| -> Result<f64, (String, String)> { raw(key).map_or(Ok(default), |v| number(v).map_err(|e| (key.to_string(), e))) };
+        let Some(class) = raw("opponent_class") else { return Ok(None) };
+        if matches!(raw("opponent_action_class"), None | Some("DontAct")) || raw("opponent_budget_class") == Some("NeverAttackBudget") {
+            return Ok(None);
+        }
+        let kwargs = raw("kwargs_opponent").unwrap_or("{}");
+        let kw = |key: &str| dict_entry(kwargs, key).map(|v| resolve(&text, v));
+        let kw_num = |key: &str, default: f64| -> Result<f64, (String, String)> {
+            kw(key).map_or(Ok(default), |v| number(v).map_err(|e| (format!("kwargs_opponent.{key}"), e)))
+        };
+        let bad = |key: &str, msg: String| (key.to_string(), msg);
+        let lines: Vec<usize> = match kw("lines_attacked") {
+            Some(v) => list_items(v)
+                .map_err(|e| bad("kwargs_opponent.lines_attacked", e))?
+                .into_iter()
+                .map(|item| {
+                    let name = string(item).map_err(|e| bad("kwargs_opponent.lines_attacked", e))?;
+                    net.lines.iter().position(|l| l.name == name).ok_or_else(|| bad("kwargs_opponent.lines_attacked", format!("unknown line `{name}`")))
+                })
+                .collect::<Result<_, _>>()?,
+            None => Vec::new(),
+        };
+        let kind = match class {
+            "BaseOpponent" => return Ok(None),
+            "RandomLineOpponent" => OpponentKind::RandomLine,
+            "WeightedRandomOpponent" => {
+                let rho_normalization = match kw("rho_normalization") {
+                    Some(v) => list_items(v).map_err(|e| bad("kwargs_opponent.rho_normalization", e))?.into_iter().map(|x| number(x).map_err(|e| bad("kwargs_opponent.rho_normalization", e))).collect::<Result<Vec<_>, _>>()?,
+                    None => Vec::new(),
+                };
+                // Grid2Op normalises by 1 when the list is empty or of the wrong length (it warns)
+                let rho_normalization = if rho_normalization.len() == lines.len() { rho_normalization } else { vec![1.0; lines.len()] };
+                let attack_period = kw_num("attack_period", 288.0)?;
+                if attack_period < 1.0 {
+                    return Err(bad("kwargs_opponent.attack_period", "must be > 0".into()));
+                }
+                OpponentKind::WeightedRandom { rho_normalization, attack_period: attack_period as u64 }
+            }
+            "GeometricOpponent" => {
+                let (every, average, minimum) = (kw_num("attack_every_xxx_hour", 24.0)?, kw_num("average_attack_duration_hour", 4.0)?, kw_num("minimum_attack_duration_hour", 2.0)?);
+                if average <= minimum || every <= average {
+                    return Err(bad("kwargs_opponent", format!("GeometricOpponent needs minimum < average attack duration < attack_every_xxx_hour (got {minimum}, {average}, {every})")));
+                }
+                OpponentKind::Geometric { attack_every_hours: every, average_duration_hours: average, minimum_duration_hours: minimum, pmax_pmin_ratio: kw_num("pmax_pmin_ratio", 4.0)? }
+            }
+            other => return Err(bad("opponent_class", format!("`{other}` is not supported (RandomLineOpponent, WeightedRandomOpponent, GeometricOpponent are)"))),
+        };
+        if lines.is_empty() {
+            return Err(bad("kwargs_opponent.lines_attacked", "an opponent needs lines to attack".into()));
+        }
+        Ok(Some(OpponentSpec {
+            kind,
+            lines,
+            init_budget: num("opponent_init_budget", 0.0)? as f32,
+            budget_per_ts: num("opponent_budget_per_ts", 0.0)? as f32,
+            attack_duration: num("opponent_attack_duration", 0.0)? as i32,
+            attack_cooldown: num("opponent_attack_cooldown", 99999.0)? as i32,
+        }))
+    }
+}
+
+/// One step's attack: the line forced out and the steps it stays attacked, this one included
+/// (Grid2Op's `info["opponent_attack_line"]` and `info["opponent_attack_duration"]`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct Attack {
+    pub line: usize,
+    pub remaining: i32,
+}
+
+/// The opponent space's budget: numpy keeps it float32 until the first attacked step
+/// subtracts an int64 cost, float64 from then on; the rounding follows.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Budget {
+    F32(f32),
+    F64(f64),
+}
+
+impl Budget {
+    fn value(self) -> f64 {
+        match self {
+            Budget::F32(b) => b as f64,
+            Budget::F64(b) => b,
+        }
+    }
+    fn gain(&mut self, per_ts: f32) {
+        *self = match *self {
+            Budget::F32(b) => Budget::F32(b + per_ts),
+            Budget::F64(b) => Budget::F64(b + per_ts as f64),
+        }
+    }
+    fn pay_one(&mut self) {
+        *self = Budget::F64(self.value() - 1.0);
+    }
+}
+
+/// The attack schedule of a geometric opponent, drawn at reset.
+#[derive(Debug, Clone, PartialEq, Default)]
+struct Schedule {
+    waiting: Vec<i64>,
+    durations: Vec<i64>,
+    counter: usize,
+}
+
+/// An episode's opponent state (reset with every episode).
+#[derive(Debug, Clone)]
+pub struct Opponent {
+    spec: OpponentSpec,
+    rng: RandomState,
+    budget: Budget,
+    current_duration: i32,
+    current_cooldown: i32,
+    previous_fails: bool,
+    last_attack: Option<usize>,
+    next_attack_time: Option<i64>,
+    schedule: Schedule,
+}
+
+/// The generator of the opponent after `env.seed(seed)`: the sixth `randint(max_int)` of the
+/// environment's generator (after the chronics handler's, the observation space's, the action
+/// space's, the env modifier's and the voltage controller's), as `BaseEnv.seed` hands them on.
+pub fn opponent_stream(seed: u64) -> Result<RandomState, String> {
+    if seed > MAX_INT32 {
+        return Err(format!("seed {seed} is above Grid2Op's largest seed {MAX_INT32}"));
+    }
+    let mut env = RandomState::new(seed as u32);
+    let mut s = 0;
+    for _ in 0..6 {
+        s = env.randint(MAX_INT32);
+    }
+    Ok(RandomState::new(s as u32))
+}
+
+impl Opponent {
+    /// The opponent of an episode played with Grid2Op's `env.reset(seed=seed)` (as its Runner
+    /// and `ScoreL2RPN2020` do) of `episode_steps` steps of `minutes_per_step` (what a
+    /// geometric opponent plans for).
+    pub fn new(spec: &OpponentSpec, seed: u64, episode_steps: usize, minutes_per_step: f64) -> Result<Opponent, String> {
+        let mut o = Opponent {
+            spec: spec.clone(),
+            rng: opponent_stream(seed)?,
+            budget: Budget::F32(spec.init_budget),
+            current_duration: 0,
+            current_cooldown: spec.attack_cooldown,
+            previous_fails: false,
+            last_attack: None,
+            next_attack_time: None,
+            schedule: Schedule::default(),
+        };
+        if let OpponentKind::Geometric { attack_every_hours, average_duration_hours, minimum_duration_hours, .. } = o.spec.kind {
+            // GeometricOpponent.init: rates per step
+            let per_hour = 60.0 / minutes_per_step;
+            let hazard = 1.0 / (per_hour * (attack_every_hours - average_duration_hours));
+            let recovery = 1.0 / (per_hour * (average_duration_hours - minimum_duration_hours));
+            let min_duration = (minimum_duration_hours * per_hour) as i64;
+            o.schedule = o.sample_schedule(hazard, recovery, min_duration, episode_steps as i64);
+        }
+        Ok(o)
+    }
+
+    /// The budget left (as Grid2Op's `env._oppSpace.budget`).
+    pub fn budget(&self) -> f64 {
+        self.budget.value()
+    }
+
+    /// `GeometricOpponent.sample_attack_times_and_durations`.
+    fn sample_schedule(&mut self, hazard: f64, recovery: f64, min_duration: i64, episode: i64) -> Schedule {
+        let mut s = Schedule::default();
+        let mut t = 0;
+        while t < episode {
+            let wait = self.rng.geometric(hazard);
+            t += wait;
+            if t < episode {
+                s.waiting.push(wait);
+                let d = min_duration + self.rng.geometric(recovery);
+                s.durations.push(d);
+                t += d;
+            }
+        }
+        s
+    }
+
+    /// The attack of this step, given the observation the agent acted on (`OpponentSpace.attack`).
+    pub fn step(&mut self, prev: &Observation) -> Option<Attack> {
+        let spec = &self.spec;
+        self.budget.gain(spec.budget_per_ts);
+        self.current_duration = (self.current_duration - 1).max(0);
+        self.current_cooldown = (self.current_cooldown - 1).max(0);
+        let mut asked = false;
+        let attack = if self.current_duration > 0 {
+            self.last_attack
+        } else if self.current_cooldown > self.spec.attack_cooldown {
+            None
+        } else {
+            asked = true;
+            let (mut attack, duration) = self.choose(prev);
+            let duration = duration.unwrap_or(self.spec.attack_duration);
+            self.previous_fails = false;
+            if duration > self.spec.attack_duration || (attack.is_some() && duration as f64 > self.budget.value()) {
+                attack = None;
+                self.previous_fails = true;
+            }
+            if attack.is_some() {
+                self.current_duration = duration;
+                self.current_cooldown += self.spec.attack_cooldown;
+            }
+            attack
+        };
+        if !asked {
+            // `tell_attack_continues`: the waiting time is drawn again when next asked
+            if !matches!(self.spec.kind, OpponentKind::RandomLine) {
+                self.next_attack_time = None;
+            }
+            self.previous_fails = false;
+        }
+        if attack.is_some() {
+            self.budget.pay_one();
+        }
+        self.last_attack = attack;
+        attack.map(|line| Attack { line, remaining: self.current_duration })
+    }
+
+    /// The opponent's own `attack`: a line and, when it chooses one, a duration.
+    fn choose(&mut self, obs: &Observation) -> (Option<usize>, Option<i32>) {
+        let lines = &self.spec.lines;
+        let connected: Vec<usize> = lines.iter().copied().filter(|&l| obs.line_status[l]).collect();
+        // the observation's rho, float32 as Grid2Op keeps it
+        let rho = |l: usize| (obs.rho[l] as f32) as f64;
+        match &self.spec.kind {
+            OpponentKind::RandomLine => {
+                if connected.is_empty() {
+                    return (None, None);
+                }
+                (Some(connected[self.rng.randint(connected.len() as u64) as usize]), None)
+            }
+            OpponentKind::WeightedRandom { rho_normalization, attack_period } => {
+                let t = *self.next_attack_time.get_or_insert_with(|| 1 + self.rng.randint(*attack_period) as i64) - 1;
+                self.next_attack_time = Some(t);
+                if t > 0 || connected.is_empty() {
+                    return (None, None);
+                }
+                let w: Vec<f64> = lines.iter().zip(rho_normalization).filter(|(l, _)| obs.line_status[**l]).map(|(&l, n)| rho(l) / n).collect();
+                let total = pairwise_sum(&w);
+                if total <= 0.0 {
+                    return (None, None);
+                }
+                let p: Vec<f64> = w.iter().map(|x| x / total).collect();
+                (Some(connected[self.rng.choice_p(&p)]), None)
+            }
+            OpponentKind::Geometric { pmax_pmin_ratio, .. } => {
+                let s = &mut self.schedule;
+                if s.counter >= s.waiting.len() {
+                    return (None, None);
+                }
+                if self.previous_fails {
+                    self.next_attack_time = Some(s.waiting[s.counter] + s.counter.checked_sub(1).map_or(0, |k| s.durations[k]));
+                }
+                let duration = s.durations[s.counter] as i32;
+                let t = *self.next_attack_time.get_or_insert(1 + s.waiting[s.counter]) - 1;
+                self.next_attack_time = Some(t);
+                if t > 0 {
+                    return (None, None);
+                }
+                s.counter += 1;
+                if connected.len() < lines.len() {
+                    return (None, None);
+                }
+                if connected.len() == 1 {
+                    return (Some(connected[0]), Some(duration));
+                }
+                // rank 0 for the least loaded line (numpy's argsort; ties are not expected on rho)
+                let mut order: Vec<usize> = (0..connected.len()).collect();
+                order.sort_by(|&a, &b| rho(connected[a]).total_cmp(&rho(connected[b])));
+                let mut rank = vec![0usize; connected.len()];
+                for (r, &k) in order.iter().enumerate() {
+                    rank[k] = r;
+                }
+                let beta = pmax_pmin_ratio.ln() / (connected.len() - 1) as f64;
+                let raw: Vec<f64> = rank.iter().map(|&r| (beta * r as f64).exp()).collect();
+                let total = pairwise_sum(&raw);
+                let p: Vec<f64> = raw.iter().map(|x| x / total).collect();
+                (Some(connected[self.rng.choice_p(&p)]), Some(duration))
+            }
+        }
+    }
+}
+
+/// numpy's float64 `sum` (pairwise summation, blocks of 8 unrolled, 128 per leaf), which the
+/// attack weights are normalised by.
+pub fn pairwise_sum(a: &[f64]) -> f64 {
+    let n = a.len();
+    if n < 8 {
+        return a.iter().fold(0.0, |s, x| s + x);
+    }
+    if n <= 128 {
+        let mut r = [0.0f64; 8];
+        r.copy_from_slice(&a[..8]);
+        let full = n - n % 8;
+        for i in (8..full).step_by(8) {
+            for j in 0..8 {
+                r[j] += a[i + j];
+            }
+        }
+        let mut res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
+        for x in &a[full..] {
+            res += x;
+        }
+        return res;
+    }
+    let mut half = n / 2;
+    half -= half % 8;
+    pairwise_sum(&a[..half]) + pairwise_sum(&a[half..])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_opponent_gets_the_sixth_seed() {
+        // env.seed(0): the opponent's space_prng is seeded with 1537364731 (Grid2Op's `opp.seed_used`)
+        let mut expected = RandomState::new(1537364731);
+        let mut got = opponent_stream(0).unwrap();
+        assert_eq!(got.randint(288), expected.randint(288));
+        assert_eq!(opponent_stream(0).unwrap().randint(288), 17, "the first waiting time Grid2Op draws for seed 0");
+        assert!(opponent_stream(MAX_INT32 + 1).is_err());
+    }
+
+    #[test]
+    fn pairwise_sum_is_numpys() {
+        // numpy 2.4: np.sum(np.array([0.1 * (k + 1) ** 1.5 for k in range(n)])) for n = 10, 20, 300
+        let a = |n: usize| (0..n).map(|k| 0.1 * ((k + 1) as f64).powf(1.5)).collect::<Vec<f64>>();
+        assert_eq!(pairwise_sum(&a(10)), 14.26723106687563);
+        assert_eq!(pairwise_sum(&a(20)), 76.07966499642089);
+        assert_eq!(pairwise_sum(&a(300)), 62613.85065145571);
+        assert_eq!(pairwise_sum(&[0.5, 0.25]), 0.75);
+    }
+
+    #[test]
+    fn budget_turns_float64_at_the_first_attacked_step() {
+        let mut b = Budget::F32(144.0);
+        b.gain(0.16667);
+        assert_eq!(b.value(), 144.1666717529297, "float32 arithmetic");
+        b.pay_one();
+        b.gain(0.16667);
+        assert!(matches!(b, Budget::F64(_)));
+    }
+}
