@@ -269,7 +269,7 @@ impl CheapestChange {
         let mut out = Vec::new();
         for action in split_changes(&net, obs, &self.splits) {
             let r = simulate(&net, &self.ctx.params, obs, &action, &mut self.pf);
-            if r.done || r.info.is_illegal || r.info.is_ambiguous || r.obs.max_rho() >= safe_rho {
+            if r.done || r.info.refused() || r.obs.max_rho() >= safe_rho {
                 continue;
             }
             let rel = (r.score_cost - base.score_cost) / base.score_cost;

@@ -30,7 +30,7 @@ impl Outcome {
 
     /// The outcome of simulating an action from `before`.
     pub fn of(before: &Observation, r: &StepResult) -> Outcome {
-        if r.done || r.info.is_illegal || r.info.is_ambiguous {
+        if r.done || r.info.refused() {
             return Outcome::REFUSED;
         }
         let after = &r.obs;

@@ -57,7 +57,7 @@ impl Recovery {
         let mut best: Option<(Action, f64)> = None;
         for action in back_to_bus_1(&net, obs) {
             let sim = simulate(&net, &self.params, obs, &action, &mut self.pf);
-            if sim.done || sim.info.is_illegal || sim.info.is_ambiguous {
+            if sim.done || sim.info.refused() {
                 continue;
             }
             let rho = sim.obs.max_rho();

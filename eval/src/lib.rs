@@ -223,7 +223,7 @@ pub fn run_episode(spec: &Arc<EnvSpec>, ep: &EpisodeSpec, driver: &mut dyn Drive
         let te = Instant::now();
         let r = env.step(&action);
         env_s += te.elapsed().as_secs_f64();
-        n_illegal += (r.info.is_illegal || r.info.is_ambiguous) as usize;
+        n_illegal += r.info.refused() as usize;
         costs.push(r.score_cost, &r.obs.load_p);
         max_rho_per_step.push(r.obs.max_rho());
         on_step(env.steps_played(), max_steps);

@@ -135,6 +135,11 @@ pub struct StepInfo {
 }
 
 impl StepInfo {
+    /// Whether the agent's action was replaced by do-nothing (illegal or ambiguous).
+    pub fn refused(&self) -> bool {
+        self.is_illegal || self.is_ambiguous
+    }
+
     pub fn lines_tripped(&self) -> Vec<usize> {
         self.disc_lines.iter().enumerate().filter(|(_, d)| **d >= 0).map(|(l, _)| l).collect()
     }
@@ -437,7 +442,7 @@ fn transition(
 
 fn loss_reward_error(info: &StepInfo) -> f64 {
     // SMAAC's LossReward on an error: -0.5 if the action was illegal or ambiguous, else -1
-    if info.is_illegal || info.is_ambiguous {
+    if info.refused() {
         -0.5
     } else {
         -1.0

@@ -89,7 +89,7 @@ pub fn reconnect_reference_action(env: &mut Env) -> Action {
             for (k, &l) in candidates.iter().enumerate() {
                 let act = Action::do_nothing().set_line(&net, l, 1);
                 let r = env.simulate(&act);
-                let reward = if r.info.game_over.is_some() || r.info.is_illegal || r.info.is_ambiguous {
+                let reward = if r.info.game_over.is_some() || r.info.refused() {
                     f64::MIN
                 } else {
                     let losses = r.obs.gen_p.iter().sum::<f64>() - r.obs.load_p.iter().sum::<f64>();

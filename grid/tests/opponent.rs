@@ -49,7 +49,7 @@ fn track1_attacks_and_episode_lengths_equal_grid2ops() {
                     assert!(r.obs.time_before_cooldown_line[line] >= remaining - 1, "{label}: step {steps}: cooldown of the attacked line");
                 }
             }
-            if r.info.is_illegal || r.info.is_ambiguous {
+            if r.info.refused() {
                 refused.push(steps);
             }
             obs = r.obs;
