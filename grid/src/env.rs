@@ -214,7 +214,7 @@ fn transition(
     prev: &Observation,
     last_topo: &[i32],
     action: &Action,
-    inputs: TransitionInputs<'_>,
+    mut inputs: TransitionInputs<'_>,
     pf: &mut PowerFlow,
     mode: Mode,
 ) -> StepResult {
@@ -244,13 +244,12 @@ fn transition(
 
     // topology: the agent's action and the environment's forced disconnections
     let mut env_act = Action::do_nothing();
-    let mut forced_out = inputs.forced_out.clone();
     if let Some(a) = inputs.attack {
-        forced_out[a.line] = true;
+        inputs.forced_out[a.line] = true;
         info.attack = Some(a);
     }
-    if forced_out.iter().any(|x| *x) {
-        env_act.set_line_status = forced_out.iter().map(|x| if *x { -1 } else { 0 }).collect();
+    if inputs.forced_out.iter().any(|x| *x) {
+        env_act.set_line_status = inputs.forced_out.iter().map(|x| if *x { -1 } else { 0 }).collect();
     }
     let mut topo = prev.topo_vect.clone();
     if mode == Mode::Simulate {

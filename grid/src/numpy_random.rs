@@ -110,14 +110,20 @@ impl RandomState {
 /// multi-folder's, which seeds the episode's data at `initialize` — each with `randint(max_int)`.
 /// `seed` must fit Grid2Op's int32 seeds.
 pub fn grid2op_maintenance_stream(seed: u64) -> Result<RandomState, String> {
-    if seed > MAX_INT32 {
-        return Err(format!("seed {seed} is above Grid2Op's largest seed {MAX_INT32}"));
-    }
-    let mut s = seed;
-    for _ in 0..3 {
+    let mut s = grid2op_env_stream(seed)?.randint(MAX_INT32);
+    for _ in 0..2 {
         s = RandomState::new(s as u32).randint(MAX_INT32);
     }
     Ok(RandomState::new(s as u32))
+}
+
+/// The environment's own generator after `env.seed(seed)`, which hands a `randint(max_int)`
+/// seed on to each component in turn; `seed` must fit Grid2Op's int32 seeds.
+pub fn grid2op_env_stream(seed: u64) -> Result<RandomState, String> {
+    if seed > MAX_INT32 {
+        return Err(format!("seed {seed} is above Grid2Op's largest seed {MAX_INT32}"));
+    }
+    Ok(RandomState::new(seed as u32))
 }
 
 #[cfg(test)]

@@ -14,7 +14,7 @@
 //! `env.seed(k)` hands on ([`opponent_stream`]). `simulate` has no opponent, as in Grid2Op.
 
 use crate::network::config_py::{dict_entry, list_items, number, resolve, string, strip_comments};
-use crate::numpy_random::{RandomState, MAX_INT32};
+use crate::numpy_random::{grid2op_env_stream, RandomState, MAX_INT32};
 use crate::{Network, Observation};
 
 /// How an opponent picks its attacks (Grid2Op's opponent classes).
@@ -173,10 +173,7 @@ pub struct Opponent {
 /// environment's generator (after the chronics handler's, the observation space's, the action
 /// space's, the env modifier's and the voltage controller's), as `BaseEnv.seed` hands them on.
 pub fn opponent_stream(seed: u64) -> Result<RandomState, String> {
-    if seed > MAX_INT32 {
-        return Err(format!("seed {seed} is above Grid2Op's largest seed {MAX_INT32}"));
-    }
-    let mut env = RandomState::new(seed as u32);
+    let mut env = grid2op_env_stream(seed)?;
     let mut s = 0;
     for _ in 0..6 {
         s = env.randint(MAX_INT32);
@@ -235,8 +232,7 @@ impl Opponent {
 
     /// The attack of this step, given the observation the agent acted on (`OpponentSpace.attack`).
     pub fn step(&mut self, prev: &Observation) -> Option<Attack> {
-        let spec = &self.spec;
-        self.budget.gain(spec.budget_per_ts);
+        self.budget.gain(self.spec.budget_per_ts);
         self.current_duration = (self.current_duration - 1).max(0);
         self.current_cooldown = (self.current_cooldown - 1).max(0);
         let mut asked = false;

@@ -33,12 +33,7 @@ fn track1_attacks_and_episode_lengths_equal_grid2ops() {
         let mut obs = env.reset(&ResetOptions { scenario: Scenario::Name(scenario.into()), seed, ..ResetOptions::default() }).unwrap().clone();
         let (mut steps, mut attacks, mut refused) = (0usize, Vec::new(), Vec::new());
         loop {
-            let mut action = Action::do_nothing();
-            if agent == "reconnect" {
-                if let Some(l) = (0..net.n_line()).find(|&l| !obs.line_status[l] && obs.time_before_cooldown_line[l] == 0 && obs.time_next_maintenance[l] != 0) {
-                    action = action.set_line(&net, l, 1);
-                }
-            }
+            let action = if agent == "reconnect" { reconnecting_action(&net, &obs) } else { Action::do_nothing() };
             let r = env.step(&action);
             steps += 1;
             if let Some(Attack { line, remaining }) = r.info.attack {

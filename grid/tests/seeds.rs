@@ -64,13 +64,7 @@ fn play_out(env: &mut Env, reconnect: bool) -> usize {
     let net = env.network().clone();
     let mut played = 0;
     loop {
-        let obs = env.observation();
-        let mut action = Action::do_nothing();
-        if reconnect {
-            if let Some(l) = (0..net.n_line()).find(|&l| !obs.line_status[l] && obs.time_before_cooldown_line[l] == 0 && obs.time_next_maintenance[l] != 0) {
-                action = action.set_line(&net, l, 1);
-            }
-        }
+        let action = if reconnect { reconnecting_action(&net, env.observation()) } else { Action::do_nothing() };
         played += 1;
         if env.step(&action).done {
             return played;

@@ -55,3 +55,12 @@ pub fn max_abs_diff(a: &[f64], b: &[f64]) -> (f64, usize) {
     }
     worst
 }
+
+/// The reconnecting agent the fixture scripts play in Grid2Op (tools/reference/seeds.py,
+/// opponent.py): the first line out, out of cooldown and not in maintenance, reconnected.
+pub fn reconnecting_action(net: &grid::Network, obs: &grid::Observation) -> grid::Action {
+    match (0..net.n_line()).find(|&l| !obs.line_status[l] && obs.time_before_cooldown_line[l] == 0 && obs.time_next_maintenance[l] != 0) {
+        Some(l) => grid::Action::do_nothing().set_line(net, l, 1),
+        None => grid::Action::do_nothing(),
+    }
+}
