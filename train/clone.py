@@ -149,6 +149,15 @@ class Configs:
     def state_dict(self):
         return {"keys": [k for k, _ in sorted(self.index.items(), key=lambda kv: kv[1]) if k is not None]}
 
+    def load_state_dict(self, state):
+        """The table of a checkpoint, rows in the same order (what the head's logits index)."""
+        for sub, buses in state["keys"]:
+            key = (int(sub), tuple(int(b) for b in buses))
+            row = np.zeros(len(self.sub_of), np.float32)
+            row[self.sub_of == key[0]] = key[1]
+            self.index[key] = len(self.rows)
+            self.rows.append(row)
+
 
 class Samples:
     """Labelled states, compact (features float16, adjacency as packed bits), each with the
@@ -169,6 +178,31 @@ class Samples:
 
     def __len__(self):
         return len(self.k)
+
+    def save(self, path):
+        """All labelled states in one compressed file (what --resume reads back): the ragged
+        (classes, max rho) lists concatenated with their lengths; adjacencies, which repeat
+        from state to state, stored once each."""
+        adj, a_index = np.unique(np.stack(self.a), axis=0, return_inverse=True) if self.a else (np.zeros((0, 0), np.uint8), np.zeros(0, np.int64))
+        np.savez_compressed(path, n=self.n, x=np.stack(self.x) if self.x else np.zeros(0, np.float16), adjacency=adj, a_index=a_index.reshape(-1),
+                            t=np.stack(self.t) if self.t else np.zeros(0, np.int8), lengths=np.asarray([len(k) for k in self.k], np.int64),
+                            k=np.concatenate(self.k) if self.k else np.zeros(0, np.int32), rho=np.concatenate(self.rho) if self.rho else np.zeros(0, np.float32),
+                            round=np.asarray(self.round, np.int64))
+
+    @classmethod
+    def load(cls, path):
+        with np.load(path) as f:
+            z = {k: f[k] for k in f.files}  # an NpzFile decompresses an array at every access: once each
+        s = cls(int(z["n"]))
+        ends = np.cumsum(z["lengths"])
+        starts = ends - z["lengths"]
+        s.x = list(z["x"])
+        s.a = [z["adjacency"][i] for i in z["a_index"]]
+        s.t = list(z["t"])
+        s.k = [z["k"][b:e] for b, e in zip(starts, ends)]
+        s.rho = [z["rho"][b:e] for b, e in zip(starts, ends)]
+        s.round = [int(r) for r in z["round"]]
+        return s
 
     def target(self, i, n_classes, temperature):
         """Soft target of sample i: exp(-(rho - best) / temperature) over what was simulated."""
@@ -211,9 +245,14 @@ class Cloner:
         torch.set_num_threads(args.threads)
         torch.manual_seed(args.seed)
         self.rng = np.random.default_rng(args.seed)
-        self.cfg = FALLBACK | DEFAULTS.get(self.name, {}) | json.loads(args.config or "{}")
-        self.meta, n = fitted_meta(self.env_dir, self.split, self.rng, maintenance_horizon=args.maintenance_horizon)
-        print(f"normalisation fitted on {n} do-nothing observations")
+        resumed = torch.load(args.resume, map_location="cpu", weights_only=False) if getattr(args, "resume", None) else None
+        if resumed is None:
+            self.cfg = FALLBACK | DEFAULTS.get(self.name, {}) | json.loads(args.config or "{}")
+            self.meta, n = fitted_meta(self.env_dir, self.split, self.rng, maintenance_horizon=args.maintenance_horizon)
+            print(f"normalisation fitted on {n} do-nothing observations")
+        else:
+            # the network and its normalisation are the checkpoint's: the run goes on, it does not restart
+            self.cfg, self.meta = resumed["cfg"], resumed["meta"]
         self.sims = [gridagent_py.SmaacSim(self.env_dir, json.dumps(self.meta)) for _ in range(max(1, args.workers))]
         self.n, self.f, self.g = self.sims[0].shapes
         self.configs = Configs(self.sims[0].goal_nodes)
@@ -223,8 +262,46 @@ class Cloner:
         self.data = Samples(self.n)
         self.reference = References(self.env_dir)
         self.best = -np.inf
+        self.start_round, self.env_steps, self.wall_before = 0, 0, 0.0
         self.log_path = self.out / "clone_log.csv"
-        (self.out / "config.json").write_text(json.dumps({"env": self.name, "cfg": self.cfg, "args": vars(args)}, indent=2))
+        if resumed is not None:
+            self.restore(resumed, pathlib.Path(args.resume))
+        config = self.out / "config.json"
+        settings = {"env": self.name, "cfg": self.cfg, "args": vars(args)}
+        if resumed is not None and config.exists():
+            # the run's first settings stay; each resume is appended
+            first = json.loads(config.read_text())
+            settings = first | {"resumes": first.get("resumes", []) + [vars(args)]}
+        config.write_text(json.dumps(settings, indent=2))
+
+    def restore(self, ck, path):
+        """Go on from a checkpoint: its weights, configuration table, generators and round;
+        its labelled states from samples.npz beside it (without the file, e.g. a checkpoint
+        kept alone, DAgger goes on with the states of the rounds played from here)."""
+        self.configs.load_state_dict(ck["configs"])
+        np.testing.assert_array_equal(self.configs.table(), np.asarray(ck["table"]), err_msg=f"{path}: configuration table")
+        self.head.grow(len(self.configs))
+        self.encoder.load_state_dict(ck["encoder"])
+        self.head.load_state_dict(ck["head"])
+        self.start_round = int(ck["round"]) + 1
+        self.env_steps = int(ck.get("env_steps", 0))
+        self.best = float(ck.get("best", ck.get("valid_score", -np.inf)))
+        self.wall_before = float(ck.get("wall_s", 0.0))
+        if not self.wall_before and self.log_path.exists():
+            with open(self.log_path, newline="") as f:
+                rows = [r for r in csv.DictReader(f) if int(r["round"]) <= int(ck["round"])]
+            self.wall_before = float(rows[-1]["wall_s"]) if rows else 0.0
+        if "rng" in ck:
+            self.rng.bit_generator.state = ck["rng"]
+            torch.set_rng_state(ck["torch_rng"])
+        else:
+            # an older checkpoint without generators: a stream of its own for each resumed round
+            self.rng = np.random.default_rng([self.args.seed, self.start_round])
+        samples = path.parent / "samples.npz"
+        if samples.exists():
+            self.data = Samples.load(samples)
+        print(f"resumed {path} at round {self.start_round}: {len(self.configs)} configurations, {len(self.data)} labelled states "
+              f"{'from ' + str(samples) if samples.exists() else '(no samples.npz: only the new rounds are learnt from)'}, best validation {self.best:.2f}", flush=True)
 
     def policy(self, margin=0.0):
         return ConfigPolicy(self.encoder, self.head, self.configs.table(), self.configs.nodes, margin)
@@ -383,9 +460,9 @@ class Cloner:
 
     # ------------------------------------------------------------------ main loop
     def run(self):
-        t0 = time.time()
-        env_steps = 0
-        for rnd in range(self.args.rounds):
+        t0 = time.time() - self.wall_before
+        env_steps = self.env_steps
+        for rnd in range(self.start_round, self.args.rounds):
             beta = 1.0 if rnd == 0 else self.args.beta ** rnd
             info = {"round": rnd, "beta": round(beta, 3)} | self.collect(rnd, beta, self.args.windows)
             env_steps += info["env_steps"]
@@ -409,6 +486,13 @@ class Cloner:
                 self.best = score
                 self.save(self.out / "best.pt", {"round": rnd, "margin": margin, "valid_score": score, "valid_survival": survival, "env_steps": env_steps,
                                                  "samples": len(self.data)})
+            # what --resume needs to go on after this round (the latest round, best or not)
+            self.data.save(self.out / "samples.npz")
+            self.save(self.out / "last.pt", {"round": rnd, "margin": margin, "valid_score": score, "valid_survival": survival, "env_steps": env_steps,
+                                             "samples": len(self.data), "best": self.best, "wall_s": round(time.time() - t0, 1),
+                                             "rng": self.rng.bit_generator.state, "torch_rng": torch.get_rng_state()})
+        if not self.log_path.exists():
+            raise SystemExit(f"{self.log_path}: no round played (--rounds {self.args.rounds}, resumed at round {self.start_round})")
         plot_rounds(self.log_path, self.out / "clone_curve.png")
         return self.out / "best.pt"
 
@@ -478,6 +562,8 @@ def main(argv=None):
     ap.add_argument("--workers", type=int, default=2, help="episodes played at once (threads; the simulator releases the GIL)")
     ap.add_argument("--threads", type=int, default=2, help="torch CPU threads")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--resume", help="checkpoint to go on from (<out>/last.pt, or a best.pt): its network, normalisation, table and round; "
+                                     "its samples.npz when beside it. --rounds counts all rounds, those already played included")
     ap.add_argument("--config", help="JSON overriding the network settings, e.g. '{\"width\": 64}'")
     ap.add_argument("--maintenance-horizon", type=int, default=0,
                     help="steps ahead the features see a scheduled maintenance (a sixth feature per frame; 0: the paper's five)")
@@ -486,7 +572,7 @@ def main(argv=None):
     ap.add_argument("--valid-repeats", type=int, default=1,
                     help="validation plays the validation scenarios this many times (maintenance seeds: the split's, then + 1000 r)")
     args = ap.parse_args(argv)
-    args.out = args.out or f"runs/{env_name(args.env)}_clone"
+    args.out = args.out or (str(pathlib.Path(args.resume).parent) if args.resume else f"runs/{env_name(args.env)}_clone")
     cloner = Cloner(args)
     best = cloner.run()
     if args.export:

@@ -7,6 +7,7 @@ import argparse
 import csv
 import io
 import json
+import pathlib
 import tempfile
 import unittest
 
@@ -107,6 +108,7 @@ class TinyRun(unittest.TestCase):
             self.assertEqual(ck["encoder"]["inp.weight"].shape[1], 6 * ck["meta"]["features"]["history"])
             row = next(csv.DictReader(io.StringIO(log)))
             self.assertEqual(len(row["valid_scores"].split()), 2 * len(SPLITS[CASE14.name]["valid"]), "each validation episode twice")
+            self.resumes_where_it_stopped(args, d, ck)
             out = export_policy(policy, ck["meta"], str(CASE14), f"{d}/model", {"trainer": "test", "updates": 0, "env_steps": 0, "seed": 0, "notes": "{}"})
             parity = json.loads((out / "parity.json").read_text())
             sess = ort.InferenceSession(str(out / "policy.onnx"))
@@ -117,6 +119,28 @@ class TinyRun(unittest.TestCase):
                          "topology": np.asarray(case["topology"], np.float32).reshape(1, n)}
                 np.testing.assert_allclose(sess.run(None, feeds)[0][0], case["goal"], atol=1e-5)
                 self.assertTrue(np.all(np.abs(np.abs(case["goal"]) - VALUE) < 1e-6), "goals are ±VALUE")
+
+    def resumes_where_it_stopped(self, args, d, first):
+        """--resume from last.pt: round 1 is played with round 0's network, table and states
+        (samples.npz), and the log goes on."""
+        last = torch.load(f"{d}/run/last.pt", weights_only=False)
+        before = Samples.load(f"{d}/run/samples.npz")
+        self.assertEqual(len(before), last["samples"])
+        resumed = Cloner(argparse.Namespace(**(vars(args) | {"rounds": 2, "resume": f"{d}/run/last.pt", "config": None})))
+        self.assertEqual(resumed.start_round, 1)
+        self.assertEqual(resumed.meta, first["meta"], "the normalisation is the checkpoint's, not fitted again")
+        np.testing.assert_array_equal(resumed.configs.table(), last["table"])
+        for name, w in last["encoder"].items():
+            torch.testing.assert_close(resumed.encoder.state_dict()[name], w)
+        for i in range(len(before)):
+            np.testing.assert_array_equal(resumed.data.a[i], before.a[i])
+            np.testing.assert_array_equal(resumed.data.k[i], before.k[i])
+        resumed.run()
+        rows = list(csv.DictReader(io.StringIO(pathlib.Path(f"{d}/run/clone_log.csv").read_text())))
+        self.assertEqual([r["round"] for r in rows], ["0", "1"])
+        self.assertGreater(int(rows[1]["samples"]), int(rows[0]["samples"]), "round 1 learns from round 0's states and its own")
+        self.assertGreater(int(rows[1]["total_env_steps"]), int(rows[0]["total_env_steps"]))
+        self.assertIn("resumes", json.loads(pathlib.Path(f"{d}/run/config.json").read_text()))
 
 
 if __name__ == "__main__":
