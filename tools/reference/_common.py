@@ -57,3 +57,10 @@ def write_fixture(name, payload):
     with bz2.open(path, "wb", compresslevel=9) as f:
         f.write(raw)
     print(f"wrote {path.relative_to(ROOT)} ({path.stat().st_size / 1024:.0f} KiB, {len(raw) / 1024:.0f} KiB raw)", file=sys.stderr)
+
+
+def reconnect_first(env, obs):
+    """The reconnecting agent of the fixtures (the Rust `reconnect` baseline's rule): set back
+    the first line that is out, out of cooldown and not in maintenance; else do nothing."""
+    out = [l for l in range(env.n_line) if not obs.line_status[l] and obs.time_before_cooldown_line[l] == 0 and obs.time_next_maintenance[l] != 0]
+    return env.action_space({"set_line_status": [(int(out[0]), 1)]}) if out else env.action_space({})

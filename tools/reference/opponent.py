@@ -12,7 +12,7 @@ the whole scenario, so later attacks are checked too.
 """
 import numpy as np
 
-from _common import make_env, provenance, write_fixture
+from _common import make_env, provenance, reconnect_first, write_fixture
 
 ENV = "l2rpn_neurips_2020_track1"
 SEEDS = range(10)
@@ -24,11 +24,7 @@ def play(env, scenario, seed, agent):
     name = str(env.chronics_handler.get_id()).rstrip("/").split("/")[-1]
     steps, done, attacks, refused = 0, False, [], []
     while not done:
-        act = env.action_space({})
-        if agent == "reconnect":
-            out = [l for l in range(env.n_line) if not obs.line_status[l] and obs.time_before_cooldown_line[l] == 0 and obs.time_next_maintenance[l] != 0]
-            if out:
-                act = env.action_space({"set_line_status": [(int(out[0]), 1)]})
+        act = reconnect_first(env, obs) if agent == "reconnect" else env.action_space({})
         obs, _r, done, info = env.step(act)
         steps += 1
         line = info.get("opponent_attack_line")

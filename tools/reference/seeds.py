@@ -11,7 +11,7 @@ import json
 
 import numpy as np
 
-from _common import FIXTURES, make_env, provenance
+from _common import FIXTURES, make_env, provenance, reconnect_first
 from generated import scenario_ids
 
 CASES = {
@@ -40,11 +40,7 @@ def runs(col):
 def play_out(env, obs, reconnect):
     done, steps = False, 0
     while not done:
-        act = env.action_space({})
-        if reconnect:
-            out = [l for l in range(env.n_line) if not obs.line_status[l] and obs.time_before_cooldown_line[l] == 0 and obs.time_next_maintenance[l] != 0]
-            if out:
-                act = env.action_space({"set_line_status": [(int(out[0]), 1)]})
+        act = reconnect_first(env, obs) if reconnect else env.action_space({})
         obs, _r, done, _info = env.step(act)
         steps += 1
     return steps
