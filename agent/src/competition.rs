@@ -8,7 +8,8 @@
 //! while the line is still in). The search simulates, from that state: the proposal (a new
 //! goal's first CAPA step is also judged by its whole goal topology at once), the legal
 //! reconnections and the first `table_size` topologies of the model folder's `actions.json`
-//! (mined on training scenarios, see [`crate::actions`]); it plays the best by
+//! (mined on training scenarios, see [`crate::actions`]) and, with `goal_space_splits`, the
+//! splits of the policy's goal-space substations the table lacks (what `greedy` searches); it plays the best by
 //! [`crate::ranking`] if it beats doing nothing, and drops the goal when the proposal lost.
 //! Outside a search, a proposal that `simulate` shows ending the game, or bringing a hazard
 //! that doing nothing avoids, is replaced by doing nothing. Deterministic: candidates come in a
@@ -47,15 +48,35 @@ pub struct CompetitionConfig {
     /// neither at the next step nor with the maintenance of the lookahead.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub recovery_rho: Option<f64>,
+    /// Also simulated at a search: the splits of the policy's goal-space substations, at most
+    /// this many each (fewest elements on bus 2 first, `greedy`'s candidates) that the table
+    /// lacks; 0 (absent): the table alone.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub goal_space_splits: usize,
+    /// While doing nothing keeps every line within its limit (simulated max rho below 1), a
+    /// search's choice is played only if it lowers the simulated max rho by at least this
+    /// much; else the agent does nothing. Without it the search moves a substation for any
+    /// gain above the ranking's tolerance, step after step, and the splits pile up into a
+    /// grid that one trip cascades through. 0 (absent): any gain.
+    #[serde(default, skip_serializing_if = "is_zero_f64")]
+    pub min_gain: f64,
 }
 
 fn yes() -> bool {
     true
 }
 
+fn is_zero(n: &usize) -> bool {
+    *n == 0
+}
+
+fn is_zero_f64(x: &f64) -> bool {
+    *x == 0.0
+}
+
 impl Default for CompetitionConfig {
     fn default() -> Self {
-        CompetitionConfig { table_size: 100, maintenance_lookahead: 24, policy: true, recovery_rho: None }
+        CompetitionConfig { table_size: 100, maintenance_lookahead: 24, policy: true, recovery_rho: None, goal_space_splits: 0, min_gain: 0.0 }
     }
 }
 
@@ -65,6 +86,7 @@ enum Source {
     Proposal,
     Reconnection,
     Table(usize),
+    GoalSpaceSplit(usize),
 }
 
 pub struct Competition {
@@ -72,6 +94,8 @@ pub struct Competition {
     features: FeatureSpec,
     policy: Option<SmaacAgent>,
     table: Vec<TableEntry>,
+    /// The goal space's splits the searched part of the table lacks (`goal_space_splits`).
+    goal_splits: Vec<TableEntry>,
     cfg: CompetitionConfig,
     pf: PowerFlow,
     /// The rules with any number of substations per action: a goal topology judged at once.
@@ -88,25 +112,37 @@ impl Competition {
     pub fn new(ctx: GridContext, features: FeatureSpec, policy: Option<SmaacAgent>, table: Vec<TableEntry>, cfg: CompetitionConfig) -> Competition {
         let policy = policy.filter(|_| cfg.policy);
         let net = ctx.network.clone();
+        let searched = &table[..cfg.table_size.min(table.len())];
+        let goal_splits: Vec<TableEntry> = match (&policy, cfg.goal_space_splits) {
+            (Some(p), cap) if cap > 0 => p.core().goal_space.subs.iter().flat_map(|&sub| {
+                substation_splits(&net, sub, cap).into_iter().map(move |buses| TableEntry { sub, buses, wins: 0 })
+            }).filter(|e| !searched.iter().any(|t| t.sub == e.sub && t.buses == e.buses)).collect(),
+            _ => Vec::new(),
+        };
         let mut pf = PowerFlow::new(net.clone());
         // keep every candidate's structure: the same candidates come back at the next step
-        pf.options.cached_topologies = (cfg.table_size.min(table.len()) + net.n_line() + 8).min(1024);
+        pf.options.cached_topologies = (searched.len() + goal_splits.len() + net.n_line() + 8).min(1024);
         let mut goal_params = ctx.params.clone();
         goal_params.MAX_SUB_CHANGED = net.n_sub() as i32;
         let wins = vec![0; table.len()];
-        Competition { last_topo: vec![1; net.dim_topo()], ctx, features, policy, table, cfg, pf, goal_params, wins, searches: 0 }
+        Competition { last_topo: vec![1; net.dim_topo()], ctx, features, policy, table, goal_splits, cfg, pf, goal_params, wins, searches: 0 }
     }
 
     /// The search expert of the mining run: no policy, every split (at most `cap` per
     /// substation, fewest elements on bus 2 first) of every substation as the table.
     pub fn expert(ctx: GridContext, features: FeatureSpec, cap: usize, maintenance_lookahead: i32) -> Competition {
         let table = every_split(&ctx.network, cap);
-        let cfg = CompetitionConfig { table_size: table.len(), maintenance_lookahead, policy: false, recovery_rho: None };
+        let cfg = CompetitionConfig { table_size: table.len(), maintenance_lookahead, policy: false, recovery_rho: None, goal_space_splits: 0, min_gain: 0.0 };
         Competition::new(ctx, features, None, table, cfg)
     }
 
     pub fn table(&self) -> &[TableEntry] {
         &self.table
+    }
+
+    /// The goal space's splits searched beside the table (`goal_space_splits`).
+    pub fn goal_space_candidates(&self) -> &[TableEntry] {
+        &self.goal_splits
     }
 
     /// Per table entry, the searches that chose it since this agent was made.
@@ -243,10 +279,12 @@ impl Agent for Competition {
         }
         let last = target.last_topo.clone().unwrap_or_else(|| self.last_topo.clone());
         candidates.extend(reconnections(&net, &target, &last).into_iter().map(|a| (a, Source::Reconnection)));
-        for (k, e) in self.table.iter().enumerate().take(self.cfg.table_size) {
+        let table = self.table.iter().take(self.cfg.table_size).enumerate().map(|(k, e)| (e, Source::Table(k)));
+        let goal_splits = self.goal_splits.iter().enumerate().map(|(k, e)| (e, Source::GoalSpaceSplit(k)));
+        for (e, source) in table.chain(goal_splits) {
             if target.time_before_cooldown_sub[e.sub] == 0 {
                 if let Some(a) = e.change(&net, &target) {
-                    candidates.push((a, Source::Table(k)));
+                    candidates.push((a, source));
                 }
             }
         }
@@ -264,6 +302,10 @@ impl Agent for Competition {
                 }
             }
         }
+        let small_gain = chosen.is_some_and(|(_, o)| baseline.max_rho < 1.0 && o.max_rho > baseline.max_rho - self.cfg.min_gain);
+        if small_gain {
+            chosen = None;
+        }
         if preparing {
             // what is played now must not bring a hazard now
             if let Some((k, _)) = chosen {
@@ -277,7 +319,8 @@ impl Agent for Competition {
             self.abandon(&proposal);
             let mut r = plain_reason(DecisionKind::DoNothing, obs, hazard_now);
             r.simulated_max_rho = Some(baseline.max_rho);
-            r.note = Some(format!("none of {n} candidates beats doing nothing{}", if preparing { " before the maintenance" } else { "" }));
+            let why = if small_gain { format!("the best of {n} candidates gains less than {} max rho", self.cfg.min_gain) } else { format!("none of {n} candidates beats doing nothing") };
+            r.note = Some(format!("{why}{}", if preparing { " before the maintenance" } else { "" }));
             return Ok(Decision { action: Action::do_nothing(), reason: r });
         };
         let (action, source) = candidates.swap_remove(k);
@@ -296,6 +339,7 @@ impl Agent for Competition {
         r.simulated_max_rho = Some(best.max_rho);
         r.note = Some(match source {
             Source::Table(t) => format!("table entry {t} (substation {}), best of {n} candidates", self.table[t].sub),
+            Source::GoalSpaceSplit(t) => format!("split of goal-space substation {}, best of {n} candidates", self.goal_splits[t].sub),
             _ => format!("reconnection, best of {n} candidates"),
         });
         Ok(Decision { action, reason: r })

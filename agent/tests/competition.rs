@@ -1,6 +1,7 @@
 //! The competition agent on crafted states of the sandbox grid: a maintenance that would island
 //! a load is seen coming and prepared for, within the lookahead only; a state where doing
-//! nothing ends the game is searched even below the hazard threshold; decisions repeat.
+//! nothing ends the game is searched even below the hazard threshold; decisions repeat; with
+//! `goal_space_splits` the search covers what `greedy` searches.
 
 mod common;
 
@@ -8,7 +9,7 @@ use std::sync::Arc;
 
 use agent::competition::every_split;
 use agent::features::FeatureSpec;
-use agent::{Agent, Competition, CompetitionConfig, DecisionKind, GridContext};
+use agent::{Agent, Competition, CompetitionConfig, DecisionKind, GreedyTopology, GridContext, LoadedModel, SmaacAgent, GREEDY_CAP};
 use grid::network::TopoElement;
 use grid::{simulate, Action, Env, Network, Observation, PowerFlow};
 use common::*;
@@ -49,7 +50,7 @@ fn state(in_steps: i32) -> (GridContext, Observation, usize, usize) {
 fn agent(ctx: &GridContext, lookahead: i32) -> Competition {
     let net: &Arc<Network> = &ctx.network;
     let table = every_split(net, 64);
-    let cfg = CompetitionConfig { table_size: table.len(), maintenance_lookahead: lookahead, policy: false, recovery_rho: None };
+    let cfg = CompetitionConfig { table_size: table.len(), maintenance_lookahead: lookahead, policy: false, recovery_rho: None, goal_space_splits: 0, min_gain: 0.0 };
     Competition::new(ctx.clone(), FeatureSpec::unnormalised(net), None, table, cfg)
 }
 
@@ -96,4 +97,107 @@ fn the_same_state_gets_the_same_decision() {
     assert_eq!(da, db);
     assert_eq!(a.wins(), b.wins());
     assert_eq!(a.wins().iter().sum::<u64>(), 1, "one table entry won the search");
+}
+
+/// The sandbox test policy's competition agent with `table[..table_size]` and the goal-space
+/// splits (at most `cap` per substation).
+fn with_policy(ctx: &GridContext, table_size: usize, cap: usize) -> (Competition, LoadedModel) {
+    with_settings(ctx, table_size, cap, 0.0)
+}
+
+fn with_settings(ctx: &GridContext, table_size: usize, cap: usize, min_gain: f64) -> (Competition, LoadedModel) {
+    let m = LoadedModel::load(&test_model_dir("l2rpn_case14_sandbox"), &ctx.network).unwrap();
+    let policy = SmaacAgent::new(ctx, &m.meta, m.policy.clone());
+    let table = every_split(&ctx.network, 64);
+    let cfg = CompetitionConfig { table_size, maintenance_lookahead: 12, policy: true, recovery_rho: None, goal_space_splits: cap, min_gain };
+    (Competition::new(ctx.clone(), m.meta.features.clone(), Some(policy), table, cfg), m)
+}
+
+#[test]
+fn goal_space_splits_are_the_goal_substations_splits_the_searched_table_lacks() {
+    let spec = spec("l2rpn_case14_sandbox");
+    let ctx = GridContext::of(&spec);
+    let net = &ctx.network;
+    let (none, m) = with_policy(&ctx, every_split(net, 64).len(), GREEDY_CAP);
+    assert!(none.goal_space_candidates().is_empty(), "a table with every split leaves nothing to add");
+    let searched = 5;
+    let (a, _) = with_policy(&ctx, searched, GREEDY_CAP);
+    let table = &every_split(net, 64)[..searched];
+    let want: Vec<(usize, Vec<i32>)> = m.meta.goal.subs.iter().flat_map(|&s| agent::baselines::substation_splits(net, s, GREEDY_CAP).into_iter().map(move |b| (s, b)))
+        .filter(|(s, b)| !table.iter().any(|t| t.sub == *s && &t.buses == b)).collect();
+    let got: Vec<(usize, Vec<i32>)> = a.goal_space_candidates().iter().map(|e| (e.sub, e.buses.clone())).collect();
+    assert!(!got.is_empty());
+    assert_eq!(got, want, "greedy's candidates, in its order, less the searched table's");
+    let (off, _) = with_policy(&ctx, searched, 0);
+    assert!(off.goal_space_candidates().is_empty(), "0 adds nothing");
+}
+
+#[test]
+fn with_goal_space_splits_and_no_table_a_search_does_at_least_as_well_as_greedy() {
+    let spec = spec("l2rpn_case14_sandbox");
+    let ctx = GridContext::of(&spec);
+    let (mut comp, m) = with_policy(&ctx, 0, GREEDY_CAP);
+    let mut greedy = GreedyTopology::new(ctx.clone(), m.meta.goal.mask, GREEDY_CAP, m.meta.features.clone());
+    let mut found = 0;
+    for i in 0..3 {
+        let obs = in_hazard(&spec, i);
+        comp.reset();
+        let d = comp.act(&obs).unwrap();
+        let baseline = greedy.evaluate(&obs, &Action::do_nothing());
+        let g = greedy.search(&obs, baseline);
+        let rho = |d: &agent::Decision| d.reason.simulated_max_rho.unwrap();
+        if d.reason.kind == DecisionKind::GoalStep {
+            continue; // the policy's goal, judged by its whole topology: not one-step comparable
+        }
+        found += 1;
+        assert!(rho(&d) <= rho(&g) + 1e-4, "scenario {i}: competition {:?} vs greedy {:?}", d.reason, g.reason);
+        if !g.action.is_do_nothing() {
+            assert!(!d.action.is_do_nothing(), "scenario {i}: greedy found a better action, so must the search: {:?}", d.reason);
+        }
+    }
+    assert!(found > 0, "every state went to the policy's goal: nothing compared");
+}
+
+/// The first state of scenario `i` read as in hazard (every rho above 1, no cooldown): a search
+/// runs from it while the simulated flows stay those of a calm grid.
+fn in_hazard(spec: &Arc<grid::EnvSpec>, i: usize) -> Observation {
+    let mut obs = first_obs(spec, i);
+    obs.rho.iter_mut().for_each(|r| *r = r.max(0.0) * 3.0 + 1.0);
+    obs.time_before_cooldown_sub.iter_mut().for_each(|c| *c = 0);
+    obs
+}
+
+#[test]
+fn below_the_limits_a_search_plays_only_a_gain_of_min_gain() {
+    let spec = spec("l2rpn_case14_sandbox");
+    let ctx = GridContext::of(&spec);
+    let mut acted = 0;
+    for i in 0..3 {
+        let obs = in_hazard(&spec, i);
+        let (mut any, _) = with_settings(&ctx, 0, GREEDY_CAP, 0.0);
+        let d = any.act(&obs).unwrap();
+        if d.reason.kind != DecisionKind::Greedy {
+            continue; // the policy's goal, or nothing better than doing nothing
+        }
+        acted += 1;
+        let gain = |d: &agent::Decision| d.reason.simulated_max_rho.unwrap();
+        let (mut strict, _) = with_settings(&ctx, 0, GREEDY_CAP, 10.0);
+        let s = strict.act(&obs).unwrap();
+        assert!(s.action.is_do_nothing(), "scenario {i}: a gain of {} rho is below 10", gain(&d));
+        assert!(s.reason.note.as_deref().unwrap_or("").contains("gains less than 10"), "{:?}", s.reason);
+        let (mut loose, _) = with_settings(&ctx, 0, GREEDY_CAP, 1e-9);
+        assert_eq!(loose.act(&obs).unwrap(), d, "scenario {i}: a tiny threshold changes nothing");
+    }
+    assert!(acted > 0, "no state searched to a topology: nothing checked");
+}
+
+#[test]
+fn with_the_line_about_to_go_the_game_over_baseline_is_searched_whatever_min_gain() {
+    // doing nothing islands a load at the next step: no threshold stops the search
+    let (ctx, obs, _, _) = state(1);
+    let table = every_split(&ctx.network, 64);
+    let cfg = CompetitionConfig { table_size: table.len(), maintenance_lookahead: 1, policy: false, recovery_rho: None, goal_space_splits: 0, min_gain: 10.0 };
+    let d = Competition::new(ctx.clone(), FeatureSpec::unnormalised(&ctx.network), None, table, cfg).act(&obs).unwrap();
+    assert_eq!(d.reason.kind, DecisionKind::Greedy, "{:?}", d.reason);
+    assert!(!ends_the_game(&ctx, &obs, &d.action));
 }
