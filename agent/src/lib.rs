@@ -106,6 +106,15 @@ pub struct Decision {
     pub reason: Reason,
 }
 
+impl Decision {
+    /// Mark `reason.forecast` for what agent `kind` decided on `obs`: its lookaheads used the
+    /// observation's forecast (whoever hands the observation over calls this: the server,
+    /// `grid-eval` in process).
+    pub fn mark_forecast(&mut self, kind: AgentKind, obs: &Observation) {
+        self.reason.forecast = obs.forecast.is_some() && kind.simulates();
+    }
+}
+
 /// An agent sees one observation per step of an episode and answers an action.
 pub trait Agent: Send {
     fn name(&self) -> &str;

@@ -105,12 +105,19 @@ pub fn split_scenarios(splits_file: &Path, env_name: &str, split: &str, seed: u6
     Ok(names.into_iter().enumerate().map(|(i, scenario)| EpisodeSpec::new(scenario, seed + i as u64, 0, None, 1.0)).collect())
 }
 
+/// What a driver answers for one observation: the action, and the agent's account of it as
+/// the API serialises [`agent::Reason`] (what traces record; `None` when the agent gave none).
+pub struct Played {
+    pub action: Action,
+    pub reason: Option<serde_json::Value>,
+}
+
 /// Who decides: an in-process agent, or a running server.
 pub trait Driver: Send {
     /// A new episode starts.
     fn begin(&mut self) -> Result<()>;
     /// The action for this observation (Grid2Op JSON of it is what a remote agent gets).
-    fn act(&mut self, obs: &Observation, obs_json: &serde_json::Value) -> Result<Action>;
+    fn act(&mut self, obs: &Observation, obs_json: &serde_json::Value) -> Result<Played>;
     /// The episode is over (release server-side state).
     fn end(&mut self);
 }
@@ -118,6 +125,7 @@ pub trait Driver: Send {
 /// An agent of the `agent` crate, in this process.
 pub struct InProcess {
     pub agent: Box<dyn Agent>,
+    pub kind: AgentKind,
     pub net: Arc<grid::Network>,
     /// Pass the environment's horizon-1 forecast along (as a harness sends it to the server).
     pub forecast: bool,
@@ -128,13 +136,15 @@ impl Driver for InProcess {
         self.agent.reset();
         Ok(())
     }
-    fn act(&mut self, obs: &Observation, obs_json: &serde_json::Value) -> Result<Action> {
+    fn act(&mut self, obs: &Observation, obs_json: &serde_json::Value) -> Result<Played> {
         // exactly what a server would parse
         let mut seen = Observation::from_grid2op_json(&self.net, obs_json)?;
         if self.forecast {
             seen.forecast = obs.forecast.clone();
         }
-        Ok(self.agent.act(&seen)?.action)
+        let mut d = self.agent.act(&seen)?;
+        d.mark_forecast(self.kind, &seen);
+        Ok(Played { action: d.action, reason: Some(serde_json::to_value(&d.reason)?) })
     }
     fn end(&mut self) {}
 }
@@ -155,7 +165,7 @@ pub struct InProcessFactory {
 impl DriverFactory for InProcessFactory {
     fn make(&self) -> Result<Box<dyn Driver>> {
         let agent = make_agent(self.kind, &self.ctx, self.model.as_deref())?;
-        Ok(Box::new(InProcess { agent, net: self.ctx.network.clone(), forecast: self.forecast }))
+        Ok(Box::new(InProcess { agent, kind: self.kind, net: self.ctx.network.clone(), forecast: self.forecast }))
     }
     fn describe(&self) -> String {
         format!("{} (in-process)", self.kind)
@@ -185,6 +195,9 @@ pub struct EpisodeResult {
     pub wall_s: f64,
     #[serde(skip)]
     pub max_rho_per_step: Vec<f64>,
+    /// Steps at which the agent's action was not do-nothing (1-based, as `max_rho_per_step`
+    /// indexes the state after each step).
+    pub action_steps: Vec<usize>,
 }
 
 /// Play one episode with `driver`; write its trace (JSON lines) if asked.
@@ -203,6 +216,7 @@ pub fn run_episode(spec: &Arc<EnvSpec>, ep: &EpisodeSpec, driver: &mut dyn Drive
     let mut costs = EpisodeCosts::default();
     let (mut n_actions, mut n_illegal) = (0, 0);
     let mut max_rho_per_step = vec![env.observation().max_rho()];
+    let mut action_steps = Vec::new();
     let mut game_over = None;
     loop {
         let obs = env.observation().clone();
@@ -210,7 +224,7 @@ pub fn run_episode(spec: &Arc<EnvSpec>, ep: &EpisodeSpec, driver: &mut dyn Drive
         let ta = Instant::now();
         let action = driver.act(&obs, &obs_json);
         agent_s += ta.elapsed().as_secs_f64();
-        let action = match action {
+        let Played { action, reason } = match action {
             Ok(a) => a,
             Err(e) => {
                 driver.end();
@@ -219,6 +233,7 @@ pub fn run_episode(spec: &Arc<EnvSpec>, ep: &EpisodeSpec, driver: &mut dyn Drive
         };
         if !action.is_do_nothing() {
             n_actions += 1;
+            action_steps.push(env.steps_played() + 1);
         }
         let te = Instant::now();
         let r = env.step(&action);
@@ -237,6 +252,8 @@ pub fn run_episode(spec: &Arc<EnvSpec>, ep: &EpisodeSpec, driver: &mut dyn Drive
                 "reward": r.reward,
                 "done": r.done,
                 "info": r.info,
+                // why the agent played it (kind, hazard, simulated max rho, note)
+                "reason": reason,
                 // as Grid2Op's info shows the opponent: a mask over lines (null without an attack)
                 // and the attack's remaining steps, this one included (0 without)
                 "opponent_attack_line": r.info.attack.map(|a| (0..net.n_line()).map(|l| l == a.line).collect::<Vec<bool>>()),
@@ -273,6 +290,7 @@ pub fn run_episode(spec: &Arc<EnvSpec>, ep: &EpisodeSpec, driver: &mut dyn Drive
         agent_s,
         wall_s: t0.elapsed().as_secs_f64(),
         max_rho_per_step,
+        action_steps,
     })
 }
 

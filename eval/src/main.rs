@@ -60,6 +60,14 @@ enum Command {
         /// absent).
         #[arg(long)]
         recovery_rho: Option<f64>,
+        /// Written into the table's `settings`: splits per goal-space substation the served
+        /// agent also simulates when the table lacks them (0: none).
+        #[arg(long, default_value_t = 0)]
+        goal_space_splits: usize,
+        /// Written into the table's `settings`: the least gain in simulated max rho a search's
+        /// choice must bring while doing nothing keeps every line within its limit (0: any).
+        #[arg(long, default_value_t = 0.0)]
+        min_gain: f64,
     },
 }
 
@@ -192,8 +200,8 @@ fn run(cli: Cli) -> Result<()> {
     let agents: Vec<String> = match &cli.command {
         Some(Command::Compare { agents }) if !agents.is_empty() => agents.clone(),
         Some(Command::Compare { .. }) => bail!("compare needs --agents a,b,..."),
-        Some(Command::MineActions { out, size, cap, expert_lookahead, table_size, lookahead, recovery_rho }) => {
-            let settings = agent::CompetitionConfig { table_size: *table_size, maintenance_lookahead: *lookahead, policy: true, recovery_rho: *recovery_rho };
+        Some(Command::MineActions { out, size, cap, expert_lookahead, table_size, lookahead, recovery_rho, goal_space_splits, min_gain }) => {
+            let settings = agent::CompetitionConfig { table_size: *table_size, maintenance_lookahead: *lookahead, policy: true, recovery_rho: *recovery_rho, goal_space_splits: *goal_space_splits, min_gain: *min_gain };
             return mine_actions(&spec, &run, out.clone().unwrap_or(model_dir), *size, *cap, *expert_lookahead, settings);
         }
         None => vec![cli.agent.clone()],
@@ -257,7 +265,12 @@ fn run(cli: Cli) -> Result<()> {
         std::fs::write(path, serde_json::to_string_pretty(&doc)?).with_context(|| format!("{}: cannot write the report", path.display()))?;
     }
     if let Some(path) = &run.plot {
-        plot::plot(&reports, path)?;
+        // the threshold the agents' hazard rules use: the model's, else the rules' default
+        let hazard = match &model {
+            Some(m) => m.meta.features.danger_rho,
+            None => agent::features::FeatureSpec::unnormalised(&spec.network).danger_rho,
+        };
+        plot::plot(&reports, path, Some(hazard))?;
     }
     Ok(())
 }

@@ -15,7 +15,7 @@ use tokio::sync::mpsc;
 use tokio_stream::wrappers::ReceiverStream;
 use tokio_stream::StreamExt;
 
-use crate::{Driver, DriverFactory};
+use crate::{Driver, DriverFactory, Played};
 
 /// A driver factory for `--server` or `--grpc`; checks that the server answers and serves
 /// this grid first.
@@ -117,14 +117,14 @@ impl Driver for HttpDriver {
         Ok(())
     }
 
-    fn act(&mut self, obs: &Observation, obs_json: &Value) -> Result<Action> {
+    fn act(&mut self, obs: &Observation, obs_json: &Value) -> Result<Played> {
         let mut body = json!({ "observation": obs_json, "episode_id": self.episode, "model": self.model });
         if let Some(f) = obs.forecast.as_ref().filter(|_| self.forecast) {
             body["forecast"] = grid::forecast_to_json(&self.net, f);
         }
         let resp = self.client.post(format!("{}/act", self.url)).json(&body).send().with_context(|| format!("server {} unreachable", self.url))?;
         let v = answer(resp, "POST /act")?;
-        Ok(Action::from_grid2op_dict(&self.net, &v["action"])?)
+        Ok(Played { action: Action::from_grid2op_dict(&self.net, &v["action"])?, reason: v.get("reason").cloned() })
     }
 
     fn end(&mut self) {
@@ -184,7 +184,7 @@ impl Driver for GrpcDriver {
         Ok(())
     }
 
-    fn act(&mut self, obs: &Observation, _obs_json: &Value) -> Result<Action> {
+    fn act(&mut self, obs: &Observation, _obs_json: &Value) -> Result<Played> {
         let s = self.stream.as_mut().ok_or_else(|| anyhow!("no stream"))?;
         let mut o = proto::observation_to_proto(obs);
         o.forecast = obs.forecast.as_ref().filter(|_| self.forecast).map(|f| proto::forecast_to_proto(&self.net, f));
@@ -198,7 +198,12 @@ impl Driver for GrpcDriver {
             }
         })?;
         let action = resp.action.ok_or_else(|| anyhow!("RunEpisode: answer without an action"))?;
-        Ok(proto::action_from_proto(&action, &self.net)?)
+        // the proto Reason's fields are the JSON reason's, by name
+        let reason = resp.reason.map(|r| json!({
+            "kind": r.kind, "hazard": r.hazard, "max_rho": r.max_rho, "goal_active": r.goal_active, "new_goal": r.new_goal,
+            "queue_len": r.queue_len, "simulated_max_rho": r.simulated_max_rho, "note": (!r.note.is_empty()).then_some(r.note), "forecast": r.forecast,
+        }));
+        Ok(Played { action: proto::action_from_proto(&action, &self.net)?, reason })
     }
 
     fn end(&mut self) {

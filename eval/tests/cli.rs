@@ -59,9 +59,11 @@ fn report_traces_plot_and_determinism() {
     assert_eq!(traces.len(), 4);
     let text = std::fs::read_to_string(traces[0].path()).unwrap();
     let first: Value = serde_json::from_str(text.lines().next().unwrap()).unwrap();
-    for k in ["step", "action", "rho", "line_status", "topo_vect", "reward", "done", "info"] {
+    for k in ["step", "action", "rho", "line_status", "topo_vect", "reward", "done", "info", "reason"] {
         assert!(first.get(k).is_some(), "trace line lacks {k}");
     }
+    let kinds: Vec<String> = text.lines().map(|l| serde_json::from_str::<Value>(l).unwrap()["reason"]["kind"].as_str().unwrap().to_string()).collect();
+    assert!(kinds.iter().all(|k| ["do_nothing", "reconnect", "greedy"].contains(&k.as_str())), "greedy's decisions are explained: {kinds:?}");
     let png = std::fs::read(d.join("plot.png")).unwrap();
     assert_eq!(&png[1..4], b"PNG");
     // the same with 3 jobs: the same results
@@ -134,6 +136,9 @@ fn agree(kind: AgentKind, agent_args: &[&str], name: &str) {
             let theirs = std::fs::read_to_string(traces.join(f.file_name())).unwrap();
             let actions = |s: &str| s.lines().map(|l| serde_json::from_str::<Value>(l).unwrap()["action"].clone()).collect::<Vec<_>>();
             assert_eq!(actions(&mine), actions(&theirs), "{label}: actions of {:?}", f.file_name());
+            // each transport hands the agent's reason on as the in-process agent gave it
+            let reasons = |s: &str| s.lines().map(|l| serde_json::from_str::<Value>(l).unwrap()["reason"].clone()).collect::<Vec<_>>();
+            assert_eq!(reasons(&mine), reasons(&theirs), "{label}: reasons of {:?}", f.file_name());
         }
     }
     rt.block_on(srv.shutdown()).unwrap();

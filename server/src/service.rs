@@ -269,7 +269,7 @@ impl Service {
                 d
             }
         }?;
-        decision.reason.forecast = obs.forecast.is_some() && entry.kind.simulates();
+        decision.mark_forecast(entry.kind, &obs);
         let latency_us = t0.elapsed().as_micros() as u64;
         self.metrics.decision_seconds.observe(t0.elapsed().as_secs_f64());
         self.metrics.actions.with_label_values(&[decision.reason.kind.as_str()]).inc();

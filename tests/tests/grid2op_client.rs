@@ -44,7 +44,7 @@ async fn grid2op_plays_legally_and_as_long_as_our_simulator() {
     // the same agent and chronic in our simulator
     let spec = Arc::new(grid::EnvSpec::from_dir(data("rte_case5_example")).unwrap());
     let ctx = GridContext::of(&spec);
-    let mut driver = InProcess { agent: make_agent(AgentKind::Greedy, &ctx, None).unwrap(), net: spec.network.clone(), forecast: false };
+    let mut driver = InProcess { agent: make_agent(AgentKind::Greedy, &ctx, None).unwrap(), kind: AgentKind::Greedy, net: spec.network.clone(), forecast: false };
     let ep = EpisodeSpec::new("00".into(), 0, 0, Some(steps), 1.0);
     let reference = grid::score::ScoreReference::compute(&spec, &ep.reset_options()).unwrap();
     let ours = run_episode(&spec, &ep, &mut driver, &reference, None, &|_, _| {}).unwrap();
@@ -102,13 +102,13 @@ async fn served_agent_plays_the_in_process_episode_in_grid2op(kind: AgentKind, m
         let opts = ResetOptions { scenario: Scenario::Name(scenario.into()), seed: 0, max_steps: Some(steps), maintenance: MaintenanceSource::File(maint), ..ResetOptions::default() };
         let mut env = Env::new(spec.clone());
         env.reset(&opts).unwrap();
-        let mut driver = InProcess { agent: make_agent(kind, &ctx, model.as_ref()).unwrap(), net: net.clone(), forecast: false };
+        let mut driver = InProcess { agent: make_agent(kind, &ctx, model.as_ref()).unwrap(), kind, net: net.clone(), forecast: false };
         driver.begin().unwrap();
         let mut ours = Vec::new();
         let mut played = 0;
         loop {
             let obs = env.observation().clone();
-            let action = driver.act(&obs, &obs.to_grid2op_json(&net, spec.obs_schema)).unwrap();
+            let action = driver.act(&obs, &obs.to_grid2op_json(&net, spec.obs_schema)).unwrap().action;
             let r = env.step(&action);
             played += 1;
             if !action.is_do_nothing() && !(r.done && r.info.game_over.as_ref().is_some_and(|g| g.is_failure())) {
