@@ -1,7 +1,31 @@
 #!/usr/bin/env bash
-# The main job: score the SMAAC agent on the bundled default environment (WCCI 2020) with the
-# L2RPN 2020 score. Any grid-eval argument can be added, e.g. `./scripts/eval.sh --episodes 10`.
+# The main job. Without arguments: the SMAAC agents against the baselines on the test split of
+# the bundled default environment (WCCI 2020, Scenario_april_000), scored with the L2RPN 2020
+# score; the table is printed and the report, traces and plot are written under runs/first-run.
+# With arguments: grid-eval with them, e.g. `./scripts/eval.sh --episodes 10`.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export ORT_DYLIB_PATH="$PWD/$(./scripts/setup.sh | tail -n 1)"
-cargo run --release --locked -q -p grid-eval -- "$@"
+if [ $# -gt 0 ]; then
+    exec cargo run --release --locked -q -p grid-eval -- "$@"
+fi
+out=runs/first-run
+rm -rf "$out"
+mkdir -p "$out"
+cargo run --release --locked -q -p grid-eval -- compare --env data/l2rpn_wcci_2020 --split test \
+    --agents smaac,smaac-guarded,greedy,reconnect,do-nothing --jobs 2 --quiet \
+    --report "$out/report.json" --trace-dir "$out/traces" --plot "$out/plot.png"
+cat <<EOF
+
+The score of an episode (L2RPN 2020, as Grid2Op's ScoreL2RPN2020): the episode's cost (the losses of
+every step played, and the load of every step not played after a game over, at the highest marginal
+cost) placed on a scale where -100 is the grid lost at the first step, 0 is do-nothing's cost, 80 the
+cost of the reconnection rule (without overflow trips) and 100 no cost at all.
+
+Written:
+  $out/report.json    every episode of every agent (score, steps, actions, decision time)
+  $out/traces/<agent>/ one JSON line per step (action, rho, topology, the agent's reason)
+  $out/plot.png       max rho per step (dots: the agent acted, crosses: game over) and survival
+Next: the competition agent on held-out four-week scenarios of the same grid:
+  ./scripts/eval.sh compare --env data/l2rpn_wcci_2020_generated --split test --agents competition,greedy --jobs 2
+EOF
