@@ -5,7 +5,9 @@
 # With arguments: grid-eval with them, e.g. `./scripts/eval.sh --episodes 10`.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-export ORT_DYLIB_PATH="$PWD/$(./scripts/setup.sh | tail -n 1)"
+# a plain assignment, so that a failed set-up (pipefail) stops the run; `export X=$(...)` would hide it
+ORT=$(./scripts/setup.sh | tail -n 1)
+export ORT_DYLIB_PATH="$PWD/$ORT"
 if [ $# -gt 0 ]; then
     exec cargo run --release --locked -q -p grid-eval -- "$@"
 fi

@@ -26,6 +26,7 @@ never read. Each round's rollouts, fit and validation are logged in <out>/clone_
 import argparse
 import csv
 import json
+import os
 import pathlib
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -299,7 +300,28 @@ class Cloner:
             self.rng = np.random.default_rng([self.args.seed, self.start_round])
         samples = path.parent / "samples.npz"
         if samples.exists():
-            self.data = Samples.load(samples)
+            # states are only ever appended: the checkpoint's are the first ck["samples"] (a
+            # best.pt of an earlier round sits beside the states of later rounds)
+            data = Samples.load(samples)
+            want = int(ck.get("samples", len(data)))
+            if len(data) < want:
+                raise SystemExit(f"{samples}: {len(data)} labelled states, the checkpoint was saved with {want}")
+            for name in ("x", "a", "t", "k", "rho", "round"):
+                setattr(data, name, getattr(data, name)[:want])
+            top = max((int(k.max()) for k in data.k if len(k)), default=0)
+            if top >= len(self.configs):
+                raise SystemExit(f"{samples}: a state names configuration {top}, the checkpoint's table has {len(self.configs)}")
+            self.data = data
+        if self.log_path.exists():
+            # a resume from an earlier round's best.pt plays the later rounds again: their rows go
+            with open(self.log_path, newline="") as f:
+                rows = list(csv.DictReader(f))
+            kept = [r for r in rows if int(r["round"]) <= int(ck["round"])]
+            if len(kept) < len(rows) and kept:
+                with open(self.log_path, "w", newline="") as f:
+                    w = csv.DictWriter(f, fieldnames=list(kept[0]))
+                    w.writeheader()
+                    w.writerows(kept)
         print(f"resumed {path} at round {self.start_round}: {len(self.configs)} configurations, {len(self.data)} labelled states "
               f"{'from ' + str(samples) if samples.exists() else '(no samples.npz: only the new rounds are learnt from)'}, best validation {self.best:.2f}", flush=True)
 
@@ -486,11 +508,14 @@ class Cloner:
                 self.best = score
                 self.save(self.out / "best.pt", {"round": rnd, "margin": margin, "valid_score": score, "valid_survival": survival, "env_steps": env_steps,
                                                  "samples": len(self.data)})
-            # what --resume needs to go on after this round (the latest round, best or not)
-            self.data.save(self.out / "samples.npz")
-            self.save(self.out / "last.pt", {"round": rnd, "margin": margin, "valid_score": score, "valid_survival": survival, "env_steps": env_steps,
+            # what --resume needs to go on after this round (the latest round, best or not); each
+            # file replaces the previous one only once it is whole
+            self.data.save(self.out / "samples.tmp.npz")
+            os.replace(self.out / "samples.tmp.npz", self.out / "samples.npz")
+            self.save(self.out / "last.tmp.pt", {"round": rnd, "margin": margin, "valid_score": score, "valid_survival": survival, "env_steps": env_steps,
                                              "samples": len(self.data), "best": self.best, "wall_s": round(time.time() - t0, 1),
                                              "rng": self.rng.bit_generator.state, "torch_rng": torch.get_rng_state()})
+            os.replace(self.out / "last.tmp.pt", self.out / "last.pt")
         if not self.log_path.exists():
             raise SystemExit(f"{self.log_path}: no round played (--rounds {self.args.rounds}, resumed at round {self.start_round})")
         plot_rounds(self.log_path, self.out / "clone_curve.png")

@@ -290,6 +290,8 @@ impl Agent for Competition {
         }
         let outcomes: Vec<Outcome> = candidates.iter().map(|(a, _)| self.evaluate(&target, a).0).collect();
         let mut chosen = best_over(&baseline, outcomes.iter().copied());
+        // what the choice leads to: its own outcome, or a new goal's whole topology
+        let mut judged = chosen.map(|(_, o)| o);
         // a new goal is judged by where it leads, as long as its first step is not worse than
         // doing nothing
         if proposal.reason.new_goal && proposal.reason.kind == DecisionKind::GoalStep && !chosen.is_some_and(|(k, _)| k == 0) {
@@ -299,10 +301,15 @@ impl Agent for Competition {
                 let incumbent = chosen.map_or(baseline, |(_, o)| o);
                 if whole.better_than(&incumbent) && outcomes[0].max_rho.is_finite() && !baseline.flows_better_than(&outcomes[0]) {
                     chosen = Some((0, outcomes[0]));
+                    judged = Some(whole);
                 }
             }
         }
-        let small_gain = chosen.is_some_and(|(_, o)| baseline.max_rho < 1.0 && o.max_rho > baseline.max_rho - self.cfg.min_gain);
+        // a line put back is never held back by the gain threshold
+        let reconnects = chosen.is_some_and(|(k, _)| candidates[k].1 == Source::Reconnection || (candidates[k].1 == Source::Proposal && proposal.reason.kind == DecisionKind::Reconnect));
+        let small_gain = self.cfg.min_gain > 0.0
+            && !reconnects
+            && judged.is_some_and(|o| baseline.max_rho < 1.0 && o.max_rho > baseline.max_rho - self.cfg.min_gain);
         if small_gain {
             chosen = None;
         }

@@ -73,12 +73,12 @@ pub fn plot(reports: &[Report], path: &Path, hazard: Option<f64>) -> Result<()> 
             if let Some(label) = label {
                 drawn.label(label).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
             }
-            chart
-                .draw_series(ep.action_steps.iter().filter_map(|&s| shown.get(s).map(|v| Circle::new((s, clip(*v)), 2, color.filled()))))
-                .map_err(|x| e(&x))?;
+            // an action on the fatal step has no state after it: marked at the last state's level
+            let level = |s: usize| clip(shown.get(s).or(shown.last()).copied().unwrap_or(0.0));
+            chart.draw_series(ep.action_steps.iter().map(|&s| Circle::new((s, level(s)), 2, color.filled()))).map_err(|x| e(&x))?;
             if lost {
-                let s = shown.len().saturating_sub(1);
-                ends.push((s, clip(shown.last().copied().unwrap_or(0.0)), color));
+                // the step that ended the game, at the last state's level
+                ends.push((shown.len(), level(shown.len()), color));
             }
         }
     }

@@ -137,8 +137,20 @@ fn agree(kind: AgentKind, agent_args: &[&str], name: &str) {
             let actions = |s: &str| s.lines().map(|l| serde_json::from_str::<Value>(l).unwrap()["action"].clone()).collect::<Vec<_>>();
             assert_eq!(actions(&mine), actions(&theirs), "{label}: actions of {:?}", f.file_name());
             // each transport hands the agent's reason on as the in-process agent gave it
+            // (numbers within 1e-9: a value parsed from JSON may differ in its last bit)
             let reasons = |s: &str| s.lines().map(|l| serde_json::from_str::<Value>(l).unwrap()["reason"].clone()).collect::<Vec<_>>();
-            assert_eq!(reasons(&mine), reasons(&theirs), "{label}: reasons of {:?}", f.file_name());
+            let (a, b) = (reasons(&mine), reasons(&theirs));
+            assert_eq!(a.len(), b.len());
+            for (x, y) in a.iter().zip(&b) {
+                let keys: Vec<&String> = x.as_object().expect("a reason").keys().collect();
+                assert_eq!(keys, y.as_object().expect("a reason").keys().collect::<Vec<_>>(), "{label}: reason fields");
+                for k in keys {
+                    match (x[k].as_f64(), y[k].as_f64()) {
+                        (Some(u), Some(v)) if x[k].is_f64() || y[k].is_f64() => assert!((u - v).abs() <= 1e-9, "{label}: reason.{k} {u} vs {v}"),
+                        _ => assert_eq!(x[k], y[k], "{label}: reason.{k} of {:?}", f.file_name()),
+                    }
+                }
+            }
         }
     }
     rt.block_on(srv.shutdown()).unwrap();

@@ -8,6 +8,7 @@ import csv
 import io
 import json
 import pathlib
+import shutil
 import tempfile
 import unittest
 
@@ -125,22 +126,31 @@ class TinyRun(unittest.TestCase):
         (samples.npz), and the log goes on."""
         last = torch.load(f"{d}/run/last.pt", weights_only=False)
         before = Samples.load(f"{d}/run/samples.npz")
+        shutil.copy(f"{d}/run/last.pt", f"{d}/run/last0.pt")
         self.assertEqual(len(before), last["samples"])
         resumed = Cloner(argparse.Namespace(**(vars(args) | {"rounds": 2, "resume": f"{d}/run/last.pt", "config": None})))
         self.assertEqual(resumed.start_round, 1)
         self.assertEqual(resumed.meta, first["meta"], "the normalisation is the checkpoint's, not fitted again")
         np.testing.assert_array_equal(resumed.configs.table(), last["table"])
-        for name, w in last["encoder"].items():
-            torch.testing.assert_close(resumed.encoder.state_dict()[name], w)
+        for part, mine in (("encoder", resumed.encoder), ("head", resumed.head)):
+            for name, w in last[part].items():
+                torch.testing.assert_close(mine.state_dict()[name], w)
+        self.assertEqual(len(resumed.data), len(before))
         for i in range(len(before)):
-            np.testing.assert_array_equal(resumed.data.a[i], before.a[i])
-            np.testing.assert_array_equal(resumed.data.k[i], before.k[i])
+            for name in ("x", "a", "t", "k", "rho"):
+                np.testing.assert_array_equal(getattr(resumed.data, name)[i], getattr(before, name)[i])
+        self.assertEqual(resumed.data.round, before.round)
         resumed.run()
         rows = list(csv.DictReader(io.StringIO(pathlib.Path(f"{d}/run/clone_log.csv").read_text())))
         self.assertEqual([r["round"] for r in rows], ["0", "1"])
         self.assertGreater(int(rows[1]["samples"]), int(rows[0]["samples"]), "round 1 learns from round 0's states and its own")
         self.assertGreater(int(rows[1]["total_env_steps"]), int(rows[0]["total_env_steps"]))
         self.assertIn("resumes", json.loads(pathlib.Path(f"{d}/run/config.json").read_text()))
+        # from round 0's checkpoint again (as from an earlier best.pt): round 1's states and row go
+        again = Cloner(argparse.Namespace(**(vars(args) | {"rounds": 1, "resume": f"{d}/run/last0.pt", "config": None})))
+        self.assertEqual(len(again.data), len(before), "the checkpoint's own states only")
+        rows = list(csv.DictReader(io.StringIO(pathlib.Path(f"{d}/run/clone_log.csv").read_text())))
+        self.assertEqual([r["round"] for r in rows], ["0"])
 
 
 if __name__ == "__main__":
