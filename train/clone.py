@@ -128,10 +128,15 @@ class Configs:
         if len(subs) > 1:
             return None
         entries = self.sub_of == subs[0]
-        key = (int(subs[0]), tuple(np.sign(target[entries]).astype(int)))
+        return self.add(int(subs[0]), np.sign(target[entries]).astype(int))
+
+    def add(self, sub, buses):
+        """The index of configuration (substation `sub`, its entries at `buses`: +1 / -1),
+        a new row at the end when it is not in the table yet."""
+        key = (int(sub), tuple(int(b) for b in buses))
         if key not in self.index:
             row = np.zeros(len(self.sub_of), np.float32)
-            row[entries] = np.sign(target[entries])
+            row[self.sub_of == key[0]] = key[1]
             self.index[key] = len(self.rows)
             self.rows.append(row)
         return self.index[key]
@@ -153,11 +158,7 @@ class Configs:
     def load_state_dict(self, state):
         """The table of a checkpoint, rows in the same order (what the head's logits index)."""
         for sub, buses in state["keys"]:
-            key = (int(sub), tuple(int(b) for b in buses))
-            row = np.zeros(len(self.sub_of), np.float32)
-            row[self.sub_of == key[0]] = key[1]
-            self.index[key] = len(self.rows)
-            self.rows.append(row)
+            self.add(sub, buses)
 
 
 class Samples:
@@ -287,11 +288,12 @@ class Cloner:
         self.start_round = int(ck["round"]) + 1
         self.env_steps = int(ck.get("env_steps", 0))
         self.best = float(ck.get("best", ck.get("valid_score", -np.inf)))
-        self.wall_before = float(ck.get("wall_s", 0.0))
-        if not self.wall_before and self.log_path.exists():
+        rows = []
+        if self.log_path.exists():
             with open(self.log_path, newline="") as f:
-                rows = [r for r in csv.DictReader(f) if int(r["round"]) <= int(ck["round"])]
-            self.wall_before = float(rows[-1]["wall_s"]) if rows else 0.0
+                rows = list(csv.DictReader(f))
+        kept = [r for r in rows if int(r["round"]) <= int(ck["round"])]
+        self.wall_before = float(ck.get("wall_s", 0.0)) or (float(kept[-1]["wall_s"]) if kept else 0.0)
         if "rng" in ck:
             self.rng.bit_generator.state = ck["rng"]
             torch.set_rng_state(ck["torch_rng"])
@@ -312,16 +314,12 @@ class Cloner:
             if top >= len(self.configs):
                 raise SystemExit(f"{samples}: a state names configuration {top}, the checkpoint's table has {len(self.configs)}")
             self.data = data
-        if self.log_path.exists():
+        if len(kept) < len(rows) and kept:
             # a resume from an earlier round's best.pt plays the later rounds again: their rows go
-            with open(self.log_path, newline="") as f:
-                rows = list(csv.DictReader(f))
-            kept = [r for r in rows if int(r["round"]) <= int(ck["round"])]
-            if len(kept) < len(rows) and kept:
-                with open(self.log_path, "w", newline="") as f:
-                    w = csv.DictWriter(f, fieldnames=list(kept[0]))
-                    w.writeheader()
-                    w.writerows(kept)
+            with open(self.log_path, "w", newline="") as f:
+                w = csv.DictWriter(f, fieldnames=list(kept[0]))
+                w.writeheader()
+                w.writerows(kept)
         print(f"resumed {path} at round {self.start_round}: {len(self.configs)} configurations, {len(self.data)} labelled states "
               f"{'from ' + str(samples) if samples.exists() else '(no samples.npz: only the new rounds are learnt from)'}, best validation {self.best:.2f}", flush=True)
 
@@ -504,17 +502,16 @@ class Cloner:
                 if new:
                     w.writeheader()
                 w.writerow(info)
+            state = {"round": rnd, "margin": margin, "valid_score": score, "valid_survival": survival, "env_steps": env_steps, "samples": len(self.data)}
             if score > self.best:
                 self.best = score
-                self.save(self.out / "best.pt", {"round": rnd, "margin": margin, "valid_score": score, "valid_survival": survival, "env_steps": env_steps,
-                                                 "samples": len(self.data)})
+                self.save(self.out / "best.pt", state)
             # what --resume needs to go on after this round (the latest round, best or not); each
             # file replaces the previous one only once it is whole
             self.data.save(self.out / "samples.tmp.npz")
             os.replace(self.out / "samples.tmp.npz", self.out / "samples.npz")
-            self.save(self.out / "last.tmp.pt", {"round": rnd, "margin": margin, "valid_score": score, "valid_survival": survival, "env_steps": env_steps,
-                                             "samples": len(self.data), "best": self.best, "wall_s": round(time.time() - t0, 1),
-                                             "rng": self.rng.bit_generator.state, "torch_rng": torch.get_rng_state()})
+            self.save(self.out / "last.tmp.pt", state | {"best": self.best, "wall_s": round(time.time() - t0, 1),
+                                                         "rng": self.rng.bit_generator.state, "torch_rng": torch.get_rng_state()})
             os.replace(self.out / "last.tmp.pt", self.out / "last.pt")
         if not self.log_path.exists():
             raise SystemExit(f"{self.log_path}: no round played (--rounds {self.args.rounds}, resumed at round {self.start_round})")
