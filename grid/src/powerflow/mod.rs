@@ -264,7 +264,7 @@ impl PowerFlow {
         let s = self.cache.last_mut().expect("prepared");
         let n_pvpq = s.pvpq.len();
         let n = n_pvpq + s.pq.len();
-        let mut vm: Vec<f64> = self.v.iter().map(|v| v.norm()).collect();
+        let mut vm: Vec<f64> = self.v.iter().map(|v| abs(*v)).collect();
         let mut va: Vec<f64> = self.v.iter().map(|v| v.arg()).collect();
         let mut f = std::mem::take(&mut self.rhs);
         f.resize(n, 0.0);
@@ -312,13 +312,17 @@ impl PowerFlow {
         out.iterations = iterations;
         reset(&mut out.bus_vm_pu, 2 * n_sub);
         reset(&mut out.bus_va_deg, 2 * n_sub);
+        // each bus's magnitude and angle once: every element on the bus reads them (hypot and
+        // atan2 per element end were a fifth of a `simulate`)
+        let vm_pu: Vec<f64> = self.v.iter().map(|v| abs(*v)).collect();
+        let va: Vec<f64> = self.v.iter().map(|v| v.arg().to_degrees()).collect();
         for (b, &g) in s.bus_global.iter().enumerate() {
-            out.bus_vm_pu[g] = self.v[b].norm();
-            out.bus_va_deg[g] = self.v[b].arg().to_degrees();
+            out.bus_vm_pu[g] = vm_pu[b];
+            out.bus_va_deg[g] = va[b];
         }
         let vn_of = |b: usize| net.sub_vn_kv[s.bus_global[b] % n_sub];
-        let vm_kv = |b: usize| self.v[b].norm() * vn_of(b);
-        let va_deg = |b: usize| self.v[b].arg().to_degrees();
+        let vm_kv = |b: usize| vm_pu[b] * vn_of(b);
+        let va_deg = |b: usize| va[b];
 
         // bus power balance: what the generators of each bus must produce
         let mut s_calc = vec![Complex64::new(0.0, 0.0); s.nb];
@@ -405,7 +409,7 @@ impl PowerFlow {
         }
         for (i, bus) in s.shunt_bus.iter().enumerate() {
             if let Some(b) = *bus {
-                let vm = self.v[b].norm();
+                let vm = vm_pu[b];
                 out.shunt_p[i] = net.shunts[i].p_mw * vm * vm;
                 out.shunt_q[i] = if dc { 0.0 } else { net.shunts[i].q_mvar * vm * vm };
                 out.shunt_v[i] = vm_kv(b);
@@ -448,12 +452,12 @@ impl PowerFlow {
             out.p_or[l] = sf.re * sn;
             out.q_or[l] = sf.im * sn;
             out.v_or[l] = kv_f;
-            out.a_or[l] = if kv_f > 0.0 { 1000.0 * sf.norm() * sn / (sqrt3 * kv_f) } else { 0.0 };
+            out.a_or[l] = if kv_f > 0.0 { 1000.0 * abs(sf) * sn / (sqrt3 * kv_f) } else { 0.0 };
             out.theta_or[l] = va_deg(f);
             out.p_ex[l] = st.re * sn;
             out.q_ex[l] = st.im * sn;
             out.v_ex[l] = kv_t;
-            out.a_ex[l] = if kv_t > 0.0 { 1000.0 * st.norm() * sn / (sqrt3 * kv_t) } else { 0.0 };
+            out.a_ex[l] = if kv_t > 0.0 { 1000.0 * abs(st) * sn / (sqrt3 * kv_t) } else { 0.0 };
             out.theta_ex[l] = va_deg(t);
         }
     }
@@ -484,6 +488,13 @@ fn q_shares(spans: &[f64]) -> Vec<f64> {
     } else {
         vec![1.0 / n as f64; n]
     }
+}
+
+/// |z| as sqrt(re² + im²): `Complex::norm` is `hypot`, which guards against overflow that
+/// per-unit voltages and flows never reach, at several times the cost.
+#[inline]
+pub(crate) fn abs(z: Complex64) -> f64 {
+    z.norm_sqr().sqrt()
 }
 
 #[cfg(test)]
