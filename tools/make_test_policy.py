@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """A small ONNX policy with the real input/output contract, for the agent tests (CI needs
-no torch): goal = tanh(W · [mean over features per node ; degree ; topology] + b).
+no torch): goal = tanh(W · [mean over features per node ; degree ; topology] + b), with a batch axis.
 
 Writes agent/tests/fixtures/test_policy_<env>/{policy.onnx, model.json, parity.json}.
 Needs `onnx`, `onnxruntime` and the gridagent_py bindings (for model.json).
@@ -36,10 +36,10 @@ def build(n, f, g, seed):
     inits = [numpy_helper.from_array(w, "W"), numpy_helper.from_array(b, "b"),
              numpy_helper.from_array(np.array([2], np.int64), "axes2"), numpy_helper.from_array(np.array(0.1, np.float32), "scale")]
     graph = helper.make_graph(nodes, "test_policy",
-                              [helper.make_tensor_value_info("features", TensorProto.FLOAT, [1, n, f]),
-                               helper.make_tensor_value_info("adjacency", TensorProto.FLOAT, [1, n, n]),
-                               helper.make_tensor_value_info("topology", TensorProto.FLOAT, [1, n])],
-                              [helper.make_tensor_value_info("goal", TensorProto.FLOAT, [1, g])], inits)
+                              [helper.make_tensor_value_info("features", TensorProto.FLOAT, ["batch", n, f]),
+                               helper.make_tensor_value_info("adjacency", TensorProto.FLOAT, ["batch", n, n]),
+                               helper.make_tensor_value_info("topology", TensorProto.FLOAT, ["batch", n])],
+                              [helper.make_tensor_value_info("goal", TensorProto.FLOAT, ["batch", g])], inits)
     model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)], producer_name="tools/make_test_policy.py")
     model.ir_version = 8
     onnx.checker.check_model(model)

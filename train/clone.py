@@ -40,7 +40,7 @@ import gridagent_py
 
 from .data import References, env_name, fitted_meta, split_of, to_state
 from .loop import DEFAULTS, FALLBACK
-from .model import Encoder, GATBlock, mask_bias
+from .model import Encoder, GATBlock, graph_of, mask_bias
 
 VALUE = 0.8  # the goal entries' magnitude (SmaacSim's goals use the same)
 
@@ -83,15 +83,16 @@ class ConfigPolicy(nn.Module):
     argmax): without `simulate` at decision time, a wrong split costs more than a missed one,
     and the margin that serves best is chosen on the validation episodes."""
 
-    def __init__(self, encoder, head, table, nodes, margin=0.0):
+    def __init__(self, encoder, head, table, nodes, margin=0.0, dense=False):
         super().__init__()
         self.encoder, self.head = encoder, head
+        self.dense = dense  # the attention's form, as in GoalPolicy
         self.register_buffer("table", torch.as_tensor(table, dtype=torch.float32))
         self.register_buffer("nodes", torch.as_tensor(nodes, dtype=torch.long))
         self.register_buffer("margin", torch.tensor(float(margin)))
 
     def logits(self, features, adjacency, topology):
-        bias = mask_bias(adjacency)
+        bias = graph_of(adjacency, self.dense)
         return self.head(self.encoder(features, bias), topology, bias)
 
     def compose(self, k, topology):

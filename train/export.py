@@ -1,5 +1,11 @@
-"""Export a checkpoint to a model folder: policy.onnx (opset 17, dynamo=False, one file),
-model.json, parity.json (recorded inputs with the PyTorch outputs)."""
+"""Export a checkpoint to a model folder: policy.onnx (opset 17, dynamo=False, one file, a
+batch axis on every input and the output), model.json, parity.json (recorded inputs with the
+PyTorch outputs).
+
+`python -m train.export --batch-axis models/<env> ...` gives a model folder exported before the
+batch axis existed one, with the same weights (read back from its ONNX file): the server's
+batching queue then runs concurrent requests in one ONNX Runtime call."""
+import argparse
 import json
 import pathlib
 
@@ -10,7 +16,12 @@ import gridagent_py
 
 from .data import split_of, to_state
 from .loop import git_commit
+from .model import Actor, Encoder, GoalPolicy
 from .sac import SMAAC
+
+INPUTS = ["features", "adjacency", "topology"]
+# axis 0 of every tensor is the batch: one ONNX Runtime call for many observations
+BATCH_AXES = {name: {0: "batch"} for name in INPUTS + ["goal"]}
 
 
 def parity_inputs(env_dir, meta, split, count=4):
@@ -54,8 +65,7 @@ def export_policy(policy, meta, env_dir, out_dir, provenance):
     out.mkdir(parents=True, exist_ok=True)
     states = parity_inputs(env_dir, meta, split_of(env_dir))
     x, a, t = (torch.from_numpy(v).unsqueeze(0) for v in states[0])
-    torch.onnx.export(policy, (x, a, t), str(out / "policy.onnx"), input_names=["features", "adjacency", "topology"],
-                      output_names=["goal"], opset_version=17, dynamo=False)
+    write_onnx(policy, (x, a, t), out / "policy.onnx")
     cases = []
     with torch.no_grad():
         for s in states:
@@ -68,3 +78,149 @@ def export_policy(policy, meta, env_dir, out_dir, provenance):
     meta["provenance"] = {"trainer": provenance.get("trainer"), "commit": git_commit()} | provenance
     (out / "model.json").write_text(json.dumps(meta, indent=2))
     return out
+
+
+def write_onnx(policy, example, path):
+    """policy.onnx with the batch axis and the dense form of the attention (same weights, same
+    function: see MaskedAttention.dense)."""
+    trained_form, policy.dense = policy.dense, True
+    try:
+        torch.onnx.export(policy, example, str(path), input_names=INPUTS, output_names=["goal"], opset_version=17,
+                          dynamo=False, dynamic_axes=BATCH_AXES)
+    finally:
+        policy.dense = trained_form
+
+
+def parity_feeds(cases, n):
+    """The recorded parity inputs as one batch of ONNX feeds (axis 0: the case)."""
+    return {"features": np.stack([np.asarray(c["features"], np.float32).reshape(n, -1) for c in cases]),
+            "adjacency": np.stack([np.asarray(c["adjacency"], np.float32).reshape(n, n) for c in cases]),
+            "topology": np.stack([np.asarray(c["topology"], np.float32).reshape(n) for c in cases])}
+
+
+def batch_inputs(parity, count=7, seed=0):
+    """A batch that mixes different graphs: the recorded parity inputs and noisy copies of them
+    (features moved, a fifth of the edges dropped symmetrically, self-loops kept)."""
+    n = len(parity["cases"][0]["topology"])
+    feeds = parity_feeds(parity["cases"], n)
+    rng = np.random.default_rng(seed)
+    out = {k: list(v) for k, v in feeds.items()}
+    for j in range(count):
+        c = j % len(parity["cases"])
+        a = feeds["adjacency"][c].copy()
+        rows, cols = np.nonzero(np.triu(a, 1))
+        drop = rng.choice(len(rows), size=len(rows) // 5, replace=False)
+        a[rows[drop], cols[drop]] = a[cols[drop], rows[drop]] = 0
+        out["adjacency"].append(a)
+        out["features"].append(feeds["features"][c] + rng.normal(0, 0.3, feeds["features"][c].shape).astype(np.float32))
+        out["topology"].append(feeds["topology"][c])
+    return {k: np.stack(v) for k, v in out.items()}
+
+
+def check_batched(onnx_path, parity, policy=None):
+    """ONNX Runtime against parity.json (each recorded input alone, within its tolerance), and one
+    batched call against one call per input on a batch that mixes graphs (and against `policy`,
+    the module in its trained form, when given). Returns the worst difference."""
+    import onnxruntime as ort
+
+    sess = ort.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
+    cases = parity["cases"]
+    n = len(cases[0]["topology"])
+    want = np.asarray([c["goal"] for c in cases], np.float32)
+    recorded = np.concatenate([sess.run(None, parity_feeds([c], n))[0] for c in cases])
+    feeds = batch_inputs(parity)
+    batch = sess.run(None, feeds)[0]
+    single = np.concatenate([sess.run(None, {k: v[i:i + 1] for k, v in feeds.items()})[0] for i in range(len(batch))])
+    worst = float(max(np.abs(recorded - want).max(), np.abs(batch - single).max()))
+    if policy is not None:
+        with torch.no_grad():
+            torch_goals = policy(*(torch.from_numpy(feeds[k]) for k in INPUTS)).numpy()
+        worst = max(worst, float(np.abs(batch - torch_goals).max()))
+    if batch.shape != (len(feeds["topology"]), want.shape[1]) or worst > parity["tolerance"]:
+        raise SystemExit(f"{onnx_path}: batched goals differ by {worst:.2e} (tolerance {parity['tolerance']})")
+    return worst
+
+
+def weights_from_onnx(onnx_path):
+    """The module's state dict read back from an exported ONNX file: most initializers keep their
+    parameter's name; a Linear applied to a 3-D input is exported as MatMul with its weight
+    transposed and renamed (`onnx::MatMul_N`), and the node's name gives the module."""
+    import onnx
+    from onnx import numpy_helper
+
+    m = onnx.load(str(onnx_path))
+    inits = {i.name: numpy_helper.to_array(i) for i in m.graph.initializer}
+    state = {k: v for k, v in inits.items() if not k.startswith("onnx::")}
+    for node in m.graph.node:
+        for name in node.input:
+            if name.startswith("onnx::") and name in inits:
+                if node.op_type != "MatMul":
+                    raise SystemExit(f"{onnx_path}: initializer {name} feeds a {node.op_type} node ({node.name}); only MatMul weights are renamed")
+                module = node.name.strip("/").rsplit("/", 1)[0].replace("/", ".")
+                state[f"{module}.weight"] = inits[name].T
+    return {k: torch.from_numpy(np.array(v)) for k, v in state.items()}
+
+
+def policy_from_folder(model_dir):
+    """The exported module of a model folder, rebuilt from model.json's configuration and the
+    ONNX file's weights: SMAAC's goal policy, or the imitation learner's configuration policy
+    (its table, nodes and margin are buffers in the file)."""
+    from .clone import ConfigHead, ConfigPolicy
+
+    model_dir = pathlib.Path(model_dir)
+    meta = json.loads((model_dir / "model.json").read_text())
+    cfg = json.loads(meta["provenance"]["notes"])["cfg"]
+    state = weights_from_onnx(model_dir / "policy.onnx")
+    _, n, f = meta["onnx"]["inputs"][0]["shape"]
+    d, heads, gate = cfg["width"], cfg["heads"], cfg.get("gate", "gru")
+    encoder = Encoder(f, d, heads, cfg["enc_blocks"], gate)
+    if "table" in state:
+        head = ConfigHead(d, heads, cfg["actor_blocks"], n, state["table"].shape[0], gate)
+        policy = ConfigPolicy(encoder, head, state["table"], state["nodes"], float(state["margin"]))
+    else:
+        policy = GoalPolicy(encoder, Actor(d, heads, cfg["actor_blocks"], n, meta["goal"]["dim"], gate))
+    # a submodule called through a method (the actor's `mean`) names its nodes without its prefix
+    expected = policy.state_dict().keys()
+    for key in [k for k in state if k not in expected]:
+        owner = [e for e in expected if e.endswith("." + key) and e not in state]
+        if len(owner) == 1:
+            state[owner[0]] = state.pop(key)
+    missing, unexpected = policy.load_state_dict(state, strict=False)
+    # the log-std head is not part of the deterministic policy, so it is not in the file
+    missing = [k for k in missing if not k.startswith("actor.log_std.")]
+    if missing or unexpected:
+        # (missing ones can also be parameters the export merged with an identical one: an untrained layer)
+        raise SystemExit(f"{model_dir}: the ONNX weights do not fit model.json's configuration (missing {missing}, unexpected {unexpected})")
+    return policy.eval(), meta
+
+
+def add_batch_axis(model_dir):
+    """Export a model folder's policy again with the batch axis, same weights; checked against
+    its parity.json (batched and one by one) before policy.onnx is replaced."""
+    model_dir = pathlib.Path(model_dir)
+    parity = json.loads((model_dir / "parity.json").read_text())
+    policy, _ = policy_from_folder(model_dir)
+    n = len(parity["cases"][0]["topology"])
+    example = tuple(torch.from_numpy(v[:1]) for v in parity_feeds(parity["cases"], n).values())
+    tmp = model_dir / "policy.onnx.tmp"
+    write_onnx(policy, example, tmp)
+    try:
+        worst = check_batched(tmp, parity, policy)
+    except BaseException:
+        tmp.unlink()
+        raise
+    tmp.replace(model_dir / "policy.onnx")
+    return worst
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="python -m train.export", description=__doc__.split("\n\n")[1])
+    ap.add_argument("--batch-axis", nargs="+", metavar="MODEL_DIR", required=True, help="model folders whose policy.onnx gets a batch axis")
+    args = ap.parse_args(argv)
+    for d in args.batch_axis:
+        worst = add_batch_axis(d)
+        print(f"{d}: policy.onnx has a batch axis; parity.json, one call per input and the PyTorch module agree within {worst:.1e}")
+
+
+if __name__ == "__main__":
+    main()

@@ -68,7 +68,10 @@ class MaskedAttention(nn.Module):
         self.gate = make_gate(gate, d)
 
     def forward(self, x, graph):
-        # x: B, N, d ; graph: (dst, src) node indices of the edges in the flattened batch
+        # x: B, N, d ; graph: (dst, src) node indices of the edges in the flattened batch, or
+        # the B, N, N 0/1 mask of the same edges (`dense_graph`)
+        if isinstance(graph, torch.Tensor):
+            return self.dense(x, graph)
         dst, src = graph
         b, n, d = x.shape
         hd = self.heads * self.dk
@@ -83,6 +86,21 @@ class MaskedAttention(nn.Module):
         out = torch.zeros(b * n, hd, dtype=x.dtype, device=x.device).scatter_add(0, dst.unsqueeze(1).expand(-1, hd), msg)
         out = out.view(b * n, self.heads, self.dk) / denom.unsqueeze(-1)
         out = out.reshape(b, n, hd)
+        return self.gate(x, F.relu(self.fc(out)))
+
+    def dense(self, x, mask):
+        """The same attention as the edge list, as masked B, H, N, N products: more arithmetic,
+        but matrix products. Exported this way because ONNX Runtime's CPU scatter-add, half of
+        the edge-list graph's time, made a WCCI decision twice as slow (2.3 vs 1.1 ms); a
+        padded neighbour list (TopK, gathers) was slower still. Training keeps the edge list."""
+        b, n, d = x.shape
+        hd = self.heads * self.dk
+        h = self.ln(x)
+        q, k, v = (lin(h).view(b, n, self.heads, self.dk).transpose(1, 2) for lin in (self.q, self.k, self.v))
+        logit = torch.matmul(q, k.transpose(-1, -2)) / math.sqrt(self.dk)  # B, H, dst, src
+        w = torch.exp(torch.clamp(logit, -30.0, 30.0)) * mask.unsqueeze(1)
+        out = torch.matmul(w, v) / w.sum(-1, keepdim=True)
+        out = out.transpose(1, 2).reshape(b, n, hd)
         return self.gate(x, F.relu(self.fc(out)))
 
 
@@ -106,6 +124,15 @@ class GATBlock(nn.Module):
 
     def forward(self, x, mask_bias):
         return self.ffn(self.att(x, mask_bias))
+
+
+def dense_graph(adj):
+    """The edges of `mask_bias` as a B, N, N 0/1 float mask (what the exported ONNX graph uses)."""
+    return (adj > 0).to(torch.float32)
+
+
+def graph_of(adj, dense):
+    return dense_graph(adj) if dense else mask_bias(adj)
 
 
 def mask_bias(adj):
@@ -204,11 +231,13 @@ class TwinQ(nn.Module):
 class GoalPolicy(nn.Module):
     """What serving needs: features, adjacency, topology -> tanh(mu). Exported to ONNX."""
 
-    def __init__(self, encoder, actor):
+    def __init__(self, encoder, actor, dense=False):
         super().__init__()
         self.encoder = encoder
         self.actor = actor
+        # the attention's form (the same function): the export sets dense, see MaskedAttention.dense
+        self.dense = dense
 
     def forward(self, features, adjacency, topology):
-        bias = mask_bias(adjacency)
+        bias = graph_of(adjacency, self.dense)
         return self.actor.mean(self.encoder(features, bias), topology, bias)

@@ -1,0 +1,117 @@
+"""The export (train/export.py): the dense form of the attention computes what the trained edge
+list computes, policy.onnx takes a batch, and a model folder exported before the batch axis gets
+one with its own weights (python -m train.export --batch-axis).
+
+    .venv/bin/python -m unittest train.tests.test_export
+"""
+import json
+import pathlib
+import shutil
+import tempfile
+import unittest
+
+import numpy as np
+import onnxruntime as ort
+import torch
+
+from train.clone import ConfigHead, ConfigPolicy
+from train.data import ROOT
+from train.export import INPUTS, add_batch_axis, batch_inputs, export_policy, parity_feeds, policy_from_folder
+from train.model import Actor, Encoder, GoalPolicy
+
+CASE5 = ROOT / "data" / "rte_case5_example"
+CASE5_MODEL = ROOT / "models" / "rte_case5_example"
+
+
+def random_graphs(b, n, seed=0):
+    """Symmetric 0/1 adjacencies with self-loops, and features and topologies to go with them."""
+    g = torch.Generator().manual_seed(seed)
+    adj = (torch.rand(b, n, n, generator=g) < 0.15).float()
+    adj = ((adj + adj.transpose(1, 2) + torch.eye(n)) > 0).float()
+    return torch.randn(b, n, 30, generator=g), adj, (torch.rand(b, n, generator=g) < 0.3).float()
+
+
+def trained_like(module):
+    """Every parameter moved off its initial value, as training does: the ONNX export merges
+    identical tensors (the fresh layer norms' ones and zeros) into one initializer."""
+    with torch.no_grad():
+        for p in module.parameters():
+            p.add_(0.05 * torch.randn_like(p))
+    return module.eval()
+
+
+def small_goal_policy(n, goal_dim, gate="gru"):
+    torch.manual_seed(1)
+    return trained_like(GoalPolicy(Encoder(30, 16, 2, 2, gate), Actor(16, 2, 1, n, goal_dim, gate)))
+
+
+def run_onnx(path, x, a, t):
+    sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    return sess.run(None, dict(zip(INPUTS, (x.numpy(), a.numpy(), t.numpy()))))[0]
+
+
+class DenseForm(unittest.TestCase):
+    def test_the_dense_attention_equals_the_edge_list_on_a_batch(self):
+        x, a, t = random_graphs(3, 21)
+        for gate in ("gru", "residual"):
+            p = small_goal_policy(21, 16, gate)
+            with torch.no_grad():
+                edges = p(x, a, t)
+                p.dense = True
+                dense = p(x, a, t)
+            np.testing.assert_allclose(dense.numpy(), edges.numpy(), atol=1e-5)
+            self.assertGreater(float(edges.std()), 0.01, "the goals are not constant")
+
+    def test_the_configuration_policy_too(self):
+        x, a, t = random_graphs(2, 21)
+        torch.manual_seed(2)
+        table = np.zeros((4, 5), np.float32)
+        table[1, :2], table[2, 2:], table[3, 1:4] = 1, -1, 1
+        p = trained_like(ConfigPolicy(Encoder(30, 16, 2, 1, "gru"), ConfigHead(16, 2, 1, 21, 4, "gru"), table, [0, 3, 5, 8, 13], 0.0))
+        with torch.no_grad():
+            edges = p.logits(x, a, t)
+            p.dense = True
+            np.testing.assert_allclose(p.logits(x, a, t).numpy(), edges.numpy(), atol=1e-5)
+
+
+class BatchAxis(unittest.TestCase):
+    def test_an_exported_policy_takes_a_batch_and_reads_back_its_own_weights(self):
+        meta = json.loads((CASE5_MODEL / "model.json").read_text())
+        n, g = meta["onnx"]["inputs"][0]["shape"][1], meta["goal"]["dim"]
+        p = small_goal_policy(n, g)
+        meta["provenance"]["notes"] = json.dumps({"cfg": {"width": 16, "heads": 2, "enc_blocks": 2, "actor_blocks": 1, "gate": "gru"}})
+        with tempfile.TemporaryDirectory() as d:
+            out = export_policy(p, meta, str(CASE5), d, {"trainer": "test", "notes": meta["provenance"]["notes"]})
+            x, a, t = random_graphs(5, n)
+            with torch.no_grad():
+                want = p(x, a, t).numpy()
+            np.testing.assert_allclose(run_onnx(out / "policy.onnx", x, a, t), want, atol=1e-5)
+            self.assertFalse(p.dense, "the export leaves the module in its trained form")
+            back, _ = policy_from_folder(out)
+            with torch.no_grad():
+                np.testing.assert_allclose(back(x, a, t).numpy(), want, atol=1e-6)
+
+    def test_a_folder_exported_without_the_batch_axis_gets_one_with_the_same_goals(self):
+        with tempfile.TemporaryDirectory() as d:
+            folder = pathlib.Path(shutil.copytree(CASE5_MODEL, f"{d}/model"))
+            parity = json.loads((folder / "parity.json").read_text())
+            n = len(parity["cases"][0]["topology"])
+            # the file as the export wrote it before: the edge list, one observation per call
+            old, _ = policy_from_folder(folder)
+            feeds = parity_feeds(parity["cases"][:1], n)
+            torch.onnx.export(old, tuple(torch.from_numpy(v) for v in feeds.values()), str(folder / "policy.onnx"), input_names=INPUTS,
+                              output_names=["goal"], opset_version=17, dynamo=False)
+            batch = tuple(torch.from_numpy(v) for v in batch_inputs(parity).values())
+            self.assertGreater(len(batch[0]), 4)
+            with self.assertRaises(Exception, msg="the old file takes one observation"):
+                run_onnx(folder / "policy.onnx", *batch)
+            worst = add_batch_axis(folder)
+            self.assertLessEqual(worst, parity["tolerance"])
+            with torch.no_grad():
+                want = old(*batch).numpy()
+            np.testing.assert_allclose(run_onnx(folder / "policy.onnx", *batch), want, atol=parity["tolerance"])
+            self.assertFalse((folder / "policy.onnx.tmp").exists())
+
+
+if __name__ == "__main__":
+    unittest.main()
