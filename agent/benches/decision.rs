@@ -15,7 +15,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Instant;
 
-use agent::{Agent, GreedyTopology, GridContext, LoadedModel, SmaacAgent, GREEDY_CAP};
+use agent::{Agent, GreedyTopology, GridContext, LoadedModel, Policy, SmaacAgent, GREEDY_CAP};
 use criterion::{criterion_group, criterion_main, Criterion};
 use grid::{Env, EnvSpec, ResetOptions, Scenario};
 
@@ -68,6 +68,15 @@ fn bench(c: &mut Criterion) {
     let input = agent.core().peek_input(&obs[0]);
     g.bench_function("policy_only", |b| b.iter(|| model.policy.goal(&input).unwrap()));
     g.bench_function("features_only", |b| b.iter(|| agent.core().peek_input(&obs[0])));
+    // One ONNX Runtime call for several observations (the server's batching queue): the
+    // inputs of the first steps, as concurrent episodes would send them.
+    let inputs: Vec<_> = obs.iter().take(16).map(|o| agent.core().peek_input(o)).collect();
+    for n in [1usize, 4, 16] {
+        let batch: Vec<&agent::features::PolicyInput> = inputs.iter().cycle().take(n).collect();
+        g.throughput(criterion::Throughput::Elements(n as u64));
+        g.bench_function(format!("policy_batch_{n}"), |b| b.iter(|| model.policy.goals(&batch).unwrap()));
+    }
+    g.throughput(criterion::Throughput::Elements(1));
     // The steady state of an episode: most steps carry on without a policy call.
     let mut i = 0;
     agent.reset();

@@ -11,6 +11,7 @@
 
 pub mod actions;
 pub mod baselines;
+pub mod batching;
 pub mod competition;
 pub mod features;
 pub mod goal;
@@ -31,7 +32,8 @@ pub use actions::ActionTable;
 pub use competition::{Competition, CompetitionConfig};
 pub use baselines::{CheapestChange, DoNothing, GreedyTopology, Reconnect};
 pub use model::ModelMeta;
-pub use policy::{OnnxPolicy, Policy};
+pub use batching::{BatchOptions, BatchingPolicy};
+pub use policy::{OnnxOptions, OnnxPolicy, Policy};
 pub use smaac::{SmaacAgent, SmaacCore, SmaacGuarded};
 
 /// Why an agent could not decide (never a panic).
@@ -148,8 +150,13 @@ pub struct LoadedModel {
 impl LoadedModel {
     /// Read `dir/model.json`, check it against the grid, load `dir/policy.onnx`.
     pub fn load(dir: &Path, net: &Network) -> Result<LoadedModel, AgentError> {
+        LoadedModel::load_with(dir, net, OnnxOptions::default())
+    }
+
+    /// [`LoadedModel::load`] with the policy's sessions and threads chosen.
+    pub fn load_with(dir: &Path, net: &Network, options: OnnxOptions) -> Result<LoadedModel, AgentError> {
         let meta = ModelMeta::load(dir, net)?;
-        let policy = OnnxPolicy::load(&dir.join("policy.onnx"), &meta)?;
+        let policy = OnnxPolicy::load_with(&dir.join("policy.onnx"), &meta, options)?;
         let actions = if ActionTable::path(dir).exists() { Some(ActionTable::load(dir, net)?) } else { None };
         Ok(LoadedModel { dir: dir.to_path_buf(), meta, policy: Arc::new(policy), actions })
     }

@@ -2,7 +2,8 @@
 //! at run time from the library the `onnxruntime` PyPI wheel ships).
 
 use std::path::{Path, PathBuf};
-use std::sync::{Mutex, OnceLock};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Mutex, MutexGuard, OnceLock, TryLockError};
 
 use ort::session::Session;
 use ort::value::TensorRef;
@@ -14,6 +15,27 @@ use crate::AgentError;
 /// Maps the policy input to a goal in [-1, 1]^goal_dim (deterministic at serving time).
 pub trait Policy: Send + Sync {
     fn goal(&self, input: &PolicyInput) -> Result<Vec<f32>, AgentError>;
+
+    /// The goals of several inputs, in order: one backend call where the backend can batch
+    /// (see [`crate::batching`]), else one call each.
+    fn goals(&self, inputs: &[&PolicyInput]) -> Result<Vec<Vec<f32>>, AgentError> {
+        inputs.iter().map(|i| self.goal(i)).collect()
+    }
+}
+
+/// How the ONNX policy runs: sessions of the same graph that may run at once (one per thread
+/// that calls the policy concurrently: a session runs one call at a time), and ONNX Runtime's
+/// intra-op threads per session.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct OnnxOptions {
+    pub sessions: usize,
+    pub intra_threads: usize,
+}
+
+impl Default for OnnxOptions {
+    fn default() -> Self {
+        OnnxOptions { sessions: 1, intra_threads: 1 }
+    }
 }
 
 static ORT_ENV: OnceLock<Result<ort::environment::Environment, String>> = OnceLock::new();
@@ -76,9 +98,14 @@ pub fn ort_environment() -> Result<&'static ort::environment::Environment, Agent
     r.as_ref().map_err(|e| AgentError::Runtime(e.clone()))
 }
 
-/// A policy in an ONNX file run by ONNX Runtime on one intra-op thread.
+/// A policy in an ONNX file run by ONNX Runtime, on `OnnxOptions::sessions` sessions.
 pub struct OnnxPolicy {
-    session: Mutex<Session>,
+    sessions: Vec<Mutex<Session>>,
+    /// Where the next caller that finds every session busy waits.
+    next: AtomicUsize,
+    /// Whether the graph's inputs have a free batch axis (`python -m train.export` writes one;
+    /// older files are fixed at one observation and are run one call per input).
+    batch_axis: bool,
     names: [String; 3],
     shapes: [Vec<usize>; 3],
     output: String,
@@ -87,14 +114,22 @@ pub struct OnnxPolicy {
 
 impl OnnxPolicy {
     pub fn load(path: &Path, meta: &ModelMeta) -> Result<OnnxPolicy, AgentError> {
+        OnnxPolicy::load_with(path, meta, OnnxOptions::default())
+    }
+
+    pub fn load_with(path: &Path, meta: &ModelMeta, options: OnnxOptions) -> Result<OnnxPolicy, AgentError> {
         let env = ort_environment()?;
         let model_err = |msg: String| AgentError::Model { path: path.to_path_buf(), msg };
         if !path.exists() {
             return Err(model_err("no such file".into()));
         }
-        let builder = Session::builder(env).map_err(|e| model_err(e.to_string()))?;
-        let mut builder = builder.with_intra_threads(1).map_err(|e| model_err(e.to_string()))?;
-        let session = builder.commit_from_file(path).map_err(|e| model_err(e.to_string()))?;
+        let mut sessions = Vec::new();
+        for _ in 0..options.sessions.max(1) {
+            let builder = Session::builder(env).map_err(|e| model_err(e.to_string()))?;
+            let mut builder = builder.with_intra_threads(options.intra_threads.max(1)).map_err(|e| model_err(e.to_string()))?;
+            sessions.push(builder.commit_from_file(path).map_err(|e| model_err(e.to_string()))?);
+        }
+        let session = &sessions[0];
         let ins: Vec<String> = session.inputs().iter().map(|i| i.name().to_string()).collect();
         for t in &meta.onnx.inputs {
             if !ins.contains(&t.name) {
@@ -105,31 +140,80 @@ impl OnnxPolicy {
         if !outs.contains(&meta.onnx.output.name) {
             return Err(model_err(format!("no output `{}` in the ONNX graph (it has {outs:?})", meta.onnx.output.name)));
         }
+        // a free first dimension (-1) on every input
+        let batch_axis = session.inputs().iter().all(|i| i.dtype().tensor_shape().is_some_and(|s| s.first() == Some(&-1)));
         let i = &meta.onnx.inputs;
         Ok(OnnxPolicy {
-            session: Mutex::new(session),
+            sessions: sessions.into_iter().map(Mutex::new).collect(),
+            next: AtomicUsize::new(0),
+            batch_axis,
             names: [i[0].name.clone(), i[1].name.clone(), i[2].name.clone()],
             shapes: [i[0].shape.clone(), i[1].shape.clone(), i[2].shape.clone()],
             output: meta.onnx.output.name.clone(),
             goal_dim: meta.goal.dim,
         })
     }
-}
 
-impl Policy for OnnxPolicy {
-    fn goal(&self, input: &PolicyInput) -> Result<Vec<f32>, AgentError> {
+    /// Whether one call can take several observations.
+    pub fn has_batch_axis(&self) -> bool {
+        self.batch_axis
+    }
+
+    /// A free session, else the next one in turn (waiting for it).
+    fn session(&self) -> Result<MutexGuard<'_, Session>, AgentError> {
+        for s in &self.sessions {
+            match s.try_lock() {
+                Ok(g) => return Ok(g),
+                Err(TryLockError::WouldBlock | TryLockError::Poisoned(_)) => continue,
+            }
+        }
+        let k = self.next.fetch_add(1, Ordering::Relaxed) % self.sessions.len();
+        self.sessions[k].lock().map_err(|_| AgentError::Runtime("policy session poisoned".into()))
+    }
+
+    /// One ONNX Runtime call on `inputs` stacked along the batch axis.
+    fn run(&self, inputs: &[&PolicyInput]) -> Result<Vec<Vec<f32>>, AgentError> {
         let rt = |e: ort::Error| AgentError::Runtime(e.to_string());
-        let x = TensorRef::from_array_view((self.shapes[0].clone(), input.features.as_slice())).map_err(rt)?;
-        let a = TensorRef::from_array_view((self.shapes[1].clone(), input.adjacency.as_slice())).map_err(rt)?;
-        let t = TensorRef::from_array_view((self.shapes[2].clone(), input.topology.as_slice())).map_err(rt)?;
-        let mut session = self.session.lock().map_err(|_| AgentError::Runtime("policy session poisoned".into()))?;
+        let b = inputs.len();
+        if b == 0 {
+            return Ok(Vec::new());
+        }
+        let shape = |k: usize| -> Vec<usize> { std::iter::once(b).chain(self.shapes[k][1..].iter().copied()).collect() };
+        let stack = |part: fn(&PolicyInput) -> &[f32]| -> Vec<f32> { inputs.iter().flat_map(|i| part(i).iter().copied()).collect() };
+        let (fs, ads, ts);
+        let (f, a, t): (&[f32], &[f32], &[f32]) = match inputs {
+            [one] => (&one.features, &one.adjacency, &one.topology),
+            _ => {
+                fs = stack(|i| &i.features);
+                ads = stack(|i| &i.adjacency);
+                ts = stack(|i| &i.topology);
+                (&fs, &ads, &ts)
+            }
+        };
+        let x = TensorRef::from_array_view((shape(0), f)).map_err(rt)?;
+        let a = TensorRef::from_array_view((shape(1), a)).map_err(rt)?;
+        let t = TensorRef::from_array_view((shape(2), t)).map_err(rt)?;
+        let mut session = self.session()?;
         let outputs = session
             .run(ort::inputs![self.names[0].as_str() => x, self.names[1].as_str() => a, self.names[2].as_str() => t])
             .map_err(rt)?;
         let (_, goal) = outputs[self.output.as_str()].try_extract_tensor::<f32>().map_err(rt)?;
-        if goal.len() != self.goal_dim {
-            return Err(AgentError::Runtime(format!("the policy returned {} values, the goal has {}", goal.len(), self.goal_dim)));
+        if goal.len() != b * self.goal_dim {
+            return Err(AgentError::Runtime(format!("the policy returned {} values for {b} inputs, the goal has {}", goal.len(), self.goal_dim)));
         }
-        Ok(goal.to_vec())
+        Ok(goal.chunks(self.goal_dim).map(<[f32]>::to_vec).collect())
+    }
+}
+
+impl Policy for OnnxPolicy {
+    fn goal(&self, input: &PolicyInput) -> Result<Vec<f32>, AgentError> {
+        Ok(self.run(&[input])?.remove(0))
+    }
+
+    fn goals(&self, inputs: &[&PolicyInput]) -> Result<Vec<Vec<f32>>, AgentError> {
+        if self.batch_axis {
+            return self.run(inputs);
+        }
+        inputs.iter().map(|i| self.goal(i)).collect()
     }
 }

@@ -234,7 +234,8 @@ fn run(cli: Cli) -> Result<()> {
     let ctx = GridContext::of(&spec);
     let remote = run.server.is_some() || run.grpc.is_some();
     let model = if kinds.iter().any(|k| k.needs_model()) && !remote {
-        Some(Arc::new(LoadedModel::load(&model_dir, &spec.network)?))
+        // one session per job: a session runs one call at a time
+        Some(Arc::new(LoadedModel::load_with(&model_dir, &spec.network, agent::OnnxOptions { sessions: run.jobs.max(1), intra_threads: 1 })?))
     } else {
         None
     };

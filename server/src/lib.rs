@@ -19,7 +19,7 @@ use tokio::net::TcpListener;
 use tokio::sync::watch;
 
 pub use limits::{Gate, HttpLimits};
-pub use service::{ModelEntry, Service, ServiceError};
+pub use service::{ModelEntry, PolicyServing, Service, ServiceError};
 pub use tls::{TlsFiles, TlsIdentity};
 
 /// Where and how to serve.

@@ -8,7 +8,8 @@ use std::time::Duration;
 use agent::AgentKind;
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand};
-use server::{HttpLimits, ModelEntry, ServeConfig, Service, TlsFiles, TlsIdentity};
+use agent::{BatchOptions, OnnxOptions};
+use server::{HttpLimits, ModelEntry, PolicyServing, ServeConfig, Service, TlsFiles, TlsIdentity};
 
 #[derive(Parser, Debug)]
 #[command(name = "grid-agent", version, about = "Operates a Grid2Op power grid with SMAAC over HTTP and gRPC")]
@@ -97,6 +98,32 @@ struct ServeArgs {
     /// Grid2Op parameter override NAME=VALUE for the agents' lookahead (repeatable).
     #[arg(long = "param")]
     params: Vec<String>,
+    /// Goal requests (of any episode, HTTP and gRPC) run in one policy call at most; 0 turns
+    /// the batching queue off (every decision calls the policy itself).
+    #[arg(long, env = "GRIDAGENT_MAX_BATCH", default_value_t = 8)]
+    max_batch: usize,
+    /// How long a batch that is not full waits for more requests (0: it runs what is queued
+    /// at once; a lone request never waits).
+    #[arg(long, env = "GRIDAGENT_BATCH_WAIT", default_value = "0s", value_parser = humantime::parse_duration)]
+    batch_wait: Duration,
+    /// Policy batches that run at once, each on its own ONNX Runtime session (default: the
+    /// machine's cores, at most 4).
+    #[arg(long, env = "GRIDAGENT_POLICY_WORKERS", value_parser = clap::value_parser!(u16).range(1..=64))]
+    policy_workers: Option<u16>,
+    /// ONNX Runtime intra-op threads per session.
+    #[arg(long, env = "GRIDAGENT_POLICY_THREADS", default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=64))]
+    policy_threads: u16,
+}
+
+impl ServeArgs {
+    fn policy_serving(&self) -> PolicyServing {
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let workers = self.policy_workers.map_or(cores.min(4), usize::from);
+        PolicyServing {
+            onnx: OnnxOptions { sessions: workers, intra_threads: self.policy_threads as usize },
+            batch: (self.max_batch > 0).then_some(BatchOptions { max_batch: self.max_batch, max_wait: self.batch_wait, workers }),
+        }
+    }
 }
 
 async fn shutdown_signal() {
@@ -122,7 +149,7 @@ async fn serve(args: ServeArgs) -> Result<()> {
     let mut entries = Vec::new();
     if kind.needs_model() || args.envs.is_empty() {
         for m in &args.models {
-            let entry = ModelEntry::load(kind, Some(m), None, &args.data_dir, &args.params)?;
+            let entry = ModelEntry::load_with(kind, Some(m), None, &args.data_dir, &args.params, args.policy_serving())?;
             tracing::info!(model = %entry.name, agent = %kind, dir = %m.display(), "model loaded");
             entries.push(entry);
         }

@@ -1,4 +1,4 @@
-//! Prometheus metrics: requests, latency, active episodes, actions by kind, errors.
+//! Prometheus metrics: requests, latency, active episodes, actions by kind, errors, policy batch sizes.
 
 use prometheus::{Encoder, Histogram, HistogramOpts, HistogramVec, IntCounterVec, IntGauge, Opts, Registry, TextEncoder};
 
@@ -32,6 +32,14 @@ impl Metrics {
             registry.register(c).unwrap();
         }
         Metrics { registry, requests, request_seconds, decision_seconds, active_episodes, actions, errors }
+    }
+
+    /// A model's own series (its policy batch sizes). Two models of one name share the name's
+    /// series: the second is not registered again.
+    pub fn register_model(&self, model: &crate::ModelEntry) {
+        if let Err(e) = self.registry.register(Box::new(model.batch_sizes.clone())) {
+            tracing::warn!(model = %model.name, "policy batch-size metric not registered: {e}");
+        }
     }
 
     /// The text exposition format.

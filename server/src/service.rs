@@ -7,7 +7,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::{Arc, Mutex, PoisonError};
 use std::time::{Duration, Instant};
 
-use agent::{make_agent, Agent, AgentKind, GridContext, LoadedModel, Reason};
+use agent::{make_agent, Agent, AgentKind, BatchOptions, BatchingPolicy, GridContext, LoadedModel, OnnxOptions, Reason};
 use grid::{Action, EnvSpec, Network, ObsSchema, Observation};
 use serde_json::Value;
 
@@ -54,6 +54,24 @@ pub enum ServiceError {
     Agent(String),
 }
 
+/// How a model's policy is run: ONNX Runtime sessions and threads, and the batching queue that
+/// gathers concurrent goal requests (of any episode, HTTP and gRPC) into one call.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PolicyServing {
+    pub onnx: OnnxOptions,
+    /// None: every decision calls the policy itself (one call at a time per session).
+    pub batch: Option<BatchOptions>,
+}
+
+impl Default for PolicyServing {
+    /// What `grid-agent serve` starts with on two cores (chosen with the load generator, see
+    /// the README): batches of up to 8, no added wait, two workers with a session and one
+    /// intra-op thread each.
+    fn default() -> Self {
+        PolicyServing { onnx: OnnxOptions { sessions: 2, intra_threads: 1 }, batch: Some(BatchOptions { max_batch: 8, max_wait: Duration::ZERO, workers: 2 }) }
+    }
+}
+
 /// One servable model: the agent kind, its grid and rules, and its policy if it has one.
 pub struct ModelEntry {
     pub name: String,
@@ -64,12 +82,19 @@ pub struct ModelEntry {
     pub model: Option<Arc<LoadedModel>>,
     /// Agents for stateless calls, reused (reset before each call).
     pool: Mutex<Vec<Box<dyn Agent>>>,
+    /// Sizes of the policy batches run for this model (`gridagent_policy_batch_size`).
+    pub batch_sizes: prometheus::Histogram,
 }
 
 impl ModelEntry {
     /// Load a model folder (its `model.json` names the environment, looked for in `data_dir`),
     /// or, for agents without a model, an environment folder.
     pub fn load(kind: AgentKind, model_dir: Option<&Path>, env_dir: Option<&Path>, data_dir: &Path, params: &[String]) -> anyhow::Result<ModelEntry> {
+        ModelEntry::load_with(kind, model_dir, env_dir, data_dir, params, PolicyServing::default())
+    }
+
+    /// [`ModelEntry::load`] with the policy run as `serving` says.
+    pub fn load_with(kind: AgentKind, model_dir: Option<&Path>, env_dir: Option<&Path>, data_dir: &Path, params: &[String], serving: PolicyServing) -> anyhow::Result<ModelEntry> {
         let env_dir = match (env_dir, model_dir) {
             (Some(e), _) => e.to_path_buf(),
             (None, Some(m)) => {
@@ -84,14 +109,25 @@ impl ModelEntry {
         let mut spec = EnvSpec::from_dir(&env_dir)?;
         spec.params.apply_overrides(params).map_err(|e| anyhow::anyhow!("--param {e}"))?;
         let ctx = GridContext::of(&spec);
+        let name = spec.network.name.clone();
+        let batch_sizes = prometheus::Histogram::with_opts(
+            prometheus::HistogramOpts::new("gridagent_policy_batch_size", "Goal requests per policy call").const_label("model", &name).buckets(vec![1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0]),
+        )?;
         let model = match model_dir {
-            Some(m) => Some(Arc::new(LoadedModel::load(m, &spec.network)?)),
+            Some(m) => {
+                let mut loaded = LoadedModel::load_with(m, &spec.network, serving.onnx)?;
+                if let Some(batch) = serving.batch {
+                    let observed = batch_sizes.clone();
+                    loaded.policy = Arc::new(BatchingPolicy::new(loaded.policy, batch, Some(Box::new(move |n| observed.observe(n as f64)))));
+                }
+                Some(Arc::new(loaded))
+            }
             None if kind.needs_model() => anyhow::bail!("agent {kind} needs --model"),
             None => None,
         };
         // fail at start-up, not at the first request
         make_agent(kind, &ctx, model.as_deref())?;
-        Ok(ModelEntry { name: spec.network.name.clone(), kind, schema: spec.obs_schema, env_dir, ctx, model, pool: Mutex::new(Vec::new()) })
+        Ok(ModelEntry { name, kind, schema: spec.obs_schema, env_dir, ctx, model, pool: Mutex::new(Vec::new()), batch_sizes })
     }
 
     pub fn network(&self) -> &Arc<Network> {
@@ -150,7 +186,11 @@ pub struct Service {
 
 impl Service {
     pub fn new(models: Vec<ModelEntry>, max_episodes: usize, episode_ttl: Duration) -> Service {
-        Service { models: models.into_iter().map(Arc::new).collect(), episodes: Mutex::new(HashMap::new()), max_episodes, max_episodes_per_client: max_episodes, episode_ttl, metrics: Metrics::new() }
+        let metrics = Metrics::new();
+        for m in &models {
+            metrics.register_model(m);
+        }
+        Service { models: models.into_iter().map(Arc::new).collect(), episodes: Mutex::new(HashMap::new()), max_episodes, max_episodes_per_client: max_episodes, episode_ttl, metrics }
     }
 
     pub fn models(&self) -> &[Arc<ModelEntry>] {

@@ -72,7 +72,9 @@ async fn main() -> anyhow::Result<()> {
     let mut tasks = Vec::new();
     match args.mode {
         Mode::Http | Mode::HttpEpisode => {
-            let bodies: Arc<Vec<Value>> = Arc::new(observations.iter().map(|o| o.to_grid2op_json(&spec.network, spec.obs_schema)).collect());
+            // serialised once: the generator shares the server's two cores, and building and
+            // serialising a WCCI observation per request took a third of them
+            let bodies: Arc<Vec<String>> = Arc::new(observations.iter().map(|o| o.to_grid2op_json(&spec.network, spec.obs_schema).to_string()).collect());
             let client = reqwest::Client::builder().tcp_nodelay(true).build()?;
             for c in 0..args.clients {
                 let (client, bodies, base, model, mode) = (client.clone(), bodies.clone(), format!("http://{}", args.http), args.model.clone(), args.mode);
@@ -105,28 +107,36 @@ async fn main() -> anyhow::Result<()> {
 type ClientResult = anyhow::Result<(Instant, Vec<Duration>)>;
 
 #[allow(clippy::too_many_arguments)]
-async fn http_client(client: reqwest::Client, base: &str, model: &str, mode: Mode, bodies: &[Value], offset: usize, warmup: usize, n: usize) -> ClientResult {
+async fn http_client(client: reqwest::Client, base: &str, model: &str, mode: Mode, bodies: &[String], offset: usize, warmup: usize, n: usize) -> ClientResult {
     let episode_id = if mode == Mode::HttpEpisode {
         let v: Value = client.post(format!("{base}/episodes")).json(&json!({ "model": model })).send().await?.error_for_status()?.json().await?;
         Some(v["episode_id"].as_str().unwrap_or_default().to_string())
     } else {
         None
     };
+    // {"model": .., "episode_id": .., "observation": <one of bodies>}
+    let mut head = serde_json::Map::new();
+    if !model.is_empty() {
+        head.insert("model".into(), json!(model));
+    }
+    if let Some(id) = &episode_id {
+        head.insert("episode_id".into(), json!(id));
+    }
+    let head = Value::Object(head).to_string();
+    let prefix = format!("{}\"observation\":", if head.len() > 2 { format!("{},", &head[..head.len() - 1]) } else { "{".to_string() });
     let mut out = Vec::with_capacity(n);
     let mut since = Instant::now();
     for i in 0..warmup + n {
         if i == warmup {
             since = Instant::now();
         }
-        let mut body = json!({ "observation": bodies[(offset * 37 + i) % bodies.len()] });
-        if !model.is_empty() {
-            body["model"] = json!(model);
-        }
-        if let Some(id) = &episode_id {
-            body["episode_id"] = json!(id);
-        }
+        let obs = &bodies[(offset * 37 + i) % bodies.len()];
+        let mut body = String::with_capacity(prefix.len() + obs.len() + 1);
+        body.push_str(&prefix);
+        body.push_str(obs);
+        body.push('}');
         let t = Instant::now();
-        let r = client.post(format!("{base}/act")).json(&body).send().await?;
+        let r = client.post(format!("{base}/act")).header(reqwest::header::CONTENT_TYPE, "application/json").body(body).send().await?;
         let status = r.status();
         let bytes = r.bytes().await?;
         if !status.is_success() {
