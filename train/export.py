@@ -154,8 +154,8 @@ def weights_from_onnx(onnx_path):
     for node in m.graph.node:
         for name in node.input:
             if name.startswith("onnx::") and name in inits:
-                if node.op_type != "MatMul":
-                    raise SystemExit(f"{onnx_path}: initializer {name} feeds a {node.op_type} node ({node.name}); only MatMul weights are renamed")
+                if node.op_type != "MatMul" or list(node.input).index(name) != 1:
+                    raise SystemExit(f"{onnx_path}: initializer {name} feeds {node.op_type} {node.name} other than as a MatMul weight; only those are renamed")
                 module = node.name.strip("/").rsplit("/", 1)[0].replace("/", ".")
                 state[f"{module}.weight"] = inits[name].T
     return {k: torch.from_numpy(np.array(v)) for k, v in state.items()}
@@ -203,11 +203,11 @@ def add_batch_axis(model_dir):
     n = len(parity["cases"][0]["topology"])
     example = tuple(torch.from_numpy(v[:1]) for v in parity_feeds(parity["cases"], n).values())
     tmp = model_dir / "policy.onnx.tmp"
-    write_onnx(policy, example, tmp)
     try:
+        write_onnx(policy, example, tmp)
         worst = check_batched(tmp, parity, policy)
     except BaseException:
-        tmp.unlink()
+        tmp.unlink(missing_ok=True)
         raise
     tmp.replace(model_dir / "policy.onnx")
     return worst

@@ -2,9 +2,11 @@
 //! gRPC decisions of any episode) are gathered into one backend call of at most `max_batch`
 //! inputs, and each result goes back to its caller.
 //!
-//! A worker takes what is queued when it is free, so a lone request pays no wait and requests
-//! that arrive while a batch runs form the next one; `max_wait` can hold a worker a little
-//! longer to gather more. `workers` batches run at once (give the backend as many sessions).
+//! A worker takes what is queued when it is free, so with `max_wait` zero a lone request pays
+//! no wait and requests that arrive while a batch runs form the next one; a `max_wait` holds a
+//! batch that is not full open that long (a lone request then waits it out, and the other
+//! workers wait for the gathering one). `workers` batches run at once (give the backend as
+//! many sessions). The queue is bounded by its callers: each waits for its answer.
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender, SyncSender, TryRecvError};
@@ -29,7 +31,7 @@ pub struct BatchOptions {
 
 impl Default for BatchOptions {
     fn default() -> Self {
-        BatchOptions { max_batch: 8, max_wait: Duration::ZERO, workers: 1 }
+        BatchOptions { max_batch: 4, max_wait: Duration::ZERO, workers: 1 }
     }
 }
 

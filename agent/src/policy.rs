@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::{Mutex, MutexGuard, OnceLock, TryLockError};
+use std::sync::{Mutex, MutexGuard, OnceLock, PoisonError, TryLockError};
 
 use ort::session::Session;
 use ort::value::TensorRef;
@@ -20,6 +20,12 @@ pub trait Policy: Send + Sync {
     /// (see [`crate::batching`]), else one call each.
     fn goals(&self, inputs: &[&PolicyInput]) -> Result<Vec<Vec<f32>>, AgentError> {
         inputs.iter().map(|i| self.goal(i)).collect()
+    }
+
+    /// Whether [`Policy::goals`] runs several inputs in one call (else batching them only
+    /// makes the first caller wait for the others).
+    fn batches(&self) -> bool {
+        false
     }
 }
 
@@ -159,16 +165,18 @@ impl OnnxPolicy {
         self.batch_axis
     }
 
-    /// A free session, else the next one in turn (waiting for it).
-    fn session(&self) -> Result<MutexGuard<'_, Session>, AgentError> {
+    /// A free session, else the next one in turn (waiting for it). A session whose holder
+    /// panicked is used again: a call leaves nothing half-done in it that the next one reads.
+    fn session(&self) -> MutexGuard<'_, Session> {
         for s in &self.sessions {
             match s.try_lock() {
-                Ok(g) => return Ok(g),
-                Err(TryLockError::WouldBlock | TryLockError::Poisoned(_)) => continue,
+                Ok(g) => return g,
+                Err(TryLockError::Poisoned(p)) => return p.into_inner(),
+                Err(TryLockError::WouldBlock) => continue,
             }
         }
         let k = self.next.fetch_add(1, Ordering::Relaxed) % self.sessions.len();
-        self.sessions[k].lock().map_err(|_| AgentError::Runtime("policy session poisoned".into()))
+        self.sessions[k].lock().unwrap_or_else(PoisonError::into_inner)
     }
 
     /// One ONNX Runtime call on `inputs` stacked along the batch axis.
@@ -177,6 +185,13 @@ impl OnnxPolicy {
         let b = inputs.len();
         if b == 0 {
             return Ok(Vec::new());
+        }
+        let per = |k: usize| self.shapes[k][1..].iter().product::<usize>();
+        if let Some((i, input)) = inputs.iter().enumerate().find(|(_, i)| i.features.len() != per(0) || i.adjacency.len() != per(1) || i.topology.len() != per(2)) {
+            return Err(AgentError::Runtime(format!(
+                "policy input {i} has {} / {} / {} values, the model needs {} / {} / {}",
+                input.features.len(), input.adjacency.len(), input.topology.len(), per(0), per(1), per(2)
+            )));
         }
         let shape = |k: usize| -> Vec<usize> { std::iter::once(b).chain(self.shapes[k][1..].iter().copied()).collect() };
         let stack = |part: fn(&PolicyInput) -> &[f32]| -> Vec<f32> { inputs.iter().flat_map(|i| part(i).iter().copied()).collect() };
@@ -193,7 +208,7 @@ impl OnnxPolicy {
         let x = TensorRef::from_array_view((shape(0), f)).map_err(rt)?;
         let a = TensorRef::from_array_view((shape(1), a)).map_err(rt)?;
         let t = TensorRef::from_array_view((shape(2), t)).map_err(rt)?;
-        let mut session = self.session()?;
+        let mut session = self.session();
         let outputs = session
             .run(ort::inputs![self.names[0].as_str() => x, self.names[1].as_str() => a, self.names[2].as_str() => t])
             .map_err(rt)?;
@@ -215,5 +230,9 @@ impl Policy for OnnxPolicy {
             return self.run(inputs);
         }
         inputs.iter().map(|i| self.goal(i)).collect()
+    }
+
+    fn batches(&self) -> bool {
+        self.batch_axis
     }
 }

@@ -100,11 +100,11 @@ struct ServeArgs {
     params: Vec<String>,
     /// Goal requests (of any episode, HTTP and gRPC) run in one policy call at most; 0 turns
     /// the batching queue off (every decision calls the policy itself).
-    #[arg(long, env = "GRIDAGENT_MAX_BATCH", default_value_t = 8)]
-    max_batch: usize,
-    /// How long a batch that is not full waits for more requests (0: it runs what is queued
-    /// at once; a lone request never waits).
-    #[arg(long, env = "GRIDAGENT_BATCH_WAIT", default_value = "0s", value_parser = humantime::parse_duration)]
+    #[arg(long, env = "GRIDAGENT_MAX_BATCH", default_value_t = 4, value_parser = clap::value_parser!(u16).range(0..=64))]
+    max_batch: u16,
+    /// How long a batch that is not full waits for more requests, at most 100ms (0: it runs
+    /// what is queued at once, and a lone request never waits).
+    #[arg(long, env = "GRIDAGENT_BATCH_WAIT", default_value = "0s", value_parser = batch_wait)]
     batch_wait: Duration,
     /// Policy batches that run at once, each on its own ONNX Runtime session (default: the
     /// machine's cores, at most 4).
@@ -115,13 +115,23 @@ struct ServeArgs {
     policy_threads: u16,
 }
 
+/// `--batch-wait`: a duration of at most 100 ms (a longer one would hold requests near their
+/// timeout for batches of a few milliseconds' work).
+fn batch_wait(s: &str) -> Result<Duration, String> {
+    let d = humantime::parse_duration(s).map_err(|e| e.to_string())?;
+    if d > Duration::from_millis(100) {
+        return Err(format!("{s} is longer than 100ms"));
+    }
+    Ok(d)
+}
+
 impl ServeArgs {
     fn policy_serving(&self) -> PolicyServing {
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
         let workers = self.policy_workers.map_or(cores.min(4), usize::from);
         PolicyServing {
             onnx: OnnxOptions { sessions: workers, intra_threads: self.policy_threads as usize },
-            batch: (self.max_batch > 0).then_some(BatchOptions { max_batch: self.max_batch, max_wait: self.batch_wait, workers }),
+            batch: (self.max_batch > 0).then_some(BatchOptions { max_batch: self.max_batch.into(), max_wait: self.batch_wait, workers }),
         }
     }
 }

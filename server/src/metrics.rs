@@ -34,8 +34,8 @@ impl Metrics {
         Metrics { registry, requests, request_seconds, decision_seconds, active_episodes, actions, errors }
     }
 
-    /// A model's own series (its policy batch sizes). Two models of one name share the name's
-    /// series: the second is not registered again.
+    /// A model's own series (its policy batch sizes). A second model of the same name is not
+    /// registered (a warning is logged) and its batch sizes are not exported.
     pub fn register_model(&self, model: &crate::ModelEntry) {
         if let Err(e) = self.registry.register(Box::new(model.batch_sizes.clone())) {
             tracing::warn!(model = %model.name, "policy batch-size metric not registered: {e}");

@@ -64,11 +64,11 @@ pub struct PolicyServing {
 }
 
 impl Default for PolicyServing {
-    /// What `grid-agent serve` starts with on two cores (chosen with the load generator, see
-    /// the README): batches of up to 8, no added wait, two workers with a session and one
-    /// intra-op thread each.
+    /// What `grid-agent serve` starts with on two cores (see the README's "Policy batching"):
+    /// batches of up to 4 (where a WCCI observation costs least), no added wait, two workers
+    /// with a session and one intra-op thread each.
     fn default() -> Self {
-        PolicyServing { onnx: OnnxOptions { sessions: 2, intra_threads: 1 }, batch: Some(BatchOptions { max_batch: 8, max_wait: Duration::ZERO, workers: 2 }) }
+        PolicyServing { onnx: OnnxOptions { sessions: 2, intra_threads: 1 }, batch: Some(BatchOptions { max_batch: 4, max_wait: Duration::ZERO, workers: 2 }) }
     }
 }
 
@@ -116,7 +116,12 @@ impl ModelEntry {
         let model = match model_dir {
             Some(m) => {
                 let mut loaded = LoadedModel::load_with(m, &spec.network, serving.onnx)?;
-                if let Some(batch) = serving.batch {
+                if let Some(mut batch) = serving.batch {
+                    // a policy that runs one input per call gains nothing from a batch, and
+                    // its first caller would wait for the others
+                    if !loaded.policy.batches() {
+                        batch.max_batch = 1;
+                    }
                     let observed = batch_sizes.clone();
                     loaded.policy = Arc::new(BatchingPolicy::new(loaded.policy, batch, Some(Box::new(move |n| observed.observe(n as f64)))));
                 }

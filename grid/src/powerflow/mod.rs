@@ -264,7 +264,7 @@ impl PowerFlow {
         let s = self.cache.last_mut().expect("prepared");
         let n_pvpq = s.pvpq.len();
         let n = n_pvpq + s.pq.len();
-        let mut vm: Vec<f64> = self.v.iter().map(|v| abs(*v)).collect();
+        let mut vm: Vec<f64> = self.v.iter().map(|v| magnitude(*v)).collect();
         let mut va: Vec<f64> = self.v.iter().map(|v| v.arg()).collect();
         let mut f = std::mem::take(&mut self.rhs);
         f.resize(n, 0.0);
@@ -314,7 +314,7 @@ impl PowerFlow {
         reset(&mut out.bus_va_deg, 2 * n_sub);
         // each bus's magnitude and angle once: every element on the bus reads them (hypot and
         // atan2 per element end were a fifth of a `simulate`)
-        let vm_pu: Vec<f64> = self.v.iter().map(|v| abs(*v)).collect();
+        let vm_pu: Vec<f64> = self.v.iter().map(|v| magnitude(*v)).collect();
         let va: Vec<f64> = self.v.iter().map(|v| v.arg().to_degrees()).collect();
         for (b, &g) in s.bus_global.iter().enumerate() {
             out.bus_vm_pu[g] = vm_pu[b];
@@ -452,12 +452,12 @@ impl PowerFlow {
             out.p_or[l] = sf.re * sn;
             out.q_or[l] = sf.im * sn;
             out.v_or[l] = kv_f;
-            out.a_or[l] = if kv_f > 0.0 { 1000.0 * abs(sf) * sn / (sqrt3 * kv_f) } else { 0.0 };
+            out.a_or[l] = if kv_f > 0.0 { 1000.0 * magnitude(sf) * sn / (sqrt3 * kv_f) } else { 0.0 };
             out.theta_or[l] = va_deg(f);
             out.p_ex[l] = st.re * sn;
             out.q_ex[l] = st.im * sn;
             out.v_ex[l] = kv_t;
-            out.a_ex[l] = if kv_t > 0.0 { 1000.0 * abs(st) * sn / (sqrt3 * kv_t) } else { 0.0 };
+            out.a_ex[l] = if kv_t > 0.0 { 1000.0 * magnitude(st) * sn / (sqrt3 * kv_t) } else { 0.0 };
             out.theta_ex[l] = va_deg(t);
         }
     }
@@ -493,13 +493,22 @@ fn q_shares(spans: &[f64]) -> Vec<f64> {
 /// |z| as sqrt(re² + im²): `Complex::norm` is `hypot`, which guards against overflow that
 /// per-unit voltages and flows never reach, at several times the cost.
 #[inline]
-pub(crate) fn abs(z: Complex64) -> f64 {
+pub(crate) fn magnitude(z: Complex64) -> f64 {
     z.norm_sqr().sqrt()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn magnitude_is_the_complex_norm() {
+        for (re, im) in [(1.02, -0.3), (0.0, 0.0), (-3.5e3, 2e-4), (1e-9, 1.0), (0.97, 0.0)] {
+            let z = Complex64::new(re, im);
+            let (a, b) = (magnitude(z), z.norm());
+            assert!((a - b).abs() <= 2.0 * f64::EPSILON * b, "{z}: {a} vs {b}");
+        }
+    }
 
     #[test]
     fn q_shares_follow_ranges() {

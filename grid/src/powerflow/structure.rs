@@ -352,7 +352,7 @@ impl Structure {
         let j = Complex64::i();
         for k in 0..self.nb {
             let vk = v[k];
-            let vnorm_k = vk / super::abs(vk);
+            let vnorm_k = vk / super::magnitude(vk);
             for p in self.y_col_ptr[k]..self.y_col_ptr[k + 1] {
                 let i = self.y_row_idx[p];
                 let y = self.y_val[p];
@@ -362,7 +362,7 @@ impl Structure {
         }
         for b in 0..self.nb {
             let p = self.y_diag[b];
-            let vnorm = v[b] / super::abs(v[b]);
+            let vnorm = v[b] / super::magnitude(v[b]);
             self.ds_dvm[p] += self.ibus[b].conj() * vnorm;
             self.ds_dva[p] += j * v[b] * self.ibus[b].conj();
         }
