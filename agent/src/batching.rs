@@ -6,7 +6,9 @@
 //! no wait and requests that arrive while a batch runs form the next one; a `max_wait` holds a
 //! batch that is not full open that long (a lone request then waits it out, and the other
 //! workers wait for the gathering one). `workers` batches run at once (give the backend as
-//! many sessions). The queue is bounded by its callers: each waits for its answer.
+//! many sessions). The queue is bounded by its callers: each waits for its answer. A backend
+//! that runs one input per call (`Policy::batches` false) is given batches of one: a batch
+//! would only make its first caller wait for the others.
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender, SyncSender, TryRecvError};
@@ -45,12 +47,16 @@ struct Job {
 
 /// A [`Policy`] that batches concurrent calls into calls of `inner.goals`.
 pub struct BatchingPolicy {
-    queue: Mutex<Option<Sender<Job>>>,
+    /// None only while dropping: closing it ends the workers.
+    queue: Option<Sender<Job>>,
     workers: Vec<std::thread::JoinHandle<()>>,
 }
 
 impl BatchingPolicy {
-    pub fn new(inner: Arc<dyn Policy>, options: BatchOptions, observer: Option<BatchObserver>) -> BatchingPolicy {
+    pub fn new(inner: Arc<dyn Policy>, mut options: BatchOptions, observer: Option<BatchObserver>) -> BatchingPolicy {
+        if !inner.batches() {
+            options.max_batch = 1;
+        }
         let (tx, rx) = mpsc::channel::<Job>();
         let rx = Arc::new(Mutex::new(rx));
         let observer = Arc::new(observer);
@@ -63,14 +69,14 @@ impl BatchingPolicy {
                     .expect("spawn a policy worker")
             })
             .collect();
-        BatchingPolicy { queue: Mutex::new(Some(tx)), workers }
+        BatchingPolicy { queue: Some(tx), workers }
     }
 }
 
 impl Drop for BatchingPolicy {
     fn drop(&mut self) {
         // closing the queue ends the workers once they have answered what they hold
-        self.queue.lock().unwrap_or_else(PoisonError::into_inner).take();
+        self.queue.take();
         for w in self.workers.drain(..) {
             let _ = w.join();
         }
@@ -81,11 +87,7 @@ impl Policy for BatchingPolicy {
     fn goal(&self, input: &PolicyInput) -> Result<Vec<f32>, AgentError> {
         let (reply, answer) = mpsc::sync_channel(1);
         let job = Job { input: input.clone(), reply };
-        let sent = match self.queue.lock().unwrap_or_else(PoisonError::into_inner).as_ref() {
-            Some(q) => q.send(job).is_ok(),
-            None => false,
-        };
-        if !sent {
+        if !self.queue.as_ref().is_some_and(|q| q.send(job).is_ok()) {
             return Err(AgentError::Runtime("the policy queue is closed".into()));
         }
         answer.recv().map_err(|_| AgentError::Runtime("the policy worker stopped before answering".into()))?
@@ -95,10 +97,10 @@ impl Policy for BatchingPolicy {
 /// One worker: take a batch, run it, answer each caller; until the queue closes.
 fn work(inner: &dyn Policy, rx: &Mutex<Receiver<Job>>, options: BatchOptions, observer: Option<&(dyn Fn(usize) + Send + Sync)>) {
     while let Some(batch) = take_batch(rx, options) {
-        if let Some(observe) = observer {
-            observe(batch.len());
-        }
         let n = batch.len();
+        if let Some(observe) = observer {
+            observe(n);
+        }
         let result = {
             let inputs: Vec<&PolicyInput> = batch.iter().map(|j| &j.input).collect();
             // a panic in the backend fails this batch's callers, not the worker
@@ -158,6 +160,11 @@ mod tests {
     struct Summing {
         calls: AtomicUsize,
         fail_on: Option<f32>,
+        batches: bool,
+    }
+
+    fn summing(fail_on: Option<f32>) -> Arc<Summing> {
+        Arc::new(Summing { calls: AtomicUsize::new(0), fail_on, batches: true })
     }
 
     impl Policy for Summing {
@@ -171,6 +178,9 @@ mod tests {
                 panic!("bad input");
             }
             Ok(inputs.iter().map(|i| vec![i.features.iter().sum(), inputs.len() as f32]).collect())
+        }
+        fn batches(&self) -> bool {
+            self.batches
         }
     }
 
@@ -192,18 +202,24 @@ mod tests {
         })
     }
 
-    #[test]
-    fn concurrent_callers_share_backend_calls_and_each_gets_its_own_goal() {
-        let inner = Arc::new(Summing { calls: AtomicUsize::new(0), fail_on: None });
+    /// 12 concurrent callers with batches of up to 4; the batch sizes the queue ran.
+    fn twelve_callers(inner: Arc<Summing>) -> Vec<usize> {
         let sizes = Arc::new(Mutex::new(Vec::new()));
         let seen = sizes.clone();
-        let policy = BatchingPolicy::new(inner.clone(), BatchOptions { max_batch: 4, max_wait: Duration::from_millis(5), workers: 1 }, Some(Box::new(move |n| seen.lock().unwrap().push(n))));
+        let policy = BatchingPolicy::new(inner, BatchOptions { max_batch: 4, max_wait: Duration::from_millis(5), workers: 1 }, Some(Box::new(move |n| seen.lock().unwrap().push(n))));
         let xs: Vec<f32> = (0..12).map(|k| k as f32 * 10.0).collect();
         let goals = run_concurrently(&policy, &xs);
         for (x, g) in xs.iter().zip(&goals) {
             assert_eq!(g.as_ref().unwrap()[0], x + 1.0, "each caller gets the goal of its own input");
         }
         let sizes = sizes.lock().unwrap().clone();
+        sizes
+    }
+
+    #[test]
+    fn concurrent_callers_share_backend_calls_and_each_gets_its_own_goal() {
+        let inner = summing(None);
+        let sizes = twelve_callers(inner.clone());
         assert_eq!(sizes.iter().sum::<usize>(), 12);
         assert!(sizes.iter().all(|&n| n <= 4), "no batch above max_batch: {sizes:?}");
         assert!(inner.calls.load(Ordering::SeqCst) < 12, "callers that wait together share a call: {sizes:?}");
@@ -211,8 +227,16 @@ mod tests {
     }
 
     #[test]
+    fn a_backend_without_batches_gets_one_input_per_call() {
+        let inner = Arc::new(Summing { calls: AtomicUsize::new(0), fail_on: None, batches: false });
+        let sizes = twelve_callers(inner.clone());
+        assert_eq!(sizes, vec![1; 12]);
+        assert_eq!(inner.calls.load(Ordering::SeqCst), 12);
+    }
+
+    #[test]
     fn a_lone_caller_runs_alone_and_at_once() {
-        let inner = Arc::new(Summing { calls: AtomicUsize::new(0), fail_on: None });
+        let inner = summing(None);
         let policy = BatchingPolicy::new(inner.clone(), BatchOptions::default(), None);
         let t = Instant::now();
         assert_eq!(policy.goal(&input(2.0)).unwrap(), vec![3.0, 1.0]);
@@ -222,7 +246,7 @@ mod tests {
 
     #[test]
     fn a_panicking_batch_fails_its_callers_and_the_worker_goes_on() {
-        let inner = Arc::new(Summing { calls: AtomicUsize::new(0), fail_on: Some(7.0) });
+        let inner = summing(Some(7.0));
         let policy = BatchingPolicy::new(inner, BatchOptions { max_batch: 1, ..BatchOptions::default() }, None);
         let err = policy.goal(&input(7.0)).unwrap_err();
         assert!(err.to_string().contains("panicked"), "{err}");
@@ -231,7 +255,7 @@ mod tests {
 
     #[test]
     fn dropping_the_queue_stops_its_workers() {
-        let inner = Arc::new(Summing { calls: AtomicUsize::new(0), fail_on: None });
+        let inner = summing(None);
         let policy = BatchingPolicy::new(inner.clone(), BatchOptions { workers: 3, ..BatchOptions::default() }, None);
         assert!(policy.goal(&input(1.0)).is_ok());
         drop(policy); // joins the three workers: the test would hang otherwise

@@ -160,11 +160,6 @@ impl OnnxPolicy {
         })
     }
 
-    /// Whether one call can take several observations.
-    pub fn has_batch_axis(&self) -> bool {
-        self.batch_axis
-    }
-
     /// A free session, else the next one in turn (waiting for it). A session whose holder
     /// panicked is used again: a call leaves nothing half-done in it that the next one reads.
     fn session(&self) -> MutexGuard<'_, Session> {

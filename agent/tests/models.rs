@@ -24,7 +24,7 @@ fn check(dir: &Path) -> usize {
     let inputs: Vec<PolicyInput> = cases.iter().map(|c| PolicyInput { features: v(c, "features"), adjacency: v(c, "adjacency"), topology: v(c, "topology") }).collect();
     let wanted: Vec<Vec<f32>> = cases.iter().map(|c| v(c, "goal")).collect();
     let two_sessions = OnnxPolicy::load_with(&dir.join("policy.onnx"), &m.meta, OnnxOptions { sessions: 2, intra_threads: 1 }).unwrap();
-    assert!(two_sessions.has_batch_axis(), "{}: policy.onnx has no batch axis (python -m train.export --batch-axis)", dir.display());
+    assert!(two_sessions.batches(), "{}: policy.onnx has no batch axis (python -m train.export --batch-axis)", dir.display());
     let mut worst = 0.0f64;
     for (got, want) in inputs.iter().map(|i| m.policy.goal(i).unwrap()).zip(&wanted) {
         assert_eq!(got.len(), want.len());

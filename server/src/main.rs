@@ -8,7 +8,7 @@ use std::time::Duration;
 use agent::AgentKind;
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand};
-use agent::{BatchOptions, OnnxOptions};
+use agent::BatchOptions;
 use server::{HttpLimits, ModelEntry, PolicyServing, ServeConfig, Service, TlsFiles, TlsIdentity};
 
 #[derive(Parser, Debug)]
@@ -100,7 +100,7 @@ struct ServeArgs {
     params: Vec<String>,
     /// Goal requests (of any episode, HTTP and gRPC) run in one policy call at most; 0 turns
     /// the batching queue off (every decision calls the policy itself).
-    #[arg(long, env = "GRIDAGENT_MAX_BATCH", default_value_t = 4, value_parser = clap::value_parser!(u16).range(0..=64))]
+    #[arg(long, env = "GRIDAGENT_MAX_BATCH", default_value_t = BatchOptions::default().max_batch as u16, value_parser = clap::value_parser!(u16).range(0..=64))]
     max_batch: u16,
     /// How long a batch that is not full waits for more requests, at most 100ms (0: it runs
     /// what is queued at once, and a lone request never waits).
@@ -127,12 +127,10 @@ fn batch_wait(s: &str) -> Result<Duration, String> {
 
 impl ServeArgs {
     fn policy_serving(&self) -> PolicyServing {
-        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-        let workers = self.policy_workers.map_or(cores.min(4), usize::from);
-        PolicyServing {
-            onnx: OnnxOptions { sessions: workers, intra_threads: self.policy_threads as usize },
-            batch: (self.max_batch > 0).then_some(BatchOptions { max_batch: self.max_batch.into(), max_wait: self.batch_wait, workers }),
-        }
+        let mut serving = PolicyServing::with_workers(self.policy_workers.map_or_else(PolicyServing::default_workers, usize::from));
+        serving.onnx.intra_threads = self.policy_threads.into();
+        serving.batch = serving.batch.filter(|_| self.max_batch > 0).map(|b| BatchOptions { max_batch: self.max_batch.into(), max_wait: self.batch_wait, ..b });
+        serving
     }
 }
 

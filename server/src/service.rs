@@ -63,12 +63,24 @@ pub struct PolicyServing {
     pub batch: Option<BatchOptions>,
 }
 
+impl PolicyServing {
+    /// `workers` batches at once, each on its own session of one intra-op thread, the queue's
+    /// other sizes as [`BatchOptions::default`] (batches of up to 4, no added wait).
+    pub fn with_workers(workers: usize) -> PolicyServing {
+        PolicyServing { onnx: OnnxOptions { sessions: workers, intra_threads: 1 }, batch: Some(BatchOptions { workers, ..BatchOptions::default() }) }
+    }
+
+    /// The workers `grid-agent serve` starts with: the machine's cores, at most 4 (the workers,
+    /// not ONNX Runtime's threads, use the cores; see the README's "Policy batching").
+    pub fn default_workers() -> usize {
+        std::thread::available_parallelism().map_or(1, |n| n.get()).min(4)
+    }
+}
+
 impl Default for PolicyServing {
-    /// What `grid-agent serve` starts with on two cores (see the README's "Policy batching"):
-    /// batches of up to 4 (where a WCCI observation costs least), no added wait, two workers
-    /// with a session and one intra-op thread each.
+    /// What `grid-agent serve` starts with.
     fn default() -> Self {
-        PolicyServing { onnx: OnnxOptions { sessions: 2, intra_threads: 1 }, batch: Some(BatchOptions { max_batch: 4, max_wait: Duration::ZERO, workers: 2 }) }
+        PolicyServing::with_workers(PolicyServing::default_workers())
     }
 }
 
@@ -110,18 +122,11 @@ impl ModelEntry {
         spec.params.apply_overrides(params).map_err(|e| anyhow::anyhow!("--param {e}"))?;
         let ctx = GridContext::of(&spec);
         let name = spec.network.name.clone();
-        let batch_sizes = prometheus::Histogram::with_opts(
-            prometheus::HistogramOpts::new("gridagent_policy_batch_size", "Goal requests per policy call").const_label("model", &name).buckets(vec![1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0]),
-        )?;
+        let batch_sizes = Metrics::policy_batch_sizes(&name)?;
         let model = match model_dir {
             Some(m) => {
                 let mut loaded = LoadedModel::load_with(m, &spec.network, serving.onnx)?;
-                if let Some(mut batch) = serving.batch {
-                    // a policy that runs one input per call gains nothing from a batch, and
-                    // its first caller would wait for the others
-                    if !loaded.policy.batches() {
-                        batch.max_batch = 1;
-                    }
+                if let Some(batch) = serving.batch {
                     let observed = batch_sizes.clone();
                     loaded.policy = Arc::new(BatchingPolicy::new(loaded.policy, batch, Some(Box::new(move |n| observed.observe(n as f64)))));
                 }
