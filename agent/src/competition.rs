@@ -200,8 +200,11 @@ impl Competition {
             if trouble || o.max_rho >= limit || best.as_ref().is_some_and(|(_, b)| o.max_rho >= *b) {
                 continue;
             }
+            // the maintenance ahead must stay below the threshold too, not just out of hazard:
+            // else a substation prepared for it goes back at once and is split again
             if let Some(a) = ahead {
-                if self.evaluate(a, &action).1 {
+                let (oa, trouble_ahead) = self.evaluate(a, &action);
+                if trouble_ahead || oa.max_rho >= limit {
                     continue;
                 }
             }

@@ -236,7 +236,13 @@ pub fn make_agent(kind: AgentKind, ctx: &GridContext, model: Option<&LoadedModel
         AgentKind::Competition => {
             let m = model.ok_or_else(|| AgentError::NeedsModel(kind.to_string()))?;
             let table = m.actions.as_ref().ok_or_else(|| AgentError::Model { path: ActionTable::path(&m.dir), msg: "the competition agent needs the folder's action table (grid-eval mine-actions)".into() })?;
-            let policy = SmaacAgent::new(ctx, &m.meta, m.policy.clone());
+            // one recovery rule at a time: the agent's own (simulated, with the maintenance
+            // lookahead) replaces the proposer's when the table's settings turn it on
+            let mut meta = m.meta.clone();
+            if table.settings.recovery_rho.is_some() {
+                meta.thresholds.recovery_rho = None;
+            }
+            let policy = SmaacAgent::new(ctx, &meta, m.policy.clone());
             Box::new(Competition::new(ctx.clone(), m.meta.features.clone(), Some(policy), table.actions.clone(), table.settings))
         }
     })

@@ -60,6 +60,28 @@ pub struct Thresholds {
     /// back once the hazard is over, instead of keeping the topology to the episode's end.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub recovery_rho: Option<f64>,
+    /// How the recovery rule judges a return to bus 1: `simulate` (the default) as above, or
+    /// `observed`: without `simulate`, when the observed max rho is below `recovery_rho`, so
+    /// that an agent served without simulation (`smaac`) keeps the rule.
+    #[serde(default, skip_serializing_if = "RecoveryCheck::is_default")]
+    pub recovery_check: RecoveryCheck,
+}
+
+/// What the recovery rule looks at before it puts a substation back on bus 1.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RecoveryCheck {
+    /// The simulated max rho after the return.
+    #[default]
+    Simulate,
+    /// The observed max rho now (no simulation).
+    Observed,
+}
+
+impl RecoveryCheck {
+    fn is_default(&self) -> bool {
+        *self == RecoveryCheck::Simulate
+    }
 }
 
 /// The line reconnection rule.
@@ -203,7 +225,7 @@ impl ModelMeta {
         ModelMeta {
             format: MODEL_FORMAT.into(),
             grid: GridIdentity::of(net),
-            thresholds: Thresholds { hazard_rho: features.danger_rho, bus: goal.bus_threshold, max_low_steps: 19, reconnection: Reconnection::OutsideGoal, recovery_rho: None },
+            thresholds: Thresholds { hazard_rho: features.danger_rho, bus: goal.bus_threshold, max_low_steps: 19, reconnection: Reconnection::OutsideGoal, recovery_rho: None, recovery_check: RecoveryCheck::Simulate },
             onnx: OnnxSpec {
                 inputs: vec![
                     TensorSpec { name: "features".into(), shape: vec![1, n, f] },

@@ -63,7 +63,7 @@ impl SmaacCore {
             low_len: -1,
             hazard: false,
             lonely_lines,
-            recovery: meta.thresholds.recovery_rho.map(|rho| Recovery::new(ctx, rho)),
+            recovery: meta.thresholds.recovery_rho.map(|rho| Recovery::new(ctx, rho, meta.thresholds.recovery_check)),
         }
     }
 
@@ -160,7 +160,7 @@ impl SmaacCore {
         if !self.hazard && self.low_len == -1 {
             if let Some((action, sim_rho)) = self.recovery.as_mut().and_then(|r| r.propose(obs)) {
                 let mut reason = self.reason(DecisionKind::Recover, obs, false);
-                reason.simulated_max_rho = Some(sim_rho);
+                reason.simulated_max_rho = sim_rho;
                 return Observed::Act(Decision { action, reason });
             }
         }

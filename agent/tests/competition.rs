@@ -201,3 +201,70 @@ fn with_the_line_about_to_go_the_game_over_baseline_is_searched_whatever_min_gai
     assert_eq!(d.reason.kind, DecisionKind::Greedy, "{:?}", d.reason);
     assert!(!ends_the_game(&ctx, &obs, &d.action));
 }
+
+/// The competition agent's recovery (`recovery_rho`): out of trouble, a split substation goes
+/// back to bus 1 when its simulated max rho stays below the threshold; with a maintenance
+/// within the lookahead the return must stay below the threshold with that line out too,
+/// or a substation split to prepare for it would go back at once and be split again.
+#[test]
+fn recovery_returns_a_split_unless_the_maintenance_ahead_takes_it_over_the_threshold() {
+    let spec = spec("l2rpn_case14_sandbox");
+    let ctx = GridContext::of(&spec);
+    let net = ctx.network.clone();
+    let features = FeatureSpec::unnormalised(&net);
+    let mut pf = PowerFlow::new(net.clone());
+    let sim = |pf: &mut PowerFlow, obs: &Observation, a: &Action| simulate(&net, &ctx.params, obs, a, pf);
+    let with = |recovery_rho: f64| {
+        let table = every_split(&net, 64);
+        let cfg = CompetitionConfig { table_size: table.len(), maintenance_lookahead: 24, policy: false, recovery_rho: Some(recovery_rho), goal_space_splits: 0, min_gain: 0.0 };
+        Competition::new(ctx.clone(), features.clone(), None, table, cfg)
+    };
+    // a split out of trouble, and a line whose maintenance leaves doing nothing out of trouble
+    // but takes the return to bus 1 higher than it is now
+    let mut checked = 0;
+    for s in (0..net.n_sub()).filter(|&s| net.layout.sub_info[s] >= 4) {
+        for buses in agent::baselines::substation_splits(&net, s, 8).into_iter().filter(|b| b.contains(&2)) {
+            let mut env = Env::new(spec.clone());
+            env.reset(&grid::ResetOptions::default()).unwrap();
+            let r = env.step(&Action::do_nothing().set_sub(&net, s, &buses));
+            if r.done || r.info.is_illegal || features.hazard(&r.obs) || sim(&mut pf, &r.obs, &Action::do_nothing()).done {
+                continue;
+            }
+            let mut obs = r.obs;
+            obs.time_before_cooldown_sub.iter_mut().for_each(|c| *c = 0);
+            obs.time_next_maintenance.iter_mut().for_each(|t| *t = -1);
+            let back = agent::recovery::back_to_bus_1(&net, &obs).into_iter().next().expect("the split substation");
+            let now = sim(&mut pf, &obs, &back);
+            if now.done || features.hazard(&now.obs) {
+                continue;
+            }
+            let limit_now = now.obs.max_rho();
+            // nothing ahead: the return is played below the threshold, not above it
+            let d = with(limit_now + 0.01).act(&obs).unwrap();
+            assert_eq!(d.reason.kind, DecisionKind::Recover, "{:?}", d.reason);
+            assert_eq!(d.action, back);
+            assert_ne!(with(limit_now - 0.01).act(&obs).unwrap().reason.kind, DecisionKind::Recover);
+            for l in (0..net.n_line()).filter(|&l| obs.line_status[l]) {
+                let mut o = obs.clone();
+                o.time_next_maintenance[l] = 10;
+                o.duration_next_maintenance[l] = 12;
+                let ahead = agent::maintenance::maintenance_ahead(&o, 24).expect("line within the lookahead");
+                let nothing = sim(&mut pf, &ahead, &Action::do_nothing());
+                let returned = sim(&mut pf, &ahead, &back);
+                if nothing.done || features.hazard(&nothing.obs) || returned.done || features.hazard(&returned.obs) || returned.obs.max_rho() < limit_now + 0.02 {
+                    continue;
+                }
+                let between = (limit_now + returned.obs.max_rho()) / 2.0;
+                let d = with(between).act(&o).unwrap();
+                assert_ne!(d.reason.kind, DecisionKind::Recover, "line {l} out takes the return to {:.3}, above {between:.3}: {:?}", returned.obs.max_rho(), d.reason);
+                let d = with(returned.obs.max_rho() + 0.01).act(&o).unwrap();
+                assert_eq!(d.reason.kind, DecisionKind::Recover, "below the threshold with line {l} out as well: {:?}", d.reason);
+                checked += 1;
+            }
+        }
+        if checked > 0 {
+            break;
+        }
+    }
+    assert!(checked > 0, "no split and maintenance found to check the lookahead with");
+}

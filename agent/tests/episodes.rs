@@ -115,6 +115,17 @@ fn recovery_rho_in_model_json_is_read_and_checked() {
             }
         }
     }
+    // how it is judged: simulated unless the file says otherwise; a misspelt mode is named
+    doc["thresholds"]["recovery_rho"] = serde_json::json!(0.8);
+    for (check, want) in [("observed", Some(agent::model::RecoveryCheck::Observed)), ("simulate", Some(agent::model::RecoveryCheck::Simulate)), ("sometimes", None)] {
+        doc["thresholds"]["recovery_check"] = serde_json::json!(check);
+        std::fs::write(dir.join("model.json"), doc.to_string()).unwrap();
+        match (agent::ModelMeta::load(&dir, &spec.network), want) {
+            (Ok(meta), Some(w)) => assert_eq!(meta.thresholds.recovery_check, w),
+            (Err(e), None) => assert!(e.to_string().contains("thresholds.recovery_check"), "{e}"),
+            (r, w) => panic!("recovery_check {check}: {:?}, expected {w:?}", r.map(|m| m.thresholds.recovery_check)),
+        }
+    }
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

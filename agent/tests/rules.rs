@@ -9,7 +9,7 @@ use agent::features::{adjacency, topology_input, FeatureSpec, History};
 use agent::maintenance::maintenance_ahead;
 use agent::goal::{capa, isolation_guard, sub_action, GoalSpace, SubTarget};
 use agent::smaac::{Observed, SmaacCore};
-use agent::model::Reconnection;
+use agent::model::{Reconnection, RecoveryCheck};
 use agent::{CheapestChange, DecisionKind, GridContext, ModelMeta};
 use common::*;
 
@@ -351,9 +351,10 @@ fn recovery_puts_a_split_substation_back_when_safe() {
     }
     let split = env.observation().clone();
     assert!(!features.hazard(&split));
-    let core_with = |rho: Option<f64>| {
+    let core_checked = |rho: Option<f64>, check: RecoveryCheck| {
         let mut m = meta(&net, 4);
         m.thresholds.recovery_rho = rho;
+        m.thresholds.recovery_check = check;
         let mut core = SmaacCore::new(&ctx, &m);
         // the first step (before the split) always asks for a goal: one that keeps everything
         // on bus 1, already in place
@@ -365,6 +366,7 @@ fn recovery_puts_a_split_substation_back_when_safe() {
         assert!(d.action.is_do_nothing() && !core.goal_active());
         core
     };
+    let core_with = |rho: Option<f64>| core_checked(rho, RecoveryCheck::Simulate);
     let mut core = core_with(Some(0.99));
     let Observed::Act(d) = core.observe(&split) else { panic!("safe grid, no goal asked") };
     assert_eq!(d.reason.kind, DecisionKind::Recover);
@@ -388,6 +390,21 @@ fn recovery_puts_a_split_substation_back_when_safe() {
     let mut hazard = split.clone();
     hazard.rho[0] = 0.95;
     assert!(matches!(core_with(Some(0.99)).observe(&hazard), Observed::NeedGoal(_)), "in hazard the policy decides");
+
+    // without simulation: the same return, decided on the observed max rho alone
+    let seen = split.max_rho();
+    let mut blind = core_checked(Some(seen + 0.01), RecoveryCheck::Observed);
+    let Observed::Act(b) = blind.observe(&split) else { panic!("safe grid, no goal asked") };
+    assert_eq!(b.reason.kind, DecisionKind::Recover);
+    assert_eq!(b.reason.simulated_max_rho, None, "nothing simulated");
+    assert_eq!(b.action, first_return_to_bus_1(&net, &split));
+    do_nothing(&mut core_checked(Some(seen - 0.01), RecoveryCheck::Observed), &split, "observed max rho above the threshold");
+    do_nothing(&mut core_checked(Some(0.99), RecoveryCheck::Observed), &cooling, "substation in cooldown, observed");
+}
+
+/// What the recovery rule puts back first: the first split substation, all on bus 1.
+fn first_return_to_bus_1(net: &grid::Network, obs: &grid::Observation) -> grid::Action {
+    agent::recovery::back_to_bus_1(net, obs).into_iter().next().expect("a split substation")
 }
 
 proptest::proptest! {
