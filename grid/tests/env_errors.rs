@@ -131,3 +131,35 @@ fn a_multi_mix_folder_names_its_mixes() {
     assert!(mix.n_line() > 0);
     std::fs::remove_dir_all(&root).unwrap();
 }
+
+#[test]
+fn bus_indices_in_any_order_but_each_once() {
+    // rows listed as strings sort (older pandapower files): the same grid, substation ids from
+    // the labels; a label twice is refused, naming the field
+    let edit_bus = |s: &Scratch, f: &dyn Fn(&mut serde_json::Value)| {
+        let p = s.path().join("grid.json");
+        let mut doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
+        let mut table: serde_json::Value = serde_json::from_str(doc["_object"]["bus"]["_object"].as_str().unwrap()).unwrap();
+        f(&mut table);
+        doc["_object"]["bus"]["_object"] = serde_json::Value::String(table.to_string());
+        std::fs::write(p, doc.to_string()).unwrap();
+    };
+    let base = Network::from_env_dir(common::env_dir("l2rpn_case14_sandbox")).unwrap();
+    let s = Scratch::of("l2rpn_case14_sandbox", "busorder");
+    edit_bus(&s, &|t| {
+        let n = t["index"].as_array().unwrap().len();
+        let mut order: Vec<usize> = (0..n).collect();
+        order.sort_by_key(|i| i.to_string());
+        t["index"] = serde_json::json!(order);
+        let data = t["data"].as_array().unwrap().clone();
+        t["data"] = serde_json::Value::Array(order.iter().map(|&i| data[i].clone()).collect());
+    });
+    let shuffled = Network::from_env_dir(s.path()).unwrap();
+    assert_eq!(shuffled.sub_vn_kv, base.sub_vn_kv, "nominal voltages by label");
+    assert_eq!(shuffled.layout, base.layout);
+    assert_eq!(&shuffled.sub_names[..3], &["sub_0", "sub_1", "sub_10"], "named in row order, as Grid2Op does");
+    let s = Scratch::of("l2rpn_case14_sandbox", "busdup");
+    edit_bus(&s, &|t| t["index"][1] = serde_json::json!(0));
+    let msg = message(s.path());
+    assert!(msg.contains("bus.index") && msg.contains("each once"), "{msg}");
+}

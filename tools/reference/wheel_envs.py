@@ -2,7 +2,9 @@
 """Every env folder of the installed grid2op wheel: does it play here, and does do-nothing match
 Grid2Op? For each env (each mix of a multi-mix folder) the first scenario is played to its end
 with do-nothing and seed 0, in real Grid2Op 1.12.6 + LightSim2Grid and with `grid-eval`, and a
-markdown table is printed (the README's).
+markdown table is printed (the README's). Grid2Op's side is also written as the fixture
+grid/tests/fixtures/wheel_envs.json.bz2 (each folder, its first scenario and Grid2Op's do-nothing
+steps), which grid/tests/wheel_envs.rs plays again on the wheel's folders.
 
     .venv/bin/python tools/reference/wheel_envs.py [--grid-eval target/debug/grid-eval]
 """
@@ -19,7 +21,7 @@ warnings.filterwarnings("ignore")
 import grid2op  # noqa: E402
 from lightsim2grid import LightSimBackend  # noqa: E402
 
-from _common import ROOT  # noqa: E402
+from _common import ROOT, provenance, write_fixture  # noqa: E402
 
 
 def grid2op_run(path):
@@ -58,7 +60,7 @@ def main():
     ap.add_argument("--grid-eval", default=str(ROOT / "target/debug/grid-eval"))
     args = ap.parse_args()
     data = pathlib.Path(grid2op.__file__).parent / "data"
-    rows = []
+    rows, reference = [], []
     for env_dir in sorted(p for p in data.iterdir() if p.is_dir() and not p.name.startswith("_")):
         mixes = [env_dir] if (env_dir / "grid.json").exists() or not any((m / "grid.json").exists() for m in env_dir.iterdir() if m.is_dir()) \
             else sorted(m for m in env_dir.iterdir() if (m / "grid.json").exists())
@@ -71,8 +73,10 @@ def main():
             else:
                 plays, here = "yes", str(o_steps)
                 match = "—" if g_steps is None else ("yes" if o_steps == g_steps else "no")
+            reference.append({"env": label, "scenario": scenario, "grid2op_steps": g_steps, "grid2op_error": g_err})
             rows.append((label, scenario or "", plays, here, str(g_steps) if g_steps is not None else g_err, match))
             print(rows[-1], flush=True)
+    write_fixture("wheel_envs.json.bz2", {"provenance": provenance("wheel_envs.py"), "envs": reference})
     print()
     print("| env folder (grid2op 1.12.6 wheel) | scenario | plays here | do-nothing steps here | in Grid2Op | same |")
     print("|---|---|---|---|---|---|")

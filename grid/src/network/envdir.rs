@@ -21,7 +21,6 @@ impl Network {
         }
         let grid_path = dir.join("grid.json");
         let pp = read_grid_json(&grid_path)?;
-        let n_sub = pp.bus_vn_kv.len();
         let slack: Vec<usize> = pp.gens.iter().enumerate().filter(|(_, g)| g.slack).map(|(i, _)| i).collect();
         let slack_gen = match slack.as_slice() {
             [s, ..] => *s,
@@ -42,7 +41,7 @@ impl Network {
             name,
             sn_mva: pp.sn_mva,
             f_hz: pp.f_hz,
-            sub_names: (0..n_sub).map(|i| format!("sub_{i}")).collect(),
+            sub_names: pp.sub_names,
             sub_vn_kv: pp.bus_vn_kv,
             lines: pp.lines,
             gens: pp.gens,

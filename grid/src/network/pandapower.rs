@@ -167,7 +167,10 @@ impl<'a> Table<'a> {
 pub(crate) struct PandapowerGrid {
     pub sn_mva: f64,
     pub f_hz: f64,
+    /// Nominal voltage of each bus, by bus index (the substation id).
     pub bus_vn_kv: Vec<f64>,
+    /// Substation names, Grid2Op's `name_sub`.
+    pub sub_names: Vec<String>,
     pub lines: Vec<Line>,
     /// Thermal limits as Grid2Op's backend computes them when config.py gives none (A).
     pub default_thermal_limit_a: Vec<f64>,
@@ -207,15 +210,24 @@ pub(crate) fn read_grid_json(path: &Path) -> Result<PandapowerGrid, EnvError> {
     }
 
     let bus = Table::parse(path, root, "bus")?;
-    // Grid2Op uses the pandapower bus index as the substation id: it must be 0..n
-    if bus.index.iter().enumerate().any(|(i, &ix)| ix != i as i64) {
-        return Err(EnvError::format(path, "bus.index", "bus indices must be 0, 1, ..., n-1 in order"));
+    // Grid2Op uses the pandapower bus index as the substation id: the indices must be 0..n-1,
+    // in any order (older files list them as strings sort: 0, 1, 10, 11, ..., 2, ...)
+    let n_bus = bus.len();
+    let mut row_of_label = vec![usize::MAX; n_bus];
+    for (row, &label) in bus.index.iter().enumerate() {
+        match usize::try_from(label).ok().filter(|&l| l < n_bus) {
+            Some(l) if row_of_label[l] == usize::MAX => row_of_label[l] = row,
+            _ => return Err(EnvError::format(path, "bus.index", format!("bus indices must be 0, 1, ..., n-1 (each once), found {label}"))),
+        }
     }
-    let bus_vn_kv = bus.f64s("vn_kv")?;
+    let vn_by_row = bus.f64s("vn_kv")?;
+    let bus_vn_kv: Vec<f64> = row_of_label.iter().map(|&r| vn_by_row[r]).collect();
     if let Some((i, v)) = bus_vn_kv.iter().enumerate().find(|(_, v)| !(**v > 0.0)) {
         return Err(EnvError::format(path, "bus.vn_kv", format!("bus {i}: nominal voltage {v} must be positive")));
     }
-    let n_bus = bus_vn_kv.len();
+    // as Grid2Op's backend names them: in row order, from the labels (so when the rows are not
+    // in label order, substation k is not named sub_k, as in Grid2Op)
+    let sub_names: Vec<String> = bus.index.iter().map(|l| format!("sub_{l}")).collect();
     let check_bus = |t: &Table, col: &str, ids: &[usize]| -> Result<(), EnvError> {
         match ids.iter().enumerate().find(|(_, b)| **b >= n_bus) {
             Some((r, b)) => Err(EnvError::format(path, t.field(col), format!("row {r}: unknown bus {b}"))),
@@ -443,7 +455,7 @@ pub(crate) fn read_grid_json(path: &Path) -> Result<PandapowerGrid, EnvError> {
         }
     }
 
-    Ok(PandapowerGrid { sn_mva, f_hz, bus_vn_kv, lines, default_thermal_limit_a, gens, loads, shunts })
+    Ok(PandapowerGrid { sn_mva, f_hz, bus_vn_kv, sub_names, lines, default_thermal_limit_a, gens, loads, shunts })
 }
 
 /// Series impedance and magnetising admittance of a two-winding transformer in per unit of the
