@@ -157,9 +157,9 @@ impl Action {
 
     /// Parse the dict `env.action_space(dict)` accepts: `set_bus`, `change_bus` (a full
     /// vector, or per element type `loads_id` / `generators_id` / `lines_or_id` /
-    /// `lines_ex_id` with ids or names, or `substations_id`), `set_line_status`,
+    /// `lines_ex_id` / `storages_id` with ids or names, or `substations_id`), `set_line_status`,
     /// `change_line_status` (full vector, `[id|name, status]` pairs, or a list of ids /
-    /// names). `redispatch` and other injection keys are rejected.
+    /// names). `redispatch`, `set_storage` and other injection keys are rejected.
     pub fn from_grid2op_dict(net: &Network, v: &Value) -> Result<Action, ActionError> {
         let obj = match v {
             Value::Object(o) => o,
@@ -202,6 +202,7 @@ impl Action {
                 TopoElement::Load(i) => net.loads[i].name.as_str(),
                 TopoElement::Gen(i) => net.gens[i].name.as_str(),
                 TopoElement::LineOr(i) | TopoElement::LineEx(i) => net.lines[i].name.as_str(),
+                TopoElement::Storage(i) => net.storages[i].name.as_str(),
             }
         };
         // Grid2Op lists elements per type in element order, not topology order
@@ -212,6 +213,7 @@ impl Action {
                 ("generators_id", &lay.gen_pos_topo_vect),
                 ("lines_or_id", &lay.line_or_pos_topo_vect),
                 ("lines_ex_id", &lay.line_ex_pos_topo_vect),
+                ("storages_id", &lay.storage_pos_topo_vect),
             ]
             .into_iter()
             .map(|(group, positions)| (group, positions.iter().copied().filter(|p| pred(*p)).collect::<Vec<usize>>()))
@@ -488,6 +490,7 @@ fn parse_bus(net: &Network, key: &str, val: &Value, act: &mut Action, set: bool)
             let load_names: Vec<&str> = net.loads.iter().map(|l| l.name.as_str()).collect();
             let gen_names: Vec<&str> = net.gens.iter().map(|g| g.name.as_str()).collect();
             let line_names: Vec<&str> = net.lines.iter().map(|l| l.name.as_str()).collect();
+            let storage_names: Vec<&str> = net.storages.iter().map(|s| s.name.as_str()).collect();
             for (group, items) in groups {
                 let field = format!("{key}.{group}");
                 let (names, positions): (&[&str], &[usize]) = match group.as_str() {
@@ -495,6 +498,7 @@ fn parse_bus(net: &Network, key: &str, val: &Value, act: &mut Action, set: bool)
                     "generators_id" => (&gen_names, &lay.gen_pos_topo_vect),
                     "lines_or_id" => (&line_names, &lay.line_or_pos_topo_vect),
                     "lines_ex_id" => (&line_names, &lay.line_ex_pos_topo_vect),
+                    "storages_id" => (&storage_names, &lay.storage_pos_topo_vect),
                     "substations_id" => {
                         let list = items.as_array().ok_or_else(|| invalid(&field, "expected a list of [substation, buses]"))?;
                         for item in list {

@@ -391,6 +391,7 @@ fn transition(
 
     let line_status = line_status_of(net, &topo);
     let rho = res.rho(thermal);
+    let storage_theta = storage_theta(net, &topo, &res);
     let obs = Observation {
         calendar: inputs.calendar,
         gen_p: res.gen_p.clone(),
@@ -431,12 +432,42 @@ fn transition(
         delta_time: inputs.delta_time,
         thermal_limit: thermal.clone(),
         gen_p_target: inputs.injections.gen_p.clone(),
+        storage_charge: storage_charge(net, params, prev, inputs.delta_time, mode == Mode::Reset),
+        storage_theta,
         forecast: inputs.forecast,
         last_topo: Some(new_last),
     };
     let reward = crate::cost::loss_reward(&obs.load_p, &obs.gen_p);
     let score_cost = crate::cost::step_cost(net, &obs.gen_p, &obs.load_p, inputs.delta_time);
     StepResult { obs, reward, score_cost, done: false, info }
+}
+
+/// Storage units at rest, as Grid2Op's storage module keeps them: the charge starts at
+/// `INIT_STORAGE_CAPACITY` of the capacity and loses `power_loss` MW over each step, never
+/// below 0. The loss is not seen on the grid.
+fn storage_charge(net: &Network, params: &Parameters, prev: &Observation, delta_time_min: f64, reset: bool) -> Vec<f64> {
+    net.storages
+        .iter()
+        .enumerate()
+        .map(|(s, st)| match prev.storage_charge.get(s) {
+            Some(c) if !reset => {
+                let loss = if params.ACTIVATE_STORAGE_LOSS { st.loss_mw * delta_time_min / 60.0 } else { 0.0 };
+                (c - loss).max(0.0)
+            }
+            _ => params.INIT_STORAGE_CAPACITY * st.emax,
+        })
+        .collect()
+}
+
+/// The angle of each storage unit's bus (degrees), 0 when it is disconnected.
+fn storage_theta(net: &Network, topo: &[i32], res: &crate::powerflow::PfResults) -> Vec<f64> {
+    let lay = &net.layout;
+    (0..net.n_storage())
+        .map(|s| match topo[lay.storage_pos_topo_vect[s]] {
+            b if b > 0 => res.bus_va_deg.get(net.bus_index(lay.storage_to_subid[s], b)).copied().unwrap_or(0.0),
+            _ => 0.0,
+        })
+        .collect()
 }
 
 fn loss_reward_error(info: &StepInfo) -> f64 {
@@ -455,7 +486,7 @@ fn game_over_obs(prev: &Observation, inputs: &TransitionInputs<'_>) -> Observati
     o.current_step = inputs.current_step;
     for v in [
         &mut o.gen_p, &mut o.gen_q, &mut o.gen_v, &mut o.gen_theta, &mut o.load_p, &mut o.load_q, &mut o.load_v, &mut o.load_theta, &mut o.p_or, &mut o.q_or, &mut o.v_or, &mut o.a_or,
-        &mut o.theta_or, &mut o.p_ex, &mut o.q_ex, &mut o.v_ex, &mut o.a_ex, &mut o.theta_ex, &mut o.rho,
+        &mut o.theta_or, &mut o.p_ex, &mut o.q_ex, &mut o.v_ex, &mut o.a_ex, &mut o.theta_ex, &mut o.rho, &mut o.storage_theta,
     ] {
         v.iter_mut().for_each(|x| *x = 0.0);
     }
@@ -786,6 +817,8 @@ fn blank_observation(net: &Network, topo: &[i32]) -> Observation {
         delta_time: 5.0,
         thermal_limit: net.thermal_limit_a.clone(),
         gen_p_target: vec![0.0; ng],
+        storage_charge: Vec::new(),
+        storage_theta: vec![0.0; net.n_storage()],
         forecast: None,
         last_topo: None,
     }

@@ -77,6 +77,12 @@ pub struct Observation {
     pub thermal_limit: Vec<f64>,
     /// Production set-points of this step (chronics), MW: `gen_p` differs on the slack.
     pub gen_p_target: Vec<f64>,
+    /// Charge of every storage unit, MWh (at rest: it falls by the unit's loss every step).
+    #[serde(default)]
+    pub storage_charge: Vec<f64>,
+    /// Voltage angle of every storage unit's bus, degrees (0 when disconnected).
+    #[serde(default)]
+    pub storage_theta: Vec<f64>,
     /// Not part of Grid2Op's JSON: the horizon-1 forecast when the scenario has one.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub forecast: Option<Forecast>,
@@ -170,9 +176,11 @@ impl Observation {
         put("duration_next_maintenance", json!(self.duration_next_maintenance));
         put("target_dispatch", json!(self.target_dispatch));
         put("actual_dispatch", json!(self.actual_dispatch));
-        put("storage_charge", json!([]));
-        put("storage_power_target", json!([]));
-        put("storage_power", json!([]));
+        let ns = net.n_storage();
+        put("storage_charge", json!(self.storage_charge));
+        // storage units are played at rest: no power asked, none delivered
+        put("storage_power_target", json!(vec![0.0; ns]));
+        put("storage_power", json!(vec![0.0; ns]));
         let before_curtail: Vec<f64> = net.gens.iter().enumerate().map(|(g, gen)| if gen.redispatchable() { 0.0 } else { self.gen_p[g] }).collect();
         put("gen_p_before_curtail", json!(before_curtail));
         put("curtailment", json!(vec![0.0; ng]));
@@ -209,7 +217,7 @@ impl Observation {
         put("theta_ex", json!(self.theta_ex));
         put("load_theta", json!(self.load_theta));
         put("gen_theta", json!(self.gen_theta));
-        put("storage_theta", json!([]));
+        put("storage_theta", json!(self.storage_theta));
         Value::Object(m)
     }
 
@@ -221,6 +229,7 @@ impl Observation {
         let ng = net.n_gen();
         let nl = net.n_load();
         let nline = net.n_line();
+        let ns = net.n_storage();
         let get = |k: &str| -> Result<&Vec<Value>, ObsError> {
             obj.get(k).ok_or_else(|| obs_err(k, "missing"))?.as_array().ok_or_else(|| obs_err(k, "expected a list"))
         };
@@ -369,6 +378,8 @@ impl Observation {
             delta_time: if obj.contains_key("delta_time") { in_range("delta_time", floats("delta_time", 1)?, MIN_DELTA_TIME, MAX_DELTA_TIME)?[0] } else { 5.0 },
             thermal_limit,
             gen_p_target,
+            storage_charge: opt_floats("storage_charge", ns, 0.0)?,
+            storage_theta: opt_floats("storage_theta", ns, 0.0)?,
             forecast: None,
             last_topo: None,
         })

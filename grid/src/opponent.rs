@@ -63,6 +63,13 @@ impl OpponentSpec {
             kw(key).map_or(Ok(default), |v| number(v).map_err(|e| (format!("kwargs_opponent.{key}"), e)))
         };
         let bad = |key: &str, msg: String| (key.to_string(), msg);
+        // the class first: another opponent's arguments (GeometricOpponentMultiArea's lists of
+        // lines per area) would otherwise fail with a less useful message
+        const SUPPORTED: [&str; 4] = ["BaseOpponent", "RandomLineOpponent", "WeightedRandomOpponent", "GeometricOpponent"];
+        let unsupported = |c: &str| bad("opponent_class", format!("`{c}` is not supported (RandomLineOpponent, WeightedRandomOpponent, GeometricOpponent are)"));
+        if !SUPPORTED.contains(&class) {
+            return Err(unsupported(class));
+        }
         let lines: Vec<usize> = match kw("lines_attacked") {
             Some(v) => list_items(v)
                 .map_err(|e| bad("kwargs_opponent.lines_attacked", e))?
@@ -97,7 +104,7 @@ impl OpponentSpec {
                 }
                 OpponentKind::Geometric { attack_every_hours: every, average_duration_hours: average, minimum_duration_hours: minimum, pmax_pmin_ratio: kw_num("pmax_pmin_ratio", 4.0)? }
             }
-            other => return Err(bad("opponent_class", format!("`{other}` is not supported (RandomLineOpponent, WeightedRandomOpponent, GeometricOpponent are)"))),
+            other => return Err(unsupported(other)),
         };
         if lines.is_empty() {
             return Err(bad("kwargs_opponent.lines_attacked", "an opponent needs lines to attack".into()));

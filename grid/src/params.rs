@@ -31,6 +31,20 @@ pub struct Parameters {
     /// Negative: no limit.
     pub MAX_SIMULATE_PER_STEP: i32,
     pub MAX_SIMULATE_PER_EPISODE: i32,
+    /// Charge of every storage unit at reset, as a fraction of its capacity.
+    #[serde(default = "half")]
+    pub INIT_STORAGE_CAPACITY: f64,
+    /// Whether storage units lose `power_loss` MW of charge every step.
+    #[serde(default = "yes")]
+    pub ACTIVATE_STORAGE_LOSS: bool,
+}
+
+fn half() -> f64 {
+    0.5
+}
+
+fn yes() -> bool {
+    true
 }
 
 impl Default for Parameters {
@@ -52,16 +66,16 @@ impl Default for Parameters {
             ALLOW_DISPATCH_GEN_SWITCH_OFF: true,
             MAX_SIMULATE_PER_STEP: -1,
             MAX_SIMULATE_PER_EPISODE: -1,
+            INIT_STORAGE_CAPACITY: 0.5,
+            ACTIVATE_STORAGE_LOSS: true,
         }
     }
 }
 
 /// Keys Grid2Op parameter files may hold that these rules do not read (storage, alarms,
 /// redispatching details): accepted and ignored.
-const IGNORED_KEYS: [&str; 11] = [
+const IGNORED_KEYS: [&str; 9] = [
     "LIMIT_INFEASIBLE_CURTAILMENT_STORAGE_ACTION",
-    "INIT_STORAGE_CAPACITY",
-    "ACTIVATE_STORAGE_LOSS",
     "ALARM_BEST_TIME",
     "ALARM_WINDOW_SIZE",
     "ALERT_TIME_WINDOW",
@@ -148,6 +162,14 @@ impl Parameters {
             "ALLOW_DISPATCH_GEN_SWITCH_OFF" => self.ALLOW_DISPATCH_GEN_SWITCH_OFF = b()?,
             "MAX_SIMULATE_PER_STEP" => self.MAX_SIMULATE_PER_STEP = i()?,
             "MAX_SIMULATE_PER_EPISODE" => self.MAX_SIMULATE_PER_EPISODE = i()?,
+            "INIT_STORAGE_CAPACITY" => {
+                let v = f()?;
+                if !(0.0..=1.0).contains(&v) {
+                    return Err(format!("{v} is outside [0, 1]"));
+                }
+                self.INIT_STORAGE_CAPACITY = v
+            }
+            "ACTIVATE_STORAGE_LOSS" => self.ACTIVATE_STORAGE_LOSS = b()?,
             other => return Err(format!("unknown parameter `{other}`")),
         }
         Ok(())

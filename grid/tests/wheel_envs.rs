@@ -1,6 +1,7 @@
 //! Every env folder of the grid2op 1.12.6 wheel (found through `GRIDAGENT_PYTHON`, default
 //! `.venv/bin/python`): its first scenario, seed 0, played with do-nothing, lives exactly as
-//! long as in Grid2Op, or the folder is refused with an error naming what is not modelled.
+//! long as in Grid2Op, or the folder is refused with an error naming what is not modelled;
+//! storage units (at rest) sit where Grid2Op puts them, with its charge and bus angle.
 //! Fixture: tools/reference/wheel_envs.py (Grid2Op 1.12.6 + LightSim2Grid 1.2.0).
 
 mod common;
@@ -12,7 +13,7 @@ use common::*;
 use grid::{Action, Env, EnvSpec, ResetOptions, Scenario};
 
 /// Folders Grid2Op plays that this simulator refuses, and the word its error must contain.
-const NOT_MODELLED: [(&str, &str); 3] = [("educ_case14_storage", "storage"), ("l2rpn_idf_2023", "storage"), ("l2rpn_wcci_2022_dev", "storage")];
+const NOT_MODELLED: [(&str, &str); 1] = [("l2rpn_idf_2023", "GeometricOpponentMultiArea")];
 
 fn wheel_data() -> PathBuf {
     let py = std::env::var("GRIDAGENT_PYTHON").unwrap_or_else(|_| repo_root().join(".venv/bin/python").display().to_string());
@@ -45,18 +46,55 @@ fn every_wheel_env_plays_do_nothing_as_in_grid2op_or_names_what_it_lacks() {
                 let scenario = e["scenario"].as_str().unwrap();
                 let mut env = Env::new(Arc::new(spec));
                 env.reset(&ResetOptions { scenario: Scenario::Name(scenario.into()), seed: 0, ..ResetOptions::default() }).unwrap();
+                let net = env.network().clone();
+                let storage = e.get("storage").filter(|s| !s.is_null());
+                if let Some(st) = storage {
+                    assert_eq!(net.storages.iter().map(|s| s.name.clone()).collect::<Vec<_>>(), strings(&st["names"]), "{name}: storage names");
+                    assert_eq!(net.layout.storage_pos_topo_vect, usizes(&st["pos_topo_vect"]), "{name}: storage positions");
+                } else {
+                    assert_eq!(net.n_storage(), 0, "{name}: storage units Grid2Op does not have");
+                }
+                let check_storage = |step: usize, obs: &grid::Observation| {
+                    let Some(st) = storage else { return };
+                    let Some(charge) = st["charge"].as_array().unwrap().get(step) else { return };
+                    // Grid2Op keeps both as float32
+                    let (d, i) = max_abs_diff(&obs.storage_charge, &f64s(charge));
+                    assert!(d < 1e-4, "{name} step {step}: storage {i} charge differs by {d}");
+                    let (d, i) = max_abs_diff(&obs.storage_theta, &f64s(&st["theta"][step]));
+                    assert!(d < 1e-3, "{name} step {step}: storage {i} bus angle differs by {d} degrees");
+                };
+                check_storage(0, env.observation());
                 let mut n = 0u64;
                 loop {
                     n += 1;
-                    if env.step(&Action::do_nothing()).done {
+                    let r = env.step(&Action::do_nothing());
+                    if r.done {
                         break;
                     }
+                    check_storage(n as usize, &r.obs);
                 }
                 assert_eq!(n, steps, "{name} {scenario}: do-nothing steps");
                 played.push(format!("{name} {n}"));
             }
         }
     }
-    assert!(played.len() >= 14, "only {} wheel folders played: {played:?}", played.len());
+    assert!(played.len() >= 16, "only {} wheel folders played: {played:?}", played.len());
     eprintln!("as in Grid2Op: {played:?}");
+}
+
+/// A storage unit is a topology element: `set_bus` reaches it by name or id under
+/// `storages_id`, and the dict Grid2Op's `as_serializable_dict` writes lists it there;
+/// `set_storage` (a power set-point) is refused, naming the key.
+#[test]
+fn storage_units_move_bus_by_name_and_refuse_set_points() {
+    let spec = EnvSpec::from_dir(wheel_data().join("educ_case14_storage")).unwrap();
+    let net = &spec.network;
+    let v = serde_json::json!({"set_bus": {"storages_id": [["storage_5_0", 2], [1, 1]]}});
+    let a = grid::Action::from_grid2op_dict(net, &v).unwrap();
+    let pos = net.layout.storage_pos_topo_vect.clone();
+    assert_eq!((a.set_bus[pos[0]], a.set_bus[pos[1]]), (2, 1));
+    assert_eq!(a.set_bus.iter().filter(|b| **b != 0).count(), 2);
+    assert_eq!(a.to_grid2op_dict(net), serde_json::json!({"set_bus": {"storages_id": [["storage_5_0", 2], ["storage_7_1", 1]]}}));
+    let err = grid::Action::from_grid2op_dict(net, &serde_json::json!({"set_storage": [1.0, 0.0]})).unwrap_err();
+    assert!(err.to_string().contains("set_storage"), "{err}");
 }

@@ -76,7 +76,8 @@ async fn served_greedy_plays_the_in_process_episode_in_grid2op() {
 /// maintenance preparation all decide the same on Grid2Op's observations.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn served_competition_agent_plays_the_in_process_episode_in_grid2op() {
-    served_agent_plays_the_in_process_episode_in_grid2op(AgentKind::Competition, Some(root().join("models/l2rpn_wcci_2020_generated")), &COMPETITION_SCENARIOS, 10).await;
+    // (5: with its recovery rule the agent splits less, and so acts less: 8 times in the first)
+    served_agent_plays_the_in_process_episode_in_grid2op(AgentKind::Competition, Some(root().join("models/l2rpn_wcci_2020_generated")), &COMPETITION_SCENARIOS, 5).await;
 }
 
 async fn served_agent_plays_the_in_process_episode_in_grid2op(kind: AgentKind, model_dir: Option<std::path::PathBuf>, scenarios: &[(&str, usize)], min_actions: usize) {

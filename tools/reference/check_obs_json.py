@@ -30,7 +30,8 @@ def main():
         except Exception as e:  # noqa: BLE001
             print(f"observation {i}: Grid2Op refused it: {e}")
             return 1
-        for key in ["rho", "topo_vect", "line_status", "gen_p", "load_p", "p_or", "time_before_cooldown_sub", "time_next_maintenance"]:
+        for key in ["rho", "topo_vect", "line_status", "gen_p", "load_p", "p_or", "time_before_cooldown_sub", "time_next_maintenance",
+                    "storage_charge", "storage_theta"]:
             if not np.allclose(np.asarray(getattr(o, key), dtype=float), np.asarray(d[key], dtype=float), atol=1e-4):
                 print(f"observation {i}: {key} read back differently")
                 return 1

@@ -28,15 +28,24 @@ def grid2op_run(path):
     try:
         env = grid2op.make(str(path), backend=LightSimBackend())
     except Exception as e:  # noqa: BLE001 - reported in the table
-        return None, None, f"does not load: {type(e).__name__}"
+        return None, None, f"does not load: {type(e).__name__}", None
     env.set_id(0)
     obs = env.reset(seed=0)
     scenario = os.path.basename(str(env.chronics_handler.get_id()))
+    cls = type(env)
+    storage = None
+    if cls.n_storage > 0:
+        # storage units at rest: where they sit, and their charge and bus angle over the first steps
+        storage = {"names": list(map(str, cls.name_storage)), "pos_topo_vect": [int(p) for p in cls.storage_pos_topo_vect],
+                   "charge": [[float(x) for x in obs.storage_charge]], "theta": [[float(x) for x in obs.storage_theta]]}
     steps, done = 0, False
     while not done:
         obs, _r, done, _info = env.step(env.action_space({}))
         steps += 1
-    return scenario, steps, None
+        if storage is not None and steps <= 10 and not done:
+            storage["charge"].append([float(x) for x in obs.storage_charge])
+            storage["theta"].append([float(x) for x in obs.storage_theta])
+    return scenario, steps, None, storage
 
 
 def ours(grid_eval, path, scenario):
@@ -66,14 +75,14 @@ def main():
             else sorted(m for m in env_dir.iterdir() if (m / "grid.json").exists())
         for path in mixes:
             label = path.relative_to(data).as_posix()
-            scenario, g_steps, g_err = grid2op_run(path)
+            scenario, g_steps, g_err, storage = grid2op_run(path)
             o_steps, o_err = ours(args.grid_eval, path, scenario)
             if o_err:
                 plays, here, match = "no", o_err, "—"
             else:
                 plays, here = "yes", str(o_steps)
                 match = "—" if g_steps is None else ("yes" if o_steps == g_steps else "no")
-            reference.append({"env": label, "scenario": scenario, "grid2op_steps": g_steps, "grid2op_error": g_err})
+            reference.append({"env": label, "scenario": scenario, "grid2op_steps": g_steps, "grid2op_error": g_err, "storage": storage})
             rows.append((label, scenario or "", plays, here, str(g_steps) if g_steps is not None else g_err, match))
             print(rows[-1], flush=True)
     write_fixture("wheel_envs.json.bz2", {"provenance": provenance("wheel_envs.py"), "envs": reference})

@@ -8,7 +8,7 @@ use super::{Layout, Network};
 use crate::error::EnvError;
 
 /// The files [`Network::from_env_dir`] reads.
-pub const ENV_FILES: [&str; 3] = ["grid.json", "prods_charac.csv", "config.py"];
+pub const ENV_FILES: [&str; 4] = ["grid.json", "prods_charac.csv", "config.py", "storage_units_charac.csv"];
 
 impl Network {
     /// Read the grid of a Grid2Op environment folder: element order, names and layout as
@@ -47,13 +47,17 @@ impl Network {
             gens: pp.gens,
             loads: pp.loads,
             shunts: pp.shunts,
+            storages: pp.storages,
             slack_gen,
             thermal_limit_a: pp.default_thermal_limit_a,
-            layout: Layout::build(0, &[], &[], &[]),
+            layout: Layout::build(0, &[], &[], &[], &[]),
             topo_elements: Vec::new(),
         }
         .finish();
         read_prods_charac(&dir.join("prods_charac.csv"), &mut net)?;
+        if net.n_storage() > 0 {
+            read_storage_charac(&dir.join("storage_units_charac.csv"), &mut net)?;
+        }
         let config = dir.join("config.py");
         if config.exists() {
             let text = std::fs::read_to_string(&config).map_err(|e| EnvError::io(&config, e))?;
@@ -121,6 +125,39 @@ fn read_prods_charac(path: &PathBuf, net: &mut Network) -> Result<(), EnvError> 
     Ok(())
 }
 
+/// Capacity, least charge and loss of every storage unit, matched by name as Grid2Op does.
+fn read_storage_charac(path: &PathBuf, net: &mut Network) -> Result<(), EnvError> {
+    let file = std::fs::File::open(path).map_err(|e| EnvError::io(path, e))?;
+    let mut rdr = csv::ReaderBuilder::new().trim(csv::Trim::All).from_reader(file);
+    let headers = rdr.headers().map_err(|e| EnvError::format(path, "(header)", e.to_string()))?.clone();
+    let need = |name: &str| headers.iter().position(|h| h == name).ok_or_else(|| EnvError::format(path, name, "missing column"));
+    let (c_name, c_emax, c_emin, c_loss) = (need("name")?, need("Emax")?, need("Emin")?, need("power_loss")?);
+    let mut seen = vec![false; net.n_storage()];
+    for (row, rec) in rdr.records().enumerate() {
+        let rec = rec.map_err(|e| EnvError::format(path, format!("row {}", row + 1), e.to_string()))?;
+        let sname = rec.get(c_name).unwrap_or("");
+        let Some(s) = net.storages.iter().position(|s| s.name == sname) else {
+            return Err(EnvError::format(path, "name", format!("row {}: storage unit `{sname}` is not in grid.json", row + 1)));
+        };
+        let num = |c: usize, field: &str| -> Result<f64, EnvError> {
+            let t = rec.get(c).unwrap_or("");
+            match t.parse::<f64>() {
+                Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
+                _ => Err(EnvError::format(path, field, format!("row {}: `{t}` is not a non-negative number", row + 1))),
+            }
+        };
+        let st = &mut net.storages[s];
+        st.emax = num(c_emax, "Emax")?;
+        st.emin = num(c_emin, "Emin")?;
+        st.loss_mw = num(c_loss, "power_loss")?;
+        seen[s] = true;
+    }
+    if let Some(s) = seen.iter().position(|s| !s) {
+        return Err(EnvError::format(path, "name", format!("storage unit `{}` has no row", net.storages[s].name)));
+    }
+    Ok(())
+}
+
 /// The `"thermal_limits"` entry of a Grid2Op `config.py`: `None`, a list of numbers in line
 /// order, or a dict from line name to limit. `Ok(None)` when absent or `None`.
 pub(crate) fn parse_thermal_limits(text: &str, net: &Network) -> Result<Option<Vec<f64>>, String> {
@@ -137,9 +174,18 @@ pub(crate) fn parse_thermal_limits(text: &str, net: &Network) -> Result<Option<V
     while i < bytes.len() && (bytes[i] as char).is_whitespace() {
         i += 1;
     }
-    let rest = &text[i..];
+    let mut rest = &text[i..];
     if rest.starts_with("None") {
         return Ok(None);
+    }
+    // a name bound to a literal earlier in the file (`th_lim = [...]`, l2rpn_idf_2023)
+    let ident = rest.chars().take_while(|c| c.is_alphanumeric() || *c == '_').count();
+    if ident > 0 {
+        let name = &rest[..ident];
+        rest = super::config_py::resolve(text, name).trim_start();
+        if rest == name {
+            return Err(format!("`{name}` is not bound to a list or a dict in config.py"));
+        }
     }
     let (open, close) = match rest.chars().next() {
         Some('[') => ('[', ']'),

@@ -90,6 +90,19 @@ pub struct Load {
     pub in_service: bool,
 }
 
+/// A storage unit (Grid2Op's `storage_*` class attributes). Played at rest only: no action
+/// sets its power, so it injects nothing and its charge falls by its loss every step.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Storage {
+    pub name: String,
+    pub sub: usize,
+    pub in_service: bool,
+    /// From storage_units_charac.csv: capacity (MWh), the least charge, the loss (MW).
+    pub emax: f64,
+    pub emin: f64,
+    pub loss_mw: f64,
+}
+
 /// A shunt, always on busbar 1 of its substation (Grid2Op actions do not move shunts here).
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct Shunt {
@@ -103,7 +116,7 @@ pub struct Shunt {
 
 /// Where every element sits in its substation and in the topology vector, computed exactly
 /// as Grid2Op's `GridObjects` does: per substation, lines (origin then extremity, in line
-/// order, transformers after lines), then generators, then loads.
+/// order, transformers after lines), then generators, then loads, then storage units.
 #[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
 pub struct Layout {
     pub sub_info: Vec<usize>,
@@ -120,6 +133,9 @@ pub struct Layout {
     pub gen_pos_topo_vect: Vec<usize>,
     pub line_or_pos_topo_vect: Vec<usize>,
     pub line_ex_pos_topo_vect: Vec<usize>,
+    pub storage_to_subid: Vec<usize>,
+    pub storage_to_sub_pos: Vec<usize>,
+    pub storage_pos_topo_vect: Vec<usize>,
     /// First topology-vector position of each substation.
     pub sub_start: Vec<usize>,
 }
@@ -131,10 +147,11 @@ pub enum TopoElement {
     Gen(usize),
     LineOr(usize),
     LineEx(usize),
+    Storage(usize),
 }
 
 impl Layout {
-    fn build(n_sub: usize, lines: &[(usize, usize)], gen_subs: &[usize], load_subs: &[usize]) -> Layout {
+    fn build(n_sub: usize, lines: &[(usize, usize)], gen_subs: &[usize], load_subs: &[usize], storage_subs: &[usize]) -> Layout {
         let mut sub_info = vec![0usize; n_sub];
         let mut next = vec![0usize; n_sub];
         let mut take = |sub: usize, sub_info: &mut Vec<usize>| {
@@ -151,6 +168,7 @@ impl Layout {
         }
         let gen_to_sub_pos: Vec<usize> = gen_subs.iter().map(|&s| take(s, &mut sub_info)).collect();
         let load_to_sub_pos: Vec<usize> = load_subs.iter().map(|&s| take(s, &mut sub_info)).collect();
+        let storage_to_sub_pos: Vec<usize> = storage_subs.iter().map(|&s| take(s, &mut sub_info)).collect();
         let mut sub_start = vec![0usize; n_sub];
         for s in 1..n_sub {
             sub_start[s] = sub_start[s - 1] + sub_info[s - 1];
@@ -166,6 +184,9 @@ impl Layout {
             gen_pos_topo_vect: pos(gen_subs, &gen_to_sub_pos),
             line_or_pos_topo_vect: pos(&line_or_to_subid, &line_or_to_sub_pos),
             line_ex_pos_topo_vect: pos(&line_ex_to_subid, &line_ex_to_sub_pos),
+            storage_pos_topo_vect: pos(storage_subs, &storage_to_sub_pos),
+            storage_to_subid: storage_subs.to_vec(),
+            storage_to_sub_pos,
             sub_info,
             load_to_subid: load_subs.to_vec(),
             gen_to_subid: gen_subs.to_vec(),
@@ -214,6 +235,7 @@ pub struct Network {
     pub gens: Vec<Generator>,
     pub loads: Vec<Load>,
     pub shunts: Vec<Shunt>,
+    pub storages: Vec<Storage>,
     /// Index of the slack generator.
     pub slack_gen: usize,
     /// Thermal limit per line, in A, as Grid2Op uses it for rho.
@@ -235,6 +257,9 @@ impl Network {
     }
     pub fn n_load(&self) -> usize {
         self.loads.len()
+    }
+    pub fn n_storage(&self) -> usize {
+        self.storages.len()
     }
     pub fn dim_topo(&self) -> usize {
         self.layout.dim_topo
@@ -259,6 +284,11 @@ impl Network {
             if !line.in_service {
                 topo[self.layout.line_or_pos_topo_vect[l]] = -1;
                 topo[self.layout.line_ex_pos_topo_vect[l]] = -1;
+            }
+        }
+        for (s, st) in self.storages.iter().enumerate() {
+            if !st.in_service {
+                topo[self.layout.storage_pos_topo_vect[s]] = -1;
             }
         }
         topo
@@ -289,6 +319,10 @@ impl Network {
         for l in &self.loads {
             eat(l.name.as_bytes());
         }
+        // (grids without storage keep the fingerprint they had before storage was read)
+        for s in &self.storages {
+            eat(s.name.as_bytes());
+        }
         for s in &self.layout.sub_info {
             eat(&(*s as u64).to_le_bytes());
         }
@@ -299,7 +333,8 @@ impl Network {
         let line_subs: Vec<(usize, usize)> = self.lines.iter().map(|l| (l.or_sub, l.ex_sub)).collect();
         let gen_subs: Vec<usize> = self.gens.iter().map(|g| g.sub).collect();
         let load_subs: Vec<usize> = self.loads.iter().map(|l| l.sub).collect();
-        self.layout = Layout::build(self.sub_names.len(), &line_subs, &gen_subs, &load_subs);
+        let storage_subs: Vec<usize> = self.storages.iter().map(|s| s.sub).collect();
+        self.layout = Layout::build(self.sub_names.len(), &line_subs, &gen_subs, &load_subs, &storage_subs);
         let mut topo_elements = vec![TopoElement::Load(0); self.layout.dim_topo];
         for (i, &p) in self.layout.load_pos_topo_vect.iter().enumerate() {
             topo_elements[p] = TopoElement::Load(i);
@@ -313,6 +348,9 @@ impl Network {
         for (i, &p) in self.layout.line_ex_pos_topo_vect.iter().enumerate() {
             topo_elements[p] = TopoElement::LineEx(i);
         }
+        for (i, &p) in self.layout.storage_pos_topo_vect.iter().enumerate() {
+            topo_elements[p] = TopoElement::Storage(i);
+        }
         self.topo_elements = topo_elements;
         self
     }
@@ -325,20 +363,23 @@ mod tests {
     #[test]
     fn layout_orders_lines_then_gens_then_loads() {
         // 3 substations; line 0: 0-1, line 1: 1-2; gen on 0; loads on 2 and 1
-        let l = Layout::build(3, &[(0, 1), (1, 2)], &[0], &[2, 1]);
-        assert_eq!(l.sub_info, vec![2, 3, 2]);
-        assert_eq!(l.dim_topo, 7);
+        let l = Layout::build(3, &[(0, 1), (1, 2)], &[0], &[2, 1], &[1]);
+        assert_eq!(l.sub_info, vec![2, 4, 2]);
+        assert_eq!(l.dim_topo, 8);
+        assert_eq!(l.storage_to_sub_pos, vec![3], "storage units last");
+        assert_eq!(l.storage_pos_topo_vect, vec![5]);
         assert_eq!(l.line_or_to_sub_pos, vec![0, 1]);
         assert_eq!(l.line_ex_to_sub_pos, vec![0, 0]);
         assert_eq!(l.gen_to_sub_pos, vec![1]);
         assert_eq!(l.load_to_sub_pos, vec![1, 2]);
         assert_eq!(l.line_or_pos_topo_vect, vec![0, 3]);
-        assert_eq!(l.line_ex_pos_topo_vect, vec![2, 5]);
+        assert_eq!(l.line_ex_pos_topo_vect, vec![2, 6]);
         assert_eq!(l.gen_pos_topo_vect, vec![1]);
-        assert_eq!(l.load_pos_topo_vect, vec![6, 4]);
+        assert_eq!(l.load_pos_topo_vect, vec![7, 4]);
         assert_eq!(l.sub_of_pos(0), 0);
         assert_eq!(l.sub_of_pos(2), 1);
         assert_eq!(l.sub_of_pos(4), 1);
+        assert_eq!(l.sub_of_pos(5), 1);
         assert_eq!(l.sub_of_pos(6), 2);
     }
 }

@@ -8,7 +8,7 @@ use std::path::Path;
 use num_complex::Complex64;
 use serde_json::Value;
 
-use super::{BranchAdmittance, BranchKind, Generator, Line, Load, Shunt};
+use super::{BranchAdmittance, BranchKind, Generator, Line, Load, Shunt, Storage};
 use crate::error::EnvError;
 
 /// One pandapower table: column names, index, rows.
@@ -177,10 +177,12 @@ pub(crate) struct PandapowerGrid {
     pub gens: Vec<Generator>,
     pub loads: Vec<Load>,
     pub shunts: Vec<Shunt>,
+    /// Storage units (capacities and losses come from storage_units_charac.csv).
+    pub storages: Vec<Storage>,
 }
 
 /// Element types Grid2Op's pandapower backend cannot represent: refuse a grid that has any.
-const UNSUPPORTED_TABLES: [&str; 7] = ["trafo3w", "impedance", "dcline", "ward", "xward", "storage", "switch"];
+const UNSUPPORTED_TABLES: [&str; 6] = ["trafo3w", "impedance", "dcline", "ward", "xward", "switch"];
 
 pub(crate) fn read_grid_json(path: &Path) -> Result<PandapowerGrid, EnvError> {
     let text = std::fs::read_to_string(path).map_err(|e| EnvError::io(path, e))?;
@@ -455,7 +457,29 @@ pub(crate) fn read_grid_json(path: &Path) -> Result<PandapowerGrid, EnvError> {
         }
     }
 
-    Ok(PandapowerGrid { sn_mva, f_hz, bus_vn_kv, sub_names, lines, default_thermal_limit_a, gens, loads, shunts })
+    // --- storage units (named as Grid2Op's backend names them when grid.json does not)
+    let mut storages = Vec::new();
+    if let Ok(storage) = Table::parse(path, root, "storage") {
+        if storage.len() > 0 {
+            let st_bus = storage.usizes("bus")?;
+            check_bus(&storage, "bus", &st_bus)?;
+            let st_in = storage.bools_or("in_service", true)?;
+            let names = storage.opt_strings("name");
+            let all_named = names.iter().all(Option::is_some);
+            for i in 0..storage.len() {
+                storages.push(Storage {
+                    name: if all_named { names[i].clone().unwrap() } else { format!("storage_{}_{}", st_bus[i], i) },
+                    sub: st_bus[i],
+                    in_service: st_in[i],
+                    emax: f64::NAN,
+                    emin: f64::NAN,
+                    loss_mw: f64::NAN,
+                });
+            }
+        }
+    }
+
+    Ok(PandapowerGrid { sn_mva, f_hz, bus_vn_kv, sub_names, lines, default_thermal_limit_a, gens, loads, shunts, storages })
 }
 
 /// Series impedance and magnetising admittance of a two-winding transformer in per unit of the
