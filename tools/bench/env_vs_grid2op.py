@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """Side-by-side time per `step` of a do-nothing episode: Grid2Op 1.12 + LightSimBackend, and
-our env (grid crate, release build), on the same scenario, in the same run.
+our env (grid crate, release build), on the same scenario, in the same run: 5, 14, 36 and
+118 buses.
 
     .venv/bin/python tools/bench/env_vs_grid2op.py
 """
@@ -11,7 +12,7 @@ import sys
 import time
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "reference"))
-from _common import DATA, FIXTURES, ROOT, make_env  # noqa: E402
+from _common import FIXTURES, ROOT, env_path, make_env  # noqa: E402
 
 import numpy as np  # noqa: E402
 
@@ -19,6 +20,7 @@ CASES = [  # env, scenario, maintenance schedule Grid2Op drew for seed 0 (if ran
     ("rte_case5_example", "13", None),
     ("l2rpn_case14_sandbox", "0000", None),
     ("l2rpn_wcci_2020", "Scenario_april_000", "maintenance_l2rpn_wcci_2020_Scenario_april_000_seed0.csv.bz2"),
+    ("rte_case118_example", "0000", None),  # from the grid2op wheel: how the cost grows to 118 buses
 ]
 
 
@@ -48,7 +50,7 @@ def main():
     print(f"{'env':<24} {'scenario':<20} {'steps':>6} {'Grid2Op median':>15} {'ours median':>12} {'speed-up':>9} {'(mean)':>8}")
     for name, scen, maint in CASES:
         g_steps, g_med, g_mean = grid2op_episode(name, scen)
-        args = [str(exe), str(DATA / name), scen, str(FIXTURES / maint) if maint else "-", "3"]
+        args = [str(exe), str(env_path(name)), scen, str(FIXTURES / maint) if maint else "-", "3"]
         ours = json.loads(subprocess.run(args, capture_output=True, text=True, check=True).stdout)
         assert ours["steps_played"] == g_steps, (name, ours["steps_played"], g_steps)
         print(f"{name:<24} {scen:<20} {g_steps:>6} {g_med:>12.1f} µs {ours['median_step_us']:>9.1f} µs "

@@ -2,7 +2,7 @@
 """Side-by-side timing of one AC power flow: ours (grid crate, release build) and
 LightSim2Grid's `LightSimBackend.runpf()` on the same states, in the same run.
 
-For every bundled env: the state of the first chronic's first step (seed 0), and that state
+For every bundled env and the wheel's 118-bus rte_case118_example: the state of the first chronic's first step (seed 0), and that state
 with one substation split (the first substation of 4+ elements whose split converges: its
 second half on bus 2). "same topology" repeats the solve on the unchanged state;
 "after topology change" alternates between the two topologies before each solve.
@@ -18,7 +18,7 @@ import tempfile
 import time
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "reference"))
-from _common import ENVS, DATA, ROOT, make_env  # noqa: E402
+from _common import ENVS, ROOT, env_path, make_env  # noqa: E402
 
 import numpy as np  # noqa: E402
 
@@ -28,7 +28,7 @@ def ls_state(env, name):
     env.reset(seed=0)
     g = env.backend._grid
     return {
-        "env_dir": str(DATA / name),
+        "env_dir": str(env_path(name)),
         "load_p": [float(x.target_p_mw) for x in g.get_loads()],
         "load_q": [float(x.target_q_mvar) for x in g.get_loads()],
         "gen_p": [float(x.target_p_mw) for x in g.get_generators()],
@@ -86,7 +86,7 @@ def main():
     subprocess.run(["cargo", "build", "--release", "-q", "-p", "grid", "--example", "pf_timing"], cwd=ROOT, check=True)
     exe = ROOT / "target" / "release" / "examples" / "pf_timing"
     rows = []
-    for name in ENVS:
+    for name in ENVS + ["rte_case118_example"]:  # the last from the grid2op wheel: 118 buses
         env = make_env(name)
         state = ls_state(env, name)
         act_split, topo_split = split_action(env)

@@ -20,9 +20,17 @@ FIXTURES = ROOT / "grid" / "tests" / "fixtures"
 ENVS = ["rte_case5_example", "l2rpn_case14_sandbox", "l2rpn_wcci_2020", "l2rpn_neurips_2020_track1"]
 
 
+WHEEL_DATA = pathlib.Path(grid2op.__file__).parent / "data"
+
+
+def env_path(name):
+    """The env folder bundled under data/, else the one the grid2op wheel ships (rte_case118_example)."""
+    return DATA / name if (DATA / name).exists() else WHEEL_DATA / name
+
+
 def make_env(name, **kwargs):
-    """The env folder bundled under data/, with LightSimBackend, as Grid2Op loads it."""
-    return grid2op.make(str(DATA / name), backend=LightSimBackend(), **kwargs)
+    """The env folder `env_path` finds, with LightSimBackend, as Grid2Op loads it."""
+    return grid2op.make(str(env_path(name)), backend=LightSimBackend(), **kwargs)
 
 
 def provenance(script):
