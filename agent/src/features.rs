@@ -91,6 +91,8 @@ impl FeatureSpec {
                 TopoElement::Load(l) => obs.load_p[l] as f32,
                 TopoElement::LineOr(l) => obs.p_or[l] as f32,
                 TopoElement::LineEx(l) => obs.p_ex[l] as f32,
+                // at rest: a storage unit injects nothing
+                TopoElement::Storage(_) => 0.0,
             })
             .collect()
     }
