@@ -179,7 +179,8 @@ def main(argv=None):
         f"| reward clip (summed per goal) | {cfg['reward_clip']} | — |",
         f"| history frames | {meta['features']['history']} | 6 |",
         f"| hazard threshold | {meta['thresholds']['hazard_rho']} | 0.9 |",
-        f"| recovery rule (`recovery_rho`) | {meta['thresholds'].get('recovery_rho', 'off')} | — (not in the paper) |",
+        f"| recovery rule (`recovery_rho`, `recovery_check`) | {meta['thresholds'].get('recovery_rho', 'off')}"
+        f"{', ' + meta['thresholds'].get('recovery_check', 'simulate') if 'recovery_rho' in meta['thresholds'] else ''} | — (not in the paper) |",
         f"| controllable substations (more than `mask` elements) | mask {meta['goal']['mask']}: {len(meta['goal']['subs'])} substations | per grid |",
         "",
         "### Data split",

@@ -98,3 +98,26 @@ fn storage_units_move_bus_by_name_and_refuse_set_points() {
     let err = grid::Action::from_grid2op_dict(net, &serde_json::json!({"set_storage": [1.0, 0.0]})).unwrap_err();
     assert!(err.to_string().contains("set_storage"), "{err}");
 }
+
+/// A storage set-point in grid.json would be a power this model never injects: refused, naming
+/// the field.
+#[test]
+fn a_storage_set_point_in_grid_json_is_refused() {
+    let src = wheel_data().join("educ_case14_storage");
+    let dir = std::env::temp_dir().join(format!("gridagent-storage-p-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    for f in grid::network::ENV_FILES {
+        std::fs::copy(src.join(f), dir.join(f)).unwrap();
+    }
+    let p = dir.join("grid.json");
+    let mut doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
+    let mut table: serde_json::Value = serde_json::from_str(doc["_object"]["storage"]["_object"].as_str().unwrap()).unwrap();
+    let col = table["columns"].as_array().unwrap().iter().position(|c| c == "p_mw").unwrap();
+    table["data"][1][col] = serde_json::json!(2.5);
+    doc["_object"]["storage"]["_object"] = serde_json::Value::String(table.to_string());
+    std::fs::write(&p, doc.to_string()).unwrap();
+    let msg = grid::Network::from_env_dir(&dir).unwrap_err().to_string();
+    assert!(msg.contains("storage.p_mw") && msg.contains("row 1"), "{msg}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -13,6 +13,7 @@ fn grid2op_loads_our_observations() {
     let py = std::env::var("GRIDAGENT_PYTHON").unwrap_or_else(|_| root().join(".venv/bin/python").display().to_string());
     // and a grid with storage units, from the grid2op wheel
     let wheel = Command::new(&py).args(["-c", "import grid2op, os; print(os.path.join(os.path.dirname(grid2op.__file__), 'data'))"]).output().expect("python (run scripts/test.sh)");
+    assert!(wheel.status.success(), "{py} cannot import grid2op: {}", String::from_utf8_lossy(&wheel.stderr));
     let wheel = std::path::PathBuf::from(String::from_utf8_lossy(&wheel.stdout).trim());
     let envs = ["rte_case5_example", "l2rpn_case14_sandbox", "l2rpn_wcci_2020"].map(|n| (n, data(n))).into_iter().chain([("educ_case14_storage", wheel.join("educ_case14_storage"))]);
     for (name, dir) in envs {

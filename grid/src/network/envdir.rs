@@ -179,7 +179,7 @@ pub(crate) fn parse_thermal_limits(text: &str, net: &Network) -> Result<Option<V
         return Ok(None);
     }
     // a name bound to a literal earlier in the file (`th_lim = [...]`, l2rpn_idf_2023)
-    let ident = rest.chars().take_while(|c| c.is_alphanumeric() || *c == '_').count();
+    let ident = rest.find(|c: char| !(c.is_alphanumeric() || c == '_')).unwrap_or(rest.len());
     if ident > 0 {
         let name = &rest[..ident];
         rest = super::config_py::resolve(text, name).trim_start();

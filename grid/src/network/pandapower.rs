@@ -458,12 +458,20 @@ pub(crate) fn read_grid_json(path: &Path) -> Result<PandapowerGrid, EnvError> {
     }
 
     // --- storage units (named as Grid2Op's backend names them when grid.json does not)
+    // (a missing table means none; a malformed one is an error, not "no storage")
     let mut storages = Vec::new();
-    if let Ok(storage) = Table::parse(path, root, "storage") {
+    if root.get("storage").is_some() {
+        let storage = Table::parse(path, root, "storage")?;
         if storage.len() > 0 {
             let st_bus = storage.usizes("bus")?;
             check_bus(&storage, "bus", &st_bus)?;
             let st_in = storage.bools_or("in_service", true)?;
+            // played at rest: a set-point in grid.json would be a power this model never injects
+            for col in ["p_mw", "q_mvar"] {
+                if let Some((r, v)) = storage.f64s_or(col, 0.0)?.iter().enumerate().find(|(_, v)| **v != 0.0) {
+                    return Err(EnvError::format(path, format!("storage.{col}"), format!("row {r}: {v} (storage units are played at rest: 0 expected)")));
+                }
+            }
             let names = storage.opt_strings("name");
             let all_named = names.iter().all(Option::is_some);
             for i in 0..storage.len() {
