@@ -60,7 +60,10 @@ impl Recovery {
     pub fn propose(&mut self, obs: &Observation) -> Option<(Action, Option<f64>)> {
         let net = self.net.clone();
         if self.check == RecoveryCheck::Observed {
-            return (obs.max_rho() < self.rho).then(|| back_to_bus_1(&net, obs).into_iter().next()).flatten().map(|a| (a, None));
+            if obs.max_rho() >= self.rho {
+                return None;
+            }
+            return back_to_bus_1(&net, obs).into_iter().next().map(|a| (a, None));
         }
         let mut best: Option<(Action, f64)> = None;
         for action in back_to_bus_1(&net, obs) {

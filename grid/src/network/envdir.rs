@@ -1,7 +1,7 @@
 //! A Grid2Op environment folder: `grid.json`, `prods_charac.csv`, and the thermal limits of
 //! `config.py`.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use super::pandapower::read_grid_json;
 use super::{Layout, Network};
@@ -72,40 +72,70 @@ impl Network {
     }
 }
 
-fn read_prods_charac(path: &PathBuf, net: &mut Network) -> Result<(), EnvError> {
+/// A per-element characteristics CSV (`prods_charac.csv`, `storage_units_charac.csv`), read as
+/// Grid2Op reads them: columns by header, each row matched to an element by its `name` column,
+/// every element given by some row. `columns` finds the columns the caller reads in the
+/// headers; `row_fn(columns, element, row, record)` reads one row (`row` counts from 1, for
+/// error messages).
+fn read_charac_rows<C>(
+    path: &Path,
+    what: &str,
+    names: &[&str],
+    columns: impl FnOnce(&csv::StringRecord) -> Result<C, EnvError>,
+    mut row_fn: impl FnMut(&C, usize, usize, &csv::StringRecord) -> Result<(), EnvError>,
+) -> Result<(), EnvError> {
     let file = std::fs::File::open(path).map_err(|e| EnvError::io(path, e))?;
     let mut rdr = csv::ReaderBuilder::new().trim(csv::Trim::All).from_reader(file);
     let headers = rdr.headers().map_err(|e| EnvError::format(path, "(header)", e.to_string()))?.clone();
-    let col = |name: &str| headers.iter().position(|h| h == name);
-    let need = |name: &str| col(name).ok_or_else(|| EnvError::format(path, name, "missing column"));
-    let c_name = need("name")?;
-    let c_type = need("type")?;
-    let c_pmax = need("Pmax")?;
-    let c_pmin = need("Pmin")?;
-    let optional = ["max_ramp_up", "max_ramp_down", "min_up_time", "min_down_time", "marginal_cost", "start_cost", "shut_down_cost"];
-    let c_opt: Vec<Option<usize>> = optional.iter().map(|n| col(n)).collect();
-    let mut seen = vec![false; net.gens.len()];
+    let c_name = column(path, &headers, "name")?;
+    let cols = columns(&headers)?;
+    let mut seen = vec![false; names.len()];
     for (row, rec) in rdr.records().enumerate() {
-        let rec = rec.map_err(|e| EnvError::format(path, format!("row {}", row + 1), e.to_string()))?;
-        let gname = rec.get(c_name).unwrap_or("");
-        let Some(g) = net.gens.iter().position(|g| g.name == gname) else {
-            return Err(EnvError::format(path, "name", format!("row {}: generator `{gname}` is not in grid.json", row + 1)));
+        let row = row + 1;
+        let rec = rec.map_err(|e| EnvError::format(path, format!("row {row}"), e.to_string()))?;
+        let name = rec.get(c_name).unwrap_or("");
+        let Some(k) = names.iter().position(|n| *n == name) else {
+            return Err(EnvError::format(path, "name", format!("row {row}: {what} `{name}` is not in grid.json")));
         };
+        row_fn(&cols, k, row, &rec)?;
+        seen[k] = true;
+    }
+    if let Some(k) = seen.iter().position(|s| !s) {
+        return Err(EnvError::format(path, "name", format!("{what} `{}` has no row", names[k])));
+    }
+    Ok(())
+}
+
+/// The index of a column of a characteristics CSV, or an error naming it.
+fn column(path: &Path, headers: &csv::StringRecord, name: &str) -> Result<usize, EnvError> {
+    headers.iter().position(|h| h == name).ok_or_else(|| EnvError::format(path, name, "missing column"))
+}
+
+fn read_prods_charac(path: &Path, net: &mut Network) -> Result<(), EnvError> {
+    const OPTIONAL: [&str; 7] = ["max_ramp_up", "max_ramp_down", "min_up_time", "min_down_time", "marginal_cost", "start_cost", "shut_down_cost"];
+    let names: Vec<String> = net.gens.iter().map(|g| g.name.clone()).collect();
+    let names: Vec<&str> = names.iter().map(String::as_str).collect();
+    let columns = |h: &csv::StringRecord| -> Result<_, EnvError> {
+        let optional: Vec<Option<usize>> = OPTIONAL.iter().map(|n| h.iter().position(|x| x == *n)).collect();
+        Ok((column(path, h, "type")?, column(path, h, "Pmax")?, column(path, h, "Pmin")?, optional))
+    };
+    let gens = &mut net.gens;
+    read_charac_rows(path, "generator", &names, columns, |(c_type, c_pmax, c_pmin, c_opt), g, row, rec| {
         let num = |c: usize, field: &str| -> Result<f64, EnvError> {
             let s = rec.get(c).unwrap_or("");
             if s.is_empty() {
                 return Ok(f64::NAN);
             }
-            s.parse::<f64>().map_err(|_| EnvError::format(path, field, format!("row {}: `{s}` is not a number", row + 1)))
+            s.parse::<f64>().map_err(|_| EnvError::format(path, field, format!("row {row}: `{s}` is not a number")))
         };
-        let gen = &mut net.gens[g];
-        gen.gen_type = rec.get(c_type).unwrap_or("").to_string();
-        gen.pmax = num(c_pmax, "Pmax")?;
-        gen.pmin = num(c_pmin, "Pmin")?;
+        let gen = &mut gens[g];
+        gen.gen_type = rec.get(*c_type).unwrap_or("").to_string();
+        gen.pmax = num(*c_pmax, "Pmax")?;
+        gen.pmin = num(*c_pmin, "Pmin")?;
         let mut vals = [f64::NAN; 7];
         for (k, c) in c_opt.iter().enumerate() {
             if let Some(c) = c {
-                vals[k] = num(*c, optional[k])?;
+                vals[k] = num(*c, OPTIONAL[k])?;
             }
         }
         // Grid2Op fills missing ramps / times / costs with 0
@@ -117,45 +147,30 @@ fn read_prods_charac(path: &PathBuf, net: &mut Network) -> Result<(), EnvError> 
         gen.marginal_cost = z(vals[4]);
         gen.start_cost = z(vals[5]);
         gen.shut_down_cost = z(vals[6]);
-        seen[g] = true;
-    }
-    if let Some(g) = seen.iter().position(|s| !s) {
-        return Err(EnvError::format(path, "name", format!("generator `{}` has no row", net.gens[g].name)));
-    }
-    Ok(())
+        Ok(())
+    })
 }
 
-/// Capacity, least charge and loss of every storage unit, matched by name as Grid2Op does.
-fn read_storage_charac(path: &PathBuf, net: &mut Network) -> Result<(), EnvError> {
-    let file = std::fs::File::open(path).map_err(|e| EnvError::io(path, e))?;
-    let mut rdr = csv::ReaderBuilder::new().trim(csv::Trim::All).from_reader(file);
-    let headers = rdr.headers().map_err(|e| EnvError::format(path, "(header)", e.to_string()))?.clone();
-    let need = |name: &str| headers.iter().position(|h| h == name).ok_or_else(|| EnvError::format(path, name, "missing column"));
-    let (c_name, c_emax, c_emin, c_loss) = (need("name")?, need("Emax")?, need("Emin")?, need("power_loss")?);
-    let mut seen = vec![false; net.n_storage()];
-    for (row, rec) in rdr.records().enumerate() {
-        let rec = rec.map_err(|e| EnvError::format(path, format!("row {}", row + 1), e.to_string()))?;
-        let sname = rec.get(c_name).unwrap_or("");
-        let Some(s) = net.storages.iter().position(|s| s.name == sname) else {
-            return Err(EnvError::format(path, "name", format!("row {}: storage unit `{sname}` is not in grid.json", row + 1)));
-        };
+/// Capacity, least charge and loss of every storage unit.
+fn read_storage_charac(path: &Path, net: &mut Network) -> Result<(), EnvError> {
+    let names: Vec<String> = net.storages.iter().map(|s| s.name.clone()).collect();
+    let names: Vec<&str> = names.iter().map(String::as_str).collect();
+    let columns = |h: &csv::StringRecord| -> Result<_, EnvError> { Ok((column(path, h, "Emax")?, column(path, h, "Emin")?, column(path, h, "power_loss")?)) };
+    let storages = &mut net.storages;
+    read_charac_rows(path, "storage unit", &names, columns, |&(c_emax, c_emin, c_loss), s, row, rec| {
         let num = |c: usize, field: &str| -> Result<f64, EnvError> {
             let t = rec.get(c).unwrap_or("");
             match t.parse::<f64>() {
                 Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
-                _ => Err(EnvError::format(path, field, format!("row {}: `{t}` is not a non-negative number", row + 1))),
+                _ => Err(EnvError::format(path, field, format!("row {row}: `{t}` is not a non-negative number"))),
             }
         };
-        let st = &mut net.storages[s];
+        let st = &mut storages[s];
         st.emax = num(c_emax, "Emax")?;
         st.emin = num(c_emin, "Emin")?;
         st.loss_mw = num(c_loss, "power_loss")?;
-        seen[s] = true;
-    }
-    if let Some(s) = seen.iter().position(|s| !s) {
-        return Err(EnvError::format(path, "name", format!("storage unit `{}` has no row", net.storages[s].name)));
-    }
-    Ok(())
+        Ok(())
+    })
 }
 
 /// The `"thermal_limits"` entry of a Grid2Op `config.py`: `None`, a list of numbers in line
