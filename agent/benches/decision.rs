@@ -15,7 +15,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Instant;
 
-use agent::{Agent, GreedyTopology, GridContext, LoadedModel, Policy, SmaacAgent, GREEDY_CAP};
+use agent::{Agent, GreedyTopology, GridContext, LoadedModel, SmaacAgent, GREEDY_CAP};
 use criterion::{criterion_group, criterion_main, Criterion};
 use grid::{Env, EnvSpec, ResetOptions, Scenario};
 

@@ -256,8 +256,8 @@ pub fn run_episode(spec: &Arc<EnvSpec>, ep: &EpisodeSpec, driver: &mut dyn Drive
                 "reason": reason,
                 // as Grid2Op's info shows the opponent: a mask over lines (null without an attack)
                 // and the attack's remaining steps, this one included (0 without)
-                "opponent_attack_line": r.info.attack.map(|a| (0..net.n_line()).map(|l| l == a.line).collect::<Vec<bool>>()),
-                "opponent_attack_duration": r.info.attack.map_or(0, |a| a.remaining),
+                "opponent_attack_line": r.info.attack.as_ref().map(|a| (0..net.n_line()).map(|l| a.lines.contains(&l)).collect::<Vec<bool>>()),
+                "opponent_attack_duration": r.info.attack.as_ref().map_or(0, |a| a.remaining),
             });
             writeln!(w, "{line}")?;
         }

@@ -1,13 +1,14 @@
-//! Topology actions as Grid2Op's `TopologyAction` knows them: `set_bus`, `change_bus`,
-//! `set_line_status`, `change_line_status`; Grid2Op's dict form in and out; what an action
-//! touches (its "topological impact"), ambiguity, and how it modifies a topology vector.
+//! Actions as Grid2Op's `TopologyAndDispatchAction` knows them: `set_bus`, `change_bus`,
+//! `set_line_status`, `change_line_status` and `redispatch`; Grid2Op's dict form in and out;
+//! what an action touches (its "topological impact"), ambiguity, and how it modifies a
+//! topology vector (the dispatch itself is computed in [`crate::dispatch`]).
 
 use serde_json::{json, Map, Value};
 
 use crate::network::{Network, TopoElement};
 
-/// A topology action. Empty vectors mean "this part is unused" (do-nothing is all empty).
-#[derive(Debug, Clone, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+/// An action. Empty vectors mean "this part is unused" (do-nothing is all empty).
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Action {
     /// Per topology position: 0 = untouched, 1 / 2 = busbar, -1 = disconnect.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
@@ -21,6 +22,9 @@ pub struct Action {
     /// Per line: flip connected <-> disconnected.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub change_line_status: Vec<bool>,
+    /// Per generator: MW added to its target dispatch (0 = untouched).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub redispatch: Vec<f64>,
 }
 
 /// Why an action dict could not be read (a client error, not an illegal action).
@@ -28,7 +32,7 @@ pub struct Action {
 pub enum ActionError {
     #[error("`{key}`: {msg}")]
     Invalid { key: String, msg: String },
-    #[error("`{0}` actions are not supported (topology actions only)")]
+    #[error("`{0}` actions are not supported (topology actions and redispatching only)")]
     NotSupported(String),
 }
 
@@ -71,6 +75,9 @@ impl Action {
         if !self.change_line_status.iter().any(|b| *b) {
             self.change_line_status.clear();
         }
+        if self.redispatch.iter().all(|r| *r == 0.0) {
+            self.redispatch.clear();
+        }
         self
     }
 
@@ -79,6 +86,21 @@ impl Action {
             && !self.change_bus.iter().any(|b| *b)
             && self.set_line_status.iter().all(|s| *s == 0)
             && !self.change_line_status.iter().any(|b| *b)
+            && self.redispatch.iter().all(|r| *r == 0.0)
+    }
+
+    /// Whether the action touches the topology (set / change bus or line status).
+    pub fn touches_topology(&self) -> bool {
+        !Action { redispatch: Vec::new(), ..self.clone() }.is_do_nothing()
+    }
+
+    /// Redispatch `mw` on generator `gen`.
+    pub fn redispatch_gen(mut self, net: &Network, gen: usize, mw: f64) -> Action {
+        if self.redispatch.is_empty() {
+            self.redispatch = vec![0.0; net.n_gen()];
+        }
+        self.redispatch[gen] = mw;
+        self
     }
 
     fn set_bus_mut(&mut self, net: &Network) -> &mut Vec<i32> {
@@ -144,6 +166,10 @@ impl Action {
         check("change_bus", self.change_bus.len(), net.dim_topo())?;
         check("set_line_status", self.set_line_status.len(), net.n_line())?;
         check("change_line_status", self.change_line_status.len(), net.n_line())?;
+        check("redispatch", self.redispatch.len(), net.n_gen())?;
+        if let Some(r) = self.redispatch.iter().find(|r| !r.is_finite()) {
+            return Err(invalid("redispatch", format!("{r} MW is not a finite number")));
+        }
         if let Some(b) = self.set_bus.iter().find(|b| !matches!(**b, -1..=2)) {
             return Err(invalid("set_bus", format!("bus {b} (expected -1, 0, 1 or 2)")));
         }
@@ -159,7 +185,8 @@ impl Action {
     /// vector, or per element type `loads_id` / `generators_id` / `lines_or_id` /
     /// `lines_ex_id` / `storages_id` with ids or names, or `substations_id`), `set_line_status`,
     /// `change_line_status` (full vector, `[id|name, status]` pairs, or a list of ids /
-    /// names). `redispatch`, `set_storage` and other injection keys are rejected.
+    /// names), `redispatch` (a value per generator, `[id|name, MW]` pairs, or `{name: MW}`).
+    /// `set_storage` and the other injection keys are rejected.
     pub fn from_grid2op_dict(net: &Network, v: &Value) -> Result<Action, ActionError> {
         let obj = match v {
             Value::Object(o) => o,
@@ -181,7 +208,8 @@ impl Action {
                     parse_line_values(net, key, val, &mut s, false)?;
                     act.change_line_status = s.iter().map(|x| *x != 0).collect();
                 }
-                "redispatch" | "set_storage" | "curtail" | "injection" | "prod_p" | "prod_v" | "load_p" | "load_q" | "raise_alarm" | "raise_alert" => {
+                "redispatch" => act.redispatch = parse_redispatch(net, val)?,
+                "set_storage" | "curtail" | "injection" | "prod_p" | "prod_v" | "load_p" | "load_q" | "raise_alarm" | "raise_alert" => {
                     if !is_empty_value(val) {
                         return Err(ActionError::NotSupported(key.clone()));
                     }
@@ -254,6 +282,10 @@ impl Action {
                 .collect();
             out.insert("change_line_status".into(), Value::Array(items));
         }
+        if self.redispatch.iter().any(|r| *r != 0.0) {
+            let items: Vec<Value> = self.redispatch.iter().enumerate().filter(|(_, r)| **r != 0.0).map(|(g, r)| json!([net.gens[g].name, r])).collect();
+            out.insert("redispatch".into(), Value::Array(items));
+        }
         Value::Object(out)
     }
 
@@ -303,10 +335,13 @@ impl Action {
         Impact { lines, subs }
     }
 
-    /// Grid2Op's `is_ambiguous` for topology actions: `Some(reason)` when ambiguous.
+    /// Grid2Op's `is_ambiguous`: `Some(reason)` when ambiguous.
     pub fn ambiguity(&self, net: &Network) -> Option<String> {
         if self.validate_shape(net).is_err() {
             return Some(self.validate_shape(net).unwrap_err().to_string());
+        }
+        if let Some(reason) = self.redispatch_ambiguity(net) {
+            return Some(reason);
         }
         let lay = &net.layout;
         let set_l = |l: usize| self.set_line_status.get(l).copied().unwrap_or(0);
@@ -339,6 +374,28 @@ impl Action {
             }
             if set_l(l) == 1 && (chg_b(o) || chg_b(e)) {
                 return Some(format!("line {l}: reconnected with change_bus (use set_bus)"));
+            }
+        }
+        None
+    }
+
+    /// The redispatching part of Grid2Op's `_check_for_ambiguity`.
+    fn redispatch_ambiguity(&self, net: &Network) -> Option<String> {
+        if self.redispatch.iter().all(|r| *r == 0.0) {
+            return None;
+        }
+        if !net.redispatching {
+            return Some("redispatching is not available in this environment (its prods_charac.csv or its action class)".into());
+        }
+        for (g, (r, gen)) in self.redispatch.iter().zip(&net.gens).enumerate() {
+            if r.abs() >= 1e-7 && !gen.redispatchable() {
+                return Some(format!("redispatching generator {g} ({}), which is not redispatchable ({})", gen.name, gen.gen_type));
+            }
+            if *r > gen.max_ramp_up {
+                return Some(format!("redispatching generator {g} ({}) by {r} MW, above its ramp up ({} MW)", gen.name, gen.max_ramp_up));
+            }
+            if -*r > gen.max_ramp_down {
+                return Some(format!("redispatching generator {g} ({}) by {r} MW, below its ramp down (-{} MW)", gen.name, gen.max_ramp_down));
             }
         }
         None
@@ -585,4 +642,37 @@ fn parse_line_values(net: &Network, key: &str, val: &Value, out: &mut [i32], set
         }
     }
     Ok(())
+}
+
+/// `redispatch`: a value per generator, `[id or name, MW]` pairs, or `{name: MW}` (Grid2Op's
+/// `_aux_affect_object_float`). Empty when nothing is asked.
+fn parse_redispatch(net: &Network, val: &Value) -> Result<Vec<f64>, ActionError> {
+    const KEY: &str = "redispatch";
+    let names: Vec<&str> = net.gens.iter().map(|g| g.name.as_str()).collect();
+    let mw = |v: &Value| -> Result<f64, ActionError> { v.as_f64().filter(|x| x.is_finite()).ok_or_else(|| invalid(KEY, format!("`{v}` is not a number of MW"))) };
+    let mut out = vec![0.0; net.n_gen()];
+    match val {
+        Value::Null => return Ok(Vec::new()),
+        Value::Array(a) if !a.is_empty() && a.iter().all(Value::is_number) => {
+            if a.len() != net.n_gen() {
+                return Err(invalid(KEY, format!("a full vector needs {} values (one per generator), got {}", net.n_gen(), a.len())));
+            }
+            for (g, x) in a.iter().enumerate() {
+                out[g] = mw(x)?;
+            }
+        }
+        Value::Array(a) => {
+            for item in a {
+                let pair = item.as_array().filter(|p| p.len() == 2).ok_or_else(|| invalid(KEY, "expected [id or name, MW] pairs or a full vector"))?;
+                out[element_index(KEY, &pair[0], &names)?] = mw(&pair[1])?;
+            }
+        }
+        Value::Object(o) => {
+            for (name, x) in o {
+                out[element_index(KEY, &Value::String(name.clone()), &names)?] = mw(x)?;
+            }
+        }
+        _ => return Err(invalid(KEY, "expected a vector, [id or name, MW] pairs or an object")),
+    }
+    Ok(if out.iter().all(|r| *r == 0.0) { Vec::new() } else { out })
 }

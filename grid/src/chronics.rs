@@ -42,6 +42,13 @@ impl Series {
     pub fn row(&self, r: usize) -> &[f32] {
         &self.data[r * self.n_cols..(r + 1) * self.n_cols]
     }
+    /// Rows 0, k, 2k, ...
+    fn keep_every(&mut self, k: usize) {
+        let rows = self.n_rows / k;
+        let data: Vec<f32> = (0..rows).flat_map(|r| self.row(r * k).to_vec()).collect();
+        self.data = data;
+        self.n_rows = rows;
+    }
     fn scale(&mut self, factor: f32) {
         for v in &mut self.data {
             *v *= factor;
@@ -140,8 +147,15 @@ impl Chronic {
         let mut load_p_forecast = read_series(&path, "load_p_forecasted", &load_names)?;
         let mut load_q_forecast = read_series(&path, "load_q_forecasted", &load_names)?;
         let mut prod_p_forecast = read_series(&path, "prod_p_forecasted", &gen_names)?;
-        let prod_v_forecast = read_series(&path, "prod_v_forecasted", &gen_names)?;
+        let mut prod_v_forecast = read_series(&path, "prod_v_forecasted", &gen_names)?;
         let n_rows = load_p.n_rows;
+        // a forecast of several horizons (config.py's `h_forecast`, l2rpn_idf_2023: 12) has one
+        // row per step and horizon, time-major: the horizon-1 forecast is every k-th row
+        for s in [&mut load_p_forecast, &mut load_q_forecast, &mut prod_p_forecast, &mut prod_v_forecast].into_iter().flatten() {
+            if s.n_rows > n_rows && n_rows > 0 && s.n_rows % n_rows == 0 {
+                s.keep_every(s.n_rows / n_rows);
+            }
+        }
         for (stem, s) in [
             ("load_q", Some(&load_q)),
             ("prod_p", Some(&prod_p)),

@@ -20,11 +20,14 @@ pub fn marginal_cost(net: &Network, gen_p: &[f64]) -> f64 {
     net.gens.iter().zip(gen_p).filter(|(_, p)| **p > 0.0).map(|(g, _)| g.marginal_cost).fold(f64::NEG_INFINITY, f64::max).max(0.0)
 }
 
-/// One step's operational cost (`L2RPNSandBoxScore` without redispatching, storage or
-/// curtailment, which this simulator has none of): losses in MWh × marginal cost.
-pub fn step_cost(net: &Network, gen_p: &[f64], load_p: &[f64], delta_minutes: f64) -> f64 {
-    let losses_mwh = (gen_p.iter().sum::<f64>() - load_p.iter().sum::<f64>()) * (delta_minutes * 60.0 / 3600.0);
-    losses_mwh * marginal_cost(net, gen_p)
+/// One step's operational cost (`L2RPNSandBoxScore` without storage or curtailment, which
+/// this simulator plays at rest / has none of): losses and the redispatched energy, in MWh,
+/// × the marginal cost.
+pub fn step_cost(net: &Network, gen_p: &[f64], load_p: &[f64], actual_dispatch: &[f64], delta_minutes: f64) -> f64 {
+    let hours = delta_minutes * 60.0 / 3600.0;
+    let losses_mwh = (gen_p.iter().sum::<f64>() - load_p.iter().sum::<f64>()) * hours;
+    let redispatch_mwh = actual_dispatch.iter().map(|a| a.abs()).sum::<f64>() * hours;
+    (losses_mwh + redispatch_mwh) * marginal_cost(net, gen_p)
 }
 
 #[cfg(test)]

@@ -13,8 +13,9 @@ use std::borrow::Cow;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use crate::action::{Action, Impact};
+use crate::action::Action;
 use crate::chronics::{list_scenarios, Calendar, Chronic, ChronicOptions, MaintenanceSource};
+use crate::dispatch::{self, DispatchState};
 use crate::error::{EnvError, PowerFlowError};
 use crate::network::Network;
 use crate::observation::{ObsSchema, Observation};
@@ -47,11 +48,12 @@ impl EnvSpec {
             }
         }
         let network = Arc::new(Network::from_env_dir(&dir)?);
-        let params = Parameters::from_env_dir(&dir)?;
+        let mut params = Parameters::from_env_dir(&dir)?;
         let config = dir.join("config.py");
         let (obs_schema, opponent) = match std::fs::read_to_string(&config) {
             Ok(text) => {
                 let opponent = OpponentSpec::from_config_text(&text, &network).map_err(|(field, msg)| EnvError::format(&config, field, msg))?;
+                params.rules_by_area = crate::rules::areas_from_config(&text, &network).map_err(|msg| EnvError::format(&config, "gamerules_class", msg))?;
                 (ObsSchema::from_config_text(&text), opponent)
             }
             Err(_) => (ObsSchema::Complete, None),
@@ -100,6 +102,8 @@ impl Default for ResetOptions {
 pub enum GameOver {
     /// The power flow has no solution (divergence, split grid, isolated element...).
     PowerFlow(String),
+    /// No dispatch meets pmin / pmax and the ramps (Grid2Op's `ImpossibleRedispatching`).
+    Redispatching(String),
     /// Every row of the scenario was played (not a failure).
     EndOfData,
 }
@@ -114,6 +118,7 @@ impl std::fmt::Display for GameOver {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             GameOver::PowerFlow(e) => write!(f, "power flow: {e}"),
+            GameOver::Redispatching(e) => write!(f, "{e}"),
             GameOver::EndOfData => f.write_str("end of data"),
         }
     }
@@ -124,6 +129,10 @@ impl std::fmt::Display for GameOver {
 pub struct StepInfo {
     pub is_illegal: bool,
     pub is_ambiguous: bool,
+    /// Grid2Op's `failed_redispatching`: the redispatch was refused (the action was replaced
+    /// by do-nothing) or no dispatch could be found (a game over).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub failed_redispatching: bool,
     /// Why the action was replaced by do-nothing.
     pub reason: Option<String>,
     /// Per line: the cascade iteration it tripped at, -1 if it did not (Grid2Op's `disc_lines`).
@@ -135,9 +144,10 @@ pub struct StepInfo {
 }
 
 impl StepInfo {
-    /// Whether the agent's action was replaced by do-nothing (illegal or ambiguous).
+    /// Whether the agent's action was replaced by do-nothing (illegal, ambiguous, or a
+    /// redispatch refused).
     pub fn refused(&self) -> bool {
-        self.is_illegal || self.is_ambiguous
+        self.is_illegal || self.is_ambiguous || (self.failed_redispatching && self.game_over.is_none())
     }
 
     pub fn lines_tripped(&self) -> Vec<usize> {
@@ -190,23 +200,6 @@ fn line_status_of(net: &Network, topo: &[i32]) -> Vec<bool> {
     net.layout.line_or_pos_topo_vect.iter().zip(&net.layout.line_ex_pos_topo_vect).map(|(&o, &e)| topo[o] > 0 && topo[e] > 0).collect()
 }
 
-/// Grid2Op's `DefaultRules` (LookParam + PreventReconnection): `Some(reason)` if illegal.
-fn legality(params: &Parameters, impact: &Impact, cd_line: &[i32], cd_sub: &[i32]) -> Option<String> {
-    if impact.n_lines() > params.MAX_LINE_STATUS_CHANGED.max(0) as usize {
-        return Some(format!("more than {} line status affected", params.MAX_LINE_STATUS_CHANGED));
-    }
-    if impact.n_subs() > params.MAX_SUB_CHANGED.max(0) as usize {
-        return Some(format!("more than {} substation affected", params.MAX_SUB_CHANGED));
-    }
-    if let Some(l) = (0..impact.lines.len()).find(|&l| impact.lines[l] && cd_line[l] > 0) {
-        return Some(format!("line {l} is in cooldown ({} steps)", cd_line[l]));
-    }
-    if let Some(s) = (0..impact.subs.len()).find(|&s| impact.subs[s] && cd_sub[s] > 0) {
-        return Some(format!("substation {s} is in cooldown ({} steps)", cd_sub[s]));
-    }
-    None
-}
-
 /// The transition shared by reset, step and simulate.
 fn transition(
     net: &Network,
@@ -234,7 +227,7 @@ fn transition(
     }
     let mut impact = act.impact(net, &prev.line_status);
     if mode != Mode::Reset {
-        if let Some(reason) = legality(params, &impact, &prev.time_before_cooldown_line, &prev.time_before_cooldown_sub) {
+        if let Some(reason) = crate::rules::legality(net, params, &impact, &prev.time_before_cooldown_line, &prev.time_before_cooldown_sub) {
             act = &do_nothing;
             impact = act.impact(net, &prev.line_status);
             info.is_illegal = true;
@@ -242,11 +235,42 @@ fn transition(
         }
     }
 
+    // redispatching (Grid2Op's `_aux_apply_redisp`): the agent's amounts join the target (a
+    // refused target cancels the whole action), then the dispatch of this step is solved
+    let new_p = inputs.injections.gen_p.clone();
+    let mut dispatch = DispatchState {
+        target: prev.target_dispatch.clone(),
+        actual: prev.actual_dispatch.clone(),
+        modified: prev.redispatched.clone().unwrap_or_else(|| prev.target_dispatch.iter().map(|t| t.abs() >= 1e-7).collect()),
+    };
+    if mode != Mode::Reset {
+        if let Err(reason) = dispatch::add_redispatch(net, params, &mut dispatch, &act.redispatch, &new_p) {
+            act = &do_nothing;
+            impact = act.impact(net, &prev.line_status);
+            info.failed_redispatching = true;
+            info.reason = Some(reason);
+        }
+        let prev_new_p: Vec<f64> = prev.gen_p_target.iter().zip(&prev.actual_dispatch).map(|(s, a)| s - a).collect();
+        if let Err(reason) = dispatch::solve(net, params, &mut dispatch, &new_p, &prev_new_p) {
+            info.failed_redispatching = true;
+            info.game_over = Some(GameOver::Redispatching(reason));
+            return StepResult { obs: game_over_obs(prev, &inputs), reward: loss_reward_error(&info), score_cost: 1.0, done: true, info };
+        }
+        if dispatch.actual.iter().any(|a| *a != 0.0) {
+            let inj = inputs.injections.to_mut();
+            for (p, a) in inj.gen_p.iter_mut().zip(&dispatch.actual) {
+                *p += a;
+            }
+        }
+    }
+
     // topology: the agent's action and the environment's forced disconnections
     let mut env_act = Action::do_nothing();
-    if let Some(a) = inputs.attack {
-        inputs.forced_out[a.line] = true;
-        info.attack = Some(a);
+    if let Some(a) = &inputs.attack {
+        for &l in &a.lines {
+            inputs.forced_out[l] = true;
+        }
+        info.attack = Some(a.clone());
     }
     if inputs.forced_out.iter().any(|x| *x) {
         env_act.set_line_status = inputs.forced_out.iter().map(|x| if *x { -1 } else { 0 }).collect();
@@ -342,10 +366,12 @@ fn transition(
         }
         cd_line[l] = cd_line[l].max(inputs.hazard_duration[l]);
     }
-    if let Some(a) = inputs.attack {
+    if let Some(a) = &inputs.attack {
         // Grid2Op raises the cooldown to the attack's remaining steps before the power flow
         // and counts it down after, with every other cooldown
-        cd_line[a.line] = cd_line[a.line].max(a.remaining - 1);
+        for &l in &a.lines {
+            cd_line[l] = cd_line[l].max(a.remaining - 1);
+        }
     }
     let mut timestep_overflow = prev.timestep_overflow.clone();
     let mut protection = prev.timestep_protection_engaged.clone();
@@ -421,8 +447,8 @@ fn transition(
         time_before_cooldown_sub: cd_sub,
         time_next_maintenance: inputs.time_next_maintenance.to_vec(),
         duration_next_maintenance: inputs.duration_next_maintenance.to_vec(),
-        target_dispatch: vec![0.0; net.n_gen()],
-        actual_dispatch: vec![0.0; net.n_gen()],
+        target_dispatch: dispatch.target,
+        actual_dispatch: dispatch.actual,
         shunt_p: res.shunt_p.clone(),
         shunt_q: res.shunt_q.clone(),
         shunt_v: res.shunt_v.clone(),
@@ -436,9 +462,10 @@ fn transition(
         storage_theta,
         forecast: inputs.forecast,
         last_topo: Some(new_last),
+        redispatched: Some(dispatch.modified),
     };
     let reward = crate::cost::loss_reward(&obs.load_p, &obs.gen_p);
-    let score_cost = crate::cost::step_cost(net, &obs.gen_p, &obs.load_p, inputs.delta_time);
+    let score_cost = crate::cost::step_cost(net, &obs.gen_p, &obs.load_p, &obs.actual_dispatch, inputs.delta_time);
     StepResult { obs, reward, score_cost, done: false, info }
 }
 
@@ -530,7 +557,14 @@ pub fn simulate(net: &Network, params: &Parameters, obs: &Observation, action: &
     }
     let injections = match &obs.forecast {
         Some(f) => Cow::Borrowed(f),
-        None => Cow::Owned(obs.current_injections(net)),
+        None => {
+            // the time series' production: the set-points without this step's dispatch
+            let mut inj = obs.current_injections(net);
+            for (p, a) in inj.gen_p.iter_mut().zip(&obs.actual_dispatch) {
+                *p -= a;
+            }
+            Cow::Owned(inj)
+        }
     };
     // checked: a hand-made observation must not make the time arithmetic panic
     let next_time = obs.calendar.datetime().and_then(|t| chrono::Duration::try_minutes(obs.delta_time as i64).and_then(|d| t.checked_add_signed(d)));
@@ -821,5 +855,6 @@ fn blank_observation(net: &Network, topo: &[i32]) -> Observation {
         storage_theta: vec![0.0; net.n_storage()],
         forecast: None,
         last_topo: None,
+        redispatched: None,
     }
 }

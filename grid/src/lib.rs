@@ -4,8 +4,9 @@
 //!   `grid.json`, `prods_charac.csv`, thermal limits), in Grid2Op's element order.
 //! - [`powerflow`]: AC Newton–Raphson and DC power flow on faer's sparse LU.
 //! - [`chronics`], [`params`]: an episode's time series and the rules' parameters.
-//! - [`action`], [`observation`]: Grid2Op's topology actions and observations, with their
-//!   dict / JSON forms.
+//! - [`action`], [`observation`]: Grid2Op's topology and redispatching actions and
+//!   observations, with their dict / JSON forms; [`dispatch`]: how the environment turns
+//!   redispatch targets into each step's dispatch.
 //! - [`env`]: `reset`, `step` and `simulate` with Grid2Op 1.12's rules.
 //! - [`score`]: the L2RPN 2020 score and SMAAC's training reward.
 //!
@@ -14,6 +15,7 @@
 pub mod action;
 pub mod chronics;
 pub mod cost;
+pub mod dispatch;
 pub mod env;
 pub mod error;
 pub mod forecast;
@@ -23,6 +25,7 @@ pub mod observation;
 pub mod opponent;
 pub mod params;
 pub mod powerflow;
+pub mod rules;
 pub mod score;
 
 pub use action::{Action, ActionError};

@@ -75,7 +75,8 @@ pub struct Observation {
     /// Minutes between two steps.
     pub delta_time: f64,
     pub thermal_limit: Vec<f64>,
-    /// Production set-points of this step (chronics), MW: `gen_p` differs on the slack.
+    /// Production set-points of this step (the time series plus the actual dispatch), MW:
+    /// `gen_p` differs on the slack (Grid2Op's `gen_p − gen_p_delta`).
     pub gen_p_target: Vec<f64>,
     /// Charge of every storage unit, MWh (at rest: it falls by the unit's loss every step).
     #[serde(default)]
@@ -90,6 +91,10 @@ pub struct Observation {
     /// (Grid2Op keeps it inside the env); reconnections go back there.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub last_topo: Option<Vec<i32>>,
+    /// Not part of Grid2Op's JSON: the generators redispatched this episode (Grid2Op keeps
+    /// `_already_modified_gen` inside the env); unknown, those with a target.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub redispatched: Option<Vec<bool>>,
 }
 
 /// Why a JSON observation was refused: the message names the field.
@@ -382,6 +387,7 @@ impl Observation {
             storage_theta: opt_floats("storage_theta", ns, 0.0)?,
             forecast: None,
             last_topo: None,
+            redispatched: None,
         })
     }
 }

@@ -1,6 +1,6 @@
 //! Grid2Op's opponents, draw for draw: the attacker an env's `config.py` declares
 //! (`opponent_class`, `kwargs_opponent`, `opponent_*` budget and timing), which disconnects
-//! one of its attackable lines for a while.
+//! one of its attackable lines for a while (one per area for `GeometricOpponentMultiArea`).
 //!
 //! As Grid2Op 1.12.6 runs it (`grid2op/Opponent/opponentSpace.py`, `baseActionBudget.py` and
 //! the opponent classes): every step the opponent space gains `budget_per_ts`; an attack under
@@ -31,6 +31,11 @@ pub enum OpponentKind {
     /// rank in rho (the most loaded `pmax_pmin_ratio` times as likely as the least), only when
     /// every attackable line is connected.
     Geometric { attack_every_hours: f64, average_duration_hours: f64, minimum_duration_hours: f64, pmax_pmin_ratio: f64 },
+    /// `GeometricOpponentMultiArea`: one geometric opponent per area (`areas`: indices into
+    /// `lines`), each seeded from the opponent's generator; their attacks are played together,
+    /// one step at a time (the opponent space sees a one-step attack every step), and an area
+    /// is asked again the step after its attack ends.
+    GeometricMultiArea { areas: Vec<Vec<usize>>, attack_every_hours: f64, average_duration_hours: f64, minimum_duration_hours: f64, pmax_pmin_ratio: f64 },
 }
 
 /// An env's opponent, as its `config.py` declares it.
@@ -65,20 +70,34 @@ impl OpponentSpec {
         let bad = |key: &str, msg: String| (key.to_string(), msg);
         // the class first: another opponent's arguments (GeometricOpponentMultiArea's lists of
         // lines per area) would otherwise fail with a less useful message
-        const SUPPORTED: [&str; 4] = ["BaseOpponent", "RandomLineOpponent", "WeightedRandomOpponent", "GeometricOpponent"];
-        let unsupported = |c: &str| bad("opponent_class", format!("`{c}` is not supported (RandomLineOpponent, WeightedRandomOpponent, GeometricOpponent are)"));
+        const SUPPORTED: [&str; 5] = ["BaseOpponent", "RandomLineOpponent", "WeightedRandomOpponent", "GeometricOpponent", "GeometricOpponentMultiArea"];
+        let unsupported = |c: &str| bad("opponent_class", format!("`{c}` is not supported (RandomLineOpponent, WeightedRandomOpponent, GeometricOpponent, GeometricOpponentMultiArea are)"));
         if !SUPPORTED.contains(&class) {
             return Err(unsupported(class));
         }
-        let lines: Vec<usize> = match kw("lines_attacked") {
-            Some(v) => list_items(v)
+        let line_names = |v: &str| -> Result<Vec<usize>, (String, String)> {
+            list_items(v)
                 .map_err(|e| bad("kwargs_opponent.lines_attacked", e))?
                 .into_iter()
                 .map(|item| {
-                    let name = string(item).map_err(|e| bad("kwargs_opponent.lines_attacked", e))?;
+                    let name = string(resolve(&text, item)).map_err(|e| bad("kwargs_opponent.lines_attacked", e))?;
                     net.lines.iter().position(|l| l.name == name).ok_or_else(|| bad("kwargs_opponent.lines_attacked", format!("unknown line `{name}`")))
                 })
-                .collect::<Result<_, _>>()?,
+                .collect()
+        };
+        // one list of line names, or (multi-area) one list per area
+        let mut areas: Vec<Vec<usize>> = Vec::new();
+        let lines: Vec<usize> = match kw("lines_attacked") {
+            Some(v) if class == "GeometricOpponentMultiArea" => {
+                let mut all = Vec::new();
+                for area in list_items(v).map_err(|e| bad("kwargs_opponent.lines_attacked", e))? {
+                    let ids = line_names(resolve(&text, area))?;
+                    areas.push((all.len()..all.len() + ids.len()).collect());
+                    all.extend(ids);
+                }
+                all
+            }
+            Some(v) => line_names(v)?,
             None => Vec::new(),
         };
         let kind = match class {
@@ -104,6 +123,16 @@ impl OpponentSpec {
                 }
                 OpponentKind::Geometric { attack_every_hours: every, average_duration_hours: average, minimum_duration_hours: minimum, pmax_pmin_ratio: kw_num("pmax_pmin_ratio", 4.0)? }
             }
+            "GeometricOpponentMultiArea" => {
+                let (every, average, minimum) = (kw_num("attack_every_xxx_hour", 24.0)?, kw_num("average_attack_duration_hour", 4.0)?, kw_num("minimum_attack_duration_hour", 2.0)?);
+                if average <= minimum || every <= average {
+                    return Err(bad("kwargs_opponent", format!("GeometricOpponentMultiArea needs minimum < average attack duration < attack_every_xxx_hour (got {minimum}, {average}, {every})")));
+                }
+                if areas.iter().any(Vec::is_empty) {
+                    return Err(bad("kwargs_opponent.lines_attacked", "every area needs lines to attack".into()));
+                }
+                OpponentKind::GeometricMultiArea { areas, attack_every_hours: every, average_duration_hours: average, minimum_duration_hours: minimum, pmax_pmin_ratio: kw_num("pmax_pmin_ratio", 4.0)? }
+            }
             other => return Err(unsupported(other)),
         };
         if lines.is_empty() {
@@ -120,11 +149,12 @@ impl OpponentSpec {
     }
 }
 
-/// One step's attack: the line forced out and the steps it stays attacked, this one included
-/// (Grid2Op's `info["opponent_attack_line"]` and `info["opponent_attack_duration"]`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+/// One step's attack: the lines forced out (one, but one per area for a multi-area opponent)
+/// and the steps it stays attacked, this one included (Grid2Op's
+/// `info["opponent_attack_line"]` and `info["opponent_attack_duration"]`).
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct Attack {
-    pub line: usize,
+    pub lines: Vec<usize>,
     pub remaining: i32,
 }
 
@@ -149,8 +179,9 @@ impl Budget {
             Budget::F64(b) => Budget::F64(b + per_ts as f64),
         }
     }
-    fn pay_one(&mut self) {
-        *self = Budget::F64(self.value() - 1.0);
+    /// An attack costs one per line (`BaseActionBudget`: the lines and substations it affects).
+    fn pay(&mut self, lines: usize) {
+        *self = Budget::F64(self.value() - lines as f64);
     }
 }
 
@@ -162,6 +193,25 @@ struct Schedule {
     counter: usize,
 }
 
+/// A `GeometricOpponent` (alone, or one area of a multi-area one): its generator, the
+/// schedule it drew at reset and its lines.
+#[derive(Debug, Clone)]
+struct Geometric {
+    lines: Vec<usize>,
+    rng: RandomState,
+    schedule: Schedule,
+    next_attack_time: Option<i64>,
+    pmax_pmin_ratio: f64,
+}
+
+/// A multi-area opponent's bookkeeping: per area, the steps its attack still runs (-1: ask
+/// it) and that attack's line.
+#[derive(Debug, Clone, Default)]
+struct Areas {
+    counters: Vec<i64>,
+    previous: Vec<Option<usize>>,
+}
+
 /// An episode's opponent state (reset with every episode).
 #[derive(Debug, Clone)]
 pub struct Opponent {
@@ -171,9 +221,11 @@ pub struct Opponent {
     current_duration: i32,
     current_cooldown: i32,
     previous_fails: bool,
-    last_attack: Option<usize>,
+    last_attack: Vec<usize>,
     next_attack_time: Option<i64>,
-    schedule: Schedule,
+    /// The geometric opponents: one, or one per area.
+    geometric: Vec<Geometric>,
+    areas: Areas,
 }
 
 /// The generator of the opponent after `env.seed(seed)`: the sixth `randint(max_int)` of the
@@ -200,17 +252,31 @@ impl Opponent {
             current_duration: 0,
             current_cooldown: spec.attack_cooldown,
             previous_fails: false,
-            last_attack: None,
+            last_attack: Vec::new(),
             next_attack_time: None,
-            schedule: Schedule::default(),
+            geometric: Vec::new(),
+            areas: Areas::default(),
         };
-        if let OpponentKind::Geometric { attack_every_hours, average_duration_hours, minimum_duration_hours, .. } = o.spec.kind {
-            // GeometricOpponent.init: rates per step
-            let per_hour = 60.0 / minutes_per_step;
-            let hazard = 1.0 / (per_hour * (attack_every_hours - average_duration_hours));
-            let recovery = 1.0 / (per_hour * (average_duration_hours - minimum_duration_hours));
-            let min_duration = (minimum_duration_hours * per_hour) as i64;
-            o.schedule = o.sample_schedule(hazard, recovery, min_duration, episode_steps as i64);
+        let episode = episode_steps as i64;
+        match &spec.kind {
+            OpponentKind::Geometric { attack_every_hours, average_duration_hours, minimum_duration_hours, pmax_pmin_ratio } => {
+                let timing = (*attack_every_hours, *average_duration_hours, *minimum_duration_hours);
+                let rng = o.rng.clone();
+                o.geometric = vec![Geometric::new(spec.lines.clone(), rng, timing, *pmax_pmin_ratio, episode, minutes_per_step)];
+            }
+            OpponentKind::GeometricMultiArea { areas, attack_every_hours, average_duration_hours, minimum_duration_hours, pmax_pmin_ratio } => {
+                // GeometricOpponentMultiArea.seed: each area's seed drawn from the opponent's
+                // generator (`randint(np.iinfo(int32).max)`), in area order; then each draws its
+                // schedule at reset
+                let timing = (*attack_every_hours, *average_duration_hours, *minimum_duration_hours);
+                for area in areas {
+                    let rng = RandomState::new(o.rng.randint(MAX_INT32) as u32);
+                    let lines = area.iter().map(|&k| spec.lines[k]).collect();
+                    o.geometric.push(Geometric::new(lines, rng, timing, *pmax_pmin_ratio, episode, minutes_per_step));
+                }
+                o.areas = Areas { counters: vec![-1; areas.len()], previous: vec![None; areas.len()] };
+            }
+            _ => {}
         }
         Ok(o)
     }
@@ -220,43 +286,27 @@ impl Opponent {
         self.budget.value()
     }
 
-    /// `GeometricOpponent.sample_attack_times_and_durations`.
-    fn sample_schedule(&mut self, hazard: f64, recovery: f64, min_duration: i64, episode: i64) -> Schedule {
-        let mut s = Schedule::default();
-        let mut t = 0;
-        while t < episode {
-            let wait = self.rng.geometric(hazard);
-            t += wait;
-            if t < episode {
-                s.waiting.push(wait);
-                let d = min_duration + self.rng.geometric(recovery);
-                s.durations.push(d);
-                t += d;
-            }
-        }
-        s
-    }
-
     /// The attack of this step, given the observation the agent acted on (`OpponentSpace.attack`).
     pub fn step(&mut self, prev: &Observation) -> Option<Attack> {
         self.budget.gain(self.spec.budget_per_ts);
         self.current_duration = (self.current_duration - 1).max(0);
         self.current_cooldown = (self.current_cooldown - 1).max(0);
         let mut asked = false;
-        let attack = if self.current_duration > 0 {
-            self.last_attack
+        let attack: Vec<usize> = if self.current_duration > 0 {
+            self.last_attack.clone()
         } else if self.current_cooldown > self.spec.attack_cooldown {
-            None
+            Vec::new()
         } else {
             asked = true;
             let (mut attack, duration) = self.choose(prev);
             let duration = duration.unwrap_or(self.spec.attack_duration);
             self.previous_fails = false;
-            if duration > self.spec.attack_duration || (attack.is_some() && duration as f64 > self.budget.value()) {
-                attack = None;
+            // the attack must fit the budget for its whole duration
+            if duration > self.spec.attack_duration || (!attack.is_empty() && duration as f64 * attack.len() as f64 > self.budget.value()) {
+                attack.clear();
                 self.previous_fails = true;
             }
-            if attack.is_some() {
+            if !attack.is_empty() {
                 self.current_duration = duration;
                 self.current_cooldown += self.spec.attack_cooldown;
             }
@@ -264,20 +314,54 @@ impl Opponent {
         };
         if !asked {
             // `tell_attack_continues`: the waiting time is drawn again when next asked
-            if !matches!(self.spec.kind, OpponentKind::RandomLine) {
-                self.next_attack_time = None;
+            match self.spec.kind {
+                OpponentKind::RandomLine => {}
+                OpponentKind::WeightedRandom { .. } => self.next_attack_time = None,
+                OpponentKind::Geometric { .. } | OpponentKind::GeometricMultiArea { .. } => self.geometric.iter_mut().for_each(|g| g.next_attack_time = None),
             }
             self.previous_fails = false;
         }
-        if attack.is_some() {
-            self.budget.pay_one();
+        if !attack.is_empty() {
+            self.budget.pay(attack.len());
         }
-        self.last_attack = attack;
-        attack.map(|line| Attack { line, remaining: self.current_duration })
+        self.last_attack = attack.clone();
+        (!attack.is_empty()).then(|| Attack { lines: attack, remaining: self.current_duration })
     }
 
-    /// The opponent's own `attack`: a line and, when it chooses one, a duration.
-    fn choose(&mut self, obs: &Observation) -> (Option<usize>, Option<i32>) {
+    /// The opponent's own `attack`: its lines (none: no attack) and, when it chooses one, a
+    /// duration.
+    fn choose(&mut self, obs: &Observation) -> (Vec<usize>, Option<i32>) {
+        if let OpponentKind::GeometricMultiArea { .. } = self.spec.kind {
+            return (self.choose_by_area(obs), Some(1));
+        }
+        let (line, duration) = self.choose_one(obs);
+        (line.into_iter().collect(), duration)
+    }
+
+    /// `GeometricOpponentMultiArea.attack`: an area whose attack is over is asked (with the
+    /// opponent space's `previous_fails`), one whose attack goes on is told so and plays it.
+    fn choose_by_area(&mut self, obs: &Observation) -> Vec<usize> {
+        let Areas { counters, previous } = &mut self.areas;
+        let mut lines = Vec::new();
+        for (k, g) in self.geometric.iter_mut().enumerate() {
+            counters[k] = (counters[k] - 1).max(-1);
+            if counters[k] == -1 {
+                let (line, duration) = g.attack(obs, self.previous_fails);
+                previous[k] = line;
+                if let Some(l) = line {
+                    counters[k] = duration.unwrap_or(0) as i64;
+                    lines.push(l);
+                }
+            } else {
+                g.next_attack_time = None;
+                lines.extend(previous[k]);
+            }
+        }
+        lines
+    }
+
+    /// A single-line opponent's `attack`.
+    fn choose_one(&mut self, obs: &Observation) -> (Option<usize>, Option<i32>) {
         let lines = &self.spec.lines;
         let connected: Vec<usize> = lines.iter().copied().filter(|&l| obs.line_status[l]).collect();
         // the observation's rho, float32 as Grid2Op keeps it
@@ -303,41 +387,82 @@ impl Opponent {
                 let p: Vec<f64> = w.iter().map(|x| x / total).collect();
                 (Some(connected[self.rng.choice_p(&p)]), None)
             }
-            OpponentKind::Geometric { pmax_pmin_ratio, .. } => {
-                let s = &mut self.schedule;
-                if s.counter >= s.waiting.len() {
-                    return (None, None);
-                }
-                if self.previous_fails {
-                    self.next_attack_time = Some(s.waiting[s.counter] + s.counter.checked_sub(1).map_or(0, |k| s.durations[k]));
-                }
-                let duration = s.durations[s.counter] as i32;
-                let t = *self.next_attack_time.get_or_insert(1 + s.waiting[s.counter]) - 1;
-                self.next_attack_time = Some(t);
-                if t > 0 {
-                    return (None, None);
-                }
-                s.counter += 1;
-                if connected.len() < lines.len() {
-                    return (None, None);
-                }
-                if connected.len() == 1 {
-                    return (Some(connected[0]), Some(duration));
-                }
-                // rank 0 for the least loaded line (numpy's argsort; ties are not expected on rho)
-                let mut order: Vec<usize> = (0..connected.len()).collect();
-                order.sort_by(|&a, &b| rho(connected[a]).total_cmp(&rho(connected[b])));
-                let mut rank = vec![0usize; connected.len()];
-                for (r, &k) in order.iter().enumerate() {
-                    rank[k] = r;
-                }
-                let beta = pmax_pmin_ratio.ln() / (connected.len() - 1) as f64;
-                let raw: Vec<f64> = rank.iter().map(|&r| (beta * r as f64).exp()).collect();
-                let total = pairwise_sum(&raw);
-                let p: Vec<f64> = raw.iter().map(|x| x / total).collect();
-                (Some(connected[self.rng.choice_p(&p)]), Some(duration))
+            OpponentKind::Geometric { .. } => {
+                let previous_fails = self.previous_fails;
+                self.geometric[0].attack(obs, previous_fails)
+            }
+            OpponentKind::GeometricMultiArea { .. } => unreachable!("asked by area"),
+        }
+    }
+}
+
+impl Geometric {
+    /// `GeometricOpponent.init` + `reset`: rates per step from the hours, and the schedule.
+    fn new(lines: Vec<usize>, rng: RandomState, (every, average, minimum): (f64, f64, f64), pmax_pmin_ratio: f64, episode: i64, minutes_per_step: f64) -> Geometric {
+        let per_hour = 60.0 / minutes_per_step;
+        let hazard = 1.0 / (per_hour * (every - average));
+        let recovery = 1.0 / (per_hour * (average - minimum));
+        let min_duration = (minimum * per_hour) as i64;
+        let mut g = Geometric { lines, rng, schedule: Schedule::default(), next_attack_time: None, pmax_pmin_ratio };
+        g.schedule = g.sample_schedule(hazard, recovery, min_duration, episode);
+        g
+    }
+
+    /// `GeometricOpponent.sample_attack_times_and_durations`.
+    fn sample_schedule(&mut self, hazard: f64, recovery: f64, min_duration: i64, episode: i64) -> Schedule {
+        let mut s = Schedule::default();
+        let mut t = 0;
+        while t < episode {
+            let wait = self.rng.geometric(hazard);
+            t += wait;
+            if t < episode {
+                s.waiting.push(wait);
+                let d = min_duration + self.rng.geometric(recovery);
+                s.durations.push(d);
+                t += d;
             }
         }
+        s
+    }
+
+    /// `GeometricOpponent.attack`: at the scheduled time, when every line is connected, one
+    /// drawn by its rank in rho.
+    fn attack(&mut self, obs: &Observation, previous_fails: bool) -> (Option<usize>, Option<i32>) {
+        let s = &mut self.schedule;
+        if s.counter >= s.waiting.len() {
+            return (None, None);
+        }
+        if previous_fails {
+            self.next_attack_time = Some(s.waiting[s.counter] + s.counter.checked_sub(1).map_or(0, |k| s.durations[k]));
+        }
+        let duration = s.durations[s.counter] as i32;
+        let t = *self.next_attack_time.get_or_insert(1 + s.waiting[s.counter]) - 1;
+        self.next_attack_time = Some(t);
+        if t > 0 {
+            return (None, None);
+        }
+        s.counter += 1;
+        let connected: Vec<usize> = self.lines.iter().copied().filter(|&l| obs.line_status[l]).collect();
+        if connected.len() < self.lines.len() {
+            return (None, None);
+        }
+        if connected.len() == 1 {
+            return (Some(connected[0]), Some(duration));
+        }
+        // the observation's rho, float32 as Grid2Op keeps it; rank 0 for the least loaded line
+        // (numpy's argsort; ties are not expected on rho)
+        let rho = |l: usize| (obs.rho[l] as f32) as f64;
+        let mut order: Vec<usize> = (0..connected.len()).collect();
+        order.sort_by(|&a, &b| rho(connected[a]).total_cmp(&rho(connected[b])));
+        let mut rank = vec![0usize; connected.len()];
+        for (r, &k) in order.iter().enumerate() {
+            rank[k] = r;
+        }
+        let beta = self.pmax_pmin_ratio.ln() / (connected.len() - 1) as f64;
+        let raw: Vec<f64> = rank.iter().map(|&r| (beta * r as f64).exp()).collect();
+        let total = pairwise_sum(&raw);
+        let p: Vec<f64> = raw.iter().map(|x| x / total).collect();
+        (Some(connected[self.rng.choice_p(&p)]), Some(duration))
     }
 }
 
@@ -397,7 +522,7 @@ mod tests {
         let mut b = Budget::F32(144.0);
         b.gain(0.16667);
         assert_eq!(b.value(), 144.1666717529297, "float32 arithmetic");
-        b.pay_one();
+        b.pay(1);
         b.gain(0.16667);
         assert!(matches!(b, Budget::F64(_)));
     }

@@ -37,6 +37,14 @@ pub struct Parameters {
     /// Whether storage units lose `power_loss` MW of charge every step.
     #[serde(default = "yes")]
     pub ACTIVATE_STORAGE_LOSS: bool,
+    /// Whether the environment computes the dispatch (false: the actual dispatch is the
+    /// target, bounds or not).
+    #[serde(default = "yes")]
+    pub ENV_DOES_REDISPATCHING: bool,
+    /// Not a Grid2Op parameter: the substation areas of config.py's `RulesByArea`, in which
+    /// `MAX_SUB_CHANGED` and `MAX_LINE_STATUS_CHANGED` count (`None`: the whole grid).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rules_by_area: Option<Vec<Vec<usize>>>,
 }
 
 fn half() -> f64 {
@@ -68,19 +76,20 @@ impl Default for Parameters {
             MAX_SIMULATE_PER_EPISODE: -1,
             INIT_STORAGE_CAPACITY: 0.5,
             ACTIVATE_STORAGE_LOSS: true,
+            ENV_DOES_REDISPATCHING: true,
+            rules_by_area: None,
         }
     }
 }
 
 /// Keys Grid2Op parameter files may hold that these rules do not read (storage, alarms,
-/// redispatching details): accepted and ignored.
-const IGNORED_KEYS: [&str; 9] = [
+/// the feasibility guard of curtailment and storage): accepted and ignored.
+const IGNORED_KEYS: [&str; 8] = [
     "LIMIT_INFEASIBLE_CURTAILMENT_STORAGE_ACTION",
     "ALARM_BEST_TIME",
     "ALARM_WINDOW_SIZE",
     "ALERT_TIME_WINDOW",
     "IGNORE_INITIAL_STATE_TIME_SERIE",
-    "ENV_DOES_REDISPATCHING",
     "STOP_EP_IF_GEN_BREAK_CONSTRAINTS",
     "NB_TIMESTEP_MAX_COUNTER",
     "SIMULATE_DELTA_STEP",
@@ -158,7 +167,13 @@ impl Parameters {
             "FORECAST_DC" => self.FORECAST_DC = b()?,
             "MAX_SUB_CHANGED" => self.MAX_SUB_CHANGED = i()?,
             "MAX_LINE_STATUS_CHANGED" => self.MAX_LINE_STATUS_CHANGED = i()?,
-            "IGNORE_MIN_UP_DOWN_TIME" => self.IGNORE_MIN_UP_DOWN_TIME = b()?,
+            "IGNORE_MIN_UP_DOWN_TIME" => {
+                // Grid2Op's default; generators' min up / down times are not modelled
+                if !b()? {
+                    return Err("false is not supported: generators' min up / down times are not modelled".into());
+                }
+                self.IGNORE_MIN_UP_DOWN_TIME = true
+            }
             "ALLOW_DISPATCH_GEN_SWITCH_OFF" => self.ALLOW_DISPATCH_GEN_SWITCH_OFF = b()?,
             "MAX_SIMULATE_PER_STEP" => self.MAX_SIMULATE_PER_STEP = i()?,
             "MAX_SIMULATE_PER_EPISODE" => self.MAX_SIMULATE_PER_EPISODE = i()?,
@@ -170,6 +185,7 @@ impl Parameters {
                 self.INIT_STORAGE_CAPACITY = v
             }
             "ACTIVATE_STORAGE_LOSS" => self.ACTIVATE_STORAGE_LOSS = b()?,
+            "ENV_DOES_REDISPATCHING" => self.ENV_DOES_REDISPATCHING = b()?,
             other => return Err(format!("unknown parameter `{other}`")),
         }
         Ok(())
@@ -205,5 +221,8 @@ mod tests {
         assert!(p.apply_overrides(&["NOPE=1"]).unwrap_err().contains("unknown parameter"));
         assert!(p.apply_overrides(&["MAX_SUB_CHANGED=1.5"]).is_err());
         assert!(p.apply_overrides(&["MAX_SUB_CHANGED"]).is_err());
+        p.apply_overrides(&["ENV_DOES_REDISPATCHING=false"]).unwrap();
+        assert!(!p.ENV_DOES_REDISPATCHING);
+        assert!(p.apply_overrides(&["IGNORE_MIN_UP_DOWN_TIME=false"]).unwrap_err().contains("min up / down"));
     }
 }

@@ -37,9 +37,54 @@ fn dict_forms_grid2op_accepts() {
     assert!(a.change_bus[lay.line_ex_pos_topo_vect[0]]);
     assert!(a.change_bus[lay.sub_range(2).start] && a.change_bus[lay.sub_range(2).start + 3]);
     assert_eq!(Action::from_grid2op_dict(&n, &json!({})).unwrap(), Action::do_nothing());
-    // redispatching of zero is do-nothing, anything else is refused
+    // redispatching of zero is do-nothing; storage is refused
     assert!(Action::from_grid2op_dict(&n, &json!({"redispatch": []})).unwrap().is_do_nothing());
-    assert_eq!(Action::from_grid2op_dict(&n, &json!({"redispatch": [[0, 1.5]]})), Err(ActionError::NotSupported("redispatch".into())));
+    assert!(Action::from_grid2op_dict(&n, &json!({"redispatch": [[0, 0.0]]})).unwrap().is_do_nothing());
+    assert_eq!(Action::from_grid2op_dict(&n, &json!({"set_storage": [[0, 1.5]]})), Err(ActionError::NotSupported("set_storage".into())));
+}
+
+#[test]
+fn redispatch_forms_grid2op_accepts() {
+    let n = net("l2rpn_case14_sandbox");
+    let by_pairs = Action::from_grid2op_dict(&n, &json!({"redispatch": [[0, 1.5], ["gen_0_5", -2.0]]})).unwrap();
+    let mut full = vec![0.0; n.n_gen()];
+    full[0] = 1.5;
+    full[5] = -2.0;
+    assert_eq!(by_pairs.redispatch, full);
+    assert_eq!(Action::from_grid2op_dict(&n, &json!({ "redispatch": full })).unwrap(), by_pairs);
+    assert_eq!(Action::from_grid2op_dict(&n, &json!({"redispatch": {"gen_1_0": 1.5, "gen_0_5": -2.0}})).unwrap(), by_pairs);
+    // as Grid2Op's as_serializable_dict writes it, and back
+    let d = by_pairs.to_grid2op_dict(&n);
+    assert_eq!(d, json!({"redispatch": [["gen_1_0", 1.5], ["gen_0_5", -2.0]]}));
+    assert_eq!(Action::from_grid2op_dict(&n, &d).unwrap(), by_pairs);
+    assert!(!by_pairs.is_do_nothing() && !by_pairs.touches_topology());
+    assert!(by_pairs.ambiguity(&n).is_none());
+    for (d, needle) in [
+        (json!({"redispatch": [1.0, 2.0]}), "one per generator"),
+        (json!({"redispatch": [["nope", 1.0]]}), "nope"),
+        (json!({"redispatch": [[0, "a lot"]]}), "MW"),
+        (json!({"redispatch": [[0]]}), "pairs"),
+        (json!({"redispatch": 3}), "redispatch"),
+    ] {
+        let e = Action::from_grid2op_dict(&n, &d).unwrap_err().to_string();
+        assert!(e.contains(needle) && e.contains("redispatch"), "{d}: {e}");
+    }
+}
+
+#[test]
+fn ambiguous_redispatching_as_grid2op() {
+    let n = net("l2rpn_case14_sandbox");
+    let amb = |d: serde_json::Value| Action::from_grid2op_dict(&n, &d).unwrap().ambiguity(&n).unwrap_or_default();
+    // gen_5_2 is wind; gen_1_0 ramps 5 MW a step
+    assert!(amb(json!({"redispatch": [["gen_5_2", 1.0]]})).contains("not redispatchable"), "wind");
+    assert!(amb(json!({"redispatch": [["gen_1_0", 5.5]]})).contains("ramp up"));
+    assert!(amb(json!({"redispatch": [["gen_1_0", -5.5]]})).contains("ramp down"));
+    assert!(amb(json!({"redispatch": [["gen_1_0", 5.0]]})).is_empty(), "at the ramp is fine");
+    // rte_case5_example plays TopologyAction: no redispatching there
+    let case5 = net("rte_case5_example");
+    assert!(!case5.redispatching && n.redispatching);
+    let a = Action::from_grid2op_dict(&case5, &json!({"redispatch": [[0, 1.0]]})).unwrap();
+    assert!(a.ambiguity(&case5).unwrap().contains("not available"));
 }
 
 #[test]
@@ -168,7 +213,7 @@ fn arb_action(dim: usize, n_line: usize) -> impl Strategy<Value = Action> {
         proptest::collection::vec(prop_oneof![6 => Just(0i32), 1 => Just(1), 1 => Just(-1)], n_line),
         proptest::collection::vec(prop_oneof![6 => Just(false), 1 => Just(true)], n_line),
     )
-        .prop_map(|(set_bus, change_bus, set_line_status, change_line_status)| Action { set_bus, change_bus, set_line_status, change_line_status }.normalized())
+        .prop_map(|(set_bus, change_bus, set_line_status, change_line_status)| Action { set_bus, change_bus, set_line_status, change_line_status, redispatch: Vec::new() }.normalized())
 }
 
 proptest! {

@@ -6,24 +6,14 @@
 
 mod common;
 
-use std::path::PathBuf;
 use std::sync::Arc;
 
 use common::*;
 use grid::{Action, Env, EnvSpec, ResetOptions, Scenario};
 
-/// Folders Grid2Op plays that this simulator refuses, and the word its error must contain.
-const NOT_MODELLED: [(&str, &str); 1] = [("l2rpn_idf_2023", "GeometricOpponentMultiArea")];
-
-fn wheel_data() -> PathBuf {
-    let py = std::env::var("GRIDAGENT_PYTHON").unwrap_or_else(|_| repo_root().join(".venv/bin/python").display().to_string());
-    let out = std::process::Command::new(&py)
-        .args(["-c", "import grid2op, os; print(os.path.join(os.path.dirname(grid2op.__file__), 'data'))"])
-        .output()
-        .unwrap_or_else(|e| panic!("{py}: {e} (run scripts/test.sh, or set GRIDAGENT_PYTHON)"));
-    assert!(out.status.success(), "{py} cannot import grid2op: {}", String::from_utf8_lossy(&out.stderr));
-    PathBuf::from(String::from_utf8(out.stdout).unwrap().trim())
-}
+/// Folders Grid2Op plays that this simulator refuses, and the word its error must contain
+/// (none since l2rpn_idf_2023 plays).
+const NOT_MODELLED: [(&str, &str); 0] = [];
 
 #[test]
 fn every_wheel_env_plays_do_nothing_as_in_grid2op_or_names_what_it_lacks() {
@@ -78,7 +68,7 @@ fn every_wheel_env_plays_do_nothing_as_in_grid2op_or_names_what_it_lacks() {
             }
         }
     }
-    assert!(played.len() >= 16, "only {} wheel folders played: {played:?}", played.len());
+    assert!(played.len() >= 17, "only {} wheel folders played: {played:?}", played.len());
     eprintln!("as in Grid2Op: {played:?}");
 }
 

@@ -142,13 +142,20 @@ pub fn action_to_proto(a: &Action, net: &Network) -> v1::Action {
         set_line_status: a.set_line_status.clone(),
         change_line_status: a.change_line_status.clone(),
         grid2op_json: a.to_grid2op_dict(net).to_string(),
+        redispatch: a.redispatch.clone(),
     }
 }
 
 /// Ours from a typed action: the vectors when given, else the Grid2Op dict.
 pub fn action_from_proto(p: &v1::Action, net: &Network) -> Result<Action, ActionError> {
-    let vectors = Action { set_bus: p.set_bus.clone(), change_bus: p.change_bus.clone(), set_line_status: p.set_line_status.clone(), change_line_status: p.change_line_status.clone() };
-    if vectors.set_bus.is_empty() && vectors.change_bus.is_empty() && vectors.set_line_status.is_empty() && vectors.change_line_status.is_empty() && !p.grid2op_json.is_empty() {
+    let vectors = Action {
+        set_bus: p.set_bus.clone(),
+        change_bus: p.change_bus.clone(),
+        set_line_status: p.set_line_status.clone(),
+        change_line_status: p.change_line_status.clone(),
+        redispatch: p.redispatch.clone(),
+    };
+    if vectors == Action::default() && !p.grid2op_json.is_empty() {
         let v: Value = serde_json::from_str(&p.grid2op_json).map_err(|e| ActionError::Invalid { key: "grid2op_json".into(), msg: e.to_string() })?;
         return Action::from_grid2op_dict(net, &v);
     }

@@ -52,9 +52,10 @@ impl Network {
             thermal_limit_a: pp.default_thermal_limit_a,
             layout: Layout::build(0, &[], &[], &[], &[]),
             topo_elements: Vec::new(),
+            redispatching: false,
         }
         .finish();
-        read_prods_charac(&dir.join("prods_charac.csv"), &mut net)?;
+        let all_columns = read_prods_charac(&dir.join("prods_charac.csv"), &mut net)?;
         if net.n_storage() > 0 {
             read_storage_charac(&dir.join("storage_units_charac.csv"), &mut net)?;
         }
@@ -64,6 +65,7 @@ impl Network {
             if let Some(limits) = parse_thermal_limits(&text, &net).map_err(|msg| EnvError::format(&config, "thermal_limits", msg))? {
                 net.thermal_limit_a = limits;
             }
+            net.redispatching = all_columns && action_class_redispatches(&text);
         }
         if let Some((l, v)) = net.thermal_limit_a.iter().enumerate().find(|(_, v)| !(**v > 0.0)) {
             return Err(EnvError::format(dir.join("config.py"), "thermal_limits", format!("line {l}: limit {v} must be positive")));
@@ -111,7 +113,20 @@ fn column(path: &Path, headers: &csv::StringRecord, name: &str) -> Result<usize,
     headers.iter().position(|h| h == name).ok_or_else(|| EnvError::format(path, name, "missing column"))
 }
 
-fn read_prods_charac(path: &Path, net: &mut Network) -> Result<(), EnvError> {
+/// Whether the action class config.py names takes `redispatch` (Grid2Op's `authorized_keys`):
+/// `PlayableAction` and the competitions' classes built on it, the `*Dispatch*` classes and
+/// `CompleteAction`; not `TopologyAction` and the other topology-only classes.
+fn action_class_redispatches(config: &str) -> bool {
+    let Some(i) = ["\"action_class\"", "'action_class'"].iter().find_map(|k| config.find(k).map(|i| i + k.len())) else { return false };
+    let rest = config[i..].trim_start().trim_start_matches(':').trim_start();
+    let class: String = rest.chars().take_while(|c| c.is_alphanumeric() || *c == '_').collect();
+    class.contains("Dispatch")
+        || matches!(class.as_str(), "PlayableAction" | "CompleteAction" | "ActionWCCI2020" | "ActionNeurips2020" | "ActionICAPS2021" | "ActionIDF2023" | "ActionWCCI2022")
+}
+
+/// Reads the generator characteristics; returns whether every column Grid2Op needs for
+/// redispatching is there.
+fn read_prods_charac(path: &Path, net: &mut Network) -> Result<bool, EnvError> {
     const OPTIONAL: [&str; 7] = ["max_ramp_up", "max_ramp_down", "min_up_time", "min_down_time", "marginal_cost", "start_cost", "shut_down_cost"];
     let names: Vec<String> = net.gens.iter().map(|g| g.name.clone()).collect();
     let names: Vec<&str> = names.iter().map(String::as_str).collect();
@@ -120,6 +135,12 @@ fn read_prods_charac(path: &Path, net: &mut Network) -> Result<(), EnvError> {
         Ok((column(path, h, "type")?, column(path, h, "Pmax")?, column(path, h, "Pmin")?, optional))
     };
     let gens = &mut net.gens;
+    let mut all_columns = false;
+    let columns = |h: &csv::StringRecord| -> Result<_, EnvError> {
+        let c = columns(h)?;
+        all_columns = c.3.iter().all(Option::is_some);
+        Ok(c)
+    };
     read_charac_rows(path, "generator", &names, columns, |(c_type, c_pmax, c_pmin, c_opt), g, row, rec| {
         let num = |c: usize, field: &str| -> Result<f64, EnvError> {
             let s = rec.get(c).unwrap_or("");
@@ -148,7 +169,8 @@ fn read_prods_charac(path: &Path, net: &mut Network) -> Result<(), EnvError> {
         gen.start_cost = z(vals[5]);
         gen.shut_down_cost = z(vals[6]);
         Ok(())
-    })
+    })?;
+    Ok(all_columns)
 }
 
 /// Capacity, least charge and loss of every storage unit.

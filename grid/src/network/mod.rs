@@ -243,6 +243,10 @@ pub struct Network {
     pub layout: Layout,
     /// What each topology-vector position holds.
     pub topo_elements: Vec<TopoElement>,
+    /// Whether agents may redispatch (Grid2Op's `redispatching_unit_commitment_availble` and an
+    /// action class with `redispatch`): prods_charac.csv has every column Grid2Op asks for and
+    /// config.py's action class takes redispatching.
+    pub redispatching: bool,
 }
 
 impl Network {

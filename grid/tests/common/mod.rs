@@ -64,3 +64,15 @@ pub fn reconnecting_action(net: &grid::Network, obs: &grid::Observation) -> grid
         None => grid::Action::do_nothing(),
     }
 }
+
+/// The `data/` folder of the grid2op wheel that `GRIDAGENT_PYTHON` (default `.venv/bin/python`)
+/// imports: the env folders Grid2Op ships.
+pub fn wheel_data() -> PathBuf {
+    let py = std::env::var("GRIDAGENT_PYTHON").unwrap_or_else(|_| repo_root().join(".venv/bin/python").display().to_string());
+    let out = std::process::Command::new(&py)
+        .args(["-c", "import grid2op, os; print(os.path.join(os.path.dirname(grid2op.__file__), 'data'))"])
+        .output()
+        .unwrap_or_else(|e| panic!("{py}: {e} (run scripts/test.sh, or set GRIDAGENT_PYTHON)"));
+    assert!(out.status.success(), "{py} cannot import grid2op: {}", String::from_utf8_lossy(&out.stderr));
+    PathBuf::from(String::from_utf8(out.stdout).unwrap().trim())
+}
