@@ -11,6 +11,17 @@ export ORT_DYLIB_PATH="$PWD/$ORT"
 export GRIDAGENT_PYTHON="$PWD/.venv/bin/python"
 export GRIDAGENT_CACHE="$PWD/target/score-cache"
 
+# the packages as a user installs them, in a clean venv (tests/tests/python_packages.rs):
+# gridagent-client from clients/python and the bindings' wheel from maturin build
+echo "== packages: gridagent-client and the gridagent_py wheel in a clean venv (target/pkg-venv)"
+PKG=target/pkg-venv
+rm -rf "$PKG" target/wheels
+"${PYTHON:-python3}" -m venv "$PKG"
+"$PKG/bin/python" -m pip install -q --disable-pip-version-check ./clients/python
+(cd train && VIRTUAL_ENV="$PWD/../.venv" ../.venv/bin/maturin build --release -q -i "../$PKG/bin/python" -o ../target/wheels)
+"$PKG/bin/python" -m pip install -q --disable-pip-version-check target/wheels/gridagent_py-*.whl
+export GRIDAGENT_PKG_PYTHON="$PWD/$PKG/bin/python"
+
 cargo test --workspace --locked
 
 echo "== API fuzzing: schemathesis, every check, against the generated /openapi.json (bounded)"

@@ -71,3 +71,35 @@ fn play_out(env: &mut Env, reconnect: bool) -> usize {
         }
     }
 }
+
+/// How far our L2RPN 2020 score may be from Grid2Op's (points out of 100). Grid2Op keeps each
+/// step's cost in float32 and sums float32; a score near 0 is a small difference of two sums of
+/// about 1,300 such costs, where that rounding shows (1.4e-6 on seed 0's reconnect agent).
+const SCORE_TOL: f64 = 1e-5;
+
+/// `--seed k` is `ScoreL2RPN2020(env_seeds=[k])`: Grid2Op's own score of do-nothing and of its
+/// RecoPowerlineAgent on Scenario_april_000, with the maintenance each seed draws (no frozen
+/// file), equals ours (the same steps; the score within `SCORE_TOL`). Fixture:
+/// tools/reference/score_seeds.py.
+#[test]
+fn the_l2rpn_2020_score_of_a_seed_is_grid2ops() {
+    use grid::score::{play, reconnect_reference_action, ScoreReference};
+    let fx = fixture("score_seeds.json.bz2");
+    let spec = Arc::new(EnvSpec::from_dir(env_dir("l2rpn_wcci_2020")).unwrap());
+    let mut env = Env::new(spec.clone());
+    let mut worst = 0.0f64;
+    for run in fx["runs"].as_array().unwrap() {
+        let seed = run["seed"].as_u64().unwrap();
+        let opts = ResetOptions { scenario: Scenario::Name(fx["scenario"].as_str().unwrap().into()), seed, ..ResetOptions::default() };
+        let reference = ScoreReference::compute(&spec, &opts).unwrap();
+        assert_eq!(reference.total_steps, run["total_steps"].as_u64().unwrap() as usize, "seed {seed}: steps of the scenario");
+        for (agent, ours) in [("do_nothing", play(&mut env, &opts, |_| Action::do_nothing()).unwrap()), ("reconnect", play(&mut env, &opts, reconnect_reference_action).unwrap())] {
+            let theirs = &run[agent];
+            assert_eq!(ours.steps_played, theirs["steps_played"].as_u64().unwrap() as usize, "seed {seed} {agent}: steps played");
+            let (s, want) = (reference.score(&ours), theirs["score"].as_f64().unwrap());
+            assert!((s - want).abs() <= SCORE_TOL, "seed {seed} {agent}: score {s} vs Grid2Op {want}");
+            worst = worst.max((s - want).abs());
+        }
+    }
+    eprintln!("scores within {worst:.1e} of Grid2Op's ScoreL2RPN2020");
+}
