@@ -15,7 +15,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::action::Action;
 use crate::env::{Env, EnvSpec, ResetError, ResetOptions};
-use crate::cost::marginal_cost;
+use crate::cost::{as_f32, marginal_cost, numpy_sum_f32};
 
 /// numpy's `interp` (piecewise linear, clamped at both ends, `xp` increasing).
 pub fn np_interp(x: f64, xp: &[f64], fp: &[f64]) -> f64 {
@@ -58,7 +58,8 @@ impl EpisodeCosts {
     pub fn push(&mut self, cost: f64, obs_load_p: &[f64]) {
         self.steps_played += 1;
         self.costs.push(cost);
-        self.load_sums.push(obs_load_p.iter().sum());
+        // Grid2Op's statistics keep the loads in float32 and sum each step's in float32
+        self.load_sums.push(numpy_sum_f32(&as_f32(obs_load_p)) as f64);
     }
 }
 
@@ -161,15 +162,18 @@ impl ScoreReference {
 
     /// The L2RPN 2020 score of an episode of the same scenario, in [-100, 100].
     pub fn score(&self, agent: &EpisodeCosts) -> f64 {
+        // in float32 and numpy's summation, as Grid2Op: a score near 0 is a small difference of
+        // two sums of thousands of costs, where the rounding shows
+        let sum = |v: &[f64]| numpy_sum_f32(&as_f32(v));
         let loads = &self.reconnect_no_overflow.load_sums;
-        let max_cost = self.max_marginal_cost;
-        let tail = |from: usize| loads.iter().skip(from).sum::<f64>() * max_cost;
-        let sum_but_last = |c: &[f64]| c.iter().take(c.len().saturating_sub(1)).sum::<f64>();
+        let max_cost = self.max_marginal_cost as f32;
+        let tail = |from: usize| sum(loads.get(from..).unwrap_or(&[])) * max_cost;
+        let sum_but_last = |c: &[f64]| sum(&c[..c.len().saturating_sub(1)]);
         let dn = &self.do_nothing;
-        let zero = sum_but_last(&dn.costs) + tail(dn.steps_played);
-        let nodisc = sum_but_last(&self.reconnect_no_overflow.costs);
-        let cost = sum_but_last(&agent.costs) + tail(agent.steps_played);
-        let worst = loads.iter().sum::<f64>() * max_cost;
+        let zero = (sum_but_last(&dn.costs) + tail(dn.steps_played)) as f64;
+        let nodisc = sum_but_last(&self.reconnect_no_overflow.costs) as f64;
+        let cost = (sum_but_last(&agent.costs) + tail(agent.steps_played)) as f64;
+        let worst = (sum(loads) * max_cost) as f64;
         // upstream reads load for production here: the losses, hence the best cost, are 0
         let best = 0.0 * self.min_losses_ratio;
         if zero != nodisc {
@@ -183,7 +187,8 @@ impl ScoreReference {
 /// File name of a cached reference: the grid, the rules and the episode options.
 fn cache_key(spec: &EnvSpec, opts: &ResetOptions) -> String {
     // the maintenance draw is part of what a seed means: references drawn otherwise are not reused
-    let mut text = format!("{:?}|{:?}|{:?}|{}|{}", spec.network.fingerprint(), spec.params, opts, env!("CARGO_PKG_VERSION"), crate::chronics::MAINTENANCE_DRAW);
+    // (and how the costs are computed: float32 as Grid2Op since the float32 score)
+    let mut text = format!("{:?}|{:?}|{:?}|{}|{}|costs-f32", spec.network.fingerprint(), spec.params, opts, env!("CARGO_PKG_VERSION"), crate::chronics::MAINTENANCE_DRAW);
     // ...and so is the opponent's (envs without one keep their keys)
     if let Some(o) = &spec.opponent {
         text.push_str(&format!("|{o:?}"));

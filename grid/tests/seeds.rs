@@ -72,10 +72,10 @@ fn play_out(env: &mut Env, reconnect: bool) -> usize {
     }
 }
 
-/// How far our L2RPN 2020 score may be from Grid2Op's (points out of 100). Grid2Op keeps each
-/// step's cost in float32 and sums float32; a score near 0 is a small difference of two sums of
-/// about 1,300 such costs, where that rounding shows (1.4e-6 on seed 0's reconnect agent).
-const SCORE_TOL: f64 = 1e-5;
+/// How far our L2RPN 2020 score may be from Grid2Op's (points out of 100). The costs and sums
+/// follow Grid2Op's float32 (grid::cost::numpy_sum_f32): the scores come out equal; with float64
+/// sums they were 1.4e-6 apart on seed 0's reconnect agent.
+const SCORE_TOL: f64 = 1e-6;
 
 /// `--seed k` is `ScoreL2RPN2020(env_seeds=[k])`: Grid2Op's own score of do-nothing and of its
 /// RecoPowerlineAgent on Scenario_april_000, with the maintenance each seed draws (no frozen

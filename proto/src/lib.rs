@@ -59,6 +59,8 @@ pub fn observation_to_proto(o: &Observation) -> v1::Observation {
         max_step: o.max_step,
         delta_time: o.delta_time,
         forecast: None,
+        storage_charge: o.storage_charge.clone(),
+        storage_theta: o.storage_theta.clone(),
     }
 }
 
@@ -107,7 +109,7 @@ pub fn observation_json_from_proto(p: &v1::Observation) -> Value {
     ] {
         put(k, floats(v));
     }
-    for (k, v) in [("_thermal_limit", &p.thermal_limit), ("theta_or", &p.theta_or), ("theta_ex", &p.theta_ex), ("gen_theta", &p.gen_theta), ("load_theta", &p.load_theta), ("gen_p_delta", &p.gen_p_delta)] {
+    for (k, v) in [("_thermal_limit", &p.thermal_limit), ("theta_or", &p.theta_or), ("theta_ex", &p.theta_ex), ("gen_theta", &p.gen_theta), ("load_theta", &p.load_theta), ("gen_p_delta", &p.gen_p_delta), ("storage_charge", &p.storage_charge), ("storage_theta", &p.storage_theta)] {
         if !v.is_empty() {
             put(k, floats(v));
         }

@@ -15,6 +15,22 @@ pub fn data(name: &str) -> PathBuf {
     root().join("data").join(name)
 }
 
+/// The Python with grid2op the tests drive (`GRIDAGENT_PYTHON`, default `.venv/bin/python`).
+pub fn grid2op_python() -> String {
+    std::env::var("GRIDAGENT_PYTHON").unwrap_or_else(|_| root().join(".venv/bin/python").display().to_string())
+}
+
+/// The env folders of the grid2op wheel that `grid2op_python()` imports.
+pub fn wheel_data() -> PathBuf {
+    let py = grid2op_python();
+    let out = std::process::Command::new(&py)
+        .args(["-c", "import grid2op, os; print(os.path.join(os.path.dirname(grid2op.__file__), 'data'))"])
+        .output()
+        .unwrap_or_else(|e| panic!("{py}: {e} (run scripts/test.sh, or set GRIDAGENT_PYTHON)"));
+    assert!(out.status.success(), "{py} cannot import grid2op: {}", String::from_utf8_lossy(&out.stderr));
+    PathBuf::from(String::from_utf8_lossy(&out.stdout).trim())
+}
+
 /// The test policy with the real ONNX contract (agent/tests/fixtures).
 pub fn test_model(name: &str) -> PathBuf {
     root().join("agent/tests/fixtures").join(format!("test_policy_{name}"))

@@ -1,6 +1,7 @@
 //! Our observation JSON loads with Grid2Op's `obs.from_json` (the other direction, Grid2Op's
 //! JSON into ours, is grid/tests/reference_env.rs). Runs tools/reference/check_obs_json.py
-//! with real Grid2Op (`GRIDAGENT_PYTHON`, default `.venv/bin/python`).
+//! with real Grid2Op (`GRIDAGENT_PYTHON`, default `.venv/bin/python`); and the gRPC message
+//! carries the same observation.
 
 use std::process::Command;
 use std::sync::Arc;
@@ -10,17 +11,20 @@ use serde_json::json;
 
 #[test]
 fn grid2op_loads_our_observations() {
-    let py = std::env::var("GRIDAGENT_PYTHON").unwrap_or_else(|_| root().join(".venv/bin/python").display().to_string());
+    let py = grid2op_python();
     // and a grid with storage units, from the grid2op wheel
-    let wheel = Command::new(&py).args(["-c", "import grid2op, os; print(os.path.join(os.path.dirname(grid2op.__file__), 'data'))"]).output().expect("python (run scripts/test.sh)");
-    assert!(wheel.status.success(), "{py} cannot import grid2op: {}", String::from_utf8_lossy(&wheel.stderr));
-    let wheel = std::path::PathBuf::from(String::from_utf8_lossy(&wheel.stdout).trim());
+    let wheel = wheel_data();
     let envs = ["rte_case5_example", "l2rpn_case14_sandbox", "l2rpn_wcci_2020"].map(|n| (n, data(n))).into_iter().chain([("educ_case14_storage", wheel.join("educ_case14_storage"))]);
     for (name, dir) in envs {
         let spec = Arc::new(grid::EnvSpec::from_dir(&dir).unwrap());
         let net = spec.network.clone();
         let mut env = grid::Env::new(spec.clone());
         let mut docs = vec![env.reset(&grid::ResetOptions::default()).unwrap().to_grid2op_json(&net, spec.obs_schema)];
+        // the gRPC message carries the same observation (storage units and dispatch included)
+        let o = env.observation().clone();
+        let back = grid::Observation::from_grid2op_json(&net, &proto::observation_json_from_proto(&proto::observation_to_proto(&o))).unwrap();
+        assert_eq!((&back.storage_charge, &back.storage_theta), (&o.storage_charge, &o.storage_theta), "{name}: storage fields through gRPC");
+        assert_eq!((&back.target_dispatch, &back.actual_dispatch, &back.rho), (&o.target_dispatch, &o.actual_dispatch, &o.rho), "{name}: through gRPC");
         // a line disconnected, then a few steps later (cooldowns and overflow counters move)
         let r = env.step(&grid::Action::do_nothing().set_line(&net, 1, -1));
         docs.push(r.obs.to_grid2op_json(&net, spec.obs_schema));
