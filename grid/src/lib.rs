@@ -7,7 +7,8 @@
 //! - [`action`], [`observation`]: Grid2Op's topology and redispatching actions and
 //!   observations, with their dict / JSON forms; [`dispatch`]: how the environment turns
 //!   redispatch targets into each step's dispatch.
-//! - [`env`]: `reset`, `step` and `simulate` with Grid2Op 1.12's rules.
+//! - [`env`]: `reset` and `step` with Grid2Op 1.12's rules (one step: the private
+//!   `transition` module, in named phases; legality: [`rules`]); [`simulate`]: the lookahead.
 //! - [`score`]: the L2RPN 2020 score and SMAAC's training reward.
 //!
 //! The crate knows nothing of agents or neural networks.
@@ -27,9 +28,12 @@ pub mod params;
 pub mod powerflow;
 pub mod rules;
 pub mod score;
+pub mod simulate;
+mod transition;
 
 pub use action::{Action, ActionError};
-pub use env::{simulate, Env, EnvSpec, GameOver, ResetError, ResetOptions, Scenario, StepInfo, StepResult};
+pub use env::{Env, EnvSpec, GameOver, ResetError, ResetOptions, Scenario, StepInfo, StepResult};
+pub use simulate::simulate;
 pub use forecast::{forecast_from_json, forecast_to_json, prod_v_kv};
 pub use error::{ElementKind, EnvError, PowerFlowError};
 pub use network::{BranchKind, Layout, Network, TopoElement};
