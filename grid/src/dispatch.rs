@@ -63,13 +63,12 @@ fn refusal(net: &Network, params: &Parameters, state: &DispatchState, redispatch
 }
 
 /// Take the agent's redispatch into the target (`_get_already_modified_gen` +
-/// `_prepare_redisp`). `Err(reason)` when Grid2Op refuses it: the state is as before, but for
-/// the generators marked as redispatched (Grid2Op does not unmark them either).
+/// `_prepare_redisp`). `Err(reason)` when Grid2Op refuses it: the amounts are taken back off
+/// the target, and the generators stay marked as redispatched (as in Grid2Op).
 pub fn add_redispatch(net: &Network, params: &Parameters, state: &mut DispatchState, redispatch: &[f64], new_p: &[f64]) -> Result<(), String> {
     if redispatch.iter().all(|r| r.abs() <= ZERO) {
         return Ok(());
     }
-    let before = state.target.clone();
     for (g, r) in redispatch.iter().enumerate() {
         if state.modified[g] {
             state.target[g] += r;
@@ -84,7 +83,11 @@ pub fn add_redispatch(net: &Network, params: &Parameters, state: &mut DispatchSt
     }
     match refusal(net, params, state, redispatch, new_p) {
         Some(reason) => {
-            state.target = before;
+            // Grid2Op takes the amounts back off (`_target_dispatch -= redisp`): a generator
+            // redispatched for the first time keeps its actual dispatch as its target
+            for (t, r) in state.target.iter_mut().zip(redispatch) {
+                *t -= r;
+            }
             Err(reason)
         }
         None => Ok(()),
@@ -220,7 +223,9 @@ fn start_point(state: &DispatchState, idx: &[usize], w: &[f64]) -> Vec<f64> {
 /// solved exactly.
 fn nearest_optimum(w: &[f64], want: &[f64], obj: &[bool], x0: &[f64], lo: &[f64], hi: &[f64], sum: f64) -> Option<Vec<f64>> {
     let n = w.len();
-    if lo.iter().sum::<f64>() > sum + 1e-9 || hi.iter().sum::<f64>() < sum - 1e-9 {
+    // a generator whose bounds cross (its set-point beyond pmin / pmax by more than a ramp: a
+    // hand-made observation can say so), or a NaN, has no dispatch either
+    if (0..n).any(|k| !(lo[k] <= hi[k])) || lo.iter().sum::<f64>() > sum + 1e-9 || hi.iter().sum::<f64>() < sum - 1e-9 {
         return None;
     }
     const PROX: f64 = 1e-9;
@@ -286,6 +291,9 @@ mod tests {
     #[test]
     fn bounds_that_cannot_meet_the_sum_have_no_dispatch() {
         assert!(nearest_optimum(&[0.5, 0.5], &[0.0, 0.0], &[true, true], &[0.0, 0.0], &[1.0, 1.0], &[2.0, 2.0], 0.0).is_none());
+        // crossed or NaN bounds: no dispatch, no panic
+        assert!(nearest_optimum(&[0.5, 0.5], &[0.0, 0.0], &[true, true], &[0.0, 0.0], &[1.0, -1.0], &[-1.0, 1.0], 0.0).is_none());
+        assert!(nearest_optimum(&[0.5, 0.5], &[0.0, 0.0], &[true, true], &[0.0, 0.0], &[f64::NAN, -1.0], &[1.0, 1.0], 0.0).is_none());
     }
 
     #[test]

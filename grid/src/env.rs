@@ -123,8 +123,9 @@ impl std::fmt::Display for GameOver {
 pub struct StepInfo {
     pub is_illegal: bool,
     pub is_ambiguous: bool,
-    /// Grid2Op's `failed_redispatching`: the redispatch was refused (the action was replaced
-    /// by do-nothing) or no dispatch could be found (a game over).
+    /// Grid2Op's `failed_redispatching`: the redispatch was refused (its target put back; the
+    /// action's topology is played, but counts no cooldown) or no dispatch could be found (a
+    /// game over).
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub failed_redispatching: bool,
     /// Why the action was replaced by do-nothing.
@@ -138,8 +139,8 @@ pub struct StepInfo {
 }
 
 impl StepInfo {
-    /// Whether the agent's action was replaced by do-nothing (illegal, ambiguous, or a
-    /// redispatch refused).
+    /// Whether the agent's action was replaced by do-nothing (illegal or ambiguous) or its
+    /// redispatch refused (its topology is still played then, as in Grid2Op).
     pub fn refused(&self) -> bool {
         self.is_illegal || self.is_ambiguous || (self.failed_redispatching && self.game_over.is_none())
     }

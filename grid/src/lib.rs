@@ -22,6 +22,7 @@ pub mod error;
 pub mod forecast;
 pub mod network;
 pub mod numpy_random;
+pub mod numpy_sum;
 pub mod observation;
 pub mod opponent;
 pub mod params;

@@ -15,6 +15,7 @@
 
 use crate::network::config_py::{dict_entry, list_items, number, resolve, string, strip_comments};
 use crate::numpy_random::{grid2op_env_stream, RandomState, MAX_INT32};
+use crate::numpy_sum::numpy_sum;
 use crate::{Network, Observation};
 
 /// How an opponent picks its attacks (Grid2Op's opponent classes).
@@ -357,6 +358,9 @@ impl Opponent {
                 lines.extend(previous[k]);
             }
         }
+        // one combined action: a line two areas share is attacked (and paid for) once
+        let mut seen = Vec::with_capacity(lines.len());
+        lines.retain(|l| if seen.contains(l) { false } else { seen.push(*l); true });
         lines
     }
 
@@ -380,7 +384,7 @@ impl Opponent {
                     return (None, None);
                 }
                 let w: Vec<f64> = lines.iter().zip(rho_normalization).filter(|(l, _)| obs.line_status[**l]).map(|(&l, n)| rho(l) / n).collect();
-                let total = pairwise_sum(&w);
+                let total = numpy_sum(&w);
                 if total <= 0.0 {
                     return (None, None);
                 }
@@ -433,7 +437,9 @@ impl Geometric {
             return (None, None);
         }
         if previous_fails {
-            self.next_attack_time = Some(s.waiting[s.counter] + s.counter.checked_sub(1).map_or(0, |k| s.durations[k]));
+            // numpy's `durations[counter - 1]`: the last one when the counter is 0
+            let previous = s.counter.checked_sub(1).map_or_else(|| s.durations.last().copied().unwrap_or(0), |k| s.durations[k]);
+            self.next_attack_time = Some(s.waiting[s.counter] + previous);
         }
         let duration = s.durations[s.counter] as i32;
         let t = *self.next_attack_time.get_or_insert(1 + s.waiting[s.counter]) - 1;
@@ -460,37 +466,10 @@ impl Geometric {
         }
         let beta = self.pmax_pmin_ratio.ln() / (connected.len() - 1) as f64;
         let raw: Vec<f64> = rank.iter().map(|&r| (beta * r as f64).exp()).collect();
-        let total = pairwise_sum(&raw);
+        let total = numpy_sum(&raw);
         let p: Vec<f64> = raw.iter().map(|x| x / total).collect();
         (Some(connected[self.rng.choice_p(&p)]), Some(duration))
     }
-}
-
-/// numpy's float64 `sum` (pairwise summation, blocks of 8 unrolled, 128 per leaf), which the
-/// attack weights are normalised by.
-pub fn pairwise_sum(a: &[f64]) -> f64 {
-    let n = a.len();
-    if n < 8 {
-        return a.iter().fold(0.0, |s, x| s + x);
-    }
-    if n <= 128 {
-        let mut r = [0.0f64; 8];
-        r.copy_from_slice(&a[..8]);
-        let full = n - n % 8;
-        for i in (8..full).step_by(8) {
-            for j in 0..8 {
-                r[j] += a[i + j];
-            }
-        }
-        let mut res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
-        for x in &a[full..] {
-            res += x;
-        }
-        return res;
-    }
-    let mut half = n / 2;
-    half -= half % 8;
-    pairwise_sum(&a[..half]) + pairwise_sum(&a[half..])
 }
 
 #[cfg(test)]
@@ -505,16 +484,6 @@ mod tests {
         assert_eq!(got.randint(288), expected.randint(288));
         assert_eq!(opponent_stream(0).unwrap().randint(288), 17, "the first waiting time Grid2Op draws for seed 0");
         assert!(opponent_stream(MAX_INT32 + 1).is_err());
-    }
-
-    #[test]
-    fn pairwise_sum_is_numpys() {
-        // numpy 2.4: np.sum(np.array([0.1 * (k + 1) ** 1.5 for k in range(n)])) for n = 10, 20, 300
-        let a = |n: usize| (0..n).map(|k| 0.1 * ((k + 1) as f64).powf(1.5)).collect::<Vec<f64>>();
-        assert_eq!(pairwise_sum(&a(10)), 14.26723106687563);
-        assert_eq!(pairwise_sum(&a(20)), 76.07966499642089);
-        assert_eq!(pairwise_sum(&a(300)), 62613.85065145571);
-        assert_eq!(pairwise_sum(&[0.5, 0.25]), 0.75);
     }
 
     #[test]

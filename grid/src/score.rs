@@ -15,7 +15,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::action::Action;
 use crate::env::{Env, EnvSpec, ResetError, ResetOptions};
-use crate::cost::{as_f32, marginal_cost, numpy_sum_f32};
+use crate::cost::{as_f32, marginal_cost};
+use crate::numpy_sum::numpy_sum;
 
 /// numpy's `interp` (piecewise linear, clamped at both ends, `xp` increasing).
 pub fn np_interp(x: f64, xp: &[f64], fp: &[f64]) -> f64 {
@@ -59,7 +60,7 @@ impl EpisodeCosts {
         self.steps_played += 1;
         self.costs.push(cost);
         // Grid2Op's statistics keep the loads in float32 and sum each step's in float32
-        self.load_sums.push(numpy_sum_f32(&as_f32(obs_load_p)) as f64);
+        self.load_sums.push(numpy_sum(&as_f32(obs_load_p)) as f64);
     }
 }
 
@@ -164,7 +165,7 @@ impl ScoreReference {
     pub fn score(&self, agent: &EpisodeCosts) -> f64 {
         // in float32 and numpy's summation, as Grid2Op: a score near 0 is a small difference of
         // two sums of thousands of costs, where the rounding shows
-        let sum = |v: &[f64]| numpy_sum_f32(&as_f32(v));
+        let sum = |v: &[f64]| numpy_sum(&as_f32(v));
         let loads = &self.reconnect_no_overflow.load_sums;
         let max_cost = self.max_marginal_cost as f32;
         let tail = |from: usize| sum(loads.get(from..).unwrap_or(&[])) * max_cost;

@@ -57,7 +57,7 @@ pub(crate) fn line_status_of(net: &Network, topo: &[i32]) -> Vec<bool> {
 pub(crate) fn transition(net: &Network, params: &Parameters, prev: &Observation, last_topo: &[i32], action: &Action, mut inputs: TransitionInputs<'_>, pf: &mut PowerFlow, mode: Mode) -> StepResult {
     let mut info = StepInfo { disc_lines: vec![-1; net.n_line()], ..StepInfo::default() };
     let do_nothing = Action::do_nothing();
-    let (mut act, mut impact) = screen(net, params, prev, last_topo, action, &do_nothing, mode, &mut info);
+    let (act, mut impact) = screen(net, params, prev, last_topo, action, &do_nothing, mode, &mut info);
     let mut dispatch = DispatchState {
         target: prev.target_dispatch.clone(),
         actual: prev.actual_dispatch.clone(),
@@ -68,9 +68,9 @@ pub(crate) fn transition(net: &Network, params: &Parameters, prev: &Observation,
             return StepResult { obs: game_over_obs(prev, &inputs), reward: loss_reward_error(&info), score_cost: 1.0, done: true, info };
         }
         if info.failed_redispatching {
-            // a refused target cancels the whole action
-            act = &do_nothing;
-            impact = act.impact(net, &prev.line_status);
+            // a refused target: Grid2Op has already put the action's topology into its backend
+            // action, which stays; only the rules' bookkeeping (cooldowns) sees a do-nothing
+            impact = do_nothing.impact(net, &prev.line_status);
         }
     }
     let mut topo = apply_topology(net, prev, last_topo, act, &mut inputs, mode, &mut info);
@@ -117,7 +117,7 @@ fn screen<'a>(net: &Network, params: &Parameters, prev: &Observation, last_topo:
 }
 
 /// Redispatching (Grid2Op's `_aux_apply_redisp`): the agent's amounts join the target
-/// (`info.failed_redispatching` when refused: the caller cancels the action), the dispatch of
+/// (`info.failed_redispatching` when refused: the caller counts no cooldown), the dispatch of
 /// this step is solved and added to the time series' production. `Err` is a game over, set in
 /// `info`.
 fn redispatch(net: &Network, params: &Parameters, prev: &Observation, act: &Action, inputs: &mut TransitionInputs<'_>, dispatch: &mut DispatchState, info: &mut StepInfo) -> Result<(), ()> {
@@ -391,8 +391,9 @@ fn storage_theta(net: &Network, topo: &[i32], res: &crate::powerflow::PfResults)
 }
 
 fn loss_reward_error(info: &StepInfo) -> f64 {
-    // SMAAC's LossReward on an error: -0.5 if the action was illegal or ambiguous, else -1
-    if info.refused() {
+    // SMAAC's LossReward on an error: -0.5 if the action was illegal or ambiguous (Grid2Op
+    // counts a refused redispatch as illegal there), else -1
+    if info.is_illegal || info.is_ambiguous || info.failed_redispatching {
         -0.5
     } else {
         -1.0

@@ -1,6 +1,6 @@
 //! Redispatching against real Grid2Op 1.12.6 + LightSim2Grid: scripted traces of redispatch
 //! actions (within and past the ramps, two generators at once, with a topology change, back
-//! to 0, ambiguous ones), and `simulate` of a redispatch from an observation that carries a
+//! to 0, ambiguous ones, refused ones, one with a line disconnection that is still played), and `simulate` of a redispatch from an observation that carries a
 //! dispatch. Fixture: grid/tests/fixtures/redispatch.json.bz2, written by
 //! tools/reference/redispatch.py.
 
@@ -84,6 +84,12 @@ fn redispatch_traces_match_grid2op() {
             assert!(d <= DISPATCH_TOL_MW, "{label}: actual_dispatch[{g}] = {} vs Grid2Op {} (ours {:?})", r.obs.actual_dispatch[g], f64s(&s["actual_dispatch"])[g], r.obs.actual_dispatch);
             let (dr, l) = max_abs_diff(&r.obs.rho, &f64s(&s["rho"]));
             assert!(dr <= RHO_TOL, "{label}: rho[{l}] = {} vs Grid2Op {}", r.obs.rho[l], f64s(&s["rho"])[l]);
+            // a refused redispatch still plays the action's topology, with no cooldown
+            assert_eq!(r.obs.topo_vect, i32s(&s["topo_vect"]), "{label}: topo_vect");
+            let status: Vec<bool> = s["line_status"].as_array().unwrap().iter().map(|v| v.as_bool().unwrap()).collect();
+            assert_eq!(r.obs.line_status, status, "{label}: line_status");
+            assert_eq!(r.obs.time_before_cooldown_line, i32s(&s["time_before_cooldown_line"]), "{label}: line cooldowns");
+            assert_eq!(r.obs.time_before_cooldown_sub, i32s(&s["time_before_cooldown_sub"]), "{label}: substation cooldowns");
             // the step's cost: the redispatched energy counts; what the dispatch differs by
             // may move it by that energy at the highest marginal cost
             let g2op_actual = f64s(&s["actual_dispatch"]);

@@ -73,7 +73,7 @@ fn play_out(env: &mut Env, reconnect: bool) -> usize {
 }
 
 /// How far our L2RPN 2020 score may be from Grid2Op's (points out of 100). The costs and sums
-/// follow Grid2Op's float32 (grid::cost::numpy_sum_f32): the scores come out equal; with float64
+/// follow Grid2Op's float32 (grid::numpy_sum): the scores come out equal; with float64
 /// sums they were 1.4e-6 apart on seed 0's reconnect agent.
 const SCORE_TOL: f64 = 1e-6;
 

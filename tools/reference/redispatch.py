@@ -6,9 +6,10 @@ Writes grid/tests/fixtures/redispatch.json.bz2: on l2rpn_case14_sandbox and l2rp
 redispatch actions — within the ramps, accumulated past them (the dispatch catches up over
 several steps), on two generators at once, with a topology change, back to 0, on a wind
 generator and above a ramp (ambiguous), one that would put a target above pmax - pmin
-(refused) — and per step the info flags, target / actual dispatch, gen_p, rho and the step's cost
-(`L2RPNSandBoxScore`); at some
-steps also `obs.simulate` of a redispatch from that observation.
+(refused; once with a line disconnection, which Grid2Op still plays but counts no cooldown
+for) — and per step the info flags, target / actual dispatch, gen_p, rho, topology, line
+status, cooldowns and the step's cost (`L2RPNSandBoxScore`); at some steps also
+`obs.simulate` of a redispatch from that observation.
 
     .venv/bin/python tools/reference/redispatch.py
 """
@@ -51,6 +52,10 @@ def record(obs, info, done, step, act_dict):
             "actual_dispatch": num(obs.actual_dispatch, 9),
             "gen_p": num(obs.gen_p, 9),
             "rho": num(obs.rho, 7),
+            "line_status": [bool(x) for x in obs.line_status],
+            "topo_vect": [int(x) for x in obs.topo_vect],
+            "time_before_cooldown_line": [int(x) for x in obs.time_before_cooldown_line],
+            "time_before_cooldown_sub": [int(x) for x in obs.time_before_cooldown_sub],
             # the step's L2RPN 2020 operational cost (losses and redispatched energy)
             "cost": float(info["rewards"]["cost"]),
         })
@@ -66,6 +71,8 @@ def trace(name):
     ra, rb = float(cls.gen_max_ramp_up[a]), float(cls.gen_max_ramp_down[b])
     na, nb, ns, nw = (str(cls.name_gen[g]) for g in (a, b, small, wind))
     sub = next(s for s in range(cls.n_sub) if cls.sub_info[s] >= 4)
+    # a line whose disconnection the grid survives
+    line = next(int(l) for l in np.argsort(obs.rho) if not obs.simulate(env.action_space({"set_line_status": [(int(l), -1)]}))[2])
     refused_at = 34
     # enough +ramp steps on `small` to pass pmax - pmin at `refused_at`
     k = int(np.ceil((cls.gen_pmax[small] - cls.gen_pmin[small]) / cls.gen_max_ramp_up[small]))
@@ -85,6 +92,11 @@ def trace(name):
     if k <= refused_at - 25:
         for j in range(k + 1):
             script[refused_at - k + j] = {"redispatch": [(ns, float(cls.gen_max_ramp_up[small]))]}
+        # a refused redispatch with a line disconnection: Grid2Op has put the topology in its
+        # backend action already, so the line goes out, but the rules count a do-nothing (no
+        # cooldown): it can come back at once
+        script[refused_at]["set_line_status"] = [(line, -1)]
+        script[refused_at + 1] = {"set_line_status": [(line, 1)]}
     out = {"env": name, "chronic": scenario_name(env), "seed": 0, "gens": {"a": a, "b": b, "small": small, "wind": wind},
            "maintenance_file": export_maintenance(env, name, scenario_name(env)), "steps": [], "simulate": []}
     for t in range(1, STEPS + 1):
