@@ -12,7 +12,7 @@ use grid_eval::{run_episode, EpisodeSpec, InProcess};
 use gridagent_e2e::*;
 
 fn python() -> String {
-    let py = std::env::var("GRIDAGENT_PYTHON").unwrap_or_else(|_| root().join(".venv/bin/python").display().to_string());
+    let py = grid2op_python();
     let ok = Command::new(&py).args(["-c", "import grid2op, lightsim2grid"]).output().map(|o| o.status.success()).unwrap_or(false);
     assert!(ok, "{py} cannot import grid2op and lightsim2grid: run scripts/test.sh (or set GRIDAGENT_PYTHON)");
     py

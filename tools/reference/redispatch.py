@@ -19,6 +19,7 @@ from grid2op.Reward import L2RPNSandBoxScore
 
 from _common import make_env, num, provenance, write_fixture
 from episodes import export_maintenance, scenario_name
+from episodes import record as episodes_record
 
 ENVS = ["l2rpn_case14_sandbox", "l2rpn_wcci_2020"]
 STEPS = 40
@@ -37,25 +38,15 @@ def pick_gens(env, obs):
 
 
 def record(obs, info, done, step, act_dict):
-    r = {
-        "step": step,
-        "action": act_dict,
-        "done": bool(done),
-        "is_illegal": bool(info.get("is_illegal", False)),
-        "is_ambiguous": bool(info.get("is_ambiguous", False)),
-        "failed_redispatching": bool(info.get("failed_redispatching", False)),
-        "exception": [str(e)[:200] for e in info.get("exception", [])],
-    }
+    """episodes.py's step record (flags, topology, line status, cooldowns, rho) with the
+    redispatching: the flag, target / actual dispatch, gen_p and the step's cost."""
+    r = episodes_record(obs, info, done, step, act_dict)
+    r["failed_redispatching"] = bool(info.get("failed_redispatching", False))
     if not done:
         r.update({
             "target_dispatch": num(obs.target_dispatch, 9),
             "actual_dispatch": num(obs.actual_dispatch, 9),
             "gen_p": num(obs.gen_p, 9),
-            "rho": num(obs.rho, 7),
-            "line_status": [bool(x) for x in obs.line_status],
-            "topo_vect": [int(x) for x in obs.topo_vect],
-            "time_before_cooldown_line": [int(x) for x in obs.time_before_cooldown_line],
-            "time_before_cooldown_sub": [int(x) for x in obs.time_before_cooldown_sub],
             # the step's L2RPN 2020 operational cost (losses and redispatched energy)
             "cost": float(info["rewards"]["cost"]),
         })
