@@ -61,237 +61,89 @@ pub(super) struct Structure {
     slack_dc_row: Vec<(usize, f64)>,
 }
 
+/// Global bus (`sub + (busbar-1) * n_sub`) of every element, `None` when disconnected.
+struct GlobalBuses {
+    gen: Vec<Option<usize>>,
+    load: Vec<Option<usize>>,
+    line: Vec<Option<(usize, usize)>>,
+    shunt: Vec<Option<usize>>,
+}
+
+/// The solver's numbering: energised buses in global order, and where every element and
+/// every Newton unknown sits in it.
+struct Numbering {
+    bus_global: Vec<usize>,
+    slack: usize,
+    gen_bus: Vec<Option<usize>>,
+    load_bus: Vec<Option<usize>>,
+    shunt_bus: Vec<Option<usize>>,
+    line_ends: Vec<Option<(usize, usize)>>,
+    gens_at_bus: Vec<Vec<usize>>,
+    pvpq: Vec<usize>,
+    pq: Vec<usize>,
+    nonslack_pos: Vec<usize>,
+    pq_pos: Vec<usize>,
+}
+
+/// The bus admittance matrix: its pattern, values and the slot of each diagonal entry.
+struct Ybus {
+    pattern: CscMatrix,
+    values: Vec<Complex64>,
+    diag: Vec<usize>,
+}
+
+/// The DC model: the matrix without the slack row and column, the fixed injections, and
+/// the slack bus' full row.
+struct DcModel {
+    matrix: CscMatrix,
+    p_fixed: Vec<f64>,
+    slack_row: Vec<(usize, f64)>,
+}
+
 impl Structure {
+    /// Everything the solver keeps for topology `topo`: check it, number the energised
+    /// buses, then the admittance matrix, the Jacobian pattern, the DC matrix and their
+    /// symbolic factorisations.
     pub fn build(net: &Network, topo: &[i32]) -> Result<Structure, PowerFlowError> {
-        let lay = &net.layout;
-        if topo.len() != lay.dim_topo {
-            return Err(PowerFlowError::InvalidInput(format!("topology vector has {} entries, the grid {}", topo.len(), lay.dim_topo)));
-        }
-        if let Some(p) = topo.iter().position(|&b| !matches!(b, -1 | 1 | 2)) {
-            return Err(PowerFlowError::InvalidInput(format!("topo_vect[{p}] = {} (expected 1, 2 or -1)", topo[p])));
-        }
-        let n_sub = net.n_sub();
-        let global = |sub: usize, busbar: i32| -> Option<usize> { (busbar > 0).then(|| sub + (busbar as usize - 1) * n_sub) };
+        check_topology(net, topo)?;
+        let global = GlobalBuses::of(net, topo);
+        global.check_connected(net)?;
+        let energised = energised_and_connected(net, &global)?;
+        let num = Numbering::new(net, &global, &energised);
+        let ybus = Ybus::build(net, &num);
+        let (jac, jac_src) = jacobian_pattern(&ybus.pattern, &num);
+        let dc = DcModel::build(net, &num);
+        let (dc_lu, jac_lu) = factorise_orders(&dc.matrix, &num)?;
 
-        // element -> global bus
-        let gen_g: Vec<Option<usize>> = (0..net.n_gen()).map(|g| global(lay.gen_to_subid[g], topo[lay.gen_pos_topo_vect[g]])).collect();
-        let load_g: Vec<Option<usize>> = (0..net.n_load()).map(|l| global(lay.load_to_subid[l], topo[lay.load_pos_topo_vect[l]])).collect();
-        let line_g: Vec<Option<(usize, usize)>> = (0..net.n_line())
-            .map(|l| {
-                let or = global(lay.line_or_to_subid[l], topo[lay.line_or_pos_topo_vect[l]]);
-                let ex = global(lay.line_ex_to_subid[l], topo[lay.line_ex_pos_topo_vect[l]]);
-                or.zip(ex)
-            })
-            .collect();
-        let shunt_g: Vec<Option<usize>> = net.shunts.iter().map(|s| s.in_service.then_some(s.sub)).collect();
-
-        if let Some(l) = load_g.iter().position(Option::is_none) {
-            return Err(PowerFlowError::ElementDisconnected { kind: ElementKind::Load, id: l });
-        }
-        if gen_g[net.slack_gen].is_none() {
-            return Err(PowerFlowError::SlackDisconnected);
-        }
-        if let Some(g) = gen_g.iter().position(Option::is_none) {
-            return Err(PowerFlowError::ElementDisconnected { kind: ElementKind::Gen, id: g });
-        }
-
-        // energised buses, connectivity from the slack bus
-        let n_global = 2 * n_sub;
-        let mut energised = vec![false; n_global];
-        for b in gen_g.iter().chain(load_g.iter()).chain(shunt_g.iter()).flatten() {
-            energised[*b] = true;
-        }
-        let mut adj: Vec<Vec<usize>> = vec![Vec::new(); n_global];
-        for (f, t) in line_g.iter().flatten() {
-            energised[*f] = true;
-            energised[*t] = true;
-            adj[*f].push(*t);
-            adj[*t].push(*f);
-        }
-        let slack_global = gen_g[net.slack_gen].unwrap();
-        let mut reached = vec![false; n_global];
-        let mut stack = vec![slack_global];
-        reached[slack_global] = true;
-        while let Some(b) = stack.pop() {
-            for &o in &adj[b] {
-                if !reached[o] {
-                    reached[o] = true;
-                    stack.push(o);
-                }
-            }
-        }
-        let cut = |b: &Option<usize>| b.is_some_and(|b| !reached[b]);
-        if let Some(l) = load_g.iter().position(cut) {
-            return Err(PowerFlowError::IsolatedElement { kind: ElementKind::Load, id: l });
-        }
-        if let Some(g) = gen_g.iter().position(cut) {
-            return Err(PowerFlowError::IsolatedElement { kind: ElementKind::Gen, id: g });
-        }
-        let n_cut = (0..n_global).filter(|&b| energised[b] && !reached[b]).count();
-        if n_cut > 0 {
-            return Err(PowerFlowError::SplitGrid { n_buses: n_cut });
-        }
-
-        // solver numbering: energised buses in global order
-        let mut solver_of = vec![NONE; n_global];
-        let mut bus_global = Vec::new();
-        for b in 0..n_global {
-            if energised[b] {
-                solver_of[b] = bus_global.len();
-                bus_global.push(b);
-            }
-        }
-        let nb = bus_global.len();
-        let map = |b: Option<usize>| b.map(|b| solver_of[b]);
-        let gen_bus: Vec<Option<usize>> = gen_g.iter().map(|b| map(*b)).collect();
-        let load_bus: Vec<Option<usize>> = load_g.iter().map(|b| map(*b)).collect();
-        let shunt_bus: Vec<Option<usize>> = shunt_g.iter().map(|b| map(*b)).collect();
-        let line_ends: Vec<Option<(usize, usize)>> = line_g.iter().map(|e| e.map(|(f, t)| (solver_of[f], solver_of[t]))).collect();
-        let slack = solver_of[slack_global];
-        let mut gens_at_bus = vec![Vec::new(); nb];
-        for (g, b) in gen_bus.iter().enumerate() {
-            if let Some(b) = b {
-                gens_at_bus[*b].push(g);
-            }
-        }
-        let pvpq: Vec<usize> = (0..nb).filter(|&b| b != slack).collect();
-        let pq: Vec<usize> = (0..nb).filter(|&b| b != slack && gens_at_bus[b].is_empty()).collect();
-        // solver bus -> row of its angle unknown (every bus but the slack), also the DC row
-        let mut nonslack_pos = vec![NONE; nb];
-        for (k, &b) in pvpq.iter().enumerate() {
-            nonslack_pos[b] = k;
-        }
-        let mut pq_pos = vec![NONE; nb];
-        for (k, &b) in pq.iter().enumerate() {
-            pq_pos[b] = k;
-        }
-
-        // Ybus
-        let mut entries: Vec<(usize, usize)> = (0..nb).map(|b| (b, b)).collect();
-        for (f, t) in line_ends.iter().flatten() {
-            entries.extend_from_slice(&[(*f, *f), (*f, *t), (*t, *f), (*t, *t)]);
-        }
-        let (ypat, slots) = CscMatrix::from_pattern(nb, &entries);
-        let mut y_val = vec![Complex64::new(0.0, 0.0); ypat.nnz()];
-        let y_diag: Vec<usize> = slots[..nb].to_vec();
-        let mut k = nb;
-        for (l, ends) in line_ends.iter().enumerate() {
-            if ends.is_some() {
-                let a = &net.lines[l].adm;
-                y_val[slots[k]] += a.yff;
-                y_val[slots[k + 1]] += a.yft;
-                y_val[slots[k + 2]] += a.ytf;
-                y_val[slots[k + 3]] += a.ytt;
-                k += 4;
-            }
-        }
-        for (i, b) in shunt_bus.iter().enumerate() {
-            if let Some(b) = b {
-                let sh = &net.shunts[i];
-                y_val[y_diag[*b]] += Complex64::new(sh.p_mw, -sh.q_mvar) / net.sn_mva;
-            }
-        }
-
-        // Jacobian pattern on the Ybus pattern
-        let n_pvpq = pvpq.len();
-        let n = n_pvpq + pq.len();
-        let mut j_entries = Vec::new();
-        let mut j_src_unsorted = Vec::new();
-        let cols = pvpq.iter().map(|&b| (b, false)).chain(pq.iter().map(|&b| (b, true)));
-        for (jc, (bus_k, is_vm)) in cols.enumerate() {
-            for p in ypat.col_ptr[bus_k]..ypat.col_ptr[bus_k + 1] {
-                let i = ypat.row_idx[p];
-                if nonslack_pos[i] != NONE {
-                    j_entries.push((nonslack_pos[i], jc));
-                    j_src_unsorted.push((p, if is_vm { JacPart::ReVm } else { JacPart::ReVa }));
-                }
-                if pq_pos[i] != NONE {
-                    j_entries.push((n_pvpq + pq_pos[i], jc));
-                    j_src_unsorted.push((p, if is_vm { JacPart::ImVm } else { JacPart::ImVa }));
-                }
-            }
-        }
-        let (jac, jslots) = CscMatrix::from_pattern(n, &j_entries);
-        let mut jac_src = vec![(0usize, JacPart::ReVa); jac.nnz()];
-        for (e, &slot) in jslots.iter().enumerate() {
-            jac_src[slot] = j_src_unsorted[e];
-        }
-
-        // DC matrix without the slack bus
-        let mut d_entries: Vec<(usize, usize)> = (0..n_pvpq).map(|k| (k, k)).collect();
-        let mut d_vals: Vec<f64> = vec![0.0; n_pvpq];
-        let mut p_dc_fixed = vec![0.0; nb];
-        let mut slack_dc_row = Vec::new();
-        for (l, ends) in line_ends.iter().enumerate() {
-            let Some((f, t)) = *ends else { continue };
-            let a = &net.lines[l].adm;
-            for (r, c, v) in [(f, f, a.bff), (f, t, a.bft), (t, f, a.btf), (t, t, a.btt)] {
-                if r == slack {
-                    slack_dc_row.push((c, v));
-                }
-                if nonslack_pos[r] != NONE && nonslack_pos[c] != NONE {
-                    d_entries.push((nonslack_pos[r], nonslack_pos[c]));
-                    d_vals.push(v);
-                }
-            }
-            // phase shifter: P_f = b (θf - θt - shift)  =>  fixed injection b*shift at t, -b*shift at f
-            let p_shift = -a.bff * a.shift_rad;
-            p_dc_fixed[f] += p_shift;
-            p_dc_fixed[t] -= p_shift;
-        }
-        for (i, b) in shunt_bus.iter().enumerate() {
-            if let Some(b) = b {
-                p_dc_fixed[*b] += net.shunts[i].p_mw / net.sn_mva;
-            }
-        }
-        let (mut bdc, dslots) = CscMatrix::from_pattern(n_pvpq, &d_entries);
-        for (e, v) in d_vals.iter().enumerate() {
-            bdc.values[dslots[e]] += v;
-        }
-
-        // the symbolic step: one fill-reducing order of the buses, for both matrices; the
-        // Jacobian eliminates each bus' angle then its magnitude
-        let bus_order = amd_order(&bdc);
-        let mut jac_order = Vec::with_capacity(n);
-        for &k in &bus_order {
-            jac_order.push(k);
-            let q = pq_pos[pvpq[k]];
-            if q != NONE {
-                jac_order.push(n_pvpq + q);
-            }
-        }
-        let mut dc_lu = SparseLu::with_order(bus_order);
-        dc_lu.factorize(&bdc).map_err(|e| PowerFlowError::Singular(format!("DC matrix: {e}")))?;
-        let jac_lu = SparseLu::with_order(jac_order);
-
-        let nnz_y = ypat.nnz();
+        let nb = num.bus_global.len();
+        let nnz_y = ybus.pattern.nnz();
         Ok(Structure {
             topo: topo.to_vec(),
             nb,
-            bus_global,
-            slack,
-            pvpq,
-            pq,
-            pq_pos,
-            gen_bus,
-            load_bus,
-            shunt_bus,
-            line_ends,
-            gens_at_bus,
-            y_col_ptr: ypat.col_ptr,
-            y_row_idx: ypat.row_idx,
-            y_val,
-            y_diag,
+            bus_global: num.bus_global,
+            slack: num.slack,
+            pvpq: num.pvpq,
+            pq: num.pq,
+            pq_pos: num.pq_pos,
+            gen_bus: num.gen_bus,
+            load_bus: num.load_bus,
+            shunt_bus: num.shunt_bus,
+            line_ends: num.line_ends,
+            gens_at_bus: num.gens_at_bus,
+            y_col_ptr: ybus.pattern.col_ptr,
+            y_row_idx: ybus.pattern.row_idx,
+            y_val: ybus.values,
+            y_diag: ybus.diag,
             ds_dva: vec![Complex64::new(0.0, 0.0); nnz_y],
             ds_dvm: vec![Complex64::new(0.0, 0.0); nnz_y],
             ibus: vec![Complex64::new(0.0, 0.0); nb],
             jac,
             jac_src,
             jac_lu,
-            nonslack_pos,
+            nonslack_pos: num.nonslack_pos,
             dc_lu,
-            p_dc_fixed,
-            slack_dc_row,
+            p_dc_fixed: dc.p_fixed,
+            slack_dc_row: dc.slack_row,
         })
     }
 
@@ -375,4 +227,262 @@ impl Structure {
             };
         }
     }
+}
+
+/// The topology vector must have one entry per element, each 1, 2 or -1.
+fn check_topology(net: &Network, topo: &[i32]) -> Result<(), PowerFlowError> {
+    let lay = &net.layout;
+    if topo.len() != lay.dim_topo {
+        return Err(PowerFlowError::InvalidInput(format!("topology vector has {} entries, the grid {}", topo.len(), lay.dim_topo)));
+    }
+    if let Some(p) = topo.iter().position(|&b| !matches!(b, -1 | 1 | 2)) {
+        return Err(PowerFlowError::InvalidInput(format!("topo_vect[{p}] = {} (expected 1, 2 or -1)", topo[p])));
+    }
+    Ok(())
+}
+
+impl GlobalBuses {
+    /// Where `topo` puts each element.
+    fn of(net: &Network, topo: &[i32]) -> GlobalBuses {
+        let lay = &net.layout;
+        let n_sub = net.n_sub();
+        let global = |sub: usize, busbar: i32| -> Option<usize> { (busbar > 0).then(|| sub + (busbar as usize - 1) * n_sub) };
+        let gen = (0..net.n_gen()).map(|g| global(lay.gen_to_subid[g], topo[lay.gen_pos_topo_vect[g]])).collect();
+        let load = (0..net.n_load()).map(|l| global(lay.load_to_subid[l], topo[lay.load_pos_topo_vect[l]])).collect();
+        let line = (0..net.n_line())
+            .map(|l| {
+                let or = global(lay.line_or_to_subid[l], topo[lay.line_or_pos_topo_vect[l]]);
+                let ex = global(lay.line_ex_to_subid[l], topo[lay.line_ex_pos_topo_vect[l]]);
+                or.zip(ex)
+            })
+            .collect();
+        let shunt = net.shunts.iter().map(|s| s.in_service.then_some(s.sub)).collect();
+        GlobalBuses { gen, load, line, shunt }
+    }
+
+    /// Every load and generator must be on a bus (the slack generator is named first).
+    fn check_connected(&self, net: &Network) -> Result<(), PowerFlowError> {
+        if let Some(l) = self.load.iter().position(Option::is_none) {
+            return Err(PowerFlowError::ElementDisconnected { kind: ElementKind::Load, id: l });
+        }
+        if self.gen[net.slack_gen].is_none() {
+            return Err(PowerFlowError::SlackDisconnected);
+        }
+        if let Some(g) = self.gen.iter().position(Option::is_none) {
+            return Err(PowerFlowError::ElementDisconnected { kind: ElementKind::Gen, id: g });
+        }
+        Ok(())
+    }
+}
+
+/// Which global buses have something on them; refuses a grid that the slack bus does not
+/// reach in one piece.
+fn energised_and_connected(net: &Network, global: &GlobalBuses) -> Result<Vec<bool>, PowerFlowError> {
+    let n_global = 2 * net.n_sub();
+    let mut energised = vec![false; n_global];
+    for b in global.gen.iter().chain(global.load.iter()).chain(global.shunt.iter()).flatten() {
+        energised[*b] = true;
+    }
+    let mut adj: Vec<Vec<usize>> = vec![Vec::new(); n_global];
+    for (f, t) in global.line.iter().flatten() {
+        energised[*f] = true;
+        energised[*t] = true;
+        adj[*f].push(*t);
+        adj[*t].push(*f);
+    }
+    let reached = reached_from(global.gen[net.slack_gen].unwrap(), &adj);
+    let cut = |b: &Option<usize>| b.is_some_and(|b| !reached[b]);
+    if let Some(l) = global.load.iter().position(cut) {
+        return Err(PowerFlowError::IsolatedElement { kind: ElementKind::Load, id: l });
+    }
+    if let Some(g) = global.gen.iter().position(cut) {
+        return Err(PowerFlowError::IsolatedElement { kind: ElementKind::Gen, id: g });
+    }
+    let n_cut = (0..n_global).filter(|&b| energised[b] && !reached[b]).count();
+    if n_cut > 0 {
+        return Err(PowerFlowError::SplitGrid { n_buses: n_cut });
+    }
+    Ok(energised)
+}
+
+/// The buses a depth-first walk along `adj` reaches from `start`.
+fn reached_from(start: usize, adj: &[Vec<usize>]) -> Vec<bool> {
+    let mut reached = vec![false; adj.len()];
+    let mut stack = vec![start];
+    reached[start] = true;
+    while let Some(b) = stack.pop() {
+        for &o in &adj[b] {
+            if !reached[o] {
+                reached[o] = true;
+                stack.push(o);
+            }
+        }
+    }
+    reached
+}
+
+impl Numbering {
+    /// Solver buses are the energised buses in global order; angle unknowns are every bus
+    /// but the slack, magnitude unknowns the buses without a generator.
+    fn new(net: &Network, global: &GlobalBuses, energised: &[bool]) -> Numbering {
+        let n_global = energised.len();
+        let mut solver_of = vec![NONE; n_global];
+        let mut bus_global = Vec::new();
+        for b in 0..n_global {
+            if energised[b] {
+                solver_of[b] = bus_global.len();
+                bus_global.push(b);
+            }
+        }
+        let nb = bus_global.len();
+        let map = |b: Option<usize>| b.map(|b| solver_of[b]);
+        let gen_bus: Vec<Option<usize>> = global.gen.iter().map(|b| map(*b)).collect();
+        let load_bus = global.load.iter().map(|b| map(*b)).collect();
+        let shunt_bus = global.shunt.iter().map(|b| map(*b)).collect();
+        let line_ends = global.line.iter().map(|e| e.map(|(f, t)| (solver_of[f], solver_of[t]))).collect();
+        let slack = solver_of[global.gen[net.slack_gen].unwrap()];
+        let mut gens_at_bus = vec![Vec::new(); nb];
+        for (g, b) in gen_bus.iter().enumerate() {
+            if let Some(b) = b {
+                gens_at_bus[*b].push(g);
+            }
+        }
+        let pvpq: Vec<usize> = (0..nb).filter(|&b| b != slack).collect();
+        let pq: Vec<usize> = (0..nb).filter(|&b| b != slack && gens_at_bus[b].is_empty()).collect();
+        // solver bus -> row of its angle unknown (every bus but the slack), also the DC row
+        let nonslack_pos = positions(nb, &pvpq);
+        let pq_pos = positions(nb, &pq);
+        Numbering { bus_global, slack, gen_bus, load_bus, shunt_bus, line_ends, gens_at_bus, pvpq, pq, nonslack_pos, pq_pos }
+    }
+}
+
+/// Position of each of `0..n` in `list`, `NONE` for those not in it.
+fn positions(n: usize, list: &[usize]) -> Vec<usize> {
+    let mut pos = vec![NONE; n];
+    for (k, &b) in list.iter().enumerate() {
+        pos[b] = k;
+    }
+    pos
+}
+
+impl Ybus {
+    /// The lines' pi models and the shunts on the pattern of the diagonal plus each line's
+    /// four entries.
+    fn build(net: &Network, num: &Numbering) -> Ybus {
+        let nb = num.bus_global.len();
+        let mut entries: Vec<(usize, usize)> = (0..nb).map(|b| (b, b)).collect();
+        for (f, t) in num.line_ends.iter().flatten() {
+            entries.extend_from_slice(&[(*f, *f), (*f, *t), (*t, *f), (*t, *t)]);
+        }
+        let (pattern, slots) = CscMatrix::from_pattern(nb, &entries);
+        let mut values = vec![Complex64::new(0.0, 0.0); pattern.nnz()];
+        let diag: Vec<usize> = slots[..nb].to_vec();
+        let mut k = nb;
+        for (l, ends) in num.line_ends.iter().enumerate() {
+            if ends.is_some() {
+                let a = &net.lines[l].adm;
+                values[slots[k]] += a.yff;
+                values[slots[k + 1]] += a.yft;
+                values[slots[k + 2]] += a.ytf;
+                values[slots[k + 3]] += a.ytt;
+                k += 4;
+            }
+        }
+        for (i, b) in num.shunt_bus.iter().enumerate() {
+            if let Some(b) = b {
+                let sh = &net.shunts[i];
+                values[diag[*b]] += Complex64::new(sh.p_mw, -sh.q_mvar) / net.sn_mva;
+            }
+        }
+        Ybus { pattern, values, diag }
+    }
+}
+
+/// The Jacobian's pattern on the Ybus pattern (angle columns, then magnitude columns), and
+/// which Ybus slot and part of dS each of its entries reads.
+fn jacobian_pattern(ypat: &CscMatrix, num: &Numbering) -> (CscMatrix, Vec<(usize, JacPart)>) {
+    let n_pvpq = num.pvpq.len();
+    let n = n_pvpq + num.pq.len();
+    let mut j_entries = Vec::new();
+    let mut j_src_unsorted = Vec::new();
+    let cols = num.pvpq.iter().map(|&b| (b, false)).chain(num.pq.iter().map(|&b| (b, true)));
+    for (jc, (bus_k, is_vm)) in cols.enumerate() {
+        for p in ypat.col_ptr[bus_k]..ypat.col_ptr[bus_k + 1] {
+            let i = ypat.row_idx[p];
+            if num.nonslack_pos[i] != NONE {
+                j_entries.push((num.nonslack_pos[i], jc));
+                j_src_unsorted.push((p, if is_vm { JacPart::ReVm } else { JacPart::ReVa }));
+            }
+            if num.pq_pos[i] != NONE {
+                j_entries.push((n_pvpq + num.pq_pos[i], jc));
+                j_src_unsorted.push((p, if is_vm { JacPart::ImVm } else { JacPart::ImVa }));
+            }
+        }
+    }
+    let (jac, jslots) = CscMatrix::from_pattern(n, &j_entries);
+    let mut jac_src = vec![(0usize, JacPart::ReVa); jac.nnz()];
+    for (e, &slot) in jslots.iter().enumerate() {
+        jac_src[slot] = j_src_unsorted[e];
+    }
+    (jac, jac_src)
+}
+
+impl DcModel {
+    /// B' without the slack bus, the phase shifters' and shunts' fixed injections, and the
+    /// slack bus' row (for its injection).
+    fn build(net: &Network, num: &Numbering) -> DcModel {
+        let n_pvpq = num.pvpq.len();
+        let (slack, nonslack_pos) = (num.slack, &num.nonslack_pos);
+        let mut d_entries: Vec<(usize, usize)> = (0..n_pvpq).map(|k| (k, k)).collect();
+        let mut d_vals: Vec<f64> = vec![0.0; n_pvpq];
+        let mut p_fixed = vec![0.0; num.bus_global.len()];
+        let mut slack_row = Vec::new();
+        for (l, ends) in num.line_ends.iter().enumerate() {
+            let Some((f, t)) = *ends else { continue };
+            let a = &net.lines[l].adm;
+            for (r, c, v) in [(f, f, a.bff), (f, t, a.bft), (t, f, a.btf), (t, t, a.btt)] {
+                if r == slack {
+                    slack_row.push((c, v));
+                }
+                if nonslack_pos[r] != NONE && nonslack_pos[c] != NONE {
+                    d_entries.push((nonslack_pos[r], nonslack_pos[c]));
+                    d_vals.push(v);
+                }
+            }
+            // phase shifter: P_f = b (θf - θt - shift)  =>  fixed injection b*shift at t, -b*shift at f
+            let p_shift = -a.bff * a.shift_rad;
+            p_fixed[f] += p_shift;
+            p_fixed[t] -= p_shift;
+        }
+        for (i, b) in num.shunt_bus.iter().enumerate() {
+            if let Some(b) = b {
+                p_fixed[*b] += net.shunts[i].p_mw / net.sn_mva;
+            }
+        }
+        let (mut matrix, dslots) = CscMatrix::from_pattern(n_pvpq, &d_entries);
+        for (e, v) in d_vals.iter().enumerate() {
+            matrix.values[dslots[e]] += v;
+        }
+        DcModel { matrix, p_fixed, slack_row }
+    }
+}
+
+/// The symbolic step: one fill-reducing order of the buses, for both matrices (the
+/// Jacobian eliminates each bus' angle then its magnitude); the DC matrix is factorised
+/// now, once per topology.
+fn factorise_orders(bdc: &CscMatrix, num: &Numbering) -> Result<(SparseLu, SparseLu), PowerFlowError> {
+    let n_pvpq = num.pvpq.len();
+    let bus_order = amd_order(bdc);
+    let mut jac_order = Vec::with_capacity(n_pvpq + num.pq.len());
+    for &k in &bus_order {
+        jac_order.push(k);
+        let q = num.pq_pos[num.pvpq[k]];
+        if q != NONE {
+            jac_order.push(n_pvpq + q);
+        }
+    }
+    let mut dc_lu = SparseLu::with_order(bus_order);
+    dc_lu.factorize(bdc).map_err(|e| PowerFlowError::Singular(format!("DC matrix: {e}")))?;
+    let jac_lu = SparseLu::with_order(jac_order);
+    Ok((dc_lu, jac_lu))
 }
