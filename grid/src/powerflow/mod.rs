@@ -299,42 +299,78 @@ impl PowerFlow {
         }
     }
 
+    /// Every element's results, in Grid2Op's units, from the solved voltages `self.v`.
     fn write_results(&self, inj: &Injections, dc: bool, iterations: usize, out: &mut PfResults) {
-        let net = &*self.net;
         let s = self.cache.last().expect("prepared");
-        let sn = net.sn_mva;
-        let n_sub = net.n_sub();
-        let reset = |v: &mut Vec<f64>, n: usize| {
-            v.clear();
-            v.resize(n, 0.0);
-        };
         out.dc = dc;
         out.iterations = iterations;
-        reset(&mut out.bus_vm_pu, 2 * n_sub);
-        reset(&mut out.bus_va_deg, 2 * n_sub);
-        // each bus's magnitude and angle once: every element on the bus reads them (hypot and
-        // atan2 per element end were a fifth of a `simulate`)
-        let vm_pu: Vec<f64> = self.v.iter().map(|v| magnitude(*v)).collect();
-        let va: Vec<f64> = self.v.iter().map(|v| v.arg().to_degrees()).collect();
-        for (b, &g) in s.bus_global.iter().enumerate() {
-            out.bus_vm_pu[g] = vm_pu[b];
-            out.bus_va_deg[g] = va[b];
-        }
-        let vn_of = |b: usize| net.sub_vn_kv[s.bus_global[b] % n_sub];
-        let vm_kv = |b: usize| vm_pu[b] * vn_of(b);
-        let va_deg = |b: usize| va[b];
+        let buses = SolvedBuses::new(&self.net, s, &self.v, dc);
+        buses.write_buses(out);
+        let (bus_p, bus_q) = buses.power_balance(inj);
+        buses.write_gens(inj, &bus_p, &bus_q, out);
+        buses.write_loads(inj, out);
+        buses.write_shunts(out);
+        buses.write_lines(out);
+    }
+}
 
-        // bus power balance: what the generators of each bus must produce
+/// `v` emptied and refilled with `n` zeros, keeping its memory.
+#[inline]
+fn reset(v: &mut Vec<f64>, n: usize) {
+    v.clear();
+    v.resize(n, 0.0);
+}
+
+/// A solved power flow as every element's results read it: the voltage of each solver bus,
+/// its magnitude (pu) and angle (degrees) computed once (hypot and atan2 per element end
+/// were a fifth of a `simulate`).
+struct SolvedBuses<'a> {
+    net: &'a Network,
+    s: &'a Structure,
+    v: &'a [Complex64],
+    vm_pu: Vec<f64>,
+    va_deg: Vec<f64>,
+    n_sub: usize,
+    dc: bool,
+}
+
+impl<'a> SolvedBuses<'a> {
+    fn new(net: &'a Network, s: &'a Structure, v: &'a [Complex64], dc: bool) -> SolvedBuses<'a> {
+        let vm_pu: Vec<f64> = v.iter().map(|v| magnitude(*v)).collect();
+        let va_deg: Vec<f64> = v.iter().map(|v| v.arg().to_degrees()).collect();
+        SolvedBuses { net, s, v, vm_pu, va_deg, n_sub: net.n_sub(), dc }
+    }
+
+    /// Voltage magnitude of solver bus `b`, kV.
+    #[inline]
+    fn vm_kv(&self, b: usize) -> f64 {
+        self.vm_pu[b] * self.net.sub_vn_kv[self.s.bus_global[b] % self.n_sub]
+    }
+
+    /// Magnitude and angle of every global bus, 0 for those with nothing on them.
+    fn write_buses(&self, out: &mut PfResults) {
+        reset(&mut out.bus_vm_pu, 2 * self.n_sub);
+        reset(&mut out.bus_va_deg, 2 * self.n_sub);
+        for (b, &g) in self.s.bus_global.iter().enumerate() {
+            out.bus_vm_pu[g] = self.vm_pu[b];
+            out.bus_va_deg[g] = self.va_deg[b];
+        }
+    }
+
+    /// What the generators of each bus must produce, MW and MVAr: the power leaving the bus
+    /// plus its loads (and, in DC, its shunts).
+    fn power_balance(&self, inj: &Injections) -> (Vec<f64>, Vec<f64>) {
+        let (net, s, sn) = (self.net, self.s, self.net.sn_mva);
         let mut s_calc = vec![Complex64::new(0.0, 0.0); s.nb];
-        if dc {
+        if self.dc {
             for b in 0..s.nb {
                 // P of a bus in DC: B θ + fixed injections; only the slack bus needs it
                 if b == s.slack {
-                    s_calc[b] = Complex64::new(s.dc_bus_injection(b, &self.v), 0.0);
+                    s_calc[b] = Complex64::new(s.dc_bus_injection(b, self.v), 0.0);
                 }
             }
         } else {
-            s.power_injections(&self.v, &mut s_calc);
+            s.power_injections(self.v, &mut s_calc);
         }
         let mut bus_p = vec![0.0; s.nb];
         let mut bus_q = vec![0.0; s.nb];
@@ -348,15 +384,20 @@ impl PowerFlow {
                 bus_q[b] += inj.load_q[l];
             }
         }
-        if dc {
+        if self.dc {
             for (i, bus) in s.shunt_bus.iter().enumerate() {
                 if let Some(b) = *bus {
                     bus_p[b] += net.shunts[i].p_mw;
                 }
             }
         }
+        (bus_p, bus_q)
+    }
 
-        // generators
+    /// Generators: their set-points, the slack generator what its bus still lacks, and (AC)
+    /// each bus' reactive power shared in proportion to the reactive ranges.
+    fn write_gens(&self, inj: &Injections, bus_p: &[f64], bus_q: &[f64], out: &mut PfResults) {
+        let (net, s) = (self.net, self.s);
         let ng = net.n_gen();
         for v in [&mut out.gen_p, &mut out.gen_q, &mut out.gen_v, &mut out.gen_theta] {
             reset(v, ng);
@@ -364,17 +405,15 @@ impl PowerFlow {
         for (g, bus) in s.gen_bus.iter().enumerate() {
             if let Some(b) = *bus {
                 out.gen_p[g] = inj.gen_p[g];
-                out.gen_v[g] = vm_kv(b);
-                out.gen_theta[g] = va_deg(b);
+                out.gen_v[g] = self.vm_kv(b);
+                out.gen_theta[g] = self.va_deg[b];
             }
         }
-        // the slack generator takes what its bus still lacks
         if let Some(b) = s.gen_bus[net.slack_gen] {
             let others: f64 = s.gens_at_bus[b].iter().filter(|&&g| g != net.slack_gen).map(|&g| inj.gen_p[g]).sum();
             out.gen_p[net.slack_gen] = bus_p[b] - others;
         }
-        // reactive power of a bus shared in proportion to the reactive ranges
-        if !dc {
+        if !self.dc {
             for (b, gens) in s.gens_at_bus.iter().enumerate() {
                 if gens.is_empty() {
                     continue;
@@ -386,38 +425,46 @@ impl PowerFlow {
                 }
             }
         }
+    }
 
-        // loads
-        let nl = net.n_load();
+    /// Loads: their set-points, and their bus' voltage.
+    fn write_loads(&self, inj: &Injections, out: &mut PfResults) {
+        let nl = self.net.n_load();
         for v in [&mut out.load_p, &mut out.load_q, &mut out.load_v, &mut out.load_theta] {
             reset(v, nl);
         }
-        for (l, bus) in s.load_bus.iter().enumerate() {
+        for (l, bus) in self.s.load_bus.iter().enumerate() {
             if let Some(b) = *bus {
                 out.load_p[l] = inj.load_p[l];
                 // no reactive power in DC, as LightSim2Grid reports it
-                out.load_q[l] = if dc { 0.0 } else { inj.load_q[l] };
-                out.load_v[l] = vm_kv(b);
-                out.load_theta[l] = va_deg(b);
+                out.load_q[l] = if self.dc { 0.0 } else { inj.load_q[l] };
+                out.load_v[l] = self.vm_kv(b);
+                out.load_theta[l] = self.va_deg[b];
             }
         }
+    }
 
-        // shunts
+    /// Shunts: their rated power scaled by |V|².
+    fn write_shunts(&self, out: &mut PfResults) {
+        let net = self.net;
         let nsh = net.shunts.len();
         for v in [&mut out.shunt_p, &mut out.shunt_q, &mut out.shunt_v] {
             reset(v, nsh);
         }
-        for (i, bus) in s.shunt_bus.iter().enumerate() {
+        for (i, bus) in self.s.shunt_bus.iter().enumerate() {
             if let Some(b) = *bus {
-                let vm = vm_pu[b];
+                let vm = self.vm_pu[b];
                 out.shunt_p[i] = net.shunts[i].p_mw * vm * vm;
-                out.shunt_q[i] = if dc { 0.0 } else { net.shunts[i].q_mvar * vm * vm };
-                out.shunt_v[i] = vm_kv(b);
+                out.shunt_q[i] = if self.dc { 0.0 } else { net.shunts[i].q_mvar * vm * vm };
+                out.shunt_v[i] = self.vm_kv(b);
             }
         }
+    }
 
-        // lines
-        let nline = net.n_line();
+    /// Lines and transformers: the power entering each end, its current and voltage.
+    fn write_lines(&self, out: &mut PfResults) {
+        let sn = self.net.sn_mva;
+        let nline = self.net.n_line();
         for v in [
             &mut out.p_or,
             &mut out.q_or,
@@ -432,34 +479,49 @@ impl PowerFlow {
         ] {
             reset(v, nline);
         }
-        let sqrt3 = 3f64.sqrt();
-        for (l, ends) in s.line_ends.iter().enumerate() {
+        for (l, ends) in self.s.line_ends.iter().enumerate() {
             let Some((f, t)) = *ends else { continue };
-            let adm = &net.lines[l].adm;
-            let (vf, vt) = (self.v[f], self.v[t]);
-            let (sf, st) = if dc {
-                let (af, at) = (vf.arg(), vt.arg());
-                let shift = -adm.bff * adm.shift_rad;
-                let pf = adm.bff * af + adm.bft * at + shift;
-                let pt = adm.btf * af + adm.btt * at - shift;
-                (Complex64::new(pf, 0.0), Complex64::new(pt, 0.0))
-            } else {
-                let i_f = adm.yff * vf + adm.yft * vt;
-                let i_t = adm.ytf * vf + adm.ytt * vt;
-                (vf * i_f.conj(), vt * i_t.conj())
-            };
-            let (kv_f, kv_t) = (vm_kv(f), vm_kv(t));
+            let (sf, st) = self.branch_flows(&self.net.lines[l].adm, f, t);
+            let (kv_f, kv_t) = (self.vm_kv(f), self.vm_kv(t));
             out.p_or[l] = sf.re * sn;
             out.q_or[l] = sf.im * sn;
             out.v_or[l] = kv_f;
-            out.a_or[l] = if kv_f > 0.0 { 1000.0 * magnitude(sf) * sn / (sqrt3 * kv_f) } else { 0.0 };
-            out.theta_or[l] = va_deg(f);
+            out.a_or[l] = amps(sf, kv_f, sn);
+            out.theta_or[l] = self.va_deg[f];
             out.p_ex[l] = st.re * sn;
             out.q_ex[l] = st.im * sn;
             out.v_ex[l] = kv_t;
-            out.a_ex[l] = if kv_t > 0.0 { 1000.0 * magnitude(st) * sn / (sqrt3 * kv_t) } else { 0.0 };
-            out.theta_ex[l] = va_deg(t);
+            out.a_ex[l] = amps(st, kv_t, sn);
+            out.theta_ex[l] = self.va_deg[t];
         }
+    }
+
+    /// Complex power entering a branch at its origin `f` and extremity `t`, pu (DC: active
+    /// power from the angles and the phase shift).
+    #[inline]
+    fn branch_flows(&self, adm: &crate::network::BranchAdmittance, f: usize, t: usize) -> (Complex64, Complex64) {
+        let (vf, vt) = (self.v[f], self.v[t]);
+        if self.dc {
+            let (af, at) = (vf.arg(), vt.arg());
+            let shift = -adm.bff * adm.shift_rad;
+            let pf = adm.bff * af + adm.bft * at + shift;
+            let pt = adm.btf * af + adm.btt * at - shift;
+            (Complex64::new(pf, 0.0), Complex64::new(pt, 0.0))
+        } else {
+            let i_f = adm.yff * vf + adm.yft * vt;
+            let i_t = adm.ytf * vf + adm.ytt * vt;
+            (vf * i_f.conj(), vt * i_t.conj())
+        }
+    }
+}
+
+/// Current of a branch end, A, from its power (pu) and voltage (kV); 0 without voltage.
+#[inline]
+fn amps(s: Complex64, kv: f64, sn: f64) -> f64 {
+    if kv > 0.0 {
+        1000.0 * magnitude(s) * sn / (3f64.sqrt() * kv)
+    } else {
+        0.0
     }
 }
 
