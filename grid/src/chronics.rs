@@ -134,82 +134,14 @@ impl Chronic {
         if !path.is_dir() {
             return Err(EnvError::io(&path, std::io::Error::new(std::io::ErrorKind::NotFound, "no such scenario folder")));
         }
-        let load_names: Vec<&str> = net.loads.iter().map(|l| l.name.as_str()).collect();
-        let gen_names: Vec<&str> = net.gens.iter().map(|g| g.name.as_str()).collect();
         let line_names: Vec<&str> = net.lines.iter().map(|l| l.name.as_str()).collect();
-        let req = |stem: &str, names: &[&str]| -> Result<Series, EnvError> {
-            read_series(&path, stem, names)?.ok_or_else(|| EnvError::io(path.join(format!("{stem}.csv.bz2")), std::io::Error::new(std::io::ErrorKind::NotFound, "missing")))
-        };
-        let mut load_p = req("load_p", &load_names)?;
-        let mut load_q = req("load_q", &load_names)?;
-        let mut prod_p = req("prod_p", &gen_names)?;
-        let prod_v = read_series(&path, "prod_v", &gen_names)?;
-        let mut load_p_forecast = read_series(&path, "load_p_forecasted", &load_names)?;
-        let mut load_q_forecast = read_series(&path, "load_q_forecasted", &load_names)?;
-        let mut prod_p_forecast = read_series(&path, "prod_p_forecasted", &gen_names)?;
-        let mut prod_v_forecast = read_series(&path, "prod_v_forecasted", &gen_names)?;
-        let n_rows = load_p.n_rows;
-        // a forecast of several horizons (config.py's `h_forecast`, l2rpn_idf_2023: 12) has one
-        // row per step and horizon, time-major: the horizon-1 forecast is every k-th row
-        for s in [&mut load_p_forecast, &mut load_q_forecast, &mut prod_p_forecast, &mut prod_v_forecast].into_iter().flatten() {
-            if s.n_rows > n_rows && n_rows > 0 && s.n_rows % n_rows == 0 {
-                s.keep_every(s.n_rows / n_rows);
-            }
-        }
-        for (stem, s) in [
-            ("load_q", Some(&load_q)),
-            ("prod_p", Some(&prod_p)),
-            ("prod_v", prod_v.as_ref()),
-            ("load_p_forecasted", load_p_forecast.as_ref()),
-            ("load_q_forecasted", load_q_forecast.as_ref()),
-            ("prod_p_forecasted", prod_p_forecast.as_ref()),
-            ("prod_v_forecasted", prod_v_forecast.as_ref()),
-        ] {
-            if let Some(s) = s {
-                if s.n_rows != n_rows {
-                    return Err(EnvError::format(path.join(format!("{stem}.csv.bz2")), "(rows)", format!("{} rows, load_p has {n_rows}", s.n_rows)));
-                }
-            }
-        }
-        if n_rows < 2 {
-            return Err(EnvError::format(path.join("load_p.csv.bz2"), "(rows)", "a scenario needs at least 2 rows"));
-        }
-        if opts.stress != 1.0 {
-            if !(opts.stress.is_finite() && opts.stress > 0.0) {
-                return Err(EnvError::format(&path, "stress", format!("factor {} must be positive", opts.stress)));
-            }
-            let f = opts.stress as f32;
-            for s in [&mut load_p, &mut load_q, &mut prod_p] {
-                s.scale(f);
-            }
-            for s in [&mut load_p_forecast, &mut load_q_forecast, &mut prod_p_forecast].into_iter().flatten() {
-                s.scale(f);
-            }
-        }
+        let mut series = ScenarioSeries::read(net, &path)?;
+        let n_rows = series.load_p.n_rows;
+        series.stress(&path, opts.stress)?;
         let start = read_start(&path)?;
         let interval_minutes = read_interval(&path)?;
         let n_line = net.n_line();
-
-        let maintenance: Vec<bool> = match &opts.maintenance {
-            MaintenanceSource::None => vec![false; n_rows * n_line],
-            MaintenanceSource::File(file) => read_flags(file, &line_names, n_rows)?,
-            MaintenanceSource::FromScenario => {
-                if let Some(s) = read_series(&path, "maintenance", &line_names)? {
-                    check_rows(&path, "maintenance", &s, n_rows)?;
-                    s.data.iter().map(|v| v.abs() >= 1e-7).collect()
-                } else if path.join("maintenance_meta.json").exists() {
-                    let meta_path = path.join("maintenance_meta.json");
-                    let text = std::fs::read_to_string(&meta_path).map_err(|e| EnvError::io(&meta_path, e))?;
-                    let meta: MaintenanceMeta = serde_json::from_str(&text).map_err(|e| EnvError::format(&meta_path, "(document)", e.to_string()))?;
-                    // the stream Grid2Op draws from after env.seed(seed) and reset
-                    let mut rng = grid2op_maintenance_stream(opts.seed).map_err(|msg| EnvError::format(&meta_path, "(seed)", msg))?;
-                    generate_maintenance(&meta, &line_names, n_rows, start, interval_minutes, &mut rng)
-                        .map_err(|msg| EnvError::format(&meta_path, "line_to_maintenance", msg))?
-                } else {
-                    vec![false; n_rows * n_line]
-                }
-            }
-        };
+        let maintenance = read_maintenance(&path, opts, &line_names, n_rows, start, interval_minutes)?;
         let hazards: Vec<bool> = match read_series(&path, "hazards", &line_names)? {
             Some(s) => {
                 check_rows(&path, "hazards", &s, n_rows)?;
@@ -218,30 +150,8 @@ impl Chronic {
             None => vec![false; n_rows * n_line],
         };
         let has_hazard_file = path.join("hazards.csv.bz2").exists() || path.join("hazards.csv").exists();
-        let mut maintenance_time = vec![0i32; n_rows * n_line];
-        let mut maintenance_duration = vec![0i32; n_rows * n_line];
-        let mut hazard_duration = vec![if has_hazard_file { 0 } else { -1 }; n_rows * n_line];
-        let mut col = vec![false; n_rows];
-        for l in 0..n_line {
-            for r in 0..n_rows {
-                col[r] = maintenance[r * n_line + l];
-            }
-            let t = maintenance_time_1d(&col);
-            let d = maintenance_duration_1d(&col);
-            for r in 0..n_rows {
-                maintenance_time[r * n_line + l] = t[r];
-                maintenance_duration[r * n_line + l] = d[r];
-            }
-            if has_hazard_file {
-                for r in 0..n_rows {
-                    col[r] = hazards[r * n_line + l];
-                }
-                let h = hazard_duration_1d(&col);
-                for r in 0..n_rows {
-                    hazard_duration[r * n_line + l] = h[r];
-                }
-            }
-        }
+        let (maintenance_time, maintenance_duration, hazard_duration) = line_counters(&maintenance, &hazards, has_hazard_file, n_rows, n_line);
+        let ScenarioSeries { load_p, load_q, prod_p, prod_v, load_p_forecast, load_q_forecast, prod_p_forecast, prod_v_forecast } = series;
         Ok(Chronic {
             name: name.to_string(),
             path,
@@ -320,6 +230,149 @@ impl Calendar {
     pub fn datetime(&self) -> Option<NaiveDateTime> {
         NaiveDate::from_ymd_opt(self.year, self.month as u32, self.day as u32)?.and_hms_opt(self.hour_of_day as u32, self.minute_of_hour as u32, 0)
     }
+}
+
+/// The per-element series of a scenario, in the grid's element order.
+struct ScenarioSeries {
+    load_p: Series,
+    load_q: Series,
+    prod_p: Series,
+    prod_v: Option<Series>,
+    load_p_forecast: Option<Series>,
+    load_q_forecast: Option<Series>,
+    prod_p_forecast: Option<Series>,
+    prod_v_forecast: Option<Series>,
+}
+
+impl ScenarioSeries {
+    /// Every series of the folder `path` (load_p, load_q and prod_p are required), each
+    /// forecast kept at horizon 1, all with load_p's rows (at least 2).
+    fn read(net: &Network, path: &Path) -> Result<ScenarioSeries, EnvError> {
+        let load_names: Vec<&str> = net.loads.iter().map(|l| l.name.as_str()).collect();
+        let gen_names: Vec<&str> = net.gens.iter().map(|g| g.name.as_str()).collect();
+        let req = |stem: &str, names: &[&str]| -> Result<Series, EnvError> {
+            read_series(path, stem, names)?.ok_or_else(|| EnvError::io(path.join(format!("{stem}.csv.bz2")), std::io::Error::new(std::io::ErrorKind::NotFound, "missing")))
+        };
+        let mut series = ScenarioSeries {
+            load_p: req("load_p", &load_names)?,
+            load_q: req("load_q", &load_names)?,
+            prod_p: req("prod_p", &gen_names)?,
+            prod_v: read_series(path, "prod_v", &gen_names)?,
+            load_p_forecast: read_series(path, "load_p_forecasted", &load_names)?,
+            load_q_forecast: read_series(path, "load_q_forecasted", &load_names)?,
+            prod_p_forecast: read_series(path, "prod_p_forecasted", &gen_names)?,
+            prod_v_forecast: read_series(path, "prod_v_forecasted", &gen_names)?,
+        };
+        series.keep_first_horizon();
+        series.check_rows(path)?;
+        Ok(series)
+    }
+
+    /// A forecast of several horizons (config.py's `h_forecast`, l2rpn_idf_2023: 12) has one
+    /// row per step and horizon, time-major: the horizon-1 forecast is every k-th row.
+    fn keep_first_horizon(&mut self) {
+        let n_rows = self.load_p.n_rows;
+        for s in [&mut self.load_p_forecast, &mut self.load_q_forecast, &mut self.prod_p_forecast, &mut self.prod_v_forecast].into_iter().flatten() {
+            if s.n_rows > n_rows && n_rows > 0 && s.n_rows % n_rows == 0 {
+                s.keep_every(s.n_rows / n_rows);
+            }
+        }
+    }
+
+    /// Every series must have load_p's rows, and a scenario at least 2.
+    fn check_rows(&self, path: &Path) -> Result<(), EnvError> {
+        let n_rows = self.load_p.n_rows;
+        for (stem, s) in [
+            ("load_q", Some(&self.load_q)),
+            ("prod_p", Some(&self.prod_p)),
+            ("prod_v", self.prod_v.as_ref()),
+            ("load_p_forecasted", self.load_p_forecast.as_ref()),
+            ("load_q_forecasted", self.load_q_forecast.as_ref()),
+            ("prod_p_forecasted", self.prod_p_forecast.as_ref()),
+            ("prod_v_forecasted", self.prod_v_forecast.as_ref()),
+        ] {
+            if let Some(s) = s {
+                check_rows(path, stem, s, n_rows)?;
+            }
+        }
+        if n_rows < 2 {
+            return Err(EnvError::format(path.join("load_p.csv.bz2"), "(rows)", "a scenario needs at least 2 rows"));
+        }
+        Ok(())
+    }
+
+    /// Multiplies load p, load q and production p, forecasts too, by `factor` (1: unchanged).
+    fn stress(&mut self, path: &Path, factor: f64) -> Result<(), EnvError> {
+        if factor != 1.0 {
+            if !(factor.is_finite() && factor > 0.0) {
+                return Err(EnvError::format(path, "stress", format!("factor {} must be positive", factor)));
+            }
+            let f = factor as f32;
+            for s in [&mut self.load_p, &mut self.load_q, &mut self.prod_p] {
+                s.scale(f);
+            }
+            for s in [&mut self.load_p_forecast, &mut self.load_q_forecast, &mut self.prod_p_forecast].into_iter().flatten() {
+                s.scale(f);
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The maintenance schedule (rows × lines) `opts.maintenance` asks for: a given file, none,
+/// or the scenario's `maintenance.csv.bz2`, else a draw from its `maintenance_meta.json`.
+fn read_maintenance(path: &Path, opts: &ChronicOptions, line_names: &[&str], n_rows: usize, start: NaiveDateTime, interval_minutes: i64) -> Result<Vec<bool>, EnvError> {
+    let n_line = line_names.len();
+    Ok(match &opts.maintenance {
+        MaintenanceSource::None => vec![false; n_rows * n_line],
+        MaintenanceSource::File(file) => read_flags(file, line_names, n_rows)?,
+        MaintenanceSource::FromScenario => {
+            if let Some(s) = read_series(path, "maintenance", line_names)? {
+                check_rows(path, "maintenance", &s, n_rows)?;
+                s.data.iter().map(|v| v.abs() >= 1e-7).collect()
+            } else if path.join("maintenance_meta.json").exists() {
+                let meta_path = path.join("maintenance_meta.json");
+                let text = std::fs::read_to_string(&meta_path).map_err(|e| EnvError::io(&meta_path, e))?;
+                let meta: MaintenanceMeta = serde_json::from_str(&text).map_err(|e| EnvError::format(&meta_path, "(document)", e.to_string()))?;
+                // the stream Grid2Op draws from after env.seed(seed) and reset
+                let mut rng = grid2op_maintenance_stream(opts.seed).map_err(|msg| EnvError::format(&meta_path, "(seed)", msg))?;
+                generate_maintenance(&meta, line_names, n_rows, start, interval_minutes, &mut rng)
+                    .map_err(|msg| EnvError::format(&meta_path, "line_to_maintenance", msg))?
+            } else {
+                vec![false; n_rows * n_line]
+            }
+        }
+    })
+}
+
+/// Grid2Op's counters per row and line (rows × lines): steps to the next maintenance, its
+/// duration, and the hazards' remaining duration (-1 everywhere without a hazards file).
+fn line_counters(maintenance: &[bool], hazards: &[bool], has_hazard_file: bool, n_rows: usize, n_line: usize) -> (Vec<i32>, Vec<i32>, Vec<i32>) {
+    let mut maintenance_time = vec![0i32; n_rows * n_line];
+    let mut maintenance_duration = vec![0i32; n_rows * n_line];
+    let mut hazard_duration = vec![if has_hazard_file { 0 } else { -1 }; n_rows * n_line];
+    let mut col = vec![false; n_rows];
+    for l in 0..n_line {
+        for r in 0..n_rows {
+            col[r] = maintenance[r * n_line + l];
+        }
+        let t = maintenance_time_1d(&col);
+        let d = maintenance_duration_1d(&col);
+        for r in 0..n_rows {
+            maintenance_time[r * n_line + l] = t[r];
+            maintenance_duration[r * n_line + l] = d[r];
+        }
+        if has_hazard_file {
+            for r in 0..n_rows {
+                col[r] = hazards[r * n_line + l];
+            }
+            let h = hazard_duration_1d(&col);
+            for r in 0..n_rows {
+                hazard_duration[r * n_line + l] = h[r];
+            }
+        }
+    }
+    (maintenance_time, maintenance_duration, hazard_duration)
 }
 
 fn check_rows(path: &Path, stem: &str, s: &Series, n_rows: usize) -> Result<(), EnvError> {
