@@ -63,79 +63,14 @@ impl OpponentSpec {
         if matches!(raw("opponent_action_class"), None | Some("DontAct")) || raw("opponent_budget_class") == Some("NeverAttackBudget") {
             return Ok(None);
         }
-        let kwargs = raw("kwargs_opponent").unwrap_or("{}");
-        let kw = |key: &str| dict_entry(kwargs, key).map(|v| resolve(&text, v));
-        let kw_num = |key: &str, default: f64| -> Result<f64, (String, String)> {
-            kw(key).map_or(Ok(default), |v| number(v).map_err(|e| (format!("kwargs_opponent.{key}"), e)))
-        };
-        let bad = |key: &str, msg: String| (key.to_string(), msg);
+        let kw = Kwargs { text: &text, kwargs: raw("kwargs_opponent").unwrap_or("{}") };
         // the class first: another opponent's arguments (GeometricOpponentMultiArea's lists of
         // lines per area) would otherwise fail with a less useful message
-        const SUPPORTED: [&str; 5] = ["BaseOpponent", "RandomLineOpponent", "WeightedRandomOpponent", "GeometricOpponent", "GeometricOpponentMultiArea"];
-        let unsupported = |c: &str| bad("opponent_class", format!("`{c}` is not supported (RandomLineOpponent, WeightedRandomOpponent, GeometricOpponent, GeometricOpponentMultiArea are)"));
-        if !SUPPORTED.contains(&class) {
-            return Err(unsupported(class));
+        if !SUPPORTED_OPPONENTS.contains(&class) {
+            return Err(unsupported_opponent(class));
         }
-        let line_names = |v: &str| -> Result<Vec<usize>, (String, String)> {
-            list_items(v)
-                .map_err(|e| bad("kwargs_opponent.lines_attacked", e))?
-                .into_iter()
-                .map(|item| {
-                    let name = string(resolve(&text, item)).map_err(|e| bad("kwargs_opponent.lines_attacked", e))?;
-                    net.lines.iter().position(|l| l.name == name).ok_or_else(|| bad("kwargs_opponent.lines_attacked", format!("unknown line `{name}`")))
-                })
-                .collect()
-        };
-        // one list of line names, or (multi-area) one list per area
-        let mut areas: Vec<Vec<usize>> = Vec::new();
-        let lines: Vec<usize> = match kw("lines_attacked") {
-            Some(v) if class == "GeometricOpponentMultiArea" => {
-                let mut all = Vec::new();
-                for area in list_items(v).map_err(|e| bad("kwargs_opponent.lines_attacked", e))? {
-                    let ids = line_names(resolve(&text, area))?;
-                    areas.push((all.len()..all.len() + ids.len()).collect());
-                    all.extend(ids);
-                }
-                all
-            }
-            Some(v) => line_names(v)?,
-            None => Vec::new(),
-        };
-        let kind = match class {
-            "BaseOpponent" => return Ok(None),
-            "RandomLineOpponent" => OpponentKind::RandomLine,
-            "WeightedRandomOpponent" => {
-                let rho_normalization = match kw("rho_normalization") {
-                    Some(v) => list_items(v).map_err(|e| bad("kwargs_opponent.rho_normalization", e))?.into_iter().map(|x| number(x).map_err(|e| bad("kwargs_opponent.rho_normalization", e))).collect::<Result<Vec<_>, _>>()?,
-                    None => Vec::new(),
-                };
-                // Grid2Op normalises by 1 when the list is empty or of the wrong length (it warns)
-                let rho_normalization = if rho_normalization.len() == lines.len() { rho_normalization } else { vec![1.0; lines.len()] };
-                let attack_period = kw_num("attack_period", 288.0)?;
-                if attack_period < 1.0 {
-                    return Err(bad("kwargs_opponent.attack_period", "must be > 0".into()));
-                }
-                OpponentKind::WeightedRandom { rho_normalization, attack_period: attack_period as u64 }
-            }
-            "GeometricOpponent" => {
-                let (every, average, minimum) = (kw_num("attack_every_xxx_hour", 24.0)?, kw_num("average_attack_duration_hour", 4.0)?, kw_num("minimum_attack_duration_hour", 2.0)?);
-                if average <= minimum || every <= average {
-                    return Err(bad("kwargs_opponent", format!("GeometricOpponent needs minimum < average attack duration < attack_every_xxx_hour (got {minimum}, {average}, {every})")));
-                }
-                OpponentKind::Geometric { attack_every_hours: every, average_duration_hours: average, minimum_duration_hours: minimum, pmax_pmin_ratio: kw_num("pmax_pmin_ratio", 4.0)? }
-            }
-            "GeometricOpponentMultiArea" => {
-                let (every, average, minimum) = (kw_num("attack_every_xxx_hour", 24.0)?, kw_num("average_attack_duration_hour", 4.0)?, kw_num("minimum_attack_duration_hour", 2.0)?);
-                if average <= minimum || every <= average {
-                    return Err(bad("kwargs_opponent", format!("GeometricOpponentMultiArea needs minimum < average attack duration < attack_every_xxx_hour (got {minimum}, {average}, {every})")));
-                }
-                if areas.iter().any(Vec::is_empty) {
-                    return Err(bad("kwargs_opponent.lines_attacked", "every area needs lines to attack".into()));
-                }
-                OpponentKind::GeometricMultiArea { areas, attack_every_hours: every, average_duration_hours: average, minimum_duration_hours: minimum, pmax_pmin_ratio: kw_num("pmax_pmin_ratio", 4.0)? }
-            }
-            other => return Err(unsupported(other)),
-        };
+        let (lines, areas) = kw.attacked_lines(class, net)?;
+        let Some(kind) = kw.opponent_kind(class, lines.len(), areas)? else { return Ok(None) };
         if lines.is_empty() {
             return Err(bad("kwargs_opponent.lines_attacked", "an opponent needs lines to attack".into()));
         }
@@ -147,6 +82,112 @@ impl OpponentSpec {
             attack_duration: num("opponent_attack_duration", 0.0)? as i32,
             attack_cooldown: num("opponent_attack_cooldown", 99999.0)? as i32,
         }))
+    }
+}
+
+/// The opponent classes this simulator plays.
+const SUPPORTED_OPPONENTS: [&str; 5] = ["BaseOpponent", "RandomLineOpponent", "WeightedRandomOpponent", "GeometricOpponent", "GeometricOpponentMultiArea"];
+
+/// An error naming `key`.
+fn bad(key: &str, msg: String) -> (String, String) {
+    (key.to_string(), msg)
+}
+
+fn unsupported_opponent(class: &str) -> (String, String) {
+    bad("opponent_class", format!("`{class}` is not supported (RandomLineOpponent, WeightedRandomOpponent, GeometricOpponent, GeometricOpponentMultiArea are)"))
+}
+
+/// `kwargs_opponent` of a `config.py` (`text`, comments stripped), its values resolved
+/// against the file's other assignments.
+struct Kwargs<'a> {
+    text: &'a str,
+    kwargs: &'a str,
+}
+
+impl<'a> Kwargs<'a> {
+    fn get(&self, key: &str) -> Option<&'a str> {
+        dict_entry(self.kwargs, key).map(|v| resolve(self.text, v))
+    }
+
+    /// A number, `default` when absent.
+    fn num(&self, key: &str, default: f64) -> Result<f64, (String, String)> {
+        self.get(key).map_or(Ok(default), |v| number(v).map_err(|e| (format!("kwargs_opponent.{key}"), e)))
+    }
+
+    /// A list of line names as line ids.
+    fn line_ids(&self, v: &str, net: &Network) -> Result<Vec<usize>, (String, String)> {
+        list_items(v)
+            .map_err(|e| bad("kwargs_opponent.lines_attacked", e))?
+            .into_iter()
+            .map(|item| {
+                let name = string(resolve(self.text, item)).map_err(|e| bad("kwargs_opponent.lines_attacked", e))?;
+                net.lines.iter().position(|l| l.name == name).ok_or_else(|| bad("kwargs_opponent.lines_attacked", format!("unknown line `{name}`")))
+            })
+            .collect()
+    }
+
+    /// `lines_attacked`: one list of line names, or (multi-area) one list per area; the
+    /// lines, and each area's indices into them.
+    fn attacked_lines(&self, class: &str, net: &Network) -> Result<(Vec<usize>, Vec<Vec<usize>>), (String, String)> {
+        let mut areas: Vec<Vec<usize>> = Vec::new();
+        let lines: Vec<usize> = match self.get("lines_attacked") {
+            Some(v) if class == "GeometricOpponentMultiArea" => {
+                let mut all = Vec::new();
+                for area in list_items(v).map_err(|e| bad("kwargs_opponent.lines_attacked", e))? {
+                    let ids = self.line_ids(resolve(self.text, area), net)?;
+                    areas.push((all.len()..all.len() + ids.len()).collect());
+                    all.extend(ids);
+                }
+                all
+            }
+            Some(v) => self.line_ids(v, net)?,
+            None => Vec::new(),
+        };
+        Ok((lines, areas))
+    }
+
+    /// How `class` picks its attacks, from its arguments (`None`: `BaseOpponent`, which
+    /// never attacks).
+    fn opponent_kind(&self, class: &str, n_lines: usize, areas: Vec<Vec<usize>>) -> Result<Option<OpponentKind>, (String, String)> {
+        Ok(Some(match class {
+            "BaseOpponent" => return Ok(None),
+            "RandomLineOpponent" => OpponentKind::RandomLine,
+            "WeightedRandomOpponent" => {
+                let rho_normalization = match self.get("rho_normalization") {
+                    Some(v) => list_items(v).map_err(|e| bad("kwargs_opponent.rho_normalization", e))?.into_iter().map(|x| number(x).map_err(|e| bad("kwargs_opponent.rho_normalization", e))).collect::<Result<Vec<_>, _>>()?,
+                    None => Vec::new(),
+                };
+                // Grid2Op normalises by 1 when the list is empty or of the wrong length (it warns)
+                let rho_normalization = if rho_normalization.len() == n_lines { rho_normalization } else { vec![1.0; n_lines] };
+                let attack_period = self.num("attack_period", 288.0)?;
+                if attack_period < 1.0 {
+                    return Err(bad("kwargs_opponent.attack_period", "must be > 0".into()));
+                }
+                OpponentKind::WeightedRandom { rho_normalization, attack_period: attack_period as u64 }
+            }
+            "GeometricOpponent" => {
+                let (every, average, minimum) = self.geometric_hours(class)?;
+                OpponentKind::Geometric { attack_every_hours: every, average_duration_hours: average, minimum_duration_hours: minimum, pmax_pmin_ratio: self.num("pmax_pmin_ratio", 4.0)? }
+            }
+            "GeometricOpponentMultiArea" => {
+                let (every, average, minimum) = self.geometric_hours(class)?;
+                if areas.iter().any(Vec::is_empty) {
+                    return Err(bad("kwargs_opponent.lines_attacked", "every area needs lines to attack".into()));
+                }
+                OpponentKind::GeometricMultiArea { areas, attack_every_hours: every, average_duration_hours: average, minimum_duration_hours: minimum, pmax_pmin_ratio: self.num("pmax_pmin_ratio", 4.0)? }
+            }
+            other => return Err(unsupported_opponent(other)),
+        }))
+    }
+
+    /// A geometric opponent's timing (hours): attack every, average and minimum duration,
+    /// which must grow from minimum to every.
+    fn geometric_hours(&self, class: &str) -> Result<(f64, f64, f64), (String, String)> {
+        let (every, average, minimum) = (self.num("attack_every_xxx_hour", 24.0)?, self.num("average_attack_duration_hour", 4.0)?, self.num("minimum_attack_duration_hour", 2.0)?);
+        if average <= minimum || every <= average {
+            return Err(bad("kwargs_opponent", format!("{class} needs minimum < average attack duration < attack_every_xxx_hour (got {minimum}, {average}, {every})")));
+        }
+        Ok((every, average, minimum))
     }
 }
 
