@@ -529,6 +529,7 @@ fn as_flag(key: &str, v: &Value) -> Result<bool, ActionError> {
     }
 }
 
+/// `set_bus` (`set`) or `change_bus`: a full vector, or groups of elements by kind.
 fn parse_bus(net: &Network, key: &str, val: &Value, act: &mut Action, set: bool) -> Result<(), ActionError> {
     let dim = net.dim_topo();
     let mut values = vec![0i32; dim];
@@ -539,58 +540,81 @@ fn parse_bus(net: &Network, key: &str, val: &Value, act: &mut Action, set: bool)
                 return Err(invalid(key, format!("a full vector needs {dim} values, got {}", a.len())));
             }
             for (p, x) in a.iter().enumerate() {
-                values[p] = if set { as_int(key, x)? } else { as_flag(key, x)? as i32 };
+                values[p] = bus_value(key, x, set)?;
             }
         }
-        Value::Object(groups) => {
-            let lay = &net.layout;
-            let load_names: Vec<&str> = net.loads.iter().map(|l| l.name.as_str()).collect();
-            let gen_names: Vec<&str> = net.gens.iter().map(|g| g.name.as_str()).collect();
-            let line_names: Vec<&str> = net.lines.iter().map(|l| l.name.as_str()).collect();
-            let storage_names: Vec<&str> = net.storages.iter().map(|s| s.name.as_str()).collect();
-            for (group, items) in groups {
-                let field = format!("{key}.{group}");
-                let (names, positions): (&[&str], &[usize]) = match group.as_str() {
-                    "loads_id" => (&load_names, &lay.load_pos_topo_vect),
-                    "generators_id" => (&gen_names, &lay.gen_pos_topo_vect),
-                    "lines_or_id" => (&line_names, &lay.line_or_pos_topo_vect),
-                    "lines_ex_id" => (&line_names, &lay.line_ex_pos_topo_vect),
-                    "storages_id" => (&storage_names, &lay.storage_pos_topo_vect),
-                    "substations_id" => {
-                        let list = items.as_array().ok_or_else(|| invalid(&field, "expected a list of [substation, buses]"))?;
-                        for item in list {
-                            let pair = item.as_array().filter(|p| p.len() == 2).ok_or_else(|| invalid(&field, "expected [substation, buses]"))?;
-                            let sub_names: Vec<&str> = net.sub_names.iter().map(|s| s.as_str()).collect();
-                            let sub = element_index(&field, &pair[0], &sub_names)?;
-                            let r = lay.sub_range(sub);
-                            let buses = pair[1].as_array().ok_or_else(|| invalid(&field, "buses must be a list"))?;
-                            if buses.len() != r.len() {
-                                return Err(invalid(&field, format!("substation {sub} has {} elements, {} values given", r.len(), buses.len())));
-                            }
-                            for (k, b) in buses.iter().enumerate() {
-                                values[r.start + k] = if set { as_int(&field, b)? } else { as_flag(&field, b)? as i32 };
-                            }
-                        }
-                        continue;
-                    }
-                    other => return Err(invalid(&field, format!("unknown element type `{other}`"))),
-                };
-                let list = items.as_array().ok_or_else(|| invalid(&field, "expected a list"))?;
-                for item in list {
-                    if set {
-                        let pair = item.as_array().filter(|p| p.len() == 2).ok_or_else(|| invalid(&field, "expected [id or name, bus] pairs"))?;
-                        let i = element_index(&field, &pair[0], names)?;
-                        values[positions[i]] = as_int(&field, &pair[1])?;
-                    } else {
-                        let i = element_index(&field, item, names)?;
-                        values[positions[i]] = 1;
-                    }
-                }
-            }
-        }
+        Value::Object(groups) => parse_bus_groups(net, key, groups, &mut values, set)?,
         Value::Null => return Ok(()),
         _ => return Err(invalid(key, "expected a vector or an object of element groups")),
     }
+    record_buses(net, key, &values, act, set)
+}
+
+/// A bus (`set`: -1..2 as given) or a change flag (1 changes), as an integer.
+#[inline]
+fn bus_value(key: &str, x: &Value, set: bool) -> Result<i32, ActionError> {
+    Ok(if set { as_int(key, x)? } else { as_flag(key, x)? as i32 })
+}
+
+/// Element groups (`loads_id`, ..., `substations_id`) into `values`, one per topology
+/// position (0: untouched).
+fn parse_bus_groups(net: &Network, key: &str, groups: &Map<String, Value>, values: &mut [i32], set: bool) -> Result<(), ActionError> {
+    let lay = &net.layout;
+    let load_names: Vec<&str> = net.loads.iter().map(|l| l.name.as_str()).collect();
+    let gen_names: Vec<&str> = net.gens.iter().map(|g| g.name.as_str()).collect();
+    let line_names: Vec<&str> = net.lines.iter().map(|l| l.name.as_str()).collect();
+    let storage_names: Vec<&str> = net.storages.iter().map(|s| s.name.as_str()).collect();
+    for (group, items) in groups {
+        let field = format!("{key}.{group}");
+        let (names, positions): (&[&str], &[usize]) = match group.as_str() {
+            "loads_id" => (&load_names, &lay.load_pos_topo_vect),
+            "generators_id" => (&gen_names, &lay.gen_pos_topo_vect),
+            "lines_or_id" => (&line_names, &lay.line_or_pos_topo_vect),
+            "lines_ex_id" => (&line_names, &lay.line_ex_pos_topo_vect),
+            "storages_id" => (&storage_names, &lay.storage_pos_topo_vect),
+            "substations_id" => {
+                parse_bus_substations(net, &field, items, values, set)?;
+                continue;
+            }
+            other => return Err(invalid(&field, format!("unknown element type `{other}`"))),
+        };
+        let list = items.as_array().ok_or_else(|| invalid(&field, "expected a list"))?;
+        for item in list {
+            if set {
+                let pair = item.as_array().filter(|p| p.len() == 2).ok_or_else(|| invalid(&field, "expected [id or name, bus] pairs"))?;
+                let i = element_index(&field, &pair[0], names)?;
+                values[positions[i]] = as_int(&field, &pair[1])?;
+            } else {
+                let i = element_index(&field, item, names)?;
+                values[positions[i]] = 1;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// `substations_id`: [substation, buses of each of its elements] pairs into `values`.
+fn parse_bus_substations(net: &Network, field: &str, items: &Value, values: &mut [i32], set: bool) -> Result<(), ActionError> {
+    let lay = &net.layout;
+    let list = items.as_array().ok_or_else(|| invalid(field, "expected a list of [substation, buses]"))?;
+    for item in list {
+        let pair = item.as_array().filter(|p| p.len() == 2).ok_or_else(|| invalid(field, "expected [substation, buses]"))?;
+        let sub_names: Vec<&str> = net.sub_names.iter().map(|s| s.as_str()).collect();
+        let sub = element_index(field, &pair[0], &sub_names)?;
+        let r = lay.sub_range(sub);
+        let buses = pair[1].as_array().ok_or_else(|| invalid(field, "buses must be a list"))?;
+        if buses.len() != r.len() {
+            return Err(invalid(field, format!("substation {sub} has {} elements, {} values given", r.len(), buses.len())));
+        }
+        for (k, b) in buses.iter().enumerate() {
+            values[r.start + k] = bus_value(field, b, set)?;
+        }
+    }
+    Ok(())
+}
+
+/// The parsed `values` into the action: buses to set (checked -1..2), or positions to change.
+fn record_buses(net: &Network, key: &str, values: &[i32], act: &mut Action, set: bool) -> Result<(), ActionError> {
     if set {
         if let Some(b) = values.iter().find(|b| !matches!(**b, -1..=2)) {
             return Err(invalid(key, format!("bus {b} (expected -1, 0, 1 or 2)")));
