@@ -184,10 +184,56 @@ pub(crate) struct PandapowerGrid {
 /// Element types Grid2Op's pandapower backend cannot represent: refuse a grid that has any.
 const UNSUPPORTED_TABLES: [&str; 6] = ["trafo3w", "impedance", "dcline", "ward", "xward", "switch"];
 
+/// The file, the document's root and what every table's reader needs from the ones read
+/// before it: the system base, the frequency and the buses' nominal voltages.
+struct GridDoc<'a> {
+    path: &'a Path,
+    root: &'a Value,
+    sn_mva: f64,
+    f_hz: f64,
+    bus_vn_kv: Vec<f64>,
+}
+
+impl<'a> GridDoc<'a> {
+    fn table(&self, name: &'static str) -> Result<Table<'a>, EnvError> {
+        Table::parse(self.path, self.root, name)
+    }
+
+    /// Every id of column `col` must be a bus of the grid.
+    fn check_bus(&self, t: &Table, col: &str, ids: &[usize]) -> Result<(), EnvError> {
+        let n_bus = self.bus_vn_kv.len();
+        match ids.iter().enumerate().find(|(_, b)| **b >= n_bus) {
+            Some((r, b)) => Err(EnvError::format(self.path, t.field(col), format!("row {r}: unknown bus {b}"))),
+            None => Ok(()),
+        }
+    }
+}
+
+/// The element names of a table when every row has one, else `fallback(row)` for each.
+fn names_or(names: Vec<Option<String>>, fallback: impl Fn(usize) -> String) -> Vec<String> {
+    let all_named = names.iter().all(Option::is_some);
+    names.into_iter().enumerate().map(|(i, n)| if all_named { n.unwrap() } else { fallback(i) }).collect()
+}
+
 pub(crate) fn read_grid_json(path: &Path) -> Result<PandapowerGrid, EnvError> {
     let text = std::fs::read_to_string(path).map_err(|e| EnvError::io(path, e))?;
     let doc: Value = serde_json::from_str(&text).map_err(|e| EnvError::format(path, "(document)", e.to_string()))?;
     let root = doc.get("_object").unwrap_or(&doc);
+    let (sn_mva, f_hz) = read_bases(path, root)?;
+    refuse_unsupported_tables(path, root)?;
+    let (bus_vn_kv, sub_names) = read_buses(path, root)?;
+    let grid = GridDoc { path, root, sn_mva, f_hz, bus_vn_kv };
+    let (mut lines, mut default_thermal_limit_a) = read_lines(&grid)?;
+    read_trafos(&grid, &mut lines, &mut default_thermal_limit_a)?;
+    let gens = read_gens(&grid)?;
+    let loads = read_loads(&grid)?;
+    let shunts = read_shunts(&grid)?;
+    let storages = read_storages(&grid)?;
+    Ok(PandapowerGrid { sn_mva, f_hz, bus_vn_kv: grid.bus_vn_kv, sub_names, lines, default_thermal_limit_a, gens, loads, shunts, storages })
+}
+
+/// `sn_mva` and `f_hz`, both positive.
+fn read_bases(path: &Path, root: &Value) -> Result<(f64, f64), EnvError> {
     let number = |field: &str| -> Result<f64, EnvError> {
         match root.get(field) {
             Some(Value::Number(n)) => Ok(n.as_f64().unwrap_or(f64::NAN)),
@@ -203,6 +249,11 @@ pub(crate) fn read_grid_json(path: &Path) -> Result<PandapowerGrid, EnvError> {
     if !(f_hz > 0.0) {
         return Err(EnvError::format(path, "f_hz", "must be positive"));
     }
+    Ok((sn_mva, f_hz))
+}
+
+/// Refuses a grid with elements Grid2Op's pandapower backend cannot represent.
+fn refuse_unsupported_tables(path: &Path, root: &Value) -> Result<(), EnvError> {
     for name in UNSUPPORTED_TABLES {
         if let Ok(t) = Table::parse(path, root, name) {
             if t.len() > 0 {
@@ -210,7 +261,11 @@ pub(crate) fn read_grid_json(path: &Path) -> Result<PandapowerGrid, EnvError> {
             }
         }
     }
+    Ok(())
+}
 
+/// Nominal voltage of each bus by label, and the substation names.
+fn read_buses(path: &Path, root: &Value) -> Result<(Vec<f64>, Vec<String>), EnvError> {
     let bus = Table::parse(path, root, "bus")?;
     // Grid2Op uses the pandapower bus index as the substation id: the indices must be 0..n-1,
     // in any order (older files list them as strings sort: 0, 1, 10, 11, ..., 2, ...)
@@ -230,19 +285,17 @@ pub(crate) fn read_grid_json(path: &Path) -> Result<PandapowerGrid, EnvError> {
     // as Grid2Op's backend names them: in row order, from the labels (so when the rows are not
     // in label order, substation k is not named sub_k, as in Grid2Op)
     let sub_names: Vec<String> = bus.index.iter().map(|l| format!("sub_{l}")).collect();
-    let check_bus = |t: &Table, col: &str, ids: &[usize]| -> Result<(), EnvError> {
-        match ids.iter().enumerate().find(|(_, b)| **b >= n_bus) {
-            Some((r, b)) => Err(EnvError::format(path, t.field(col), format!("row {r}: unknown bus {b}"))),
-            None => Ok(()),
-        }
-    };
+    Ok((bus_vn_kv, sub_names))
+}
 
-    // --- lines
-    let line = Table::parse(path, root, "line")?;
+/// The `line` table as pi models in per unit, and their default thermal limits.
+fn read_lines(grid: &GridDoc) -> Result<(Vec<Line>, Vec<f64>), EnvError> {
+    let (path, sn_mva, f_hz, bus_vn_kv) = (grid.path, grid.sn_mva, grid.f_hz, &grid.bus_vn_kv);
+    let line = grid.table("line")?;
     let from_bus = line.usizes("from_bus")?;
     let to_bus = line.usizes("to_bus")?;
-    check_bus(&line, "from_bus", &from_bus)?;
-    check_bus(&line, "to_bus", &to_bus)?;
+    grid.check_bus(&line, "from_bus", &from_bus)?;
+    grid.check_bus(&line, "to_bus", &to_bus)?;
     let length = line.f64s("length_km")?;
     let r_km = line.f64s("r_ohm_per_km")?;
     let x_km = line.f64s("x_ohm_per_km")?;
@@ -265,9 +318,6 @@ pub(crate) fn read_grid_json(path: &Path) -> Result<PandapowerGrid, EnvError> {
         }
         let b = 2.0 * PI * f_hz * c_km[i] * 1e-9 * length[i] * par * base_z;
         let g = g_km[i] * 1e-6 * length[i] * par * base_z;
-        let ys = Complex64::new(1.0, 0.0) / Complex64::new(r, x);
-        let half = Complex64::new(g, b) * 0.5;
-        let bdc = 1.0 / x;
         lines.push(Line {
             name: if all_named {
                 names[i].clone().unwrap()
@@ -277,121 +327,114 @@ pub(crate) fn read_grid_json(path: &Path) -> Result<PandapowerGrid, EnvError> {
             kind: BranchKind::Line,
             or_sub: from_bus[i],
             ex_sub: to_bus[i],
-            adm: BranchAdmittance {
-                yff: ys + half,
-                yft: -ys,
-                ytf: -ys,
-                ytt: ys + half,
-                bff: bdc,
-                bft: -bdc,
-                btf: -bdc,
-                btt: bdc,
-                shift_rad: 0.0,
-            },
+            adm: line_admittance(r, x, g, b),
             in_service: in_service[i],
         });
         default_thermal_limit_a.push(1000.0 * max_i_ka[i]);
     }
+    Ok((lines, default_thermal_limit_a))
+}
 
-    // --- two-winding transformers
-    let trafo = Table::parse(path, root, "trafo")?;
-    if trafo.len() > 0 {
-        let hv_bus = trafo.usizes("hv_bus")?;
-        let lv_bus = trafo.usizes("lv_bus")?;
-        check_bus(&trafo, "hv_bus", &hv_bus)?;
-        check_bus(&trafo, "lv_bus", &lv_bus)?;
-        let sn_trafo = trafo.f64s("sn_mva")?;
-        let vn_hv_kv = trafo.f64s("vn_hv_kv")?;
-        let vn_lv_kv = trafo.f64s("vn_lv_kv")?;
-        let vk = trafo.f64s("vk_percent")?;
-        let vkr = trafo.f64s("vkr_percent")?;
-        let pfe_kw = trafo.f64s_or("pfe_kw", 0.0)?;
-        let i0 = trafo.f64s_or("i0_percent", 0.0)?;
-        let shift_deg = trafo.f64s_or("shift_degree", 0.0)?;
-        let tap_pos = trafo.f64s_or("tap_pos", 0.0)?;
-        let tap_neutral = trafo.f64s_or("tap_neutral", 0.0)?;
-        let tap_step = trafo.f64s_or("tap_step_percent", 0.0)?;
-        let tap_side = trafo.opt_strings("tap_side");
-        let parallel = trafo.f64s_or("parallel", 1.0)?;
-        let in_service = trafo.bools_or("in_service", true)?;
-        let phase_shifter = trafo.bools_or("tap_phase_shifter", false)?;
-        let names = trafo.opt_strings("name");
-        let all_named = names.iter().all(Option::is_some);
-        for i in 0..trafo.len() {
-            if phase_shifter[i] {
-                return Err(EnvError::format(path, "trafo.tap_phase_shifter", format!("row {i}: ideal phase shifters are not supported")));
-            }
-            let vn_hv_bus = bus_vn_kv[hv_bus[i]];
-            let vn_lv_bus = bus_vn_kv[lv_bus[i]];
-            let du = tap_step[i] / 100.0 * (tap_pos[i] - tap_neutral[i]);
-            let (vn_trafo_hv, vn_trafo_lv) = match tap_side[i].as_deref() {
-                Some("hv") => (vn_hv_kv[i] * (1.0 + du), vn_lv_kv[i]),
-                Some("lv") => (vn_hv_kv[i], vn_lv_kv[i] * (1.0 + du)),
-                _ => (vn_hv_kv[i], vn_lv_kv[i]),
-            };
-            let ratio = (vn_trafo_hv / vn_hv_bus) / (vn_trafo_lv / vn_lv_bus);
-            let (r, x, y) = trafo_rxy(
-                sn_mva,
-                sn_trafo[i],
-                vk[i],
-                vkr[i],
-                pfe_kw[i],
-                i0[i],
-                vn_trafo_lv,
-                vn_lv_bus,
-                parallel[i],
-            )
-            .map_err(|msg| EnvError::format(path, "trafo.vk_percent", format!("row {i}: {msg}")))?;
-            let shift = shift_deg[i].to_radians();
-            let tap = Complex64::from_polar(ratio, shift);
-            let ys = Complex64::new(1.0, 0.0) / Complex64::new(r, x);
-            // pandapower makeYbus: Ytt = Ys + j Bc / 2 with Bc the (complex) magnetising term
-            let ytt = ys + Complex64::i() * y * 0.5;
-            let bdc = 1.0 / (x * ratio);
-            lines.push(Line {
-                name: if all_named {
-                    names[i].clone().unwrap()
-                } else {
-                    // Grid2Op sorts the two bus ids as strings before naming a transformer
-                    let mut ends = [hv_bus[i].to_string(), lv_bus[i].to_string()];
-                    ends.sort();
-                    format!("{}_{}_{}", ends[0], ends[1], i + line.len())
-                },
-                kind: BranchKind::Trafo,
-                or_sub: hv_bus[i],
-                ex_sub: lv_bus[i],
-                adm: BranchAdmittance {
-                    yff: ytt / (ratio * ratio),
-                    yft: -ys / tap.conj(),
-                    ytf: -ys / tap,
-                    ytt,
-                    bff: bdc,
-                    bft: -bdc,
-                    btf: -bdc,
-                    btt: bdc,
-                    shift_rad: shift,
-                },
-                in_service: in_service[i],
-            });
-            default_thermal_limit_a.push(1000.0 * sn_trafo[i] / (3f64.sqrt() * vn_hv_kv[i]));
-        }
+/// A line's symmetric pi model: series r + jx, half of the shunt g + jb at each end.
+fn line_admittance(r: f64, x: f64, g: f64, b: f64) -> BranchAdmittance {
+    let ys = Complex64::new(1.0, 0.0) / Complex64::new(r, x);
+    let half = Complex64::new(g, b) * 0.5;
+    let bdc = 1.0 / x;
+    BranchAdmittance { yff: ys + half, yft: -ys, ytf: -ys, ytt: ys + half, bff: bdc, bft: -bdc, btf: -bdc, btt: bdc, shift_rad: 0.0 }
+}
+
+/// The `trafo` table (two-winding transformers), after the lines.
+fn read_trafos(grid: &GridDoc, lines: &mut Vec<Line>, default_thermal_limit_a: &mut Vec<f64>) -> Result<(), EnvError> {
+    let (path, sn_mva, bus_vn_kv) = (grid.path, grid.sn_mva, &grid.bus_vn_kv);
+    let trafo = grid.table("trafo")?;
+    if trafo.len() == 0 {
+        return Ok(());
     }
+    let n_line = lines.len();
+    let hv_bus = trafo.usizes("hv_bus")?;
+    let lv_bus = trafo.usizes("lv_bus")?;
+    grid.check_bus(&trafo, "hv_bus", &hv_bus)?;
+    grid.check_bus(&trafo, "lv_bus", &lv_bus)?;
+    let sn_trafo = trafo.f64s("sn_mva")?;
+    let vn_hv_kv = trafo.f64s("vn_hv_kv")?;
+    let vn_lv_kv = trafo.f64s("vn_lv_kv")?;
+    let vk = trafo.f64s("vk_percent")?;
+    let vkr = trafo.f64s("vkr_percent")?;
+    let pfe_kw = trafo.f64s_or("pfe_kw", 0.0)?;
+    let i0 = trafo.f64s_or("i0_percent", 0.0)?;
+    let shift_deg = trafo.f64s_or("shift_degree", 0.0)?;
+    let tap_pos = trafo.f64s_or("tap_pos", 0.0)?;
+    let tap_neutral = trafo.f64s_or("tap_neutral", 0.0)?;
+    let tap_step = trafo.f64s_or("tap_step_percent", 0.0)?;
+    let tap_side = trafo.opt_strings("tap_side");
+    let parallel = trafo.f64s_or("parallel", 1.0)?;
+    let in_service = trafo.bools_or("in_service", true)?;
+    let phase_shifter = trafo.bools_or("tap_phase_shifter", false)?;
+    let names = trafo.opt_strings("name");
+    let all_named = names.iter().all(Option::is_some);
+    for i in 0..trafo.len() {
+        if phase_shifter[i] {
+            return Err(EnvError::format(path, "trafo.tap_phase_shifter", format!("row {i}: ideal phase shifters are not supported")));
+        }
+        let vn_hv_bus = bus_vn_kv[hv_bus[i]];
+        let vn_lv_bus = bus_vn_kv[lv_bus[i]];
+        let du = tap_step[i] / 100.0 * (tap_pos[i] - tap_neutral[i]);
+        let (vn_trafo_hv, vn_trafo_lv) = match tap_side[i].as_deref() {
+            Some("hv") => (vn_hv_kv[i] * (1.0 + du), vn_lv_kv[i]),
+            Some("lv") => (vn_hv_kv[i], vn_lv_kv[i] * (1.0 + du)),
+            _ => (vn_hv_kv[i], vn_lv_kv[i]),
+        };
+        let ratio = (vn_trafo_hv / vn_hv_bus) / (vn_trafo_lv / vn_lv_bus);
+        let (r, x, y) = trafo_rxy(sn_mva, sn_trafo[i], vk[i], vkr[i], pfe_kw[i], i0[i], vn_trafo_lv, vn_lv_bus, parallel[i])
+            .map_err(|msg| EnvError::format(path, "trafo.vk_percent", format!("row {i}: {msg}")))?;
+        lines.push(Line {
+            name: if all_named {
+                names[i].clone().unwrap()
+            } else {
+                // Grid2Op sorts the two bus ids as strings before naming a transformer
+                let mut ends = [hv_bus[i].to_string(), lv_bus[i].to_string()];
+                ends.sort();
+                format!("{}_{}_{}", ends[0], ends[1], i + n_line)
+            },
+            kind: BranchKind::Trafo,
+            or_sub: hv_bus[i],
+            ex_sub: lv_bus[i],
+            adm: trafo_admittance(r, x, y, ratio, shift_deg[i].to_radians()),
+            in_service: in_service[i],
+        });
+        default_thermal_limit_a.push(1000.0 * sn_trafo[i] / (3f64.sqrt() * vn_hv_kv[i]));
+    }
+    Ok(())
+}
 
-    // --- generators
-    let gen = Table::parse(path, root, "gen")?;
+/// A transformer's pi model: series r + jx, magnetising y at the low-voltage end, an
+/// off-nominal ratio and a phase shift (radians) at the high-voltage end.
+fn trafo_admittance(r: f64, x: f64, y: Complex64, ratio: f64, shift: f64) -> BranchAdmittance {
+    let tap = Complex64::from_polar(ratio, shift);
+    let ys = Complex64::new(1.0, 0.0) / Complex64::new(r, x);
+    // pandapower makeYbus: Ytt = Ys + j Bc / 2 with Bc the (complex) magnetising term
+    let ytt = ys + Complex64::i() * y * 0.5;
+    let bdc = 1.0 / (x * ratio);
+    BranchAdmittance { yff: ytt / (ratio * ratio), yft: -ys / tap.conj(), ytf: -ys / tap, ytt, bff: bdc, bft: -bdc, btf: -bdc, btt: bdc, shift_rad: shift }
+}
+
+/// The `gen` table; the costs and ramps come from prods_charac.csv later.
+fn read_gens(grid: &GridDoc) -> Result<Vec<Generator>, EnvError> {
+    let gen = grid.table("gen")?;
     let gen_bus = gen.usizes("bus")?;
-    check_bus(&gen, "bus", &gen_bus)?;
+    grid.check_bus(&gen, "bus", &gen_bus)?;
     let gen_p = gen.f64s("p_mw")?;
     let gen_vm = gen.f64s("vm_pu")?;
     let min_q = gen.f64s_or("min_q_mvar", f64::NEG_INFINITY)?;
     let max_q = gen.f64s_or("max_q_mvar", f64::INFINITY)?;
     let slack = gen.bools_or("slack", false)?;
     let gen_in = gen.bools_or("in_service", true)?;
-    let names = gen.opt_strings("name");
-    let all_named = names.iter().all(Option::is_some);
-    let gens = (0..gen.len())
-        .map(|i| Generator {
-            name: if all_named { names[i].clone().unwrap() } else { format!("gen_{}_{}", gen_bus[i], i) },
+    let names = names_or(gen.opt_strings("name"), |i| format!("gen_{}_{}", gen_bus[i], i));
+    Ok(names
+        .into_iter()
+        .enumerate()
+        .map(|(i, name)| Generator {
+            name,
             sub: gen_bus[i],
             p_mw: gen_p[i],
             vm_pu: gen_vm[i],
@@ -410,34 +453,33 @@ pub(crate) fn read_grid_json(path: &Path) -> Result<PandapowerGrid, EnvError> {
             start_cost: f64::NAN,
             shut_down_cost: f64::NAN,
         })
-        .collect();
+        .collect())
+}
 
-    // --- loads
-    let load = Table::parse(path, root, "load")?;
+/// The `load` table, its `scaling` applied.
+fn read_loads(grid: &GridDoc) -> Result<Vec<Load>, EnvError> {
+    let load = grid.table("load")?;
     let load_bus = load.usizes("bus")?;
-    check_bus(&load, "bus", &load_bus)?;
+    grid.check_bus(&load, "bus", &load_bus)?;
     let load_p = load.f64s("p_mw")?;
     let load_q = load.f64s("q_mvar")?;
     let scaling = load.f64s_or("scaling", 1.0)?;
     let load_in = load.bools_or("in_service", true)?;
-    let names = load.opt_strings("name");
-    let all_named = names.iter().all(Option::is_some);
-    let loads = (0..load.len())
-        .map(|i| Load {
-            name: if all_named { names[i].clone().unwrap() } else { format!("load_{}_{}", load_bus[i], i) },
-            sub: load_bus[i],
-            p_mw: load_p[i] * scaling[i],
-            q_mvar: load_q[i] * scaling[i],
-            in_service: load_in[i],
-        })
-        .collect();
+    let names = names_or(load.opt_strings("name"), |i| format!("load_{}_{}", load_bus[i], i));
+    Ok(names
+        .into_iter()
+        .enumerate()
+        .map(|(i, name)| Load { name, sub: load_bus[i], p_mw: load_p[i] * scaling[i], q_mvar: load_q[i] * scaling[i], in_service: load_in[i] })
+        .collect())
+}
 
-    // --- shunts
-    let shunt = Table::parse(path, root, "shunt")?;
+/// The `shunt` table, at the buses' nominal voltages.
+fn read_shunts(grid: &GridDoc) -> Result<Vec<Shunt>, EnvError> {
+    let shunt = grid.table("shunt")?;
     let mut shunts = Vec::new();
     if shunt.len() > 0 {
         let sh_bus = shunt.usizes("bus")?;
-        check_bus(&shunt, "bus", &sh_bus)?;
+        grid.check_bus(&shunt, "bus", &sh_bus)?;
         let p = shunt.f64s_or("p_mw", 0.0)?;
         let q = shunt.f64s("q_mvar")?;
         let step = shunt.f64s_or("step", 1.0)?;
@@ -446,7 +488,7 @@ pub(crate) fn read_grid_json(path: &Path) -> Result<PandapowerGrid, EnvError> {
         for i in 0..shunt.len() {
             let b = sh_bus[i];
             // pandapower: value at rated voltage vn_kv, scaled to the bus nominal voltage
-            let v_ratio = if vn[i].is_finite() && vn[i] > 0.0 { (bus_vn_kv[b] / vn[i]).powi(2) } else { 1.0 };
+            let v_ratio = if vn[i].is_finite() && vn[i] > 0.0 { (grid.bus_vn_kv[b] / vn[i]).powi(2) } else { 1.0 };
             shunts.push(Shunt {
                 name: format!("shunt_{}_{}", b, i),
                 sub: b,
@@ -456,38 +498,32 @@ pub(crate) fn read_grid_json(path: &Path) -> Result<PandapowerGrid, EnvError> {
             });
         }
     }
+    Ok(shunts)
+}
 
-    // --- storage units (named as Grid2Op's backend names them when grid.json does not)
-    // (a missing table means none; a malformed one is an error, not "no storage")
+/// The storage units (named as Grid2Op's backend names them when grid.json does not); a
+/// missing table means none, a malformed one is an error, not "no storage".
+fn read_storages(grid: &GridDoc) -> Result<Vec<Storage>, EnvError> {
     let mut storages = Vec::new();
-    if root.get("storage").is_some() {
-        let storage = Table::parse(path, root, "storage")?;
+    if grid.root.get("storage").is_some() {
+        let storage = grid.table("storage")?;
         if storage.len() > 0 {
             let st_bus = storage.usizes("bus")?;
-            check_bus(&storage, "bus", &st_bus)?;
+            grid.check_bus(&storage, "bus", &st_bus)?;
             let st_in = storage.bools_or("in_service", true)?;
             // played at rest: a set-point in grid.json would be a power this model never injects
             for col in ["p_mw", "q_mvar"] {
                 if let Some((r, v)) = storage.f64s_or(col, 0.0)?.iter().enumerate().find(|(_, v)| **v != 0.0) {
-                    return Err(EnvError::format(path, format!("storage.{col}"), format!("row {r}: {v} (storage units are played at rest: 0 expected)")));
+                    return Err(EnvError::format(grid.path, format!("storage.{col}"), format!("row {r}: {v} (storage units are played at rest: 0 expected)")));
                 }
             }
-            let names = storage.opt_strings("name");
-            let all_named = names.iter().all(Option::is_some);
-            for i in 0..storage.len() {
-                storages.push(Storage {
-                    name: if all_named { names[i].clone().unwrap() } else { format!("storage_{}_{}", st_bus[i], i) },
-                    sub: st_bus[i],
-                    in_service: st_in[i],
-                    emax: f64::NAN,
-                    emin: f64::NAN,
-                    loss_mw: f64::NAN,
-                });
+            let names = names_or(storage.opt_strings("name"), |i| format!("storage_{}_{}", st_bus[i], i));
+            for (i, name) in names.into_iter().enumerate() {
+                storages.push(Storage { name, sub: st_bus[i], in_service: st_in[i], emax: f64::NAN, emin: f64::NAN, loss_mw: f64::NAN });
             }
         }
     }
-
-    Ok(PandapowerGrid { sn_mva, f_hz, bus_vn_kv, sub_names, lines, default_thermal_limit_a, gens, loads, shunts, storages })
+    Ok(storages)
 }
 
 /// Series impedance and magnetising admittance of a two-winding transformer in per unit of the
