@@ -9,7 +9,7 @@ import numpy as np
 import gridagent_py
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-SPLITS = json.loads((pathlib.Path(__file__).with_name("splits.json")).read_text())
+SPLITS_FILE = pathlib.Path(__file__).with_name("splits.json")
 
 
 def env_name(env_dir):
@@ -17,10 +17,12 @@ def env_name(env_dir):
 
 
 def split_of(env_dir):
-    name = env_name(env_dir)
-    if name not in SPLITS:
-        raise SystemExit(f"no split for {name} in train/splits.json (known: {[k for k in SPLITS if not k.startswith('_')]})")
-    return SPLITS[name]
+    """The env's entry of train/splits.json as the Rust side reads it (agent::splits, the same
+    reader as grid-eval's --split; defaults filled in)."""
+    try:
+        return json.loads(gridagent_py.split(str(SPLITS_FILE), env_name(env_dir)))
+    except ValueError as e:
+        raise SystemExit(str(e))
 
 
 def to_state(raw, n, f):
@@ -46,8 +48,8 @@ def power_statistics(env_dir, split, rng, episodes=6, params=None):
             samples.append(env.node_power())
     arr = np.asarray(samples, np.float64)
     mean = arr.mean(axis=0)
+    # as measured: the features (agent::features, in Rust) treat a std below 1e-5 as 1
     std = arr.std(axis=0)
-    std[std < 1e-5] = 1.0
     return mean.astype(np.float32).tolist(), std.astype(np.float32).tolist(), len(samples)
 
 
@@ -83,8 +85,6 @@ def fitted_meta(env_dir, split, rng, params=None, reconnection="any", recovery_r
     how far ahead the features see scheduled maintenance (0: not at all, the paper's input).
     Returns (meta, number of observations fitted on)."""
     mean, std, n = power_statistics(env_dir, split, rng, params=params)
-    meta = json.loads(gridagent_py.default_meta(str(env_dir), mean, std, int(split["mask"]), int(maintenance_horizon)))
-    meta["thresholds"]["reconnection"] = reconnection
-    if recovery_rho is not None:
-        meta["thresholds"]["recovery_rho"] = recovery_rho
+    meta = json.loads(gridagent_py.default_meta(str(env_dir), mean, std, int(split["mask"]), int(maintenance_horizon),
+                                                reconnection=reconnection, recovery_rho=recovery_rho))
     return meta, n

@@ -1,6 +1,6 @@
 """The consistent demonstrator (beyond the paper): one goal for every training window.
 
-The per-state demonstrator (`SmaacSim.expert_goal`) picks a different split on different
+The per-state demonstrator (`SmaacSim.demonstrator_goal`) picks a different split on different
 windows, and a small network averages those into goals that split several substations at
 once. This one chooses a single goal before training starts:
 

@@ -176,7 +176,7 @@ class Trainer:
         )
 
     def demo_goal(self, sim, ep, first):
-        """With probability --demo-prob, the demonstrator's goal (`SmaacSim.expert_goal`): the
+        """With probability --demo-prob, the demonstrator's goal (`SmaacSim.demonstrator_goal`): the
         cheapest safe one-substation change that, kept to the end of the training window with
         the reconnection rule, does better than the rule alone (it looks ahead on the training
         episode itself; serving never does). First states are cached per window, the
@@ -198,7 +198,7 @@ class Trainer:
             horizon = min(horizon, int(self.cfg["demo_horizon"]))
         key = (ep["scenario"], ep["start"], ep["stress"]) if first else None
         if key is None or key not in self.demos:
-            found = sim.expert_goal(horizon=horizon, keep=bool(self.cfg.get("demo_keep", False)))
+            found = sim.demonstrator_goal(horizon=horizon, keep=bool(self.cfg.get("demo_keep", False)))
             goal = None if found is None else np.asarray(found[0], np.float32)
             if key is None:
                 return goal

@@ -6,6 +6,8 @@
 use std::path::{Path, PathBuf};
 
 use grid::{Action, Network, Observation};
+
+use crate::candidates::target_change;
 use serde::{Deserialize, Serialize};
 
 use crate::competition::CompetitionConfig;
@@ -34,17 +36,6 @@ impl TableEntry {
     pub fn change(&self, net: &Network, obs: &Observation) -> Option<Action> {
         target_change(net, obs, self.sub, &self.buses)
     }
-}
-
-/// The action that puts substation `sub` on `buses`, leaving disconnected ends alone; `None`
-/// when nothing would change.
-pub fn target_change(net: &Network, obs: &Observation, sub: usize, buses: &[i32]) -> Option<Action> {
-    let current = &obs.topo_vect[net.layout.sub_range(sub)];
-    let b: Vec<i32> = buses.iter().zip(current).map(|(t, c)| if *c < 0 { 0 } else { *t }).collect();
-    if b.iter().zip(current).all(|(t, c)| *t == 0 || t == c) {
-        return None;
-    }
-    Some(Action::do_nothing().set_sub(net, sub, &b))
 }
 
 /// How a table was made (enough to make it again).

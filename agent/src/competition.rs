@@ -23,11 +23,13 @@ use std::sync::Arc;
 use grid::{simulate, Action, Network, Observation, Parameters, PowerFlow};
 
 use crate::actions::TableEntry;
-use crate::baselines::{plain_reason, reconnections, remember_buses, substation_splits};
+use crate::baselines::plain_reason;
+use crate::candidates::{every_split, substation_splits};
 use crate::features::FeatureSpec;
 use crate::goal::sub_action;
 use crate::maintenance::maintenance_ahead;
 use crate::ranking::{best_over, Outcome};
+use crate::reconnection::{first_reconnection, reconnections, LastBuses};
 use crate::recovery::back_to_bus_1;
 use crate::{Agent, AgentError, Decision, DecisionKind, GridContext, SmaacAgent};
 
@@ -100,7 +102,7 @@ pub struct Competition {
     pf: PowerFlow,
     /// The rules with any number of substations per action: a goal topology judged at once.
     goal_params: Parameters,
-    last_topo: Vec<i32>,
+    last: LastBuses,
     /// Per table entry, how often this agent chose it (the mining statistic).
     wins: Vec<u64>,
     searches: u64,
@@ -125,7 +127,7 @@ impl Competition {
         let mut goal_params = ctx.params.clone();
         goal_params.MAX_SUB_CHANGED = net.n_sub() as i32;
         let wins = vec![0; table.len()];
-        Competition { last_topo: vec![1; net.dim_topo()], ctx, features, policy, table, goal_splits, cfg, pf, goal_params, wins, searches: 0 }
+        Competition { last: LastBuses::new(&net), ctx, features, policy, table, goal_splits, cfg, pf, goal_params, wins, searches: 0 }
     }
 
     /// The search expert of the mining run: no policy, every split (at most `cap` per
@@ -169,8 +171,8 @@ impl Competition {
 
     /// The reconnection rule, when there is no policy: the first line that can come back.
     fn rule(&self, obs: &Observation) -> Decision {
-        let last = obs.last_topo.as_deref().unwrap_or(&self.last_topo);
-        match reconnections(&self.ctx.network, obs, last).into_iter().next() {
+        let net = &self.ctx.network;
+        match first_reconnection(net, obs, self.last.for_obs(obs), 0..net.n_line()) {
             Some(action) => Decision { action, reason: plain_reason(DecisionKind::Reconnect, obs, false) },
             None => Decision { action: Action::do_nothing(), reason: plain_reason(DecisionKind::DoNothing, obs, false) },
         }
@@ -248,14 +250,14 @@ impl Agent for Competition {
     }
 
     fn reset(&mut self) {
-        self.last_topo.iter_mut().for_each(|b| *b = 1);
+        self.last.reset();
         if let Some(p) = self.policy.as_mut() {
             p.reset();
         }
     }
 
     fn act(&mut self, obs: &Observation) -> Result<Decision, AgentError> {
-        remember_buses(&mut self.last_topo, obs);
+        self.last.observe(obs);
         let proposal = match self.policy.as_mut() {
             Some(p) => p.act(obs)?,
             None => self.rule(obs),
@@ -280,8 +282,7 @@ impl Agent for Competition {
         if !proposal.action.is_do_nothing() {
             candidates.push((proposal.action.clone(), Source::Proposal));
         }
-        let last = target.last_topo.clone().unwrap_or_else(|| self.last_topo.clone());
-        candidates.extend(reconnections(&net, &target, &last).into_iter().map(|a| (a, Source::Reconnection)));
+        candidates.extend(reconnections(&net, &target, self.last.for_obs(&target)).into_iter().map(|a| (a, Source::Reconnection)));
         let table = self.table.iter().take(self.cfg.table_size).enumerate().map(|(k, e)| (e, Source::Table(k)));
         let goal_splits = self.goal_splits.iter().enumerate().map(|(k, e)| (e, Source::GoalSpaceSplit(k)));
         for (e, source) in table.chain(goal_splits) {
@@ -354,10 +355,4 @@ impl Agent for Competition {
         });
         Ok(Decision { action, reason: r })
     }
-}
-
-/// Every split of every substation (at most `cap` each, "all on bus 1" included), substations
-/// in order: the expert's table.
-pub fn every_split(net: &Network, cap: usize) -> Vec<TableEntry> {
-    (0..net.n_sub()).flat_map(|s| substation_splits(net, s, cap).into_iter().map(move |buses| TableEntry { sub: s, buses, wins: 0 })).collect()
 }

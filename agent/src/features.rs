@@ -87,10 +87,10 @@ impl FeatureSpec {
         net.topo_elements
             .iter()
             .map(|e| match *e {
-                TopoElement::Gen(g) => obs.gen_p[g] as f32,
-                TopoElement::Load(l) => obs.load_p[l] as f32,
-                TopoElement::LineOr(l) => obs.p_or[l] as f32,
-                TopoElement::LineEx(l) => obs.p_ex[l] as f32,
+                TopoElement::Gen(g) => obs.flows.gen_p[g] as f32,
+                TopoElement::Load(l) => obs.flows.load_p[l] as f32,
+                TopoElement::LineOr(l) => obs.flows.p_or[l] as f32,
+                TopoElement::LineEx(l) => obs.flows.p_ex[l] as f32,
                 // at rest: a storage unit injects nothing
                 TopoElement::Storage(_) => 0.0,
             })
@@ -148,7 +148,7 @@ pub fn adjacency(net: &Network, obs: &Observation) -> Vec<f32> {
     }
     for l in 0..net.n_line() {
         if obs.line_status[l] {
-            let (o, e) = (net.layout.line_or_pos_topo_vect[l], net.layout.line_ex_pos_topo_vect[l]);
+            let (o, e) = net.layout.line_ends(l);
             a[o * n + e] = 1.0;
             a[e * n + o] = 1.0;
         }

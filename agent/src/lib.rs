@@ -3,6 +3,9 @@
 //! - [`smaac`]: SMAAC (features → ONNX policy → goal topology → CAPA), with line
 //!   reconnection first; and its guarded variant that simulates a goal's first action.
 //! - [`baselines`]: do-nothing, reconnect, greedy search with `simulate`.
+//! - [`reconnection`]: the reconnection rule and the last-bus memory every agent uses;
+//!   [`candidates`]: the splits the search agents simulate; [`demonstrator`]: the
+//!   cheapest-change demonstrator of training.
 //! - [`competition`]: the competition agent (policy + search over a mined action table +
 //!   maintenance preparation), and the search expert that mines its table ([`actions`]).
 //! - [`features`], [`goal`], [`model`], [`policy`]: the pieces, shared with training.
@@ -12,15 +15,19 @@
 pub mod actions;
 pub mod baselines;
 pub mod batching;
+pub mod candidates;
 pub mod competition;
+pub mod demonstrator;
 pub mod features;
 pub mod goal;
 pub mod maintenance;
 pub mod model;
 pub mod policy;
 pub mod ranking;
+pub mod reconnection;
 pub mod recovery;
 pub mod smaac;
+pub mod splits;
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -30,7 +37,8 @@ use serde::Serialize;
 
 pub use actions::ActionTable;
 pub use competition::{Competition, CompetitionConfig};
-pub use baselines::{CheapestChange, DoNothing, GreedyTopology, Reconnect};
+pub use baselines::{DoNothing, GreedyTopology, Reconnect};
+pub use demonstrator::CheapestChange;
 pub use model::ModelMeta;
 pub use batching::{BatchOptions, BatchingPolicy};
 pub use policy::{OnnxOptions, OnnxPolicy, Policy};

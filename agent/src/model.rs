@@ -155,6 +155,20 @@ impl ModelMeta {
         Ok(meta)
     }
 
+    /// The environment a model folder was trained on (`grid.env_name` of its `model.json`),
+    /// read before the grid is loaded to check the rest against.
+    pub fn env_name(dir: &Path) -> Result<String, AgentError> {
+        #[derive(Deserialize)]
+        struct GridOnly {
+            grid: GridIdentity,
+        }
+        let path = dir.join("model.json");
+        let text = std::fs::read_to_string(&path).map_err(|e| AgentError::Model { path: path.clone(), msg: e.to_string() })?;
+        let only: GridOnly = serde_path_to_error::deserialize(&mut serde_json::Deserializer::from_str(&text))
+            .map_err(|e| AgentError::Model { path: path.clone(), msg: format!("{}: {}", e.path(), e.inner()) })?;
+        Ok(only.grid.env_name)
+    }
+
     fn validate(&self, path: &Path, net: &Network) -> Result<(), AgentError> {
         let bad = |msg: String| AgentError::Model { path: path.to_path_buf(), msg };
         if self.format != MODEL_FORMAT {

@@ -7,11 +7,12 @@ use std::sync::Arc;
 
 use grid::{Action, Network, Observation};
 
-use crate::baselines::{can_reconnect, reconnect_line, remember_buses, GreedyTopology};
+use crate::baselines::GreedyTopology;
 use crate::features::{adjacency, topology_input, FeatureSpec, History, PolicyInput};
 use crate::goal::{capa, sub_action, GoalSpace, SubTarget};
 use crate::model::{ModelMeta, Reconnection, Thresholds};
 use crate::policy::Policy;
+use crate::reconnection::{first_reconnection, LastBuses};
 use crate::recovery::Recovery;
 use crate::{Agent, AgentError, Decision, DecisionKind, GridContext, Reason};
 
@@ -32,12 +33,12 @@ pub struct SmaacCore {
     pub goal_space: GoalSpace,
     pub thresholds: Thresholds,
     history: History,
-    /// Last bus of every topology position (reconnections go back there).
-    last_topo: Vec<i32>,
+    /// Where reconnected lines go back.
+    last: LastBuses,
     goal: Option<Vec<f32>>,
     queue: Vec<SubTarget>,
-    /// Low-level steps of the goal in progress, -1 when none.
-    low_len: i32,
+    /// Low-level steps of the goal in progress; none between goals.
+    low_len: Option<usize>,
     hazard: bool,
     /// Lines whose ends are both outside the controllable substations.
     lonely_lines: Vec<usize>,
@@ -52,7 +53,7 @@ impl SmaacCore {
         let lay = &net.layout;
         let lonely_lines = (0..net.n_line()).filter(|&l| !goal_space.is_controllable(lay.line_or_to_subid[l]) && !goal_space.is_controllable(lay.line_ex_to_subid[l])).collect();
         SmaacCore {
-            last_topo: vec![1; net.dim_topo()],
+            last: LastBuses::new(&net),
             net,
             features: meta.features.clone(),
             goal_space,
@@ -60,7 +61,7 @@ impl SmaacCore {
             history: History::default(),
             goal: None,
             queue: Vec::new(),
-            low_len: -1,
+            low_len: None,
             hazard: false,
             lonely_lines,
             recovery: meta.thresholds.recovery_rho.map(|rho| Recovery::new(ctx, rho, meta.thresholds.recovery_check)),
@@ -74,17 +75,17 @@ impl SmaacCore {
     /// New episode.
     pub fn reset(&mut self) {
         self.history.clear();
-        self.last_topo.iter_mut().for_each(|b| *b = 1);
+        self.last.reset();
         self.goal = None;
         self.queue.clear();
-        self.low_len = -1;
+        self.low_len = None;
         self.hazard = false;
     }
 
     /// Drop the goal in progress.
     pub fn abandon_goal(&mut self) {
         self.queue.clear();
-        self.low_len = -1;
+        self.low_len = None;
     }
 
     pub fn queue_len(&self) -> usize {
@@ -97,7 +98,7 @@ impl SmaacCore {
     }
 
     pub fn goal_active(&self) -> bool {
-        self.low_len != -1
+        self.low_len.is_some()
     }
 
     /// The policy input for the current history and observation.
@@ -132,32 +133,28 @@ impl SmaacCore {
     /// ends outside the controllable substations, goes back to its last buses; with
     /// [`Reconnection::Any`] so does any other such line while no goal is being executed.
     pub fn reconnection(&self, obs: &Observation) -> Option<Action> {
-        let eligible = |l: usize| can_reconnect(obs, l);
         let any = self.thresholds.reconnection == Reconnection::Any && !self.goal_active();
+        let last = self.last.for_obs(obs);
         // lonely lines first, as in the paper; then, with `Any`, the first other eligible line
-        let l = match self.lonely_lines.iter().copied().find(|&l| eligible(l)) {
-            Some(l) => l,
-            None if any => (0..self.net.n_line()).find(|&l| eligible(l))?,
-            None => return None,
-        };
-        Some(reconnect_line(&self.net, l, obs.last_topo.as_deref().unwrap_or(&self.last_topo)))
+        first_reconnection(&self.net, obs, last, self.lonely_lines.iter().copied())
+            .or_else(|| if any { first_reconnection(&self.net, obs, last, 0..self.net.n_line()) } else { None })
     }
 
     /// See an observation (every step, the history needs them all).
     pub fn observe(&mut self, obs: &Observation) -> Observed {
         let frame = self.features.frame(&self.net, obs);
         self.history.push(&self.features, frame);
-        remember_buses(&mut self.last_topo, obs);
+        self.last.observe(obs);
         self.hazard = self.features.hazard(obs);
         if obs.line_status.iter().any(|s| !s) {
             if let Some(a) = self.reconnection(obs) {
                 return Observed::Act(Decision { action: a, reason: self.reason(DecisionKind::Reconnect, obs, false) });
             }
         }
-        if self.goal.is_none() || (self.hazard && self.low_len == -1) {
+        if self.goal.is_none() || (self.hazard && self.low_len.is_none()) {
             return Observed::NeedGoal(self.policy_input(obs));
         }
-        if !self.hazard && self.low_len == -1 {
+        if !self.hazard && self.low_len.is_none() {
             if let Some((action, sim_rho)) = self.recovery.as_mut().and_then(|r| r.propose(obs)) {
                 let mut reason = self.reason(DecisionKind::Recover, obs, false);
                 reason.simulated_max_rho = sim_rho;
@@ -176,32 +173,34 @@ impl SmaacCore {
             if new_goal {
                 self.goal = Some(goal);
                 self.queue.clear();
-                self.low_len = 0;
+                self.low_len = Some(0);
             }
             return Decision { action: Action::do_nothing(), reason: self.reason(DecisionKind::DoNothing, obs, new_goal) };
         }
         self.goal = Some(goal);
         self.queue = plan;
-        self.low_len = 0;
+        self.low_len = Some(0);
         self.low_level_step(obs, true)
     }
 
     /// SMAAC's `pick_low_action`.
     fn low_level_step(&mut self, obs: &Observation, new_goal: bool) -> Decision {
-        if !self.hazard && self.low_len == -1 {
+        if !self.hazard && self.low_len.is_none() {
             return Decision { action: Action::do_nothing(), reason: self.reason(DecisionKind::DoNothing, obs, new_goal) };
         }
         self.queue = capa(&self.net, obs, &self.queue);
-        self.low_len += 1;
+        // low-level steps of this goal, this one included
+        let steps = self.low_len.map_or(0, |n| n + 1);
+        self.low_len = Some(steps);
         let (action, kind) = if self.queue.is_empty() {
-            self.low_len = -1;
+            self.low_len = None;
             (Action::do_nothing(), DecisionKind::DoNothing)
         } else {
             let t = self.queue.remove(0);
             (sub_action(&self.net, obs, &t), DecisionKind::GoalStep)
         };
-        if self.thresholds.max_low_steps as i32 <= self.low_len {
-            self.low_len = -1;
+        if self.thresholds.max_low_steps <= steps {
+            self.low_len = None;
         }
         Decision { action, reason: self.reason(kind, obs, new_goal) }
     }

@@ -7,7 +7,7 @@ mod common;
 
 use std::sync::Arc;
 
-use agent::competition::every_split;
+use agent::candidates::every_split;
 use agent::features::FeatureSpec;
 use agent::{Agent, Competition, CompetitionConfig, DecisionKind, GreedyTopology, GridContext, LoadedModel, SmaacAgent, GREEDY_CAP};
 use grid::network::TopoElement;
@@ -19,7 +19,7 @@ use common::*;
 fn fragile_split(net: &Network) -> (usize, Vec<i32>, usize) {
     for s in 0..net.n_sub() {
         let r = net.layout.sub_range(s);
-        for buses in agent::baselines::substation_splits(net, s, 64) {
+        for buses in agent::candidates::substation_splits(net, s, 64) {
             let on2: Vec<&TopoElement> = r.clone().zip(&buses).filter(|(_, b)| **b == 2).map(|(p, _)| &net.topo_elements[p]).collect();
             let lines: Vec<usize> = on2.iter().filter_map(|e| match e { TopoElement::LineOr(l) | TopoElement::LineEx(l) => Some(*l), _ => None }).collect();
             if lines.len() == 1 && on2.len() >= 2 {
@@ -123,7 +123,7 @@ fn goal_space_splits_are_the_goal_substations_splits_the_searched_table_lacks() 
     let searched = 5;
     let (a, _) = with_policy(&ctx, searched, GREEDY_CAP);
     let table = &every_split(net, 64)[..searched];
-    let want: Vec<(usize, Vec<i32>)> = m.meta.goal.subs.iter().flat_map(|&s| agent::baselines::substation_splits(net, s, GREEDY_CAP).into_iter().map(move |b| (s, b)))
+    let want: Vec<(usize, Vec<i32>)> = m.meta.goal.subs.iter().flat_map(|&s| agent::candidates::substation_splits(net, s, GREEDY_CAP).into_iter().map(move |b| (s, b)))
         .filter(|(s, b)| !table.iter().any(|t| t.sub == *s && &t.buses == b)).collect();
     let got: Vec<(usize, Vec<i32>)> = a.goal_space_candidates().iter().map(|e| (e.sub, e.buses.clone())).collect();
     assert!(!got.is_empty());
@@ -223,7 +223,7 @@ fn recovery_returns_a_split_unless_the_maintenance_ahead_takes_it_over_the_thres
     // but takes the return to bus 1 higher than it is now
     let mut checked = 0;
     for s in (0..net.n_sub()).filter(|&s| net.layout.sub_info[s] >= 4) {
-        for buses in agent::baselines::substation_splits(&net, s, 8).into_iter().filter(|b| b.contains(&2)) {
+        for buses in agent::candidates::substation_splits(&net, s, 8).into_iter().filter(|b| b.contains(&2)) {
             let mut env = Env::new(spec.clone());
             env.reset(&grid::ResetOptions::default()).unwrap();
             let r = env.step(&Action::do_nothing().set_sub(&net, s, &buses));

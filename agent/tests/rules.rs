@@ -147,8 +147,7 @@ fn reconnection_only_for_lonely_lines_out_of_cooldown_and_maintenance() {
     let base = first_obs(&spec, 0);
     let cut = |obs: &mut grid::Observation, l: usize| {
         obs.line_status[l] = false;
-        obs.topo_vect[lay.line_or_pos_topo_vect[l]] = -1;
-        obs.topo_vect[lay.line_ex_pos_topo_vect[l]] = -1;
+        lay.disconnect_line(&mut obs.topo_vect, l);
         obs.rho[l] = 0.0;
     };
     let mut obs = base.clone();
@@ -246,7 +245,7 @@ fn features_adjacency_and_history() {
     let lay = &net.layout;
     let l = 0;
     let o = lay.line_or_pos_topo_vect[l];
-    assert!((frame[o * 5] - obs.p_or[l] as f32).abs() < 1e-4);
+    assert!((frame[o * 5] - obs.flows.p_or[l] as f32).abs() < 1e-4);
     assert!((frame[o * 5 + 1] - obs.rho[l] as f32).abs() < 1e-6);
     let g = lay.gen_pos_topo_vect[0];
     assert_eq!(&frame[g * 5 + 1..g * 5 + 5], &[0.0; 4], "no line features on a generator");
@@ -281,7 +280,10 @@ fn maintenance_horizon_adds_how_soon_a_maintenance_starts() {
     obs.time_next_maintenance.iter_mut().for_each(|t| *t = -1);
     let soon = |obs: &grid::Observation, l: usize| {
         let frame = f.frame(&net, obs);
-        (frame[lay.line_or_pos_topo_vect[l] * 6 + 5], frame[lay.line_ex_pos_topo_vect[l] * 6 + 5])
+        {
+            let (o, e) = lay.line_ends(l);
+            (frame[o * 6 + 5], frame[e * 6 + 5])
+        }
     };
     for (t, want) in [(-1, 0.0), (0, 0.0), (1, 1.0), (2, 0.75), (4, 0.25), (5, 0.0)] {
         obs.time_next_maintenance[1] = t;
@@ -434,18 +436,18 @@ fn wcci_demonstrator() -> (std::sync::Arc<grid::EnvSpec>, GridContext, agent::go
     let spec = spec("l2rpn_wcci_2020");
     let ctx = GridContext::of(&spec);
     let space = meta(&spec.network, 5).goal;
-    let expert = CheapestChange::new(ctx.clone(), &space, 90);
-    (spec, ctx, space, expert)
+    let demonstrator = CheapestChange::new(ctx.clone(), &space, 90);
+    (spec, ctx, space, demonstrator)
 }
 
 /// The demonstrator: the cheapest safe one-substation change is cheaper than doing nothing
 /// in `simulate`, changes one controllable substation, and respects the max rho asked for.
 #[test]
 fn cheapest_change_is_cheaper_and_safe() {
-    let (spec, ctx, space, mut expert) = wcci_demonstrator();
+    let (spec, ctx, space, mut demonstrator) = wcci_demonstrator();
     let net = spec.network.clone();
     let obs = first_obs(&spec, 0);
-    let (action, rel) = expert.search(&obs, 0.9).expect("the meshed WCCI grid has a cheaper split");
+    let (action, rel) = demonstrator.search(&obs, 0.9).expect("the meshed WCCI grid has a cheaper split");
     assert!(rel < 0.0, "{rel}");
     let changed: Vec<usize> = (0..net.n_sub()).filter(|&s| action.set_bus[net.layout.sub_range(s)].iter().any(|b| *b != 0)).collect();
     assert_eq!(changed.len(), 1);
@@ -455,20 +457,20 @@ fn cheapest_change_is_cheaper_and_safe() {
     let without = grid::simulate(&net, &ctx.params, &obs, &grid::Action::do_nothing(), &mut pf);
     assert!(!with.done && with.obs.max_rho() < 0.9);
     assert!((with.score_cost / without.score_cost - 1.0 - rel).abs() < 1e-9);
-    assert!(expert.search(&obs, 0.0).is_none(), "nothing is below max rho 0");
+    assert!(demonstrator.search(&obs, 0.0).is_none(), "nothing is below max rho 0");
 }
 
 /// The lookahead demonstrator keeps its change to the horizon on a copy of the episode: what
 /// it returns survives as long as the reconnection rule alone, at the summed cost it reports.
 #[test]
 fn cheapest_change_ahead_beats_the_reconnection_rule_over_its_horizon() {
-    let (spec, _, _, mut expert) = wcci_demonstrator();
+    let (spec, _, _, mut demonstrator) = wcci_demonstrator();
     let net = spec.network.clone();
     let mut env = grid::Env::new(spec.clone());
     // the first validation window of train/splits.json
     let opts = grid::ResetOptions { start: 1728, seed: 1000, stress: 1.2, max_steps: Some(288), ..grid::ResetOptions::default() };
     env.reset(&opts).unwrap();
-    let (action, rel) = expert.search_ahead(&env, 0.9, 8, 288).expect("a kept split beats reconnection on this window");
+    let (action, rel) = demonstrator.search_ahead(&env, 0.9, 8, 288).expect("a kept split beats reconnection on this window");
     let play = |first: grid::Action| {
         let mut e = env.clone();
         let mut rule = agent::Reconnect::new(net.clone());

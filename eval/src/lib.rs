@@ -16,6 +16,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
+use agent::splits::{EnvSplit, SplitName};
 use agent::{make_agent, Agent, AgentKind, GridContext, LoadedModel};
 use anyhow::{bail, Context, Result};
 use grid::chronics::MaintenanceSource;
@@ -70,35 +71,20 @@ pub fn episode_list(spec: &EnvSpec, scenarios: &[String], n_episodes: Option<usi
         .collect()
 }
 
-/// Episodes of a named split of `train/splits.json` for this environment.
+/// Episodes of a named held-out split (`valid`, `test`) of `train/splits.json` for this
+/// environment ([`agent::splits`]).
 pub fn split_episodes(splits_file: &Path, env_name: &str, split: &str) -> Result<Vec<EpisodeSpec>> {
-    let text = std::fs::read_to_string(splits_file).with_context(|| format!("{}: cannot read", splits_file.display()))?;
-    let doc: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("{}: invalid JSON", splits_file.display()))?;
-    let entries = doc.get(env_name).and_then(|e| e.get(split)).and_then(|s| s.as_array()).with_context(|| format!("{}: no `{split}` split for {env_name}", splits_file.display()))?;
-    entries
-        .iter()
-        .map(|e| {
-            Ok(EpisodeSpec::new(
-                e["scenario"].as_str().context("split entry without scenario")?.to_string(),
-                e["seed"].as_u64().unwrap_or(0),
-                e["start"].as_u64().unwrap_or(0) as usize,
-                e["max_steps"].as_u64().map(|m| m as usize),
-                e["stress"].as_f64().unwrap_or(1.0),
-            ))
-        })
-        .collect()
+    let name: SplitName = split.parse().map_err(anyhow::Error::msg)?;
+    let s = EnvSplit::load(splits_file, env_name)?;
+    let entries = s.episodes(name).with_context(|| format!("{}: the `{split}` split of {env_name} is training windows, not episodes (use valid or test)", splits_file.display()))?;
+    Ok(entries.iter().map(|e| EpisodeSpec::new(e.scenario.clone(), e.seed, e.start, e.max_steps, e.stress)).collect())
 }
 
 /// Every scenario of a named split once, whole, with seeds `seed`, `seed + 1`, ...: a training
 /// split's scenario list (its windows are for the trainer) or a held-out split's entries.
 pub fn split_scenarios(splits_file: &Path, env_name: &str, split: &str, seed: u64) -> Result<Vec<EpisodeSpec>> {
-    let text = std::fs::read_to_string(splits_file).with_context(|| format!("{}: cannot read", splits_file.display()))?;
-    let doc: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("{}: invalid JSON", splits_file.display()))?;
-    let entry = doc.get(env_name).and_then(|e| e.get(split)).with_context(|| format!("{}: no `{split}` split for {env_name}", splits_file.display()))?;
-    let names: Vec<String> = match entry.get("scenarios").and_then(|s| s.as_array()) {
-        Some(list) => list.iter().filter_map(|v| v.as_str().map(str::to_string)).collect(),
-        None => entry.as_array().into_iter().flatten().filter_map(|e| e["scenario"].as_str().map(str::to_string)).collect(),
-    };
+    let name: SplitName = split.parse().map_err(anyhow::Error::msg)?;
+    let names = EnvSplit::load(splits_file, env_name)?.scenarios(name);
     if names.is_empty() {
         bail!("{}: the `{split}` split for {env_name} names no scenario", splits_file.display());
     }
@@ -239,7 +225,7 @@ pub fn run_episode(spec: &Arc<EnvSpec>, ep: &EpisodeSpec, driver: &mut dyn Drive
         let r = env.step(&action);
         env_s += te.elapsed().as_secs_f64();
         n_illegal += r.info.refused() as usize;
-        costs.push(r.score_cost, &r.obs.load_p);
+        costs.push(r.score_cost, &r.obs.flows.load_p);
         max_rho_per_step.push(r.obs.max_rho());
         on_step(env.steps_played(), max_steps);
         if let Some(w) = trace_out.as_mut() {

@@ -61,7 +61,7 @@ fn mine_one(spec: &Arc<EnvSpec>, ep: &EpisodeSpec, features: &FeatureSpec, opts:
 
 /// Mine the table on `episodes` (whole scenarios) with the hazard threshold of `features`.
 pub fn mine(spec: &Arc<EnvSpec>, episodes: &[EpisodeSpec], features: &FeatureSpec, opts: &MineOptions, progress: &dyn Progress) -> Result<ActionTable> {
-    let candidates = agent::competition::every_split(&spec.network, opts.cap);
+    let candidates = agent::candidates::every_split(&spec.network, opts.cap);
     let mined = crate::in_parallel(episodes, opts.jobs, |i, ep| {
         progress.started(i, ep);
         mine_one(spec, ep, features, opts, &|s, m| progress.step(i, s, m))

@@ -310,7 +310,7 @@ impl Action {
             .map(|p| self.change_bus.get(p).copied().unwrap_or(false) || self.set_bus.get(p).is_some_and(|b| *b != 0))
             .collect();
         for l in 0..net.n_line() {
-            let (o, e) = (lay.line_or_pos_topo_vect[l], lay.line_ex_pos_topo_vect[l]);
+            let (o, e) = lay.line_ends(l);
             let connected = line_status[l];
             if lines[l] && !connected {
                 effective[o] = false;
@@ -359,7 +359,7 @@ impl Action {
             }
         }
         for l in 0..net.n_line() {
-            let (o, e) = (lay.line_or_pos_topo_vect[l], lay.line_ex_pos_topo_vect[l]);
+            let (o, e) = lay.line_ends(l);
             if (set_b(o) == -1 && set_b(e) > 0) || (set_b(e) == -1 && set_b(o) > 0) {
                 return Some(format!("line {l}: one end set to a bus, the other disconnected"));
             }
@@ -416,7 +416,8 @@ impl Action {
             if !reco {
                 continue;
             }
-            for (side, p) in [("origin", lay.line_or_pos_topo_vect[l]), ("extremity", lay.line_ex_pos_topo_vect[l])] {
+            let (o, e) = lay.line_ends(l);
+            for (side, p) in [("origin", o), ("extremity", e)] {
                 if last_topo[p] < 1 && self.set_bus.get(p).copied().unwrap_or(0) < 1 {
                     return Some(format!("line {l} ({}) reconnected with no known bus on its {side} side", net.lines[l].name));
                 }
@@ -433,19 +434,17 @@ impl Action {
         let lay = &net.layout;
         let n_line = net.n_line();
         let reconnect = |topo: &mut [i32], l: usize| {
-            for p in [lay.line_or_pos_topo_vect[l], lay.line_ex_pos_topo_vect[l]] {
+            let (o, e) = lay.line_ends(l);
+            for p in [o, e] {
                 if topo[p] < 0 {
                     topo[p] = last_topo[p];
                 }
             }
         };
-        let disconnect = |topo: &mut [i32], l: usize| {
-            topo[lay.line_or_pos_topo_vect[l]] = -1;
-            topo[lay.line_ex_pos_topo_vect[l]] = -1;
-        };
+        let disconnect = |topo: &mut [i32], l: usize| lay.disconnect_line(topo, l);
         for l in 0..n_line {
             if self.change_line_status.get(l).copied().unwrap_or(false) {
-                let (o, e) = (lay.line_or_pos_topo_vect[l], lay.line_ex_pos_topo_vect[l]);
+                let (o, e) = lay.line_ends(l);
                 if topo[o] > 0 || topo[e] > 0 {
                     disconnect(topo, l);
                 } else {
@@ -461,7 +460,7 @@ impl Action {
                 _ => {}
             }
         }
-        let before: Vec<(i32, i32)> = (0..n_line).map(|l| (topo[lay.line_or_pos_topo_vect[l]], topo[lay.line_ex_pos_topo_vect[l]])).collect();
+        let before: Vec<(i32, i32)> = (0..n_line).map(|l| lay.line_ends(l)).map(|(o, e)| (topo[o], topo[e])).collect();
         let touches_buses = self.change_bus.iter().any(|b| *b) || self.set_bus.iter().any(|b| *b != 0);
         for (p, c) in self.change_bus.iter().enumerate() {
             if *c && topo[p] > 0 {
@@ -475,7 +474,7 @@ impl Action {
         }
         if touches_buses {
             for l in 0..n_line {
-                let (o, e) = (lay.line_or_pos_topo_vect[l], lay.line_ex_pos_topo_vect[l]);
+                let (o, e) = lay.line_ends(l);
                 let (bo, be) = before[l];
                 let disco = bo == -1 || topo[o] == -1 || be == -1 || topo[e] == -1;
                 let reco = bo == -1 && (topo[o] >= 1 || topo[e] >= 1);

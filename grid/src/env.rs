@@ -11,6 +11,7 @@ use crate::chronics::{list_scenarios, Calendar, Chronic, ChronicOptions, Mainten
 use crate::error::EnvError;
 use crate::network::Network;
 use crate::observation::{ObsSchema, Observation};
+use crate::powerflow::ElementFlows;
 use crate::opponent::{Attack, Opponent, OpponentSpec};
 use crate::params::Parameters;
 use crate::powerflow::{Injections, PowerFlow};
@@ -376,27 +377,10 @@ fn row_injections(net: &Network, c: &Chronic, r: usize, forecast: bool) -> Optio
 
 /// The state before an episode's first row.
 fn blank_observation(net: &Network, topo: &[i32]) -> Observation {
-    let (ng, nl, nline, nsub, nsh) = (net.n_gen(), net.n_load(), net.n_line(), net.n_sub(), net.shunts.len());
+    let (ng, nline, nsub, nsh) = (net.n_gen(), net.n_line(), net.n_sub(), net.shunts.len());
     Observation {
         calendar: Calendar { year: 0, month: 0, day: 0, hour_of_day: 0, minute_of_hour: 0, day_of_week: 0 },
-        gen_p: vec![0.0; ng],
-        gen_q: vec![0.0; ng],
-        gen_v: vec![0.0; ng],
-        gen_theta: vec![0.0; ng],
-        load_p: vec![0.0; nl],
-        load_q: vec![0.0; nl],
-        load_v: vec![0.0; nl],
-        load_theta: vec![0.0; nl],
-        p_or: vec![0.0; nline],
-        q_or: vec![0.0; nline],
-        v_or: vec![0.0; nline],
-        a_or: vec![0.0; nline],
-        theta_or: vec![0.0; nline],
-        p_ex: vec![0.0; nline],
-        q_ex: vec![0.0; nline],
-        v_ex: vec![0.0; nline],
-        a_ex: vec![0.0; nline],
-        theta_ex: vec![0.0; nline],
+        flows: ElementFlows::zeros(net),
         rho: vec![0.0; nline],
         line_status: line_status_of(net, topo),
         timestep_overflow: vec![0; nline],
@@ -408,9 +392,6 @@ fn blank_observation(net: &Network, topo: &[i32]) -> Observation {
         duration_next_maintenance: vec![0; nline],
         target_dispatch: vec![0.0; ng],
         actual_dispatch: vec![0.0; ng],
-        shunt_p: vec![0.0; nsh],
-        shunt_q: vec![0.0; nsh],
-        shunt_v: vec![0.0; nsh],
         shunt_bus: vec![1; nsh],
         current_step: 0,
         max_step: 0,

@@ -13,29 +13,32 @@ fn err(field: &str, msg: impl Into<String>) -> ObsError {
     ObsError { field: format!("forecast.{field}"), msg: msg.into() }
 }
 
-/// Read and check a forecast for grid `net`: every key present, one finite value per load or
-/// generator, voltages positive. Values are taken as float32, as Grid2Op stores them; the
-/// voltage set-points are divided by the nominal voltage in float32, as the environment does.
+/// Read Grid2Op's horizon-1 forecast JSON (`{load_p, load_q, prod_p, prod_v}`, prod_v in kV)
+/// and check it ([`forecast_from_parts`]).
 pub fn forecast_from_json(net: &Network, v: &Value) -> Result<Forecast, ObsError> {
     let obj = v.as_object().ok_or_else(|| ObsError { field: "forecast".into(), msg: "expected an object {load_p, load_q, prod_p, prod_v}".into() })?;
-    let floats = |k: &str, n: usize| -> Result<Vec<f32>, ObsError> {
+    let floats = |k: &str| -> Result<Vec<f64>, ObsError> {
         let a = obj.get(k).ok_or_else(|| err(k, "missing"))?.as_array().ok_or_else(|| err(k, "expected an array of numbers"))?;
+        a.iter().enumerate().map(|(i, x)| x.as_f64().ok_or_else(|| err(k, format!("[{i}] = {x} is not a finite number")))).collect()
+    };
+    forecast_from_parts(net, &floats("load_p")?, &floats("load_q")?, &floats("prod_p")?, &floats("prod_v")?)
+}
+
+/// A forecast from its four vectors as Grid2Op carries them (float32; prod_v in kV), checked
+/// against grid `net`: one value per load / generator, finite, voltages positive. The error
+/// names the field (`forecast.prod_v`).
+pub fn forecast_from_parts(net: &Network, load_p: &[f64], load_q: &[f64], prod_p: &[f64], prod_v: &[f64]) -> Result<Forecast, ObsError> {
+    let floats = |k: &str, a: &[f64], n: usize| -> Result<Vec<f32>, ObsError> {
         if a.len() != n {
             return Err(err(k, format!("{} values, the grid needs {n}", a.len())));
         }
-        a.iter()
-            .enumerate()
-            .map(|(i, x)| match x.as_f64() {
-                Some(f) if f.is_finite() => Ok(f as f32),
-                _ => Err(err(k, format!("[{i}] = {x} is not a finite number"))),
-            })
-            .collect()
+        a.iter().enumerate().map(|(i, x)| if x.is_finite() { Ok(*x as f32) } else { Err(err(k, format!("[{i}] = {x} is not a finite number"))) }).collect()
     };
     let (nl, ng) = (net.n_load(), net.n_gen());
-    let load_p = floats("load_p", nl)?;
-    let load_q = floats("load_q", nl)?;
-    let prod_p = floats("prod_p", ng)?;
-    let prod_v = floats("prod_v", ng)?;
+    let load_p = floats("load_p", load_p, nl)?;
+    let load_q = floats("load_q", load_q, nl)?;
+    let prod_p = floats("prod_p", prod_p, ng)?;
+    let prod_v = floats("prod_v", prod_v, ng)?;
     if let Some((i, x)) = prod_v.iter().enumerate().find(|(_, x)| **x <= 0.0) {
         return Err(err("prod_v", format!("[{i}] = {x} must be positive (kV)")));
     }

@@ -94,8 +94,8 @@ pub fn reconnect_reference_action(env: &mut Env) -> Action {
                 let reward = if r.info.game_over.is_some() || r.info.refused() {
                     f64::MIN
                 } else {
-                    let losses = r.obs.gen_p.iter().sum::<f64>() - r.obs.load_p.iter().sum::<f64>();
-                    -losses * marginal_cost(&net, &r.obs.gen_p)
+                    let losses = r.obs.flows.gen_p.iter().sum::<f64>() - r.obs.flows.load_p.iter().sum::<f64>();
+                    -losses * marginal_cost(&net, &r.obs.flows.gen_p)
                 };
                 if reward > best.0 || k == 0 {
                     best = (reward, k);
@@ -113,7 +113,7 @@ pub fn play(env: &mut Env, opts: &ResetOptions, mut policy: impl FnMut(&mut Env)
     loop {
         let act = policy(env);
         let r = env.step(&act);
-        rec.push(r.score_cost, &r.obs.load_p);
+        rec.push(r.score_cost, &r.obs.flows.load_p);
         if r.done {
             break;
         }

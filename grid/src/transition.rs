@@ -83,8 +83,8 @@ pub(crate) fn transition(net: &Network, params: &Parameters, prev: &Observation,
     };
     let counters = advance_counters(net, params, prev, last_topo, &topo, &res, &inputs, &impact, mode, &info);
     let obs = observation(net, params, prev, topo, res, counters, dispatch, inputs, mode);
-    let reward = crate::cost::loss_reward(&obs.load_p, &obs.gen_p);
-    let score_cost = crate::cost::step_cost(net, &obs.gen_p, &obs.load_p, &obs.actual_dispatch, obs.delta_time);
+    let reward = crate::cost::loss_reward(&obs.flows.load_p, &obs.flows.gen_p);
+    let score_cost = crate::cost::step_cost(net, &obs.flows.gen_p, &obs.flows.load_p, &obs.actual_dispatch, obs.delta_time);
     StepResult { obs, reward, score_cost, done: false, info }
 }
 
@@ -195,7 +195,7 @@ fn power_flow_and_cascade(net: &Network, params: &Parameters, prev: &Observation
             if !status[l] {
                 continue;
             }
-            let a = res.a_or[l];
+            let a = res.flows.a_or[l];
             if a > params.HARD_OVERFLOW_THRESHOLD * thermal[l] {
                 to_disc[l] = true;
             }
@@ -213,8 +213,7 @@ fn power_flow_and_cascade(net: &Network, params: &Parameters, prev: &Observation
         for l in 0..n_line {
             if to_disc[l] {
                 info.disc_lines[l] = iteration;
-                topo[net.layout.line_or_pos_topo_vect[l]] = -1;
-                topo[net.layout.line_ex_pos_topo_vect[l]] = -1;
+                net.layout.disconnect_line(topo, l);
             }
         }
         res = run(pf, topo)?;
@@ -269,7 +268,7 @@ fn advance_counters(net: &Network, params: &Parameters, prev: &Observation, last
     let mut timestep_overflow = prev.timestep_overflow.clone();
     let mut protection = prev.timestep_protection_engaged.clone();
     for l in 0..n_line {
-        let a = res.a_or[l];
+        let a = res.flows.a_or[l];
         if a > thermal[l] {
             timestep_overflow[l] += 1;
         } else {
@@ -320,24 +319,7 @@ fn observation(net: &Network, params: &Parameters, prev: &Observation, topo: Vec
         line_status: line_status_of(net, &topo),
         storage_theta: storage_theta(net, &topo, &res),
         storage_charge: storage_charge(net, params, prev, inputs.delta_time, mode == Mode::Reset),
-        gen_p: res.gen_p,
-        gen_q: res.gen_q,
-        gen_v: res.gen_v,
-        gen_theta: res.gen_theta,
-        load_p: res.load_p,
-        load_q: res.load_q,
-        load_v: res.load_v,
-        load_theta: res.load_theta,
-        p_or: res.p_or,
-        q_or: res.q_or,
-        v_or: res.v_or,
-        a_or: res.a_or,
-        theta_or: res.theta_or,
-        p_ex: res.p_ex,
-        q_ex: res.q_ex,
-        v_ex: res.v_ex,
-        a_ex: res.a_ex,
-        theta_ex: res.theta_ex,
+        flows: res.flows,
         timestep_overflow: c.timestep_overflow,
         timestep_protection_engaged: c.protection,
         topo_vect: topo,
@@ -347,9 +329,6 @@ fn observation(net: &Network, params: &Parameters, prev: &Observation, topo: Vec
         duration_next_maintenance: inputs.duration_next_maintenance.to_vec(),
         target_dispatch: dispatch.target,
         actual_dispatch: dispatch.actual,
-        shunt_p: res.shunt_p,
-        shunt_q: res.shunt_q,
-        shunt_v: res.shunt_v,
         shunt_bus: net.shunts.iter().map(|s| if s.in_service { 1 } else { -1 }).collect(),
         current_step: inputs.current_step,
         max_step: inputs.max_step,
@@ -406,8 +385,8 @@ pub(crate) fn game_over_obs(prev: &Observation, inputs: &TransitionInputs<'_>) -
     o.calendar = inputs.calendar;
     o.current_step = inputs.current_step;
     for v in [
-        &mut o.gen_p, &mut o.gen_q, &mut o.gen_v, &mut o.gen_theta, &mut o.load_p, &mut o.load_q, &mut o.load_v, &mut o.load_theta, &mut o.p_or, &mut o.q_or, &mut o.v_or, &mut o.a_or,
-        &mut o.theta_or, &mut o.p_ex, &mut o.q_ex, &mut o.v_ex, &mut o.a_ex, &mut o.theta_ex, &mut o.rho, &mut o.storage_theta,
+        &mut o.flows.gen_p, &mut o.flows.gen_q, &mut o.flows.gen_v, &mut o.flows.gen_theta, &mut o.flows.load_p, &mut o.flows.load_q, &mut o.flows.load_v, &mut o.flows.load_theta, &mut o.flows.p_or, &mut o.flows.q_or, &mut o.flows.v_or, &mut o.flows.a_or,
+        &mut o.flows.theta_or, &mut o.flows.p_ex, &mut o.flows.q_ex, &mut o.flows.v_ex, &mut o.flows.a_ex, &mut o.flows.theta_ex, &mut o.rho, &mut o.storage_theta,
     ] {
         v.iter_mut().for_each(|x| *x = 0.0);
     }

@@ -151,7 +151,7 @@ fn applying_actions_to_a_topology() {
     let n = net("l2rpn_case14_sandbox");
     let lay = &n.layout;
     let base = n.initial_topo_vect();
-    let (o3, e3) = (lay.line_or_pos_topo_vect[3], lay.line_ex_pos_topo_vect[3]);
+    let (o3, e3) = lay.line_ends(3);
     // disconnect by set_bus -1 on one end: both ends go
     let mut t = base.clone();
     Action::do_nothing().set_pos(&n, o3, -1).apply_to(&n, &mut t, &base);
@@ -235,12 +235,13 @@ proptest! {
         let last = n.initial_topo_vect();
         let mut topo = last.clone();
         for (l, c) in cut.iter().enumerate() {
-            if *c { topo[lay.line_or_pos_topo_vect[l]] = -1; topo[lay.line_ex_pos_topo_vect[l]] = -1; }
+            if *c { lay.disconnect_line(&mut topo, l); }
         }
         a.apply_to(&n, &mut topo, &last);
         prop_assert!(topo.iter().all(|b| matches!(*b, -1 | 1 | 2)));
         for l in 0..n.n_line() {
-            let (o, e) = (topo[lay.line_or_pos_topo_vect[l]], topo[lay.line_ex_pos_topo_vect[l]]);
+            let (o, e) = lay.line_ends(l);
+            let (o, e) = (topo[o], topo[e]);
             prop_assert_eq!(o > 0, e > 0, "line {} half connected: {} {}", l, o, e);
         }
     }

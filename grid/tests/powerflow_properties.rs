@@ -21,7 +21,7 @@ fn check_kirchhoff(net: &Network, topo: &[i32], inj: &Injections, r: &grid::PfRe
     let lay = &net.layout;
     for g in 0..net.n_gen() {
         if let Some(b) = bus(lay.gen_to_subid[g], lay.gen_pos_topo_vect[g]) {
-            p[b] += r.gen_p[g];
+            p[b] += r.flows.gen_p[g];
         }
     }
     for l in 0..net.n_load() {
@@ -31,28 +31,28 @@ fn check_kirchhoff(net: &Network, topo: &[i32], inj: &Injections, r: &grid::PfRe
     }
     for (i, sh) in net.shunts.iter().enumerate() {
         if sh.in_service {
-            p[sh.sub] -= r.shunt_p[i];
+            p[sh.sub] -= r.flows.shunt_p[i];
         }
     }
     for l in 0..net.n_line() {
         if let (Some(f), Some(t)) = (bus(lay.line_or_to_subid[l], lay.line_or_pos_topo_vect[l]), bus(lay.line_ex_to_subid[l], lay.line_ex_pos_topo_vect[l])) {
-            p[f] -= r.p_or[l];
-            p[t] -= r.p_ex[l];
+            p[f] -= r.flows.p_or[l];
+            p[t] -= r.flows.p_ex[l];
         } else {
-            assert_eq!((r.p_or[l], r.q_or[l], r.a_or[l], r.p_ex[l], r.a_ex[l]), (0.0, 0.0, 0.0, 0.0, 0.0), "disconnected line {l} carries power");
+            assert_eq!((r.flows.p_or[l], r.flows.q_or[l], r.flows.a_or[l], r.flows.p_ex[l], r.flows.a_ex[l]), (0.0, 0.0, 0.0, 0.0, 0.0), "disconnected line {l} carries power");
         }
     }
     let scale = inj.load_p.iter().map(|x| x.abs()).sum::<f64>().max(1.0);
     for (b, mismatch) in p.iter().enumerate() {
         assert!(mismatch.abs() < 1e-6 * scale, "bus {b}: active power mismatch {mismatch} MW");
     }
-    let line_losses: f64 = r.p_or.iter().zip(&r.p_ex).map(|(a, b)| a + b).sum();
+    let line_losses: f64 = r.flows.p_or.iter().zip(&r.flows.p_ex).map(|(a, b)| a + b).sum();
     assert!((line_losses - r.losses_mw()).abs() < 1e-6 * scale, "losses {} vs {}", line_losses, r.losses_mw());
     assert!(r.losses_mw() > -1e-6, "negative losses {}", r.losses_mw());
 }
 
 fn all_finite(r: &grid::PfResults) -> bool {
-    [&r.gen_p, &r.gen_q, &r.gen_v, &r.load_v, &r.p_or, &r.q_or, &r.v_or, &r.a_or, &r.p_ex, &r.a_ex, &r.theta_or].iter().all(|v| v.iter().all(|x| x.is_finite()))
+    [&r.flows.gen_p, &r.flows.gen_q, &r.flows.gen_v, &r.flows.load_v, &r.flows.p_or, &r.flows.q_or, &r.flows.v_or, &r.flows.a_or, &r.flows.p_ex, &r.flows.a_ex, &r.flows.theta_or].iter().all(|v| v.iter().all(|x| x.is_finite()))
 }
 
 proptest! {
@@ -86,7 +86,7 @@ proptest! {
         // DC too
         if let Ok(r) = pf.dc(&topo, &inj) {
             prop_assert!(all_finite(&r));
-            let total: f64 = r.p_or.iter().zip(&r.p_ex).map(|(a, b)| a + b).sum();
+            let total: f64 = r.flows.p_or.iter().zip(&r.flows.p_ex).map(|(a, b)| a + b).sum();
             prop_assert!(total.abs() < 1e-6, "DC flows are lossless: {total}");
         }
     }
@@ -118,12 +118,12 @@ fn structure_and_symbolic_analysis_are_reused_while_the_topology_stays() {
     line_out[net.layout.line_ex_pos_topo_vect[3]] = -1;
     let r = pf.ac(&line_out, &inj).unwrap();
     assert_eq!(pf.symbolic_analyses(), 2);
-    assert_eq!(r.a_or[3], 0.0);
+    assert_eq!(r.flows.a_or[3], 0.0);
     // back to a cached topology: nothing rebuilt, same answer as a fresh solver
     let again = pf.ac(&base, &inj).unwrap();
     assert_eq!(pf.symbolic_analyses(), 2);
     let fresh = PowerFlow::new(net.clone()).ac(&base, &inj).unwrap();
-    for (a, b) in again.a_or.iter().zip(&fresh.a_or) {
+    for (a, b) in again.flows.a_or.iter().zip(&fresh.flows.a_or) {
         assert!((a - b).abs() < 1e-9);
     }
     // with a cache of one, alternating rebuilds every time
@@ -164,7 +164,7 @@ fn a_line_end_alone_on_a_bus_is_fine_but_a_bus_of_lines_cut_off_is_a_split() {
     let l = 0;
     topo[net.layout.line_or_pos_topo_vect[l]] = 2;
     let r = pf.ac(&topo, &inj).unwrap();
-    assert!(r.p_or[l].abs() < 1e-9, "dangling line carries {} MW", r.p_or[l]);
+    assert!(r.flows.p_or[l].abs() < 1e-9, "dangling line carries {} MW", r.flows.p_or[l]);
     // the shunt of substation 8 left alone on bus 1 (everything else on bus 2): LightSim2Grid fails too
     let mut topo = net.initial_topo_vect();
     for p in net.layout.sub_range(8) {

@@ -99,7 +99,7 @@ fn redispatch_traces_match_grid2op() {
             let dc = (r.score_cost - cost).abs();
             assert!(dc <= 1e-3 * cost.abs() + energy_diff * max_cost, "{label}: cost {} vs Grid2Op {cost}", r.score_cost);
             worst_cost = worst_cost.max(dc / cost.abs());
-            let (dp, _) = max_abs_diff(&r.obs.gen_p, &f64s(&s["gen_p"]));
+            let (dp, _) = max_abs_diff(&r.obs.flows.gen_p, &f64s(&s["gen_p"]));
             assert!(dp <= DISPATCH_TOL_MW + 1e-2, "{label}: gen_p differs by {dp:.2e}");
             worst_disp = worst_disp.max(d);
             worst_rho = worst_rho.max(dr);

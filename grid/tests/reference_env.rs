@@ -318,9 +318,9 @@ fn check_simulate(name: &str) {
         }
         let (d, l) = max_abs_diff(&o.rho, &f64s(&c["rho"]));
         assert!(d <= 1e-4, "{label}: rho[{l}] {} vs Grid2Op {} ({d:.2e})", o.rho[l], c["rho"][l]);
-        let (d, l) = max_abs_diff(&o.load_p, &f64s(&c["load_p"]));
+        let (d, l) = max_abs_diff(&o.flows.load_p, &f64s(&c["load_p"]));
         assert!(d <= 1e-3, "{label}: load_p[{l}] (forecast) differs by {d:.2e}");
-        let (d, l) = max_abs_diff(&o.gen_p, &f64s(&c["gen_p"]));
+        let (d, l) = max_abs_diff(&o.flows.gen_p, &f64s(&c["gen_p"]));
         assert!(d <= 1e-3, "{label}: gen_p[{l}] differs by {d:.2e}");
     }
 }

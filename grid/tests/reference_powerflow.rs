@@ -114,10 +114,10 @@ fn compare_case(name: &str, net: &Network, pf: &mut PowerFlow, case: &Value, wor
     let ref_pu = |field: &str, subs: &[usize]| -> Vec<f64> { pu(&f64s(&out[field]), subs) };
     let lay = &net.layout;
     for (field, ours, subs) in [
-        ("gen_v", &r.gen_v, &lay.gen_to_subid),
-        ("load_v", &r.load_v, &lay.load_to_subid),
-        ("v_or", &r.v_or, &lay.line_or_to_subid),
-        ("v_ex", &r.v_ex, &lay.line_ex_to_subid),
+        ("gen_v", &r.flows.gen_v, &lay.gen_to_subid),
+        ("load_v", &r.flows.load_v, &lay.load_to_subid),
+        ("v_or", &r.flows.v_or, &lay.line_or_to_subid),
+        ("v_ex", &r.flows.v_ex, &lay.line_ex_to_subid),
     ] {
         let (d, i) = max_abs_diff(&pu(ours, subs), &ref_pu(field, subs));
         assert!(d <= 1e-5, "{name} {label}: {field}[{i}] differs by {d:.3e} pu");
@@ -125,18 +125,18 @@ fn compare_case(name: &str, net: &Network, pf: &mut PowerFlow, case: &Value, wor
     }
     cmp("rho", &r.rho(&net.thermal_limit_a), 1e-5, &mut worst.rho);
     for (field, ours) in [
-        ("gen_p", &r.gen_p),
-        ("gen_q", &r.gen_q),
-        ("load_p", &r.load_p),
-        ("load_q", &r.load_q),
-        ("p_or", &r.p_or),
-        ("q_or", &r.q_or),
-        ("p_ex", &r.p_ex),
-        ("q_ex", &r.q_ex),
+        ("gen_p", &r.flows.gen_p),
+        ("gen_q", &r.flows.gen_q),
+        ("load_p", &r.flows.load_p),
+        ("load_q", &r.flows.load_q),
+        ("p_or", &r.flows.p_or),
+        ("q_or", &r.flows.q_or),
+        ("p_ex", &r.flows.p_ex),
+        ("q_ex", &r.flows.q_ex),
     ] {
         cmp(field, ours, 1e-3, &mut worst.power);
     }
-    for (field, ours) in [("theta_or", &r.theta_or), ("theta_ex", &r.theta_ex), ("theta_gen", &r.gen_theta), ("theta_load", &r.load_theta)] {
+    for (field, ours) in [("theta_or", &r.flows.theta_or), ("theta_ex", &r.flows.theta_ex), ("theta_gen", &r.flows.gen_theta), ("theta_load", &r.flows.load_theta)] {
         cmp(field, ours, 1e-4, &mut worst.theta);
     }
 }

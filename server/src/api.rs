@@ -1,8 +1,9 @@
 //! The HTTP API's bodies as types: the handlers answer with them and `/openapi.json` is
 //! generated from them (utoipa), so the document cannot drift from what is sent.
 //!
-//! Requests are described here but read field by field in `http.rs`: a hand check names the
-//! field that is wrong (`field `episode_id` must be a string`), serde's messages name a column.
+//! Requests are read into these types too (`http.rs`, with the path of a wrong field in the
+//! message); the observation inside is read by `grid::Observation::from_grid2op_json`, whose
+//! errors name the observation's field.
 
 use agent::Reason;
 use serde::{Deserialize, Serialize};
@@ -115,17 +116,22 @@ pub struct Forecast {
 /// observation repeated and no goal is pending. With one, the server keeps that episode's
 /// history and pending goal.
 #[derive(Deserialize, ToSchema)]
-#[allow(dead_code)] // a description: http::act reads the fields one by one
 pub struct ActRequest {
-    observation: Grid2OpObservation,
-    #[schema(nullable)]
-    forecast: Option<Forecast>,
+    /// Read against the model's grid once the model is known (422 names the field).
+    #[schema(value_type = Grid2OpObservation, required = true)]
+    #[serde(default)]
+    pub observation: Option<Value>,
+    #[schema(value_type = Option<Forecast>, nullable)]
+    #[serde(default)]
+    pub forecast: Option<Value>,
     /// From `POST /episodes`.
     #[schema(nullable, max_length = 64)]
-    episode_id: Option<String>,
+    #[serde(default)]
+    pub episode_id: Option<String>,
     /// A model name (its environment, see `/v1/models`); default: the first loaded.
     #[schema(nullable, max_length = 256)]
-    model: Option<String>,
+    #[serde(default)]
+    pub model: Option<String>,
 }
 
 /// The decision.
@@ -143,11 +149,11 @@ pub struct ActResponse {
 
 /// `POST /episodes` (the body is optional).
 #[derive(Deserialize, ToSchema)]
-#[allow(dead_code)] // a description: http::create_episode reads the field
 pub struct EpisodeRequest {
     /// A model name; default: the first loaded.
     #[schema(nullable, max_length = 256)]
-    model: Option<String>,
+    #[serde(default)]
+    pub model: Option<String>,
 }
 
 #[derive(Serialize, ToSchema)]
@@ -163,7 +169,7 @@ pub struct ErrorBody {
     pub error: String,
     /// A stable machine-readable category: bad_request, invalid_observation, unknown_model,
     /// unknown_episode, too_many_episodes, timeout, agent_failure, body_too_large,
-    /// method_not_allowed, unsupported_media_type, unauthorized, not_found, internal.
+    /// method_not_allowed, unsupported_media_type, unauthorized, not_found, unavailable, internal.
     pub kind: String,
 }
 
@@ -187,7 +193,7 @@ pub struct ModelInfo {
     pub goal_dim: Option<usize>,
     /// The model card's provenance (trainer, commit, updates, ...).
     #[schema(value_type = Option<Object>)]
-    pub provenance: Option<Value>,
+    pub provenance: Option<agent::model::Provenance>,
 }
 
 #[derive(Serialize, ToSchema)]

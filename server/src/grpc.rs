@@ -24,7 +24,8 @@ fn status(e: ServiceError) -> Status {
         ServiceError::UnknownEpisode(_) => Status::not_found(e.to_string()),
         ServiceError::TooManyEpisodes(_) | ServiceError::ClientQuota(..) => Status::resource_exhausted(e.to_string()),
         ServiceError::Timeout(_) => Status::deadline_exceeded(e.to_string()),
-        ServiceError::Agent(_) => Status::internal(e.to_string()),
+        ServiceError::Agent(_) | ServiceError::Internal => Status::internal(e.to_string()),
+        ServiceError::ShuttingDown => Status::unavailable(e.to_string()),
     }
 }
 
@@ -51,16 +52,20 @@ fn response(out: Outcome) -> ActResponse {
 
 async fn decide(svc: &Arc<Service>, gate: &Gate, model: Option<String>, episode: Option<String>, obs: proto::v1::Observation) -> Result<ActResponse, Status> {
     let s = svc.clone();
-    let json = proto::observation_json_from_proto(&obs);
-    let forecast = obs.forecast.as_ref().map(proto::forecast_json_from_proto);
-    let out = gate.decide(move || s.act(model.as_deref(), episode.as_deref(), &json, forecast.as_ref())).await;
-    match out {
-        Ok(o) => Ok(response(o)),
-        Err(e) => {
-            svc.metrics.errors.with_label_values(&["grpc"]).inc();
-            Err(status(e))
-        }
-    }
+    let out = gate
+        .decide(move || {
+            let route = s.route(model.as_deref(), episode.as_deref())?;
+            let obs = proto::observation_from_proto(route.network(), &obs)?;
+            s.act(route, obs)
+        })
+        .await;
+    out.map(response).map_err(status)
+}
+
+/// Count a gRPC request of `route` and its latency, whatever it answered.
+fn record(svc: &Service, route: &str, t0: std::time::Instant, r: &Result<ActResponse, Status>) {
+    let code = r.as_ref().err().map_or(0, |s| s.code() as i32);
+    svc.metrics.record_request(route, &code.to_string(), code != 0, t0.elapsed());
 }
 
 /// Deletes the stream's episode however the stream ends (client gone included).
@@ -84,12 +89,7 @@ impl AgentService for Grpc {
         let req = request.into_inner();
         let obs = req.observation.ok_or_else(|| Status::invalid_argument("field `observation`: missing"))?;
         let r = decide(&self.svc, &self.gate, Some(req.model).filter(|m| !m.is_empty()), Some(req.episode_id).filter(|e| !e.is_empty()), obs).await;
-        let code = match &r {
-            Ok(_) => "0".to_string(),
-            Err(s) => (s.code() as i32).to_string(),
-        };
-        self.svc.metrics.requests.with_label_values(&["grpc Act", code.as_str()]).inc();
-        self.svc.metrics.request_seconds.with_label_values(&["grpc Act"]).observe(t0.elapsed().as_secs_f64());
+        record(&self.svc, "grpc Act", t0, &r);
         r.map(Response::new)
     }
 
@@ -137,7 +137,7 @@ impl AgentService for Grpc {
                         }
                         let t0 = std::time::Instant::now();
                         let r = decide(&svc, &gate, None, guard.id.clone(), obs).await;
-                        svc.metrics.request_seconds.with_label_values(&["grpc RunEpisode"]).observe(t0.elapsed().as_secs_f64());
+                        record(&svc, "grpc RunEpisode", t0, &r);
                         r
                     }
                     None => Err(Status::invalid_argument("empty message")),

@@ -10,7 +10,7 @@ use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Response};
 use axum::routing::{delete, get, post};
 use axum::{Json, Router};
-use serde_json::{json, Value};
+use serde_json::Value;
 use tower::ServiceBuilder;
 use tower_http::limit::RequestBodyLimitLayer;
 use tower_http::request_id::{MakeRequestUuid, PropagateRequestIdLayer, SetRequestIdLayer};
@@ -50,7 +50,8 @@ impl From<ServiceError> for ApiError {
             ServiceError::UnknownEpisode(_) => (StatusCode::NOT_FOUND, "unknown_episode"),
             ServiceError::TooManyEpisodes(_) | ServiceError::ClientQuota(..) => (StatusCode::TOO_MANY_REQUESTS, "too_many_episodes"),
             ServiceError::Timeout(_) => (StatusCode::REQUEST_TIMEOUT, "timeout"),
-            ServiceError::Agent(_) => (StatusCode::INTERNAL_SERVER_ERROR, "agent_failure"),
+            ServiceError::Agent(_) | ServiceError::Internal => (StatusCode::INTERNAL_SERVER_ERROR, "agent_failure"),
+            ServiceError::ShuttingDown => (StatusCode::SERVICE_UNAVAILABLE, "unavailable"),
         };
         ApiError(status, e.to_string(), kind)
     }
@@ -62,19 +63,25 @@ impl IntoResponse for ApiError {
     }
 }
 
-fn parse_body(body: &Bytes) -> Result<Value, ApiError> {
-    if body.is_empty() {
-        return Ok(json!({}));
+/// A request body read into its type (an empty body is `{}`): malformed JSON, a body that is
+/// not an object (`shape` says what is expected) and a field of the wrong type (named by its
+/// path) are 400s.
+fn parse_body<T: serde::de::DeserializeOwned>(body: &Bytes, shape: &str) -> Result<T, ApiError> {
+    let bad = |msg: String| ApiError(StatusCode::BAD_REQUEST, msg, "bad_request");
+    let v: Value = if body.is_empty() { Value::Object(Default::default()) } else { serde_json::from_slice(body).map_err(|e| bad(format!("malformed JSON: {e}")))? };
+    // checked before the type: serde would also read a struct from a JSON array
+    if !v.is_object() {
+        return Err(bad(format!("expected a JSON object {shape}")));
     }
-    serde_json::from_slice(body).map_err(|e| ApiError(StatusCode::BAD_REQUEST, format!("malformed JSON: {e}"), "bad_request"))
+    serde_path_to_error::deserialize(v).map_err(|e| bad(format!("field `{}`: {}", e.path(), e.inner())))
 }
 
-fn opt_str<'a>(v: &'a Value, key: &str) -> Result<Option<&'a str>, ApiError> {
-    match v.get(key) {
-        None | Some(Value::Null) => Ok(None),
-        Some(Value::String(s)) => Ok(Some(s.as_str())),
-        Some(other) => Err(ApiError(StatusCode::BAD_REQUEST, format!("field `{key}` must be a string, found {other}"), "bad_request")),
-    }
+/// Grid2Op's observation JSON (and its forecast) read into ours and checked against the grid
+/// of the model that decides.
+fn parse_observation(net: &grid::Network, obs: &Value, forecast: Option<&Value>) -> Result<grid::Observation, ServiceError> {
+    let mut o = grid::Observation::from_grid2op_json(net, obs)?;
+    o.forecast = forecast.map(|f| grid::forecast_from_json(net, f)).transpose()?;
+    Ok(o)
 }
 
 /// Decide on an observation
@@ -91,16 +98,16 @@ fn opt_str<'a>(v: &'a Value, key: &str) -> Result<Option<&'a str>, ApiError> {
         (status = 500, description = "agent failure (a generic message; the server logs the cause)", body = ErrorBody),
     ))]
 pub(crate) async fn act(State(svc): State<Arc<Service>>, State(gate): State<Gate>, body: Bytes) -> Result<Json<ActResponse>, ApiError> {
-    let req = parse_body(&body)?;
-    if !req.is_object() {
-        return Err(ApiError(StatusCode::BAD_REQUEST, "expected a JSON object {\"observation\": ..., \"forecast\"?, \"episode_id\"?, \"model\"?}".into(), "bad_request"));
-    }
-    let obs = req.get("observation").cloned().ok_or_else(|| ApiError(StatusCode::UNPROCESSABLE_ENTITY, "field `observation`: missing".into(), "invalid_observation"))?;
-    let episode = opt_str(&req, "episode_id")?.map(str::to_string);
-    let model = opt_str(&req, "model")?.map(str::to_string);
-    let forecast = req.get("forecast").cloned();
+    let ActRequest { observation, forecast, episode_id: episode, model } = parse_body(&body, "{\"observation\": ..., \"forecast\"?, \"episode_id\"?, \"model\"?}")?;
+    let obs = observation.ok_or_else(|| ApiError(StatusCode::UNPROCESSABLE_ENTITY, "field `observation`: missing".into(), "invalid_observation"))?;
     let s = svc.clone();
-    let out = gate.decide(move || s.act(model.as_deref(), episode.as_deref(), &obs, forecast.as_ref())).await?;
+    let out = gate
+        .decide(move || {
+            let route = s.route(model.as_deref(), episode.as_deref())?;
+            let obs = parse_observation(route.network(), &obs, forecast.as_ref())?;
+            s.act(route, obs)
+        })
+        .await?;
     let net = out.model.network().clone();
     Ok(Json(ActResponse { action: out.action.to_grid2op_dict(&net), episode_id: out.episode_id, model: out.model.name.clone(), reason: out.reason, latency_us: out.latency_us }))
 }
@@ -118,11 +125,7 @@ pub(crate) async fn act(State(svc): State<Arc<Service>>, State(gate): State<Gate
         (status = 429, description = "too many episodes held (in all, or by this client)", body = ErrorBody),
     ))]
 pub(crate) async fn create_episode(State(svc): State<Arc<Service>>, State(gate): State<Gate>, ConnectInfo(peer): ConnectInfo<std::net::SocketAddr>, body: Bytes) -> Result<(StatusCode, Json<EpisodeCreated>), ApiError> {
-    let req = parse_body(&body)?;
-    if !req.is_object() {
-        return Err(ApiError(StatusCode::BAD_REQUEST, "expected a JSON object {\"model\"?} (or no body)".into(), "bad_request"));
-    }
-    let model = opt_str(&req, "model")?.map(str::to_string);
+    let EpisodeRequest { model } = parse_body(&body, "{\"model\"?} (or no body)")?;
     let s = svc.clone();
     let id = gate.decide(move || s.create_episode(model.as_deref(), Some(peer.ip()))).await?;
     Ok((StatusCode::CREATED, Json(EpisodeCreated { episode_id: id, ttl_s: svc.episode_ttl.as_secs() })))
@@ -257,11 +260,7 @@ async fn observe(State(svc): State<Arc<Service>>, req: Request, next: Next) -> R
     let resp = next.run(req).await;
     let route = resp.extensions().get::<MatchedPath>().map(|p| p.as_str().to_string()).unwrap_or_else(|| "unrouted".into());
     let status = resp.status();
-    svc.metrics.requests.with_label_values(&[route.as_str(), status.as_str()]).inc();
-    svc.metrics.request_seconds.with_label_values(&[route.as_str()]).observe(t0.elapsed().as_secs_f64());
-    if status.is_client_error() || status.is_server_error() {
-        svc.metrics.errors.with_label_values(&[status.as_str()]).inc();
-    }
+    svc.metrics.record_request(&route, status.as_str(), status.is_client_error() || status.is_server_error(), t0.elapsed());
     resp
 }
 

@@ -60,7 +60,7 @@ impl Gate {
     pub async fn decide<T: Send + 'static>(&self, work: impl FnOnce() -> Result<T, ServiceError> + Send + 'static) -> Result<T, ServiceError> {
         let permits = self.permits.clone();
         let run = async move {
-            let permit = permits.acquire_owned().await.map_err(|_| ServiceError::Agent("the server is shutting down".into()))?;
+            let permit = permits.acquire_owned().await.map_err(|_| ServiceError::ShuttingDown)?;
             tokio::task::spawn_blocking(move || {
                 let _permit = permit;
                 work()
@@ -68,7 +68,7 @@ impl Gate {
             .await
             .map_err(|e| {
                 tracing::error!("decision task failed: {e}");
-                ServiceError::Agent(crate::service::INTERNAL_FAILURE.into())
+                ServiceError::Internal
             })?
         };
         tokio::time::timeout(self.limits.request_timeout, run).await.map_err(|_| ServiceError::Timeout(self.limits.request_timeout))?

@@ -1,4 +1,6 @@
 //! Prometheus metrics: requests, latency, active episodes, actions by kind, errors, policy batch sizes.
+//! Recorded here and only here: the transports call [`Metrics::record_request`], the service
+//! [`Metrics::record_decision`] and [`Metrics::set_active_episodes`].
 
 use prometheus::{Encoder, Histogram, HistogramOpts, HistogramVec, IntCounterVec, IntGauge, Opts, Registry, TextEncoder};
 
@@ -27,7 +29,7 @@ impl Metrics {
         let decision_seconds = Histogram::with_opts(HistogramOpts::new("gridagent_decision_duration_seconds", "Time of one agent decision").buckets(buckets)).unwrap();
         let active_episodes = IntGauge::new("gridagent_active_episodes", "Episodes held by the server").unwrap();
         let actions = IntCounterVec::new(Opts::new("gridagent_actions_total", "Decisions by kind"), &["kind"]).unwrap();
-        let errors = IntCounterVec::new(Opts::new("gridagent_errors_total", "Errors by kind"), &["kind"]).unwrap();
+        let errors = IntCounterVec::new(Opts::new("gridagent_errors_total", "Failed requests by status (HTTP status, or gRPC code number)"), &["kind"]).unwrap();
         for c in [Box::new(requests.clone()) as Box<dyn prometheus::core::Collector>, Box::new(request_seconds.clone()), Box::new(decision_seconds.clone()), Box::new(active_episodes.clone()), Box::new(actions.clone()), Box::new(errors.clone())] {
             registry.register(c).unwrap();
         }
@@ -47,6 +49,26 @@ impl Metrics {
         if let Err(e) = self.registry.register(Box::new(model.batch_sizes.clone())) {
             tracing::warn!(model = %model.name, "policy batch-size metric not registered: {e}");
         }
+    }
+
+    /// One request of `route` (an HTTP route, `grpc Act`, `grpc RunEpisode` per message)
+    /// answered with `status` (HTTP status, or gRPC code number; `failed` counts it as an error).
+    pub fn record_request(&self, route: &str, status: &str, failed: bool, elapsed: std::time::Duration) {
+        self.requests.with_label_values(&[route, status]).inc();
+        self.request_seconds.with_label_values(&[route]).observe(elapsed.as_secs_f64());
+        if failed {
+            self.errors.with_label_values(&[status]).inc();
+        }
+    }
+
+    /// One decision of kind `kind` that took `elapsed`.
+    pub fn record_decision(&self, kind: &str, elapsed: std::time::Duration) {
+        self.decision_seconds.observe(elapsed.as_secs_f64());
+        self.actions.with_label_values(&[kind]).inc();
+    }
+
+    pub fn set_active_episodes(&self, n: usize) {
+        self.active_episodes.set(n as i64);
     }
 
     /// The text exposition format.

@@ -7,9 +7,8 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::{Arc, Mutex, PoisonError};
 use std::time::{Duration, Instant};
 
-use agent::{make_agent, Agent, AgentKind, BatchOptions, BatchingPolicy, GridContext, LoadedModel, OnnxOptions, Reason};
-use grid::{Action, EnvSpec, Network, ObsSchema, Observation};
-use serde_json::Value;
+use agent::{make_agent, Agent, AgentError, AgentKind, BatchOptions, BatchingPolicy, GridContext, LoadedModel, ModelMeta, OnnxOptions, Reason};
+use grid::{Action, EnvSpec, Network, ObsError, ObsSchema, Observation};
 
 use crate::metrics::Metrics;
 
@@ -49,9 +48,21 @@ pub enum ServiceError {
     /// 429: this client already holds its share.
     #[error("client {0} holds {1} episodes, its quota (--max-episodes-per-client): delete finished ones or wait for idle ones to expire")]
     ClientQuota(String, usize),
-    /// 500
+    /// 500: the agent could not decide (its own error).
     #[error("agent failure: {0}")]
-    Agent(String),
+    Agent(#[from] AgentError),
+    /// 503 / UNAVAILABLE: no more decisions are taken.
+    #[error("the server is shutting down")]
+    ShuttingDown,
+    /// 500: the decision panicked (the server logged it; the client gets no details).
+    #[error("agent failure: {INTERNAL_FAILURE}")]
+    Internal,
+}
+
+impl From<ObsError> for ServiceError {
+    fn from(e: ObsError) -> Self {
+        ServiceError::InvalidObservation { field: e.field, msg: e.msg }
+    }
 }
 
 /// How a model's policy is run: ONNX Runtime sessions and threads, and the batching queue that
@@ -109,13 +120,7 @@ impl ModelEntry {
     pub fn load_with(kind: AgentKind, model_dir: Option<&Path>, env_dir: Option<&Path>, data_dir: &Path, params: &[String], serving: PolicyServing) -> anyhow::Result<ModelEntry> {
         let env_dir = match (env_dir, model_dir) {
             (Some(e), _) => e.to_path_buf(),
-            (None, Some(m)) => {
-                let path = m.join("model.json");
-                let text = std::fs::read_to_string(&path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-                let v: Value = serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-                let name = v["grid"]["env_name"].as_str().ok_or_else(|| anyhow::anyhow!("{}: no grid.env_name", path.display()))?;
-                data_dir.join(name)
-            }
+            (None, Some(m)) => data_dir.join(ModelMeta::env_name(m)?),
             (None, None) => anyhow::bail!("a model folder or an environment folder is needed"),
         };
         let mut spec = EnvSpec::from_dir(&env_dir)?;
@@ -145,7 +150,7 @@ impl ModelEntry {
     }
 
     fn new_agent(&self) -> Result<Box<dyn Agent>, ServiceError> {
-        make_agent(self.kind, &self.ctx, self.model.as_deref()).map_err(|e| ServiceError::Agent(e.to_string()))
+        Ok(make_agent(self.kind, &self.ctx, self.model.as_deref())?)
     }
 
     pub fn describe(&self) -> crate::api::ModelInfo {
@@ -160,7 +165,7 @@ impl ModelEntry {
             n_sub: net.n_sub(),
             fingerprint: net.fingerprint(),
             goal_dim: self.model.as_ref().map(|m| m.meta.goal.dim),
-            provenance: self.model.as_ref().map(|m| serde_json::to_value(&m.meta.provenance).unwrap_or(Value::Null)),
+            provenance: self.model.as_ref().map(|m| m.meta.provenance.clone()),
         }
     }
 }
@@ -173,6 +178,20 @@ struct EpisodeSlot {
     pinned: std::sync::atomic::AtomicBool,
     /// The address that created it (the per-client quota counts by it).
     client: Option<std::net::IpAddr>,
+}
+
+/// Where one decision goes ([`Service::route`]).
+pub struct Route {
+    entry: Arc<ModelEntry>,
+    slot: Option<Arc<EpisodeSlot>>,
+    episode_id: Option<String>,
+}
+
+impl Route {
+    /// The grid the observation must fit.
+    pub fn network(&self) -> &Arc<Network> {
+        self.entry.network()
+    }
 }
 
 /// A decision as the front ends return it.
@@ -235,7 +254,7 @@ impl Service {
         }
         let id = uuid::Uuid::new_v4().to_string();
         eps.insert(id.clone(), Arc::new(EpisodeSlot { model: m, agent: Mutex::new(agent), last_used: Mutex::new(Instant::now()), pinned: false.into(), client }));
-        self.metrics.active_episodes.set(eps.len() as i64);
+        self.metrics.set_active_episodes(eps.len());
         Ok(id)
     }
 
@@ -249,7 +268,7 @@ impl Service {
     pub fn delete_episode(&self, id: &str) -> bool {
         let mut eps = self.episodes.lock().unwrap_or_else(PoisonError::into_inner);
         let found = eps.remove(id).is_some();
-        self.metrics.active_episodes.set(eps.len() as i64);
+        self.metrics.set_active_episodes(eps.len());
         found
     }
 
@@ -259,20 +278,14 @@ impl Service {
         let before = eps.len();
         let ttl = self.episode_ttl;
         eps.retain(|_, s| s.pinned.load(std::sync::atomic::Ordering::Relaxed) || s.last_used.lock().unwrap_or_else(PoisonError::into_inner).elapsed() < ttl);
-        self.metrics.active_episodes.set(eps.len() as i64);
+        self.metrics.set_active_episodes(eps.len());
         before - eps.len()
     }
 
-    /// Parse and check a Grid2Op observation JSON against a model's grid.
-    pub fn parse_observation(model: &ModelEntry, v: &Value) -> Result<Observation, ServiceError> {
-        Observation::from_grid2op_json(model.network(), v).map_err(|e| ServiceError::InvalidObservation { field: e.field, msg: e.msg })
-    }
-
-    /// Decide on `obs_json` for `episode` (or statelessly), with `model` (or the episode's, or
-    /// the default); `forecast_json`, Grid2Op's horizon-1 forecast, is what the search
-    /// agents' `simulate` then uses. CPU-bound: call from a blocking thread.
-    pub fn act(&self, model: Option<&str>, episode: Option<&str>, obs_json: &Value, forecast_json: Option<&Value>) -> Result<Outcome, ServiceError> {
-        let t0 = Instant::now();
+    /// Where a decision goes: the episode's model (`episode`, when the call has one), `model`
+    /// (which must then be the episode's), or the first one loaded. The transports parse the
+    /// observation against the route's grid and pass both to [`Service::act`].
+    pub fn route(&self, model: Option<&str>, episode: Option<&str>) -> Result<Route, ServiceError> {
         let slot = match episode.filter(|e| !e.is_empty()) {
             Some(id) => Some(self.episodes.lock().unwrap_or_else(PoisonError::into_inner).get(id).cloned().ok_or_else(|| ServiceError::UnknownEpisode(shown(id)))?),
             None => None,
@@ -285,18 +298,23 @@ impl Service {
             }
             (None, m) => self.model(m)?,
         };
-        let mut obs = Self::parse_observation(&entry, obs_json)?;
-        if let Some(f) = forecast_json.filter(|f| !f.is_null()) {
-            obs.forecast = Some(grid::forecast_from_json(entry.network(), f).map_err(|e| ServiceError::InvalidObservation { field: e.field, msg: e.msg })?);
-        }
+        Ok(Route { entry, slot, episode_id: episode.filter(|e| !e.is_empty()).map(str::to_string) })
+    }
+
+    /// Decide on `obs` (checked against `route`'s grid; its forecast, Grid2Op's horizon-1
+    /// one, is what the search agents' `simulate` then uses). CPU-bound: call from a blocking
+    /// thread.
+    pub fn act(&self, route: Route, obs: Observation) -> Result<Outcome, ServiceError> {
+        let t0 = Instant::now();
+        let Route { entry, slot, episode_id } = route;
         // a panic in a decision fails this request only: it is logged, the client gets a
         // generic message, and no lock is left poisoned (the episode takes the next request)
         let guarded = |agent: &mut Box<dyn Agent>| match catch_unwind(AssertUnwindSafe(|| agent.act(&obs))) {
-            Ok(d) => d.map_err(|e| ServiceError::Agent(e.to_string())),
+            Ok(d) => d.map_err(ServiceError::from),
             Err(panic) => {
                 let msg = panic.downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| panic.downcast_ref::<String>().cloned()).unwrap_or_default();
-                tracing::error!(model = %entry.name, episode = episode.unwrap_or("-"), "decision panicked: {msg}");
-                Err(ServiceError::Agent(INTERNAL_FAILURE.into()))
+                tracing::error!(model = %entry.name, episode = episode_id.as_deref().unwrap_or("-"), "decision panicked: {msg}");
+                Err(ServiceError::Internal)
             }
         };
         let mut decision = match &slot {
@@ -320,9 +338,7 @@ impl Service {
             }
         }?;
         decision.mark_forecast(entry.kind, &obs);
-        let latency_us = t0.elapsed().as_micros() as u64;
-        self.metrics.decision_seconds.observe(t0.elapsed().as_secs_f64());
-        self.metrics.actions.with_label_values(&[decision.reason.kind.as_str()]).inc();
-        Ok(Outcome { action: decision.action, reason: decision.reason, episode_id: episode.map(str::to_string), model: entry, latency_us })
+        self.metrics.record_decision(decision.reason.kind.as_str(), t0.elapsed());
+        Ok(Outcome { action: decision.action, reason: decision.reason, episode_id, model: entry, latency_us: t0.elapsed().as_micros() as u64 })
     }
 }

@@ -19,7 +19,7 @@ fn sequences(n: usize, steps: usize) -> Vec<Vec<grid::Observation>> {
         .map(|k| {
             let mut seq = observations("rte_case5_example", k % 20, steps);
             for (t, o) in seq.iter_mut().enumerate() {
-                for p in o.load_p.iter_mut() {
+                for p in o.flows.load_p.iter_mut() {
                     *p *= 1.0 + 0.01 * ((k * 7 + t) % 5) as f64;
                 }
                 let n = o.rho.len();

@@ -22,9 +22,18 @@ fn grid2op_loads_our_observations() {
         let mut docs = vec![env.reset(&grid::ResetOptions::default()).unwrap().to_grid2op_json(&net, spec.obs_schema)];
         // the gRPC message carries the same observation (storage units and dispatch included)
         let o = env.observation().clone();
-        let back = grid::Observation::from_grid2op_json(&net, &proto::observation_json_from_proto(&proto::observation_to_proto(&o))).unwrap();
+        let back = proto::observation_from_proto(&net, &proto::observation_to_proto(&o)).unwrap();
         assert_eq!((&back.storage_charge, &back.storage_theta), (&o.storage_charge, &o.storage_theta), "{name}: storage fields through gRPC");
         assert_eq!((&back.target_dispatch, &back.actual_dispatch, &back.rho), (&o.target_dispatch, &o.actual_dispatch, &o.rho), "{name}: through gRPC");
+        // everything else the message carries comes back as it was (it has no shunt fields and
+        // none of the env's own memory)
+        let mut expected = o.clone();
+        (expected.flows.shunt_p, expected.flows.shunt_q, expected.flows.shunt_v, expected.shunt_bus) = (back.flows.shunt_p.clone(), back.flows.shunt_q.clone(), back.flows.shunt_v.clone(), back.shunt_bus.clone());
+        (expected.last_topo, expected.redispatched, expected.forecast) = (None, None, None);
+        // the set-points travel as gen_p - gen_p_delta: equal to rounding
+        assert!(back.gen_p_target.iter().zip(&o.gen_p_target).all(|(b, t)| (b - t).abs() <= 1e-9 * t.abs().max(1.0)), "{name}: set-points through gRPC");
+        expected.gen_p_target = back.gen_p_target.clone();
+        assert_eq!(back, expected, "{name}: the observation through gRPC");
         // a line disconnected, then a few steps later (cooldowns and overflow counters move)
         let r = env.step(&grid::Action::do_nothing().set_line(&net, 1, -1));
         docs.push(r.obs.to_grid2op_json(&net, spec.obs_schema));

@@ -29,27 +29,17 @@ def splits_of(n, max_moved):
             yield [2 if i in moved else 1 for i in range(n)]
 
 
-def reconnection(obs):
-    for l, up in enumerate(obs["line_status"]):
-        if not up and obs["time_before_cooldown_line"][l] == 0 and obs["time_next_maintenance"][l] != 0:
-            return {"set_line_status": [[l, 1]]}
-    return {}
-
-
 def play(env, window, first_action):
+    """`first_action`, then the agents' reconnection rule (in Rust) to the end of the window;
+    the episode's L2RPN costs as the Rust env recorded them."""
     env.reset(window["scenario"], seed=window["seed"], start=window["start"], max_steps=window["max_steps"],
               stress=window["stress"])
-    costs = {"steps_played": 0, "costs": [], "load_sums": []}
-    action = first_action
+    action = json.dumps(first_action)
     while True:
-        _, cost, done, _ = env.step(json.dumps(action))
-        obs = json.loads(env.observation_json())
-        costs["steps_played"] += 1
-        costs["costs"].append(cost)
-        costs["load_sums"].append(sum(obs["load_p"]))
+        _, _, done, _ = env.step(action)
         if done:
-            return costs
-        action = reconnection(obs)
+            return json.loads(env.episode_costs_json())
+        action = env.reconnection()
 
 
 def main():
@@ -61,7 +51,7 @@ def main():
     args = ap.parse_args()
     env_dir = str(ROOT / args.env) if not pathlib.Path(args.env).is_absolute() else args.env
     name = pathlib.Path(env_dir).name
-    split = json.loads((ROOT / "train/splits.json").read_text())[name]
+    split = json.loads(gridagent_py.split(str(ROOT / "train/splits.json"), name))
     env = gridagent_py.Env(env_dir)
     scenario = split["train"]["scenarios"][0]
     times = [int(t) for t in args.times.split(",")]

@@ -146,7 +146,7 @@ class Training(unittest.TestCase):
         meta = json.loads((ROOT / "models/l2rpn_wcci_2020/model.json").read_text())
         sim = gridagent_py.SmaacSim(str(ROOT / "data/l2rpn_wcci_2020"), json.dumps(meta))
         sim.reset("Scenario_april_000", seed=0, start=864, max_steps=20, stress=1.2)
-        goal, rel = sim.expert_goal()
+        goal, rel = sim.demonstrator_goal()
         self.assertEqual(len(goal), meta["goal"]["dim"])
         self.assertLess(rel, 0.0)
         self.assertTrue(all(abs(abs(v) - 0.8) < 1e-6 for v in goal))  # float32 ±0.8
@@ -156,13 +156,13 @@ class Training(unittest.TestCase):
         subs = {max(j for j, o in enumerate(offsets[:-1]) if o <= i) for i in on2}
         self.assertEqual(len(subs), 1, on2)
         # nothing safe below max rho 0: no demonstration
-        self.assertIsNone(sim.expert_goal(safe_rho=0.0))
+        self.assertIsNone(sim.demonstrator_goal(safe_rho=0.0))
         # ... or, with keep, the current topology (all on bus 1 here)
-        keep, rel = sim.expert_goal(safe_rho=0.0, keep=True)
+        keep, rel = sim.demonstrator_goal(safe_rho=0.0, keep=True)
         self.assertEqual(rel, 0.0)
         self.assertTrue(all(abs(v + 0.8) < 1e-6 for v in keep))
         # looking ahead to the window's end: a change that beats the reconnection rule alone
-        ahead = sim.expert_goal(horizon=20)
+        ahead = sim.demonstrator_goal(horizon=20)
         self.assertTrue(ahead is None or len(ahead[0]) == meta["goal"]["dim"])
 
     def test_search_demonstrator(self):
@@ -222,3 +222,47 @@ class Training(unittest.TestCase):
 
 if __name__ == "__main__":
     unittest.main()
+
+
+class RustOwnsTheRules(unittest.TestCase):
+    """What Rust computes is read through the bindings, not recomputed in Python."""
+
+    def test_split_is_the_rust_reader(self):
+        from train.data import SPLITS_FILE, split_of
+        raw = json.loads(SPLITS_FILE.read_text())["l2rpn_wcci_2020_generated"]
+        split = split_of(ROOT / "data" / "l2rpn_wcci_2020_generated")
+        self.assertEqual(split["train"]["scenarios"], raw["train"]["scenarios"])
+        self.assertEqual(split["test"], raw["test"])
+        # defaults filled in where the file leaves them out
+        self.assertEqual(split_of(CASE14)["train"]["random_seed"], False)
+        with self.assertRaises(SystemExit) as e:
+            split_of(ROOT / "data" / "no_such_env")
+        self.assertIn("no split for no_such_env", str(e.exception))
+
+    def test_episode_costs_and_reconnection_come_from_rust(self):
+        env = gridagent_py.Env(str(CASE14))
+        env.reset("0000", max_steps=30)
+        self.assertEqual(json.loads(env.reconnection()), {})
+        env.step(json.dumps({"set_line_status": [[3, -1]]}))
+        # in cooldown: nothing yet; the rule puts it back once it may
+        steps, back = 1, None
+        while back is None:
+            a = json.loads(env.reconnection())
+            if a:
+                back = a
+                break
+            env.step("{}")
+            steps += 1
+        self.assertEqual(set(back), {"set_bus"}, back)
+        _, _, done, _ = env.step(json.dumps(back))
+        steps += 1
+        self.assertTrue(json.loads(env.observation_json())["line_status"][3])
+        costs = json.loads(env.episode_costs_json())
+        self.assertEqual(costs["steps_played"], steps)
+        self.assertEqual(len(costs["costs"]), steps)
+        ref = gridagent_py.score_reference(str(CASE14), "0000", max_steps=30)
+        while not done:
+            _, _, done, _ = env.step("{}")
+        self.assertTrue(-100 <= gridagent_py.l2rpn_score(ref, env.episode_costs_json()) <= 100)
+        env.reset("0000", max_steps=30)
+        self.assertEqual(json.loads(env.episode_costs_json())["steps_played"], 0)

@@ -16,7 +16,7 @@ import numpy as np
 import torch
 
 from train.clone import VALUE, Cloner, ConfigPolicy, Configs, Samples, load_policy
-from train.data import ROOT, SPLITS
+from train.data import ROOT, split_of
 
 CASE14 = ROOT / "data" / "l2rpn_case14_sandbox"
 
@@ -108,7 +108,7 @@ class TinyRun(unittest.TestCase):
             self.assertEqual(ck["meta"]["features"]["maintenance_horizon"], 12)
             self.assertEqual(ck["encoder"]["inp.weight"].shape[1], 6 * ck["meta"]["features"]["history"])
             row = next(csv.DictReader(io.StringIO(log)))
-            self.assertEqual(len(row["valid_scores"].split()), 2 * len(SPLITS[CASE14.name]["valid"]), "each validation episode twice")
+            self.assertEqual(len(row["valid_scores"].split()), 2 * len(split_of(CASE14)["valid"]), "each validation episode twice")
             self.resumes_where_it_stopped(args, d, ck)
             out = export_policy(policy, ck["meta"], str(CASE14), f"{d}/model", {"trainer": "test", "updates": 0, "env_steps": 0, "seed": 0, "notes": "{}"})
             parity = json.loads((out / "parity.json").read_text())

@@ -151,6 +151,20 @@ pub enum TopoElement {
 }
 
 impl Layout {
+    /// Topology-vector positions of line `l`'s origin and extremity.
+    #[inline]
+    pub fn line_ends(&self, l: usize) -> (usize, usize) {
+        (self.line_or_pos_topo_vect[l], self.line_ex_pos_topo_vect[l])
+    }
+
+    /// Both ends of line `l` off their bus in `topo` (-1).
+    #[inline]
+    pub fn disconnect_line(&self, topo: &mut [i32], l: usize) {
+        let (o, e) = self.line_ends(l);
+        topo[o] = -1;
+        topo[e] = -1;
+    }
+
     fn build(n_sub: usize, lines: &[(usize, usize)], gen_subs: &[usize], load_subs: &[usize], storage_subs: &[usize]) -> Layout {
         let mut sub_info = vec![0usize; n_sub];
         let mut next = vec![0usize; n_sub];
@@ -286,8 +300,7 @@ impl Network {
         let mut topo = vec![1i32; self.dim_topo()];
         for (l, line) in self.lines.iter().enumerate() {
             if !line.in_service {
-                topo[self.layout.line_or_pos_topo_vect[l]] = -1;
-                topo[self.layout.line_ex_pos_topo_vect[l]] = -1;
+                self.layout.disconnect_line(&mut topo, l);
             }
         }
         for (s, st) in self.storages.iter().enumerate() {

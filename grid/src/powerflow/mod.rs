@@ -64,10 +64,11 @@ impl Injections {
     }
 }
 
-/// Results per element, in Grid2Op's units: MW, MVAr, kV, A, degrees. A disconnected
-/// element reports zeros.
-#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
-pub struct PfResults {
+/// The electrical state of every element, in Grid2Op's units: MW, MVAr, kV, A, degrees; a
+/// disconnected element reports zeros. What a power flow gives and an observation carries
+/// (flattened into both: the same field names as Grid2Op's).
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ElementFlows {
     pub gen_p: Vec<f64>,
     pub gen_q: Vec<f64>,
     pub gen_v: Vec<f64>,
@@ -89,6 +90,49 @@ pub struct PfResults {
     pub shunt_p: Vec<f64>,
     pub shunt_q: Vec<f64>,
     pub shunt_v: Vec<f64>,
+}
+
+impl ElementFlows {
+    /// Every value 0 (the state before a first power flow).
+    pub fn zeros(net: &Network) -> ElementFlows {
+        let (ng, nl, nline, nsh) = (net.n_gen(), net.n_load(), net.n_line(), net.shunts.len());
+        let z = |n: usize| vec![0.0; n];
+        ElementFlows {
+            gen_p: z(ng),
+            gen_q: z(ng),
+            gen_v: z(ng),
+            gen_theta: z(ng),
+            load_p: z(nl),
+            load_q: z(nl),
+            load_v: z(nl),
+            load_theta: z(nl),
+            p_or: z(nline),
+            q_or: z(nline),
+            v_or: z(nline),
+            a_or: z(nline),
+            theta_or: z(nline),
+            p_ex: z(nline),
+            q_ex: z(nline),
+            v_ex: z(nline),
+            a_ex: z(nline),
+            theta_ex: z(nline),
+            shunt_p: z(nsh),
+            shunt_q: z(nsh),
+            shunt_v: z(nsh),
+        }
+    }
+
+    /// `a_or / thermal_limit`, as Grid2Op's `rho`.
+    pub fn rho(&self, thermal_limit_a: &[f64]) -> Vec<f64> {
+        self.a_or.iter().zip(thermal_limit_a).map(|(a, t)| a / t).collect()
+    }
+}
+
+/// What a power flow gives: the elements' state, and the buses'.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct PfResults {
+    #[serde(flatten)]
+    pub flows: ElementFlows,
     /// Voltage magnitude (pu) and angle (degrees) of every bus, `sub + (busbar-1) * n_sub`;
     /// 0 for a bus with nothing on it.
     pub bus_vm_pu: Vec<f64>,
@@ -101,12 +145,12 @@ pub struct PfResults {
 impl PfResults {
     /// `a_or / thermal_limit`, as Grid2Op's `rho`.
     pub fn rho(&self, thermal_limit_a: &[f64]) -> Vec<f64> {
-        self.a_or.iter().zip(thermal_limit_a).map(|(a, t)| a / t).collect()
+        self.flows.rho(thermal_limit_a)
     }
 
     /// Total losses, MW: generation minus consumption (shunts included).
     pub fn losses_mw(&self) -> f64 {
-        self.gen_p.iter().sum::<f64>() - self.load_p.iter().sum::<f64>() - self.shunt_p.iter().sum::<f64>()
+        self.flows.gen_p.iter().sum::<f64>() - self.flows.load_p.iter().sum::<f64>() - self.flows.shunt_p.iter().sum::<f64>()
     }
 }
 
@@ -399,19 +443,19 @@ impl<'a> SolvedBuses<'a> {
     fn write_gens(&self, inj: &Injections, bus_p: &[f64], bus_q: &[f64], out: &mut PfResults) {
         let (net, s) = (self.net, self.s);
         let ng = net.n_gen();
-        for v in [&mut out.gen_p, &mut out.gen_q, &mut out.gen_v, &mut out.gen_theta] {
+        for v in [&mut out.flows.gen_p, &mut out.flows.gen_q, &mut out.flows.gen_v, &mut out.flows.gen_theta] {
             reset(v, ng);
         }
         for (g, bus) in s.gen_bus.iter().enumerate() {
             if let Some(b) = *bus {
-                out.gen_p[g] = inj.gen_p[g];
-                out.gen_v[g] = self.vm_kv(b);
-                out.gen_theta[g] = self.va_deg[b];
+                out.flows.gen_p[g] = inj.gen_p[g];
+                out.flows.gen_v[g] = self.vm_kv(b);
+                out.flows.gen_theta[g] = self.va_deg[b];
             }
         }
         if let Some(b) = s.gen_bus[net.slack_gen] {
             let others: f64 = s.gens_at_bus[b].iter().filter(|&&g| g != net.slack_gen).map(|&g| inj.gen_p[g]).sum();
-            out.gen_p[net.slack_gen] = bus_p[b] - others;
+            out.flows.gen_p[net.slack_gen] = bus_p[b] - others;
         }
         if !self.dc {
             for (b, gens) in s.gens_at_bus.iter().enumerate() {
@@ -421,7 +465,7 @@ impl<'a> SolvedBuses<'a> {
                 let spans: Vec<f64> = gens.iter().map(|&g| reactive_span(&net.gens[g])).collect();
                 let shares = q_shares(&spans);
                 for (k, &g) in gens.iter().enumerate() {
-                    out.gen_q[g] = bus_q[b] * shares[k];
+                    out.flows.gen_q[g] = bus_q[b] * shares[k];
                 }
             }
         }
@@ -430,16 +474,16 @@ impl<'a> SolvedBuses<'a> {
     /// Loads: their set-points, and their bus' voltage.
     fn write_loads(&self, inj: &Injections, out: &mut PfResults) {
         let nl = self.net.n_load();
-        for v in [&mut out.load_p, &mut out.load_q, &mut out.load_v, &mut out.load_theta] {
+        for v in [&mut out.flows.load_p, &mut out.flows.load_q, &mut out.flows.load_v, &mut out.flows.load_theta] {
             reset(v, nl);
         }
         for (l, bus) in self.s.load_bus.iter().enumerate() {
             if let Some(b) = *bus {
-                out.load_p[l] = inj.load_p[l];
+                out.flows.load_p[l] = inj.load_p[l];
                 // no reactive power in DC, as LightSim2Grid reports it
-                out.load_q[l] = if self.dc { 0.0 } else { inj.load_q[l] };
-                out.load_v[l] = self.vm_kv(b);
-                out.load_theta[l] = self.va_deg[b];
+                out.flows.load_q[l] = if self.dc { 0.0 } else { inj.load_q[l] };
+                out.flows.load_v[l] = self.vm_kv(b);
+                out.flows.load_theta[l] = self.va_deg[b];
             }
         }
     }
@@ -448,15 +492,15 @@ impl<'a> SolvedBuses<'a> {
     fn write_shunts(&self, out: &mut PfResults) {
         let net = self.net;
         let nsh = net.shunts.len();
-        for v in [&mut out.shunt_p, &mut out.shunt_q, &mut out.shunt_v] {
+        for v in [&mut out.flows.shunt_p, &mut out.flows.shunt_q, &mut out.flows.shunt_v] {
             reset(v, nsh);
         }
         for (i, bus) in self.s.shunt_bus.iter().enumerate() {
             if let Some(b) = *bus {
                 let vm = self.vm_pu[b];
-                out.shunt_p[i] = net.shunts[i].p_mw * vm * vm;
-                out.shunt_q[i] = if self.dc { 0.0 } else { net.shunts[i].q_mvar * vm * vm };
-                out.shunt_v[i] = self.vm_kv(b);
+                out.flows.shunt_p[i] = net.shunts[i].p_mw * vm * vm;
+                out.flows.shunt_q[i] = if self.dc { 0.0 } else { net.shunts[i].q_mvar * vm * vm };
+                out.flows.shunt_v[i] = self.vm_kv(b);
             }
         }
     }
@@ -466,16 +510,16 @@ impl<'a> SolvedBuses<'a> {
         let sn = self.net.sn_mva;
         let nline = self.net.n_line();
         for v in [
-            &mut out.p_or,
-            &mut out.q_or,
-            &mut out.v_or,
-            &mut out.a_or,
-            &mut out.theta_or,
-            &mut out.p_ex,
-            &mut out.q_ex,
-            &mut out.v_ex,
-            &mut out.a_ex,
-            &mut out.theta_ex,
+            &mut out.flows.p_or,
+            &mut out.flows.q_or,
+            &mut out.flows.v_or,
+            &mut out.flows.a_or,
+            &mut out.flows.theta_or,
+            &mut out.flows.p_ex,
+            &mut out.flows.q_ex,
+            &mut out.flows.v_ex,
+            &mut out.flows.a_ex,
+            &mut out.flows.theta_ex,
         ] {
             reset(v, nline);
         }
@@ -483,16 +527,16 @@ impl<'a> SolvedBuses<'a> {
             let Some((f, t)) = *ends else { continue };
             let (sf, st) = self.branch_flows(&self.net.lines[l].adm, f, t);
             let (kv_f, kv_t) = (self.vm_kv(f), self.vm_kv(t));
-            out.p_or[l] = sf.re * sn;
-            out.q_or[l] = sf.im * sn;
-            out.v_or[l] = kv_f;
-            out.a_or[l] = amps(sf, kv_f, sn);
-            out.theta_or[l] = self.va_deg[f];
-            out.p_ex[l] = st.re * sn;
-            out.q_ex[l] = st.im * sn;
-            out.v_ex[l] = kv_t;
-            out.a_ex[l] = amps(st, kv_t, sn);
-            out.theta_ex[l] = self.va_deg[t];
+            out.flows.p_or[l] = sf.re * sn;
+            out.flows.q_or[l] = sf.im * sn;
+            out.flows.v_or[l] = kv_f;
+            out.flows.a_or[l] = amps(sf, kv_f, sn);
+            out.flows.theta_or[l] = self.va_deg[f];
+            out.flows.p_ex[l] = st.re * sn;
+            out.flows.q_ex[l] = st.im * sn;
+            out.flows.v_ex[l] = kv_t;
+            out.flows.a_ex[l] = amps(st, kv_t, sn);
+            out.flows.theta_ex[l] = self.va_deg[t];
         }
     }
 

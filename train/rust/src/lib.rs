@@ -58,6 +58,8 @@ fn reset_options(spec: &EnvSpec, scenario: &str, seed: u64, start: usize, max_st
 #[pyclass(module = "gridagent_py")]
 struct Env {
     inner: grid::Env,
+    /// The L2RPN 2020 costs of the episode so far (what its score is computed from).
+    costs: EpisodeCosts,
 }
 
 #[pymethods]
@@ -65,7 +67,7 @@ impl Env {
     #[new]
     #[pyo3(signature = (env_dir, params=None))]
     fn new(env_dir: &str, params: Option<Vec<String>>) -> PyResult<Env> {
-        Ok(Env { inner: grid::Env::new(load_spec(env_dir, params)?) })
+        Ok(Env { inner: grid::Env::new(load_spec(env_dir, params)?), costs: EpisodeCosts::default() })
     }
 
     fn scenarios(&self) -> Vec<String> {
@@ -81,7 +83,23 @@ impl Env {
     fn reset(&mut self, scenario: &str, seed: u64, start: usize, max_steps: Option<usize>, stress: f64, maintenance_file: Option<String>) -> PyResult<()> {
         let opts = reset_options(self.inner.spec(), scenario, seed, start, max_steps, stress, maintenance_file)?;
         self.inner.reset(&opts).map_err(err)?;
+        self.costs = EpisodeCosts::default();
         Ok(())
+    }
+
+    /// The episode's L2RPN 2020 costs so far, as JSON (for `l2rpn_score`).
+    fn episode_costs_json(&self) -> String {
+        serde_json::to_string(&self.costs).unwrap_or_default()
+    }
+
+    /// SMAAC's reconnection rule on the current observation (the first line that can come
+    /// back, to the buses the env last had it on), as Grid2Op's action dict (JSON text; `{}`
+    /// when no line can).
+    fn reconnection(&self) -> String {
+        let (net, obs) = (self.inner.network(), self.inner.observation());
+        let last = obs.last_topo.as_deref().unwrap_or(&obs.topo_vect);
+        let action = agent::reconnection::first_reconnection(net, obs, last, 0..net.n_line()).unwrap_or_else(Action::do_nothing);
+        action.to_grid2op_dict(net).to_string()
     }
 
     /// Play an action given as Grid2Op's action dict (JSON text). Returns (training reward,
@@ -90,6 +108,7 @@ impl Env {
         let act = self.playable_action(action_json)?;
         let inner = &mut self.inner;
         let r = py.detach(|| inner.step(&act));
+        self.costs.push(r.score_cost, &r.obs.flows.load_p);
         Ok((r.reward, r.score_cost, r.done, serde_json::to_string(&r.info).unwrap_or_default()))
     }
 
@@ -148,7 +167,7 @@ struct SmaacSim {
     core: SmaacCore,
     costs: EpisodeCosts,
     /// The demonstrator and its cap, built on first use.
-    expert: Option<(usize, CheapestChange)>,
+    demonstrator: Option<(usize, CheapestChange)>,
     /// The search demonstrator (`greedy` over the goal space) and its cap, built on first use.
     searcher: Option<(usize, GreedyTopology)>,
 }
@@ -205,7 +224,7 @@ impl SmaacSim {
         let meta: ModelMeta = serde_json::from_str(meta_json).map_err(err)?;
         meta.grid.check(&spec.network).map_err(err)?;
         let core = SmaacCore::new(&GridContext::of(&spec), &meta);
-        Ok(SmaacSim { env: grid::Env::new(spec), core, costs: EpisodeCosts::default(), expert: None, searcher: None })
+        Ok(SmaacSim { env: grid::Env::new(spec), core, costs: EpisodeCosts::default(), demonstrator: None, searcher: None })
     }
 
     /// (nodes, features per node, goal dimension)
@@ -229,7 +248,7 @@ impl SmaacSim {
                     Observed::NeedGoal(input) => return Ok(input),
                     Observed::Act(d) => {
                         let r = env.step(&d.action);
-                        costs.push(r.score_cost, &r.obs.load_p);
+                        costs.push(r.score_cost, &r.obs.flows.load_p);
                         if r.done {
                             return Err("the episode ended before the first decision".into());
                         }
@@ -263,7 +282,7 @@ impl SmaacSim {
                 let r = env.step(&d.action);
                 reward += r.reward;
                 steps += 1;
-                costs.push(r.score_cost, &r.obs.load_p);
+                costs.push(r.score_cost, &r.obs.flows.load_p);
                 if r.done {
                     let died = r.info.game_over.as_ref().is_some_and(|g| g.is_failure());
                     return (None, reward, true, died, steps, accepted);
@@ -287,12 +306,12 @@ impl SmaacSim {
     /// with `keep` the goal of the current topology (relative cost 0).
     #[pyo3(signature = (safe_rho=0.9, cap=90, value=0.8, horizon=0, top=8, keep=false))]
     #[allow(clippy::too_many_arguments)]
-    fn expert_goal(&mut self, py: Python<'_>, safe_rho: f64, cap: usize, value: f32, horizon: usize, top: usize, keep: bool) -> Option<(Vec<f32>, f64)> {
-        let (env, core, expert) = (&self.env, &self.core, &mut self.expert);
+    fn demonstrator_goal(&mut self, py: Python<'_>, safe_rho: f64, cap: usize, value: f32, horizon: usize, top: usize, keep: bool) -> Option<(Vec<f32>, f64)> {
+        let (env, core, slot) = (&self.env, &self.core, &mut self.demonstrator);
         py.detach(|| {
-            let expert = demonstrator(expert, env, core, cap);
+            let demo = demonstrator(slot, env, core, cap);
             let obs = env.observation();
-            let found = if horizon > 0 { expert.search_ahead(env, safe_rho, top, horizon) } else { expert.search(obs, safe_rho) };
+            let found = if horizon > 0 { demo.search_ahead(env, safe_rho, top, horizon) } else { demo.search(obs, safe_rho) };
             let Some((action, rel)) = found else {
                 return keep.then(|| (current_goal(env, core, value), 0.0));
             };
@@ -359,9 +378,9 @@ impl SmaacSim {
     /// (`train/demo.py`) plays the candidates of all the training windows' first states.
     #[pyo3(signature = (safe_rho=0.9, cap=90, value=0.8))]
     fn change_candidates(&mut self, py: Python<'_>, safe_rho: f64, cap: usize, value: f32) -> Vec<(Vec<f32>, f64)> {
-        let (env, core, expert) = (&self.env, &self.core, &mut self.expert);
+        let (env, core, slot) = (&self.env, &self.core, &mut self.demonstrator);
         py.detach(|| {
-            let found = demonstrator(expert, env, core, cap).candidates(env.observation(), safe_rho);
+            let found = demonstrator(slot, env, core, cap).candidates(env.observation(), safe_rho);
             found.into_iter().map(|(action, rel)| (goal_after(env, core, &action, value), rel)).collect()
         })
     }
@@ -462,16 +481,30 @@ impl FeatureExtractor {
 
 /// `model.json` with SMAAC's defaults for this grid and normalisation (JSON text).
 #[pyfunction]
-#[pyo3(signature = (env_dir, p_mean, p_std, mask=5, maintenance_horizon=0))]
-fn default_meta(env_dir: &str, p_mean: Vec<f32>, p_std: Vec<f32>, mask: usize, maintenance_horizon: u32) -> PyResult<String> {
+#[pyo3(signature = (env_dir, p_mean, p_std, mask=5, maintenance_horizon=0, reconnection="outside_goal", recovery_rho=None))]
+#[allow(clippy::too_many_arguments)]
+fn default_meta(env_dir: &str, p_mean: Vec<f32>, p_std: Vec<f32>, mask: usize, maintenance_horizon: u32, reconnection: &str, recovery_rho: Option<f64>) -> PyResult<String> {
     let spec = EnvSpec::from_dir(env_dir).map_err(err)?;
     let n = spec.network.dim_topo();
     if p_mean.len() != n || p_std.len() != n {
         return Err(PyValueError::new_err(format!("p_mean / p_std need {n} values")));
     }
+    if recovery_rho.is_some_and(|r| !(r.is_finite() && r > 0.0)) {
+        return Err(PyValueError::new_err("recovery_rho must be a positive number"));
+    }
     let features = FeatureSpec { maintenance_horizon, ..FeatureSpec::smaac(p_mean, p_std) };
-    let meta = ModelMeta::smaac_defaults(&spec.network, features, mask);
+    let mut meta = ModelMeta::smaac_defaults(&spec.network, features, mask);
+    meta.thresholds.reconnection = serde_json::from_value(serde_json::Value::from(reconnection)).map_err(|e| PyValueError::new_err(format!("reconnection `{reconnection}`: {e}")))?;
+    meta.thresholds.recovery_rho = recovery_rho;
     Ok(serde_json::to_string_pretty(&meta).unwrap_or_default())
+}
+
+/// The split of grid `env_name` in `splits_file` (`train/splits.json`), as `grid-eval` reads it
+/// (defaults filled in), as JSON.
+#[pyfunction]
+fn split(splits_file: &str, env_name: &str) -> PyResult<String> {
+    let s = agent::splits::EnvSplit::load(std::path::Path::new(splits_file), env_name).map_err(err)?;
+    Ok(serde_json::to_string(&s).unwrap_or_default())
 }
 
 /// The L2RPN 2020 reference runs of an episode (cached in `cache_dir`), as JSON.
@@ -502,5 +535,6 @@ fn gridagent_py(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(default_meta, m)?)?;
     m.add_function(wrap_pyfunction!(score_reference, m)?)?;
     m.add_function(wrap_pyfunction!(l2rpn_score, m)?)?;
+    m.add_function(wrap_pyfunction!(split, m)?)?;
     Ok(())
 }

@@ -1,0 +1,243 @@
+//! Grid2Op's `obs.to_json()` both ways: ours written with the exact key set of the
+//! environment's observation class (it loads with `obs.from_json`), and a Grid2Op observation's
+//! JSON read into ours (types here, sizes and values in [`Observation::validate`]).
+
+use serde_json::{json, Map, Value};
+
+use super::{obs_err, ObsError, ObsSchema, Observation};
+use crate::powerflow::ElementFlows;
+use crate::chronics::Calendar;
+use crate::network::Network;
+
+impl Observation {
+    /// The JSON `obs.to_json()` writes for this environment's observation class.
+    pub fn to_grid2op_json(&self, net: &Network, schema: ObsSchema) -> Value {
+        let mut m = Map::new();
+        let c = &self.calendar;
+        for (k, v) in [("year", c.year), ("month", c.month), ("day", c.day), ("hour_of_day", c.hour_of_day), ("minute_of_hour", c.minute_of_hour), ("day_of_week", c.day_of_week)] {
+            m.insert(k.into(), json!([v]));
+        }
+        for (k, v) in [
+            ("gen_p", &self.flows.gen_p),
+            ("gen_q", &self.flows.gen_q),
+            ("gen_v", &self.flows.gen_v),
+            ("load_p", &self.flows.load_p),
+            ("load_q", &self.flows.load_q),
+            ("load_v", &self.flows.load_v),
+            ("p_or", &self.flows.p_or),
+            ("q_or", &self.flows.q_or),
+            ("v_or", &self.flows.v_or),
+            ("a_or", &self.flows.a_or),
+            ("p_ex", &self.flows.p_ex),
+            ("q_ex", &self.flows.q_ex),
+            ("v_ex", &self.flows.v_ex),
+            ("a_ex", &self.flows.a_ex),
+            ("rho", &self.rho),
+        ] {
+            m.insert(k.into(), json!(v));
+        }
+        m.insert("line_status".into(), json!(self.line_status));
+        for (k, v) in [
+            ("timestep_overflow", &self.timestep_overflow),
+            ("topo_vect", &self.topo_vect),
+            ("time_before_cooldown_line", &self.time_before_cooldown_line),
+            ("time_before_cooldown_sub", &self.time_before_cooldown_sub),
+            ("time_next_maintenance", &self.time_next_maintenance),
+            ("duration_next_maintenance", &self.duration_next_maintenance),
+        ] {
+            m.insert(k.into(), json!(v));
+        }
+        m.insert("target_dispatch".into(), json!(self.target_dispatch));
+        m.insert("actual_dispatch".into(), json!(self.actual_dispatch));
+        self.put_storage_and_curtailment(net, &mut m);
+        if schema == ObsSchema::Complete {
+            put_alarms(&mut m);
+        }
+        for (k, v) in [("_shunt_p", json!(self.flows.shunt_p)), ("_shunt_q", json!(self.flows.shunt_q)), ("_shunt_v", json!(self.flows.shunt_v)), ("_shunt_bus", json!(self.shunt_bus))] {
+            m.insert(k.into(), v);
+        }
+        m.insert("current_step".into(), json!([self.current_step]));
+        m.insert("max_step".into(), json!([self.max_step]));
+        m.insert("delta_time".into(), json!([self.delta_time]));
+        let (up, down) = self.gen_margins(net);
+        m.insert("gen_margin_up".into(), json!(up));
+        m.insert("gen_margin_down".into(), json!(down));
+        if schema == ObsSchema::Complete {
+            self.put_alerts_and_protection(&mut m);
+        }
+        m.insert("_thermal_limit".into(), json!(self.thermal_limit));
+        m.insert("support_theta".into(), json!([true]));
+        for (k, v) in [("theta_or", &self.flows.theta_or), ("theta_ex", &self.flows.theta_ex), ("load_theta", &self.flows.load_theta), ("gen_theta", &self.flows.gen_theta), ("storage_theta", &self.storage_theta)] {
+            m.insert(k.into(), json!(v));
+        }
+        Value::Object(m)
+    }
+
+    /// Storage (played at rest: no power asked, none delivered) and curtailment (none).
+    fn put_storage_and_curtailment(&self, net: &Network, m: &mut Map<String, Value>) {
+        let (ng, ns) = (net.n_gen(), net.n_storage());
+        m.insert("storage_charge".into(), json!(self.storage_charge));
+        m.insert("storage_power_target".into(), json!(vec![0.0; ns]));
+        m.insert("storage_power".into(), json!(vec![0.0; ns]));
+        let before_curtail: Vec<f64> = net.gens.iter().enumerate().map(|(g, gen)| if gen.redispatchable() { 0.0 } else { self.flows.gen_p[g] }).collect();
+        m.insert("gen_p_before_curtail".into(), json!(before_curtail));
+        m.insert("curtailment".into(), json!(vec![0.0; ng]));
+        m.insert("curtailment_limit".into(), json!(vec![1.0; ng]));
+        m.insert("curtailment_limit_effective".into(), json!(vec![1.0; ng]));
+    }
+
+    /// `CompleteObservation`'s alert fields (none raised) and its protection counters.
+    fn put_alerts_and_protection(&self, m: &mut Map<String, Value>) {
+        for k in ["active_alert", "attack_under_alert", "time_since_last_alert", "alert_duration", "total_number_of_alert", "time_since_last_attack", "was_alert_used_after_attack"] {
+            m.insert(k.into(), json!([]));
+        }
+        let delta: Vec<f64> = self.flows.gen_p.iter().zip(&self.gen_p_target).map(|(p, t)| p - t).collect();
+        m.insert("gen_p_delta".into(), json!(delta));
+        m.insert("timestep_protection_engaged".into(), json!(self.timestep_protection_engaged));
+    }
+
+    /// Read a Grid2Op `obs.to_json()` dict for grid `net`: sizes and values are checked
+    /// ([`Observation::validate`]), the error names the field. Keys this simulator does not
+    /// model are ignored; optional ones default to the grid's own values.
+    pub fn from_grid2op_json(net: &Network, v: &Value) -> Result<Observation, ObsError> {
+        let obj = v.as_object().ok_or_else(|| obs_err("(observation)", "expected a JSON object"))?;
+        let r = Reader(obj);
+        let (ng, nl, nline, ns, nsh) = (net.n_gen(), net.n_load(), net.n_line(), net.n_storage(), net.shunts.len());
+        let timestep_overflow = r.ints("timestep_overflow")?;
+        let gen_p = r.floats("gen_p")?;
+        let gen_p_target = match r.opt_floats("gen_p_delta")? {
+            Some(d) if d.len() == gen_p.len() => gen_p.iter().zip(&d).map(|(p, d)| p - d).collect(),
+            Some(d) => return Err(obs_err("gen_p_delta", format!("{} values, the grid needs {ng}", d.len()))),
+            None => gen_p.clone(),
+        };
+        let obs = Observation {
+            calendar: r.calendar()?,
+            flows: ElementFlows {
+                gen_q: r.floats("gen_q")?,
+                gen_v: r.floats("gen_v")?,
+                gen_theta: r.floats_or("gen_theta", ng, 0.0)?,
+                gen_p,
+                load_p: r.floats("load_p")?,
+                load_q: r.floats("load_q")?,
+                load_v: r.floats("load_v")?,
+                load_theta: r.floats_or("load_theta", nl, 0.0)?,
+                p_or: r.floats("p_or")?,
+                q_or: r.floats("q_or")?,
+                v_or: r.floats("v_or")?,
+                a_or: r.floats("a_or")?,
+                theta_or: r.floats_or("theta_or", nline, 0.0)?,
+                p_ex: r.floats("p_ex")?,
+                q_ex: r.floats("q_ex")?,
+                v_ex: r.floats("v_ex")?,
+                a_ex: r.floats("a_ex")?,
+                theta_ex: r.floats_or("theta_ex", nline, 0.0)?,
+                shunt_p: r.floats_or("_shunt_p", nsh, 0.0)?,
+                shunt_q: r.floats_or("_shunt_q", nsh, 0.0)?,
+                shunt_v: r.floats_or("_shunt_v", nsh, 0.0)?,
+            },
+            rho: r.floats("rho")?,
+            line_status: r.bools("line_status")?,
+            // the protection counter equals the overflow counter when the soft threshold is 1
+            timestep_protection_engaged: r.opt_ints("timestep_protection_engaged")?.unwrap_or_else(|| timestep_overflow.clone()),
+            timestep_overflow,
+            topo_vect: r.ints("topo_vect")?,
+            time_before_cooldown_line: r.ints("time_before_cooldown_line")?,
+            time_before_cooldown_sub: r.ints("time_before_cooldown_sub")?,
+            time_next_maintenance: r.ints("time_next_maintenance")?,
+            duration_next_maintenance: r.ints("duration_next_maintenance")?,
+            target_dispatch: r.floats_or("target_dispatch", ng, 0.0)?,
+            actual_dispatch: r.floats_or("actual_dispatch", ng, 0.0)?,
+            shunt_bus: r.opt_ints("_shunt_bus")?.unwrap_or_else(|| net.shunts.iter().map(|s| if s.in_service { 1 } else { -1 }).collect()),
+            current_step: r.opt_scalar("current_step")?.unwrap_or(0),
+            max_step: r.opt_scalar("max_step")?.unwrap_or(-1),
+            delta_time: match r.opt_floats("delta_time")? {
+                Some(d) if d.len() == 1 => d[0],
+                Some(d) => return Err(obs_err("delta_time", format!("{} values, the grid needs 1", d.len()))),
+                None => 5.0,
+            },
+            thermal_limit: r.opt_floats("_thermal_limit")?.unwrap_or_else(|| net.thermal_limit_a.clone()),
+            gen_p_target,
+            storage_charge: r.floats_or("storage_charge", ns, 0.0)?,
+            storage_theta: r.floats_or("storage_theta", ns, 0.0)?,
+            forecast: None,
+            last_topo: None,
+            redispatched: None,
+        };
+        obs.validate(net)?;
+        Ok(obs)
+    }
+}
+
+/// The fields of a JSON observation, read by type (numbers, integers, booleans); sizes and
+/// ranges are [`Observation::validate`]'s.
+struct Reader<'a>(&'a Map<String, Value>);
+
+impl Reader<'_> {
+    fn list(&self, k: &str) -> Result<&Vec<Value>, ObsError> {
+        self.0.get(k).ok_or_else(|| obs_err(k, "missing"))?.as_array().ok_or_else(|| obs_err(k, "expected a list"))
+    }
+
+    fn each<T>(&self, k: &str, what: &str, read: impl Fn(&Value) -> Option<T>) -> Result<Vec<T>, ObsError> {
+        self.list(k)?.iter().enumerate().map(|(i, x)| read(x).ok_or_else(|| obs_err(k, format!("[{i}] = {x} is not {what}")))).collect()
+    }
+
+    fn floats(&self, k: &str) -> Result<Vec<f64>, ObsError> {
+        self.each(k, "a finite number", |x| x.as_f64().filter(|f| f.is_finite()))
+    }
+
+    fn ints(&self, k: &str) -> Result<Vec<i32>, ObsError> {
+        self.each(k, "an integer", |x| x.as_f64().filter(|f| f.is_finite() && f.fract() == 0.0 && f.abs() < 1e9).map(|f| f as i32))
+    }
+
+    fn bools(&self, k: &str) -> Result<Vec<bool>, ObsError> {
+        self.each(k, "a boolean", |x| match x {
+            Value::Bool(b) => Some(*b),
+            Value::Number(n) if n.as_f64() == Some(0.0) || n.as_f64() == Some(1.0) => Some(n.as_f64() == Some(1.0)),
+            _ => None,
+        })
+    }
+
+    fn opt_floats(&self, k: &str) -> Result<Option<Vec<f64>>, ObsError> {
+        self.0.contains_key(k).then(|| self.floats(k)).transpose()
+    }
+
+    fn opt_ints(&self, k: &str) -> Result<Option<Vec<i32>>, ObsError> {
+        self.0.contains_key(k).then(|| self.ints(k)).transpose()
+    }
+
+    /// An optional field that is absent: `n` times `default`.
+    fn floats_or(&self, k: &str, n: usize, default: f64) -> Result<Vec<f64>, ObsError> {
+        Ok(self.opt_floats(k)?.unwrap_or_else(|| vec![default; n]))
+    }
+
+    /// A one-element list (Grid2Op writes its scalars so).
+    fn scalar(&self, k: &str) -> Result<i32, ObsError> {
+        let v = self.ints(k)?;
+        if v.len() != 1 {
+            return Err(obs_err(k, format!("{} values, the grid needs 1", v.len())));
+        }
+        Ok(v[0])
+    }
+
+    fn opt_scalar(&self, k: &str) -> Result<Option<i32>, ObsError> {
+        self.0.contains_key(k).then(|| self.scalar(k)).transpose()
+    }
+
+    fn calendar(&self) -> Result<Calendar, ObsError> {
+        Ok(Calendar {
+            year: self.scalar("year")?,
+            month: self.scalar("month")?,
+            day: self.scalar("day")?,
+            hour_of_day: self.scalar("hour_of_day")?,
+            minute_of_hour: self.scalar("minute_of_hour")?,
+            day_of_week: self.scalar("day_of_week")?,
+        })
+    }
+}
+
+/// `CompleteObservation`'s alarm fields (no alarm raised).
+fn put_alarms(m: &mut Map<String, Value>) {
+    for (k, v) in [("is_alarm_illegal", json!([false])), ("time_since_last_alarm", json!([-1])), ("last_alarm", json!([])), ("attention_budget", json!([0.0])), ("was_alarm_used_after_game_over", json!([false]))] {
+        m.insert(k.into(), v);
+    }
+}
