@@ -5,10 +5,10 @@
 
 use std::path::{Path, PathBuf};
 
-use grid::{Action, Network, Observation};
-
-use crate::candidates::target_change;
+use grid::Network;
 use serde::{Deserialize, Serialize};
+
+pub use crate::candidates::TableEntry;
 
 use crate::competition::CompetitionConfig;
 use crate::model::GridIdentity;
@@ -19,24 +19,6 @@ pub const TABLE_FORMAT: &str = "gridagent-actions/1";
 
 /// File name inside a model folder.
 pub const TABLE_FILE: &str = "actions.json";
-
-/// One candidate: substation `sub` with its elements on `buses`.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
-pub struct TableEntry {
-    pub sub: usize,
-    pub buses: Vec<i32>,
-    /// States of the mining run where the expert chose it.
-    #[serde(default)]
-    pub wins: u64,
-}
-
-impl TableEntry {
-    /// The action that moves the grid to this entry now; `None` when it is already there (or
-    /// only disconnected ends differ). The substation's cooldown is not checked here.
-    pub fn change(&self, net: &Network, obs: &Observation) -> Option<Action> {
-        target_change(net, obs, self.sub, &self.buses)
-    }
-}
 
 /// How a table was made (enough to make it again).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]

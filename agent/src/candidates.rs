@@ -3,9 +3,28 @@
 //! splits, and the one-substation actions that move the grid to a split from where it is.
 
 use grid::{Action, Network, Observation};
+use serde::{Deserialize, Serialize};
 
-use crate::actions::TableEntry;
 use crate::goal::GoalSpace;
+
+/// One candidate: substation `sub` with its elements on `buses` (an entry of a model folder's
+/// `actions.json`, see [`crate::actions`]).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct TableEntry {
+    pub sub: usize,
+    pub buses: Vec<i32>,
+    /// States of the mining run where the expert chose it.
+    #[serde(default)]
+    pub wins: u64,
+}
+
+impl TableEntry {
+    /// The action that moves the grid to this entry now; `None` when it is already there (or
+    /// only disconnected ends differ). The substation's cooldown is not checked here.
+    pub fn change(&self, net: &Network, obs: &Observation) -> Option<Action> {
+        target_change(net, obs, self.sub, &self.buses)
+    }
+}
 
 /// Bus vectors of a substation: all on bus 1, then splits with at least one line end on
 /// each bus (no load or generator left alone), fewest elements on bus 2 first, at most `cap`.

@@ -22,9 +22,8 @@ use std::sync::Arc;
 
 use grid::{simulate, Action, Network, Observation, Parameters, PowerFlow};
 
-use crate::actions::TableEntry;
 use crate::baselines::plain_reason;
-use crate::candidates::{every_split, substation_splits};
+use crate::candidates::{every_split, substation_splits, TableEntry};
 use crate::features::FeatureSpec;
 use crate::goal::sub_action;
 use crate::maintenance::maintenance_ahead;

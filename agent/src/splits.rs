@@ -113,15 +113,13 @@ impl EnvSplit {
         }
     }
 
-    /// The scenarios of `name`, each once, in the split's order.
+    /// The scenarios of `name` in the split's order: the training list, or one per held-out
+    /// entry (a scenario held out several times, at other stresses or seeds, comes as often).
     pub fn scenarios(&self, name: SplitName) -> Vec<String> {
-        let mut out: Vec<String> = match self.episodes(name) {
+        match self.episodes(name) {
             None => self.train.scenarios.clone(),
             Some(eps) => eps.iter().map(|e| e.scenario.clone()).collect(),
-        };
-        let mut seen = std::collections::HashSet::new();
-        out.retain(|s| seen.insert(s.clone()));
-        out
+        }
     }
 }
 

@@ -80,8 +80,8 @@ pub fn split_episodes(splits_file: &Path, env_name: &str, split: &str) -> Result
     Ok(entries.iter().map(|e| EpisodeSpec::new(e.scenario.clone(), e.seed, e.start, e.max_steps, e.stress)).collect())
 }
 
-/// Every scenario of a named split once, whole, with seeds `seed`, `seed + 1`, ...: a training
-/// split's scenario list (its windows are for the trainer) or a held-out split's entries.
+/// The scenarios of a named split, whole, with seeds `seed`, `seed + 1`, ...: a training split's
+/// scenario list (its windows are for the trainer) or one per held-out entry.
 pub fn split_scenarios(splits_file: &Path, env_name: &str, split: &str, seed: u64) -> Result<Vec<EpisodeSpec>> {
     let name: SplitName = split.parse().map_err(anyhow::Error::msg)?;
     let names = EnvSplit::load(splits_file, env_name)?.scenarios(name);

@@ -1,6 +1,7 @@
 //! The episode simulator with Grid2Op 1.12's rules: an env folder's static description
-//! (`EnvSpec`), `reset` and `step` of an episode (`Env`), what a step reports. One step is
-//! [`crate::transition`]; `simulate` (a one-step lookahead) is [`crate::simulate`].
+//! (`EnvSpec`) and `reset` and `step` of an episode (`Env`). One step is
+//! [`crate::transition`], what it reports [`crate::step`]; `simulate` (a one-step lookahead) is
+//! [`crate::simulate`].
 
 use std::borrow::Cow;
 use std::path::{Path, PathBuf};
@@ -12,11 +13,12 @@ use crate::error::EnvError;
 use crate::network::Network;
 use crate::observation::{ObsSchema, Observation};
 use crate::powerflow::ElementFlows;
-use crate::opponent::{Attack, Opponent, OpponentSpec};
+use crate::opponent::{Opponent, OpponentSpec};
 use crate::params::Parameters;
 use crate::powerflow::{Injections, PowerFlow};
 use crate::simulate::simulate;
 use crate::transition::{line_status_of, transition, Mode, TransitionInputs};
+pub use crate::step::{GameOver, StepInfo, StepResult};
 
 /// Everything static about an environment folder.
 #[derive(Debug, Clone)]
@@ -89,78 +91,6 @@ impl Default for ResetOptions {
     fn default() -> Self {
         ResetOptions { scenario: Scenario::Index(0), seed: 0, start: 0, max_steps: None, maintenance: MaintenanceSource::FromScenario, stress: 1.0 }
     }
-}
-
-/// Why an episode ended.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
-#[serde(tag = "kind", content = "detail", rename_all = "snake_case")]
-pub enum GameOver {
-    /// The power flow has no solution (divergence, split grid, isolated element...).
-    PowerFlow(String),
-    /// No dispatch meets pmin / pmax and the ramps (Grid2Op's `ImpossibleRedispatching`).
-    Redispatching(String),
-    /// Every row of the scenario was played (not a failure).
-    EndOfData,
-}
-
-impl GameOver {
-    pub fn is_failure(&self) -> bool {
-        !matches!(self, GameOver::EndOfData)
-    }
-}
-
-impl std::fmt::Display for GameOver {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            GameOver::PowerFlow(e) => write!(f, "power flow: {e}"),
-            GameOver::Redispatching(e) => write!(f, "{e}"),
-            GameOver::EndOfData => f.write_str("end of data"),
-        }
-    }
-}
-
-/// What happened during a step (Grid2Op's `info`).
-#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
-pub struct StepInfo {
-    pub is_illegal: bool,
-    pub is_ambiguous: bool,
-    /// Grid2Op's `failed_redispatching`: the redispatch was refused (its target put back; the
-    /// action's topology is played, but counts no cooldown) or no dispatch could be found (a
-    /// game over).
-    #[serde(skip_serializing_if = "std::ops::Not::not")]
-    pub failed_redispatching: bool,
-    /// Why the action was replaced by do-nothing.
-    pub reason: Option<String>,
-    /// Per line: the cascade iteration it tripped at, -1 if it did not (Grid2Op's `disc_lines`).
-    pub disc_lines: Vec<i32>,
-    pub game_over: Option<GameOver>,
-    /// The opponent's attack this step (Grid2Op's `opponent_attack_line` / `_duration`).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub attack: Option<Attack>,
-}
-
-impl StepInfo {
-    /// Whether the agent's action was replaced by do-nothing (illegal or ambiguous) or its
-    /// redispatch refused (its topology is still played then, as in Grid2Op).
-    pub fn refused(&self) -> bool {
-        self.is_illegal || self.is_ambiguous || (self.failed_redispatching && self.game_over.is_none())
-    }
-
-    pub fn lines_tripped(&self) -> Vec<usize> {
-        self.disc_lines.iter().enumerate().filter(|(_, d)| **d >= 0).map(|(l, _)| l).collect()
-    }
-}
-
-/// Result of `step` and `simulate`.
-#[derive(Debug, Clone)]
-pub struct StepResult {
-    pub obs: Observation,
-    /// The SMAAC training reward (see [`crate::cost::loss_reward`]).
-    pub reward: f64,
-    /// This step's operational cost as Grid2Op's `L2RPNSandBoxScore` computes it.
-    pub score_cost: f64,
-    pub done: bool,
-    pub info: StepInfo,
 }
 
 /// An episode in progress.

@@ -30,10 +30,12 @@ pub mod powerflow;
 pub mod rules;
 pub mod score;
 pub mod simulate;
+pub mod step;
 mod transition;
 
 pub use action::{Action, ActionError};
-pub use env::{Env, EnvSpec, GameOver, ResetError, ResetOptions, Scenario, StepInfo, StepResult};
+pub use env::{Env, EnvSpec, ResetError, ResetOptions, Scenario};
+pub use step::{GameOver, StepInfo, StepResult};
 pub use simulate::simulate;
 pub use forecast::{forecast_from_json, forecast_from_parts, forecast_to_json, prod_v_kv};
 pub use error::{ElementKind, EnvError, PowerFlowError};

@@ -5,7 +5,7 @@ use std::borrow::Cow;
 
 use crate::action::Action;
 use crate::chronics::Calendar;
-use crate::env::StepResult;
+use crate::step::StepResult;
 use crate::network::Network;
 use crate::observation::Observation;
 use crate::params::Parameters;

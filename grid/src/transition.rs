@@ -10,7 +10,7 @@ use std::borrow::Cow;
 use crate::action::{Action, Impact};
 use crate::chronics::Calendar;
 use crate::dispatch::{self, DispatchState};
-use crate::env::{GameOver, StepInfo, StepResult};
+use crate::step::{GameOver, StepInfo, StepResult};
 use crate::error::PowerFlowError;
 use crate::network::Network;
 use crate::observation::Observation;

@@ -80,10 +80,12 @@ pub fn forecast_from_proto(net: &Network, f: &v1::Forecast) -> Result<grid::obse
 pub fn observation_from_proto(net: &Network, p: &v1::Observation) -> Result<Observation, ObsError> {
     let or = |v: &[f64], n: usize, default: f64| if v.is_empty() { vec![default; n] } else { v.to_vec() };
     let (ng, nl, nline, ns) = (net.n_gen(), net.n_load(), net.n_line(), net.n_storage());
+    // a gen_p of the wrong size is validate's to name; gen_p_delta's own size is checked here
     let gen_p_target = match p.gen_p_delta.len() {
         0 => p.gen_p.clone(),
-        n if n == p.gen_p.len() => p.gen_p.iter().zip(&p.gen_p_delta).map(|(g, d)| g - d).collect(),
-        n => return Err(ObsError { field: "gen_p_delta".into(), msg: format!("{n} values, the grid needs {ng}") }),
+        n if n != ng => return Err(ObsError { field: "gen_p_delta".into(), msg: format!("{n} values, the grid needs {ng}") }),
+        _ if p.gen_p.len() == ng => p.gen_p.iter().zip(&p.gen_p_delta).map(|(g, d)| g - d).collect(),
+        _ => p.gen_p.clone(),
     };
     let mut obs = Observation {
         calendar: Calendar { year: p.year, month: p.month, day: p.day, hour_of_day: p.hour_of_day, minute_of_hour: p.minute_of_hour, day_of_week: p.day_of_week },
@@ -168,4 +170,52 @@ pub fn action_from_proto(p: &v1::Action, net: &Network) -> Result<Action, Action
     }
     vectors.validate_shape(net)?;
     Ok(vectors.normalized())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn case5() -> (std::sync::Arc<grid::EnvSpec>, Observation) {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../data/rte_case5_example");
+        let spec = std::sync::Arc::new(grid::EnvSpec::from_dir(&dir).unwrap());
+        let mut env = grid::Env::new(spec.clone());
+        let obs = env.reset(&grid::ResetOptions::default()).unwrap().clone();
+        (spec, obs)
+    }
+
+    /// What the JSON reader refuses, the typed message is refused for, by the same field:
+    /// counters no grid produces (they would overflow the rules' `+= 1`), non-finite values,
+    /// wrong sizes (the field whose size is wrong, not the one compared with it).
+    #[test]
+    fn typed_observations_get_the_json_checks() {
+        let (spec, obs) = case5();
+        let net = &spec.network;
+        let good = observation_to_proto(&obs);
+        assert!(observation_from_proto(net, &good).is_ok());
+        let field = |p: &v1::Observation| observation_from_proto(net, p).unwrap_err().field;
+        let mut p = good.clone();
+        p.timestep_overflow[0] = i32::MAX;
+        assert_eq!(field(&p), "timestep_overflow");
+        let mut p = good.clone();
+        p.duration_next_maintenance[1] = 2_000_000_000;
+        assert_eq!(field(&p), "duration_next_maintenance");
+        let mut p = good.clone();
+        p.current_step = i32::MIN;
+        assert_eq!(field(&p), "current_step");
+        let mut p = good.clone();
+        p.rho[2] = f64::NAN;
+        assert_eq!(field(&p), "rho");
+        let mut p = good.clone();
+        p.gen_p.pop();
+        assert_eq!(field(&p), "gen_p");
+        let mut p = good.clone();
+        p.gen_p_delta.push(0.0);
+        assert_eq!(field(&p), "gen_p_delta");
+        // and the same observation as JSON: the same fields
+        let mut j = obs.to_grid2op_json(net, spec.obs_schema);
+        j["gen_p"].as_array_mut().unwrap().pop();
+        j["gen_p_delta"] = serde_json::json!(vec![0.0; net.n_gen()]);
+        assert_eq!(Observation::from_grid2op_json(net, &j).unwrap_err().field, "gen_p");
+    }
 }

@@ -4,17 +4,12 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use axum::body::{Body, Bytes};
-use axum::extract::{ConnectInfo, DefaultBodyLimit, FromRef, MatchedPath, Path, Request, State};
+use axum::extract::{ConnectInfo, FromRef, MatchedPath, Path, Request, State};
 use axum::http::{header, HeaderValue, StatusCode};
-use axum::middleware::{self, Next};
+use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
-use axum::routing::{delete, get, post};
-use axum::{Json, Router};
+use axum::Json;
 use serde_json::Value;
-use tower::ServiceBuilder;
-use tower_http::limit::RequestBodyLimitLayer;
-use tower_http::request_id::{MakeRequestUuid, PropagateRequestIdLayer, SetRequestIdLayer};
-use tower_http::trace::TraceLayer;
 
 use crate::api::{ActRequest, ActResponse, EpisodeCreated, EpisodeRequest, ErrorBody, Models, Readiness};
 use crate::limits::{Gate, HttpLimits};
@@ -22,9 +17,9 @@ use crate::service::{Service, ServiceError};
 
 /// The router's state: the service and the limits it is reached through.
 #[derive(Clone)]
-struct Http {
-    svc: Arc<Service>,
-    gate: Gate,
+pub(crate) struct Http {
+    pub(crate) svc: Arc<Service>,
+    pub(crate) gate: Gate,
 }
 
 impl FromRef<Http> for Arc<Service> {
@@ -96,6 +91,7 @@ fn parse_observation(net: &grid::Network, obs: &Value, forecast: Option<&Value>)
         (status = 415, description = "a body whose Content-Type is not application/json", body = ErrorBody),
         (status = 422, description = "observation or forecast that does not fit the model's grid, non-finite or out-of-range values, bad topology, unknown model", body = ErrorBody),
         (status = 500, description = "agent failure (a generic message; the server logs the cause)", body = ErrorBody),
+        (status = 503, description = "the server is shutting down", body = ErrorBody),
     ))]
 pub(crate) async fn act(State(svc): State<Arc<Service>>, State(gate): State<Gate>, body: Bytes) -> Result<Json<ActResponse>, ApiError> {
     let ActRequest { observation, forecast, episode_id: episode, model } = parse_body(&body, "{\"observation\": ..., \"forecast\"?, \"episode_id\"?, \"model\"?}")?;
@@ -123,6 +119,7 @@ pub(crate) async fn act(State(svc): State<Arc<Service>>, State(gate): State<Gate
         (status = 415, description = "a body whose Content-Type is not application/json", body = ErrorBody),
         (status = 422, description = "unknown model", body = ErrorBody),
         (status = 429, description = "too many episodes held (in all, or by this client)", body = ErrorBody),
+        (status = 503, description = "the server is shutting down", body = ErrorBody),
     ))]
 pub(crate) async fn create_episode(State(svc): State<Arc<Service>>, State(gate): State<Gate>, ConnectInfo(peer): ConnectInfo<std::net::SocketAddr>, body: Bytes) -> Result<(StatusCode, Json<EpisodeCreated>), ApiError> {
     let EpisodeRequest { model } = parse_body(&body, "{\"model\"?} (or no body)")?;
@@ -178,21 +175,13 @@ pub(crate) async fn models(State(svc): State<Arc<Service>>) -> Json<Models> {
     Json(Models { models: svc.models().iter().map(|m| m.describe()).collect() })
 }
 
-/// This document
-#[utoipa::path(get, path = "/openapi.json", tag = "models",
-    responses((status = 200, description = "OpenAPI 3.1", body = Object),
-              (status = 401, description = "missing or wrong API key (when the server has one)", body = ErrorBody)))]
-pub(crate) async fn openapi() -> Json<utoipa::openapi::OpenApi> {
-    Json(crate::openapi::document())
-}
-
-async fn not_found() -> ApiError {
+pub(crate) async fn not_found() -> ApiError {
     ApiError(StatusCode::NOT_FOUND, "no such route (see /openapi.json)".into(), "not_found")
 }
 
 /// Every error leaves as `{"error", "kind"}` JSON, also those the layers answer themselves
 /// (413 body too large, 405, 408 timeout) with a text body.
-async fn json_errors(req: Request, next: Next) -> Response {
+pub(crate) async fn json_errors(req: Request, next: Next) -> Response {
     let resp = next.run(req).await;
     let status = resp.status();
     let is_json = resp.headers().get(header::CONTENT_TYPE).and_then(|v| v.to_str().ok()).is_some_and(|v| v.starts_with("application/json"));
@@ -215,7 +204,7 @@ async fn json_errors(req: Request, next: Next) -> Response {
 /// POST bodies are JSON: a request with a body of another content type (a web form,
 /// text/plain, which a browser page can send without a CORS preflight) is refused with 415. An
 /// empty body (`POST /episodes` with no model) needs none.
-async fn require_json(req: Request, next: Next) -> Response {
+pub(crate) async fn require_json(req: Request, next: Next) -> Response {
     let has_body = req.headers().get(header::CONTENT_LENGTH).map_or(req.headers().contains_key(header::TRANSFER_ENCODING), |v| v.as_bytes() != b"0");
     if req.method() == axum::http::Method::POST && has_body {
         let ct = req.headers().get(header::CONTENT_TYPE).and_then(|v| v.to_str().ok()).unwrap_or("");
@@ -230,7 +219,7 @@ async fn require_json(req: Request, next: Next) -> Response {
 
 /// The body is read within `body_timeout` before the request may wait for a decision
 /// permit: a client that sends its body slowly holds nothing but its own connection.
-async fn read_body(State(limits): State<HttpLimits>, req: Request, next: Next) -> Response {
+pub(crate) async fn read_body(State(limits): State<HttpLimits>, req: Request, next: Next) -> Response {
     let (parts, body) = req.into_parts();
     match tokio::time::timeout(limits.body_timeout, axum::body::to_bytes(body, limits.body_limit)).await {
         Err(_) => ApiError(StatusCode::REQUEST_TIMEOUT, format!("the body did not arrive within {:?}", limits.body_timeout), "timeout").into_response(),
@@ -241,7 +230,7 @@ async fn read_body(State(limits): State<HttpLimits>, req: Request, next: Next) -
 
 /// With an API key, every route but the probes (`/healthz`, `/readyz`) needs
 /// `Authorization: Bearer <key>`.
-async fn authenticate(State(gate): State<Gate>, req: Request, next: Next) -> Response {
+pub(crate) async fn authenticate(State(gate): State<Gate>, req: Request, next: Next) -> Response {
     let path = req.uri().path();
     let header = req.headers().get(header::AUTHORIZATION).and_then(|v| v.to_str().ok());
     if path == "/healthz" || path == "/readyz" || gate.authorized(header) {
@@ -255,7 +244,7 @@ async fn authenticate(State(gate): State<Gate>, req: Request, next: Next) -> Res
 /// Count requests and their latency by route and status.
 /// Every request, whoever answers it (the router, the fallback, the limit and key layers):
 /// the route label is the matched route (a bounded set), `unrouted` for everything else.
-async fn observe(State(svc): State<Arc<Service>>, req: Request, next: Next) -> Response {
+pub(crate) async fn observe(State(svc): State<Arc<Service>>, req: Request, next: Next) -> Response {
     let t0 = Instant::now();
     let resp = next.run(req).await;
     let route = resp.extensions().get::<MatchedPath>().map(|p| p.as_str().to_string()).unwrap_or_else(|| "unrouted".into());
@@ -265,48 +254,11 @@ async fn observe(State(svc): State<Arc<Service>>, req: Request, next: Next) -> R
 }
 
 /// Hands the matched route to [`observe`], which runs before routing.
-async fn tag_route(req: Request, next: Next) -> Response {
+pub(crate) async fn tag_route(req: Request, next: Next) -> Response {
     let route = req.extensions().get::<MatchedPath>().cloned();
     let mut resp = next.run(req).await;
     if let Some(r) = route {
         resp.extensions_mut().insert(r);
     }
     resp
-}
-
-/// The routes. Decisions (`/act`, `/episodes`) read their body within the body deadline and
-/// then wait for one of the decision permits shared with gRPC; the probes, metrics and
-/// documents take no permit, so a busy or stalled server still answers its health checks.
-pub fn router(svc: Arc<Service>, gate: Gate) -> Router {
-    let limits = gate.limits;
-    let decisions = Router::new()
-        .route("/act", post(act))
-        .route("/episodes", post(create_episode))
-        .route("/episodes/{id}", delete(delete_episode))
-        .route_layer(ServiceBuilder::new().layer(middleware::from_fn(require_json)).layer(middleware::from_fn_with_state(limits, read_body)));
-    Router::new()
-        .merge(decisions)
-        .route("/healthz", get(healthz))
-        .route("/readyz", get(readyz))
-        .route("/metrics", get(metrics))
-        .route("/v1/models", get(models))
-        .route("/openapi.json", get(openapi))
-        .fallback(not_found)
-        .route_layer(middleware::from_fn(tag_route))
-        .layer(
-            ServiceBuilder::new()
-                .layer(middleware::from_fn_with_state(svc.clone(), observe))
-                .layer(SetRequestIdLayer::x_request_id(MakeRequestUuid))
-                .layer(TraceLayer::new_for_http().make_span_with(|req: &Request| {
-                    let id = req.headers().get("x-request-id").and_then(|v| v.to_str().ok()).unwrap_or("-").to_string();
-                    tracing::info_span!("http", method = %req.method(), uri = %req.uri(), request_id = %id)
-                }))
-                .layer(PropagateRequestIdLayer::x_request_id())
-                .layer(middleware::from_fn(json_errors))
-                .layer(middleware::from_fn_with_state(gate.clone(), authenticate))
-                // axum's own extractor limit (2 MiB by default) is the same limit
-                .layer(DefaultBodyLimit::max(limits.body_limit))
-                .layer(RequestBodyLimitLayer::new(limits.body_limit)),
-        )
-        .with_state(Http { svc, gate })
 }

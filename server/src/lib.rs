@@ -8,6 +8,7 @@ pub mod limits;
 pub mod listen;
 pub mod metrics;
 pub mod openapi;
+pub mod routes;
 pub mod service;
 pub mod tls;
 
@@ -88,7 +89,7 @@ pub async fn start(service: Arc<Service>, cfg: ServeConfig) -> anyhow::Result<Ru
     let (stop, _) = watch::channel(false);
 
     let gate = Gate::new(cfg.limits, cfg.api_key.clone());
-    let app = http::router(service.clone(), gate.clone());
+    let app = routes::router(service.clone(), gate.clone());
     let http_tls = cfg.tls.as_ref().map(|t| t.http_config().map(tokio_rustls::TlsAcceptor::from)).transpose()?;
     let http_task = tokio::spawn(listen::serve_http(http_listener, app, cfg.limits, http_tls, stop.subscribe(), cfg.drain_timeout));
 

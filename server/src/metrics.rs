@@ -36,8 +36,8 @@ impl Metrics {
         Metrics { registry, requests, request_seconds, decision_seconds, active_episodes, actions, errors }
     }
 
-    /// `gridagent_policy_batch_size` of one model (a [`crate::ModelEntry`] holds it and the
-    /// service registers it with [`Metrics::register_model`]).
+    /// `gridagent_policy_batch_size` of one model (the model's entry in the service holds it
+    /// and the service registers it with [`Metrics::register_model`]).
     pub fn policy_batch_sizes(model: &str) -> prometheus::Result<Histogram> {
         let opts = HistogramOpts::new("gridagent_policy_batch_size", "Goal requests per policy call").const_label("model", model);
         Histogram::with_opts(opts.buckets(vec![1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0]))
@@ -45,9 +45,9 @@ impl Metrics {
 
     /// A model's own series (its policy batch sizes). A second model of the same name is not
     /// registered (a warning is logged) and its batch sizes are not exported.
-    pub fn register_model(&self, model: &crate::ModelEntry) {
-        if let Err(e) = self.registry.register(Box::new(model.batch_sizes.clone())) {
-            tracing::warn!(model = %model.name, "policy batch-size metric not registered: {e}");
+    pub fn register_model(&self, model: &str, batch_sizes: &Histogram) {
+        if let Err(e) = self.registry.register(Box::new(batch_sizes.clone())) {
+            tracing::warn!(model = %model, "policy batch-size metric not registered: {e}");
         }
     }
 

@@ -1,16 +1,17 @@
 //! `GET /openapi.json`, generated from the handlers' annotations and the body types of
 //! [`crate::api`].
 
+use axum::Json;
 use utoipa::openapi::security::{Http, HttpAuthScheme, SecurityScheme};
 use utoipa::{Modify, OpenApi};
 
-use crate::api;
+use crate::api::{self, ErrorBody};
 use crate::http;
 
 #[derive(OpenApi)]
 #[openapi(
     info(title = "grid-agent", description = "Operates a Grid2Op power grid with SMAAC (or a baseline): one observation in, one topology action out."),
-    paths(http::act, http::create_episode, http::delete_episode, http::healthz, http::readyz, http::metrics, http::models, http::openapi),
+    paths(http::act, http::create_episode, http::delete_episode, http::healthz, http::readyz, http::metrics, http::models, serve),
     components(schemas(api::ActRequest, api::ActResponse, api::Grid2OpObservation, api::Forecast, api::EpisodeRequest, api::EpisodeCreated,
                         api::ErrorBody, api::Readiness, api::Models, api::ModelInfo, agent::Reason, agent::DecisionKind)),
     modifiers(&BearerKey),
@@ -29,6 +30,14 @@ impl Modify for BearerKey {
 
 pub fn document() -> utoipa::openapi::OpenApi {
     ApiDoc::openapi()
+}
+
+/// This document
+#[utoipa::path(get, path = "/openapi.json", tag = "models",
+    responses((status = 200, description = "OpenAPI 3.1", body = Object),
+              (status = 401, description = "missing or wrong API key (when the server has one)", body = ErrorBody)))]
+pub(crate) async fn serve() -> Json<utoipa::openapi::OpenApi> {
+    Json(document())
 }
 
 #[cfg(test)]

@@ -217,7 +217,7 @@ impl Service {
     pub fn new(models: Vec<ModelEntry>, max_episodes: usize, episode_ttl: Duration) -> Service {
         let metrics = Metrics::new();
         for m in &models {
-            metrics.register_model(m);
+            metrics.register_model(&m.name, &m.batch_sizes);
         }
         Service { models: models.into_iter().map(Arc::new).collect(), episodes: Mutex::new(HashMap::new()), max_episodes, max_episodes_per_client: max_episodes, episode_ttl, metrics }
     }

@@ -105,10 +105,11 @@ impl Observation {
         let (ng, nl, nline, ns, nsh) = (net.n_gen(), net.n_load(), net.n_line(), net.n_storage(), net.shunts.len());
         let timestep_overflow = r.ints("timestep_overflow")?;
         let gen_p = r.floats("gen_p")?;
+        // a gen_p of the wrong size is validate's to name; gen_p_delta's own size is checked here
         let gen_p_target = match r.opt_floats("gen_p_delta")? {
-            Some(d) if d.len() == gen_p.len() => gen_p.iter().zip(&d).map(|(p, d)| p - d).collect(),
-            Some(d) => return Err(obs_err("gen_p_delta", format!("{} values, the grid needs {ng}", d.len()))),
-            None => gen_p.clone(),
+            Some(d) if d.len() != ng => return Err(obs_err("gen_p_delta", format!("{} values, the grid needs {ng}", d.len()))),
+            Some(d) if gen_p.len() == ng => gen_p.iter().zip(&d).map(|(p, d)| p - d).collect(),
+            _ => gen_p.clone(),
         };
         let obs = Observation {
             calendar: r.calendar()?,

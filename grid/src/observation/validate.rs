@@ -27,8 +27,20 @@ fn in_range(k: &str, v: &[f64], lo: f64, hi: f64) -> Result<(), ObsError> {
     }
 }
 
-fn at_least(k: &str, v: &[i32], n: usize, lo: i32) -> Result<(), ObsError> {
+/// Integers no grid produces (a counter of a billion steps): refused before the rules'
+/// arithmetic (`+= 1`) can overflow on them. Grid2Op's JSON reader refuses them as well.
+pub const MAX_COUNTER: i32 = 999_999_999;
+
+fn bounded(k: &str, v: &[i32], n: usize) -> Result<(), ObsError> {
     sized(k, v, n)?;
+    match v.iter().enumerate().find(|(_, x)| x.unsigned_abs() > MAX_COUNTER as u32) {
+        Some((i, x)) => Err(obs_err(k, format!("[{i}] = {x} is not an integer a grid produces (|x| < 1e9)"))),
+        None => Ok(()),
+    }
+}
+
+fn at_least(k: &str, v: &[i32], n: usize, lo: i32) -> Result<(), ObsError> {
+    bounded(k, v, n)?;
     match v.iter().enumerate().find(|(_, x)| **x < lo) {
         Some((i, x)) => Err(obs_err(k, format!("[{i}] = {x} is below {lo}"))),
         None => Ok(()),
@@ -107,7 +119,7 @@ impl Observation {
     fn validate_counters(&self, net: &Network) -> Result<(), ObsError> {
         let nline = net.n_line();
         at_least("timestep_overflow", &self.timestep_overflow, nline, 0)?;
-        sized("timestep_protection_engaged", &self.timestep_protection_engaged, nline)?;
+        bounded("timestep_protection_engaged", &self.timestep_protection_engaged, nline)?;
         at_least("time_before_cooldown_line", &self.time_before_cooldown_line, nline, 0)?;
         at_least("time_before_cooldown_sub", &self.time_before_cooldown_sub, net.n_sub(), 0)?;
         at_least("time_next_maintenance", &self.time_next_maintenance, nline, -1)?;
@@ -132,7 +144,9 @@ impl Observation {
         ] {
             finite(k, v, n)?;
         }
-        sized("_shunt_bus", &self.shunt_bus, nsh)?;
+        bounded("_shunt_bus", &self.shunt_bus, nsh)?;
+        bounded("current_step", &[self.current_step], 1)?;
+        bounded("max_step", &[self.max_step], 1)?;
         if !self.delta_time.is_finite() {
             return Err(obs_err("delta_time", format!("[0] = {} is not a finite number", self.delta_time)));
         }
