@@ -16,7 +16,8 @@ rm -rf "$out"
 mkdir -p "$out"
 cargo run --release --locked -q -p grid-eval -- compare --env data/l2rpn_wcci_2020 --split test \
     --agents smaac,smaac-guarded,greedy,reconnect,do-nothing --jobs 2 --quiet \
-    --report "$out/report.json" --trace-dir "$out/traces" --plot "$out/plot.png"
+    --report "$out/report.json" --trace-dir "$out/traces" --plot "$out/plot.png" \
+    --plot-grid game-over --plot-grid-dir "$out/grids"
 cat <<EOF
 
 The score of an episode (L2RPN 2020, as Grid2Op's ScoreL2RPN2020): the episode's cost (the losses of
@@ -28,6 +29,7 @@ Written:
   $out/report.json    every episode of every agent (score, steps, actions, decision time)
   $out/traces/<agent>/ one JSON line per step (action, rho, topology, the agent's reason)
   $out/plot.png       max rho per step (dots: the agent acted, crosses: game over) and survival
+  $out/grids/         the grid of every lost episode, drawn at the state its fatal step was played from
 Next: the competition agent on held-out four-week scenarios of the same grid:
   ./scripts/eval.sh compare --env data/l2rpn_wcci_2020_generated --split test --agents competition,greedy --jobs 2
 EOF

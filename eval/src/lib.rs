@@ -7,6 +7,7 @@
 
 pub mod mine;
 pub mod plot;
+pub mod plot_grid;
 pub mod remote;
 
 
@@ -17,6 +18,7 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use agent::splits::{EnvSplit, SplitName};
+use plot_grid::{GridSnapshot, SnapshotAt};
 use agent::{make_agent, Agent, AgentKind, GridContext, LoadedModel};
 use anyhow::{bail, Context, Result};
 use grid::chronics::MaintenanceSource;
@@ -184,10 +186,23 @@ pub struct EpisodeResult {
     /// Steps at which the agent's action was not do-nothing (1-based, as `max_rho_per_step`
     /// indexes the state after each step).
     pub action_steps: Vec<usize>,
+    /// The grid at the moment `--plot-grid` asked for, when the episode reached it.
+    #[serde(skip)]
+    pub snapshot: Option<GridSnapshot>,
+}
+
+/// What an episode writes or keeps besides its result.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct EpisodeOutputs<'a> {
+    /// One JSON line per step.
+    pub trace: Option<&'a Path>,
+    /// The grid at this moment, for `--plot-grid`.
+    pub snapshot: Option<SnapshotAt>,
 }
 
 /// Play one episode with `driver`; write its trace (JSON lines) if asked.
-pub fn run_episode(spec: &Arc<EnvSpec>, ep: &EpisodeSpec, driver: &mut dyn Driver, reference: &ScoreReference, trace: Option<&Path>, on_step: &dyn Fn(usize, usize)) -> Result<EpisodeResult> {
+pub fn run_episode(spec: &Arc<EnvSpec>, ep: &EpisodeSpec, driver: &mut dyn Driver, reference: &ScoreReference, outputs: EpisodeOutputs<'_>, on_step: &dyn Fn(usize, usize)) -> Result<EpisodeResult> {
+    let trace = outputs.trace;
     let t0 = Instant::now();
     let net = spec.network.clone();
     let mut env = Env::new(spec.clone());
@@ -204,6 +219,7 @@ pub fn run_episode(spec: &Arc<EnvSpec>, ep: &EpisodeSpec, driver: &mut dyn Drive
     let mut max_rho_per_step = vec![env.observation().max_rho()];
     let mut action_steps = Vec::new();
     let mut game_over = None;
+    let mut snapshot = (outputs.snapshot == Some(SnapshotAt::Step(0))).then(|| GridSnapshot::of(0, env.observation()));
     loop {
         let obs = env.observation().clone();
         let obs_json = obs.to_grid2op_json(&net, spec.obs_schema);
@@ -228,6 +244,9 @@ pub fn run_episode(spec: &Arc<EnvSpec>, ep: &EpisodeSpec, driver: &mut dyn Drive
         costs.push(r.score_cost, &r.obs.flows.load_p);
         max_rho_per_step.push(r.obs.max_rho());
         on_step(env.steps_played(), max_steps);
+        if outputs.snapshot == Some(SnapshotAt::Step(env.steps_played())) {
+            snapshot = Some(GridSnapshot::of(env.steps_played(), &r.obs));
+        }
         if let Some(w) = trace_out.as_mut() {
             let line = json!({
                 "step": env.steps_played(),
@@ -250,6 +269,10 @@ pub fn run_episode(spec: &Arc<EnvSpec>, ep: &EpisodeSpec, driver: &mut dyn Drive
         if r.done {
             if let Some(g) = r.info.game_over.filter(|g| g.is_failure()) {
                 game_over = Some(g.to_string());
+                if outputs.snapshot == Some(SnapshotAt::GameOver) {
+                    // the state the fatal step was played from
+                    snapshot = Some(GridSnapshot::of(env.steps_played() - 1, &obs));
+                }
             }
             break;
         }
@@ -277,7 +300,17 @@ pub fn run_episode(spec: &Arc<EnvSpec>, ep: &EpisodeSpec, driver: &mut dyn Drive
         wall_s: t0.elapsed().as_secs_f64(),
         max_rho_per_step,
         action_steps,
+        snapshot,
     })
+}
+
+/// What a run writes or keeps besides its report.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct RunOutputs<'a> {
+    /// One JSON-lines trace per episode in this folder.
+    pub trace_dir: Option<&'a Path>,
+    /// Each episode's grid at this moment, for `--plot-grid`.
+    pub snapshot: Option<SnapshotAt>,
 }
 
 /// A whole evaluation of one agent.
@@ -331,7 +364,8 @@ pub fn in_parallel<T: Sync, R: Send>(items: &[T], jobs: usize, work: impl Fn(usi
 /// Score `episodes` with drivers from `factory`, `jobs` at a time. Results are in episode
 /// order and do not depend on `jobs`.
 #[allow(clippy::too_many_arguments)]
-pub fn evaluate(spec: &Arc<EnvSpec>, episodes: &[EpisodeSpec], factory: &dyn DriverFactory, jobs: usize, cache_dir: &Path, trace_dir: Option<&Path>, progress: &dyn Progress, agent_label: &str, model: Option<String>) -> Result<Report> {
+pub fn evaluate(spec: &Arc<EnvSpec>, episodes: &[EpisodeSpec], factory: &dyn DriverFactory, jobs: usize, cache_dir: &Path, outputs: RunOutputs<'_>, progress: &dyn Progress, agent_label: &str, model: Option<String>) -> Result<Report> {
+    let trace_dir = outputs.trace_dir;
     let t0 = Instant::now();
     if let Some(d) = trace_dir {
         std::fs::create_dir_all(d).with_context(|| format!("{}: cannot create", d.display()))?;
@@ -341,7 +375,7 @@ pub fn evaluate(spec: &Arc<EnvSpec>, episodes: &[EpisodeSpec], factory: &dyn Dri
         let reference = ScoreReference::cached(cache_dir, spec, &ep.reset_options()).with_context(|| format!("reference runs for scenario {}", ep.scenario))?;
         let mut driver = factory.make()?;
         let trace = trace_dir.map(|d| d.join(format!("{:03}_{}_seed{}.jsonl", i, ep.scenario, ep.seed)));
-        let res = run_episode(spec, ep, driver.as_mut(), &reference, trace.as_deref(), &|s, m| progress.step(i, s, m))?;
+        let res = run_episode(spec, ep, driver.as_mut(), &reference, EpisodeOutputs { trace: trace.as_deref(), snapshot: outputs.snapshot }, &|s, m| progress.step(i, s, m))?;
         progress.finished(i, &res);
         Ok(res)
     })?;

@@ -118,6 +118,13 @@ struct RunArgs {
     /// Draw max rho per step and survival per episode (PNG).
     #[arg(long, global = true)]
     plot: Option<PathBuf>,
+    /// Draw each episode's grid on the env's grid_layout.json (PNG): after step N, or at
+    /// `game-over` (the state the fatal step was played from; lost episodes only).
+    #[arg(long, global = true, value_name = "STEP|game-over")]
+    plot_grid: Option<grid_eval::plot_grid::SnapshotAt>,
+    /// Where --plot-grid writes its pictures.
+    #[arg(long, global = true, default_value = ".")]
+    plot_grid_dir: PathBuf,
     /// Send observations to a running grid-agent over HTTP (e.g. http://127.0.0.1:8080).
     #[arg(long, global = true, conflicts_with = "grpc")]
     server: Option<String>,
@@ -246,9 +253,13 @@ fn run(cli: Cli) -> Result<()> {
         let bars = Bars::new(episodes.len(), run.quiet);
         let trace_dir = run.trace_dir.as_ref().map(|d| if kinds.len() > 1 { d.join(kind.as_str()) } else { d.clone() });
         let model_label = kind.needs_model().then(|| model_dir.display().to_string());
-        let report = evaluate(&spec, &episodes, f.as_ref(), run.jobs, &cache_dir, trace_dir.as_deref(), &bars, kind.as_str(), model_label)?;
+        let outputs = grid_eval::RunOutputs { trace_dir: trace_dir.as_deref(), snapshot: run.plot_grid };
+        let report = evaluate(&spec, &episodes, f.as_ref(), run.jobs, &cache_dir, outputs, &bars, kind.as_str(), model_label)?;
         drop(bars);
         print!("{}", table(&report));
+        if run.plot_grid.is_some() {
+            draw_grids(&spec, &run.env, &report, &run.plot_grid_dir)?;
+        }
         reports.push(report);
     }
     if reports.len() > 1 {
@@ -273,6 +284,24 @@ fn run(cli: Cli) -> Result<()> {
         };
         plot::plot(&reports, path, Some(hazard))?;
     }
+    Ok(())
+}
+
+/// `--plot-grid`: one picture per episode that reached the asked moment, named after the
+/// agent, the episode's index in the report, its scenario, seed and step.
+fn draw_grids(spec: &Arc<EnvSpec>, env_dir: &std::path::Path, report: &Report, dir: &std::path::Path) -> Result<()> {
+    let subs = grid_eval::plot_grid::read_layout(env_dir, &spec.network)?;
+    std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
+    let mut written = 0;
+    for (i, ep) in report.episodes.iter().enumerate() {
+        let Some(snap) = &ep.snapshot else { continue };
+        let path = dir.join(format!("grid_{}_{i:03}_{}_seed{}_step{}.png", report.agent, ep.scenario, ep.seed, snap.step));
+        let title = format!("{} — {} — {} seed {}", report.env, report.agent, ep.scenario, ep.seed);
+        grid_eval::plot_grid::draw_grid(&path, &spec.network, &subs, snap, &title)?;
+        written += 1;
+    }
+    let skipped = report.episodes.len() - written;
+    println!("grid pictures: {written} in {}{}", dir.display(), if skipped > 0 { format!(" ({skipped} episode(s) did not reach that moment)") } else { String::new() });
     Ok(())
 }
 

@@ -36,7 +36,7 @@ fn report_traces_plot_and_determinism() {
     let d = tmp("schema");
     let cache = d.join("cache");
     let r1 = d.join("r1.json");
-    let out = grid_eval(&["--env", "data/rte_case5_example", "--agent", "greedy", "--episodes", "4", "--max-steps", "300", "--jobs", "1", "--report", r1.to_str().unwrap(), "--trace-dir", d.join("traces").to_str().unwrap(), "--plot", d.join("plot.png").to_str().unwrap()], &cache);
+    let out = grid_eval(&["--env", "data/rte_case5_example", "--agent", "greedy", "--episodes", "4", "--max-steps", "300", "--jobs", "1", "--report", r1.to_str().unwrap(), "--trace-dir", d.join("traces").to_str().unwrap(), "--plot", d.join("plot.png").to_str().unwrap(), "--plot-grid", "150", "--plot-grid-dir", d.join("grids").to_str().unwrap()], &cache);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(stdout.contains("mean score"), "{stdout}");
@@ -66,6 +66,13 @@ fn report_traces_plot_and_determinism() {
     assert!(kinds.iter().all(|k| ["do_nothing", "reconnect", "greedy"].contains(&k.as_str())), "greedy's decisions are explained: {kinds:?}");
     let png = std::fs::read(d.join("plot.png")).unwrap();
     assert_eq!(&png[1..4], b"PNG");
+    // --plot-grid 150: one picture of the grid after step 150 per episode that got there
+    let reached = eps.iter().filter(|e| e["steps_played"].as_u64().unwrap() >= 150).count();
+    let mut grids: Vec<String> = std::fs::read_dir(d.join("grids")).unwrap().flatten().map(|e| e.file_name().to_string_lossy().to_string()).collect();
+    grids.sort();
+    assert!(reached > 0 && grids.len() == reached, "{grids:?}");
+    assert!(grids.iter().all(|g| g.starts_with("grid_greedy_") && g.ends_with("_step150.png")), "{grids:?}");
+    assert_eq!(&std::fs::read(d.join("grids").join(&grids[0])).unwrap()[1..4], b"PNG");
     // the same with 3 jobs: the same results
     let r3 = d.join("r3.json");
     let out = grid_eval(&["--env", "data/rte_case5_example", "--agent", "greedy", "--episodes", "4", "--max-steps", "300", "--jobs", "3", "--report", r3.to_str().unwrap()], &cache);

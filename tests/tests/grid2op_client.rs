@@ -47,7 +47,7 @@ async fn grid2op_plays_legally_and_as_long_as_our_simulator() {
     let mut driver = InProcess { agent: make_agent(AgentKind::Greedy, &ctx, None).unwrap(), kind: AgentKind::Greedy, net: spec.network.clone(), forecast: false };
     let ep = EpisodeSpec::new("00".into(), 0, 0, Some(steps), 1.0);
     let reference = grid::score::ScoreReference::compute(&spec, &ep.reset_options()).unwrap();
-    let ours = run_episode(&spec, &ep, &mut driver, &reference, None, &|_, _| {}).unwrap();
+    let ours = run_episode(&spec, &ep, &mut driver, &reference, Default::default(), &|_, _| {}).unwrap();
     assert_eq!(ours.steps_played, played, "Grid2Op played {played} steps, our simulator {}", ours.steps_played);
     assert_eq!(ours.n_actions as u64, g2op["actions"].as_u64().unwrap(), "same number of actions");
     srv.shutdown().await.unwrap();
