@@ -9,7 +9,7 @@ use std::sync::Arc;
 
 use crate::action::Action;
 use crate::chronics::{list_scenarios, Calendar, Chronic, ChronicOptions, MaintenanceSource};
-use crate::error::EnvError;
+use crate::error::{EnvError, PowerFlowError};
 use crate::network::Network;
 use crate::observation::{ObsSchema, Observation};
 use crate::powerflow::ElementFlows;
@@ -147,7 +147,7 @@ pub enum ResetError {
     #[error("start row {start} leaves no step in scenario `{scenario}` ({rows} rows)")]
     StartOutOfRange { scenario: String, start: usize, rows: usize },
     #[error("the initial power flow failed: {0}")]
-    InitialPowerFlow(String),
+    InitialPowerFlow(PowerFlowError),
     #[error("opponent: {0}")]
     Opponent(String),
 }

@@ -1,6 +1,7 @@
 //! What a step reports (`step`, `simulate` and `reset` alike): the observation it leads to,
 //! its rewards and cost, whether the episode ended and why, and Grid2Op's `info`.
 
+use crate::error::PowerFlowError;
 use crate::observation::Observation;
 use crate::opponent::Attack;
 
@@ -8,12 +9,18 @@ use crate::opponent::Attack;
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 #[serde(tag = "kind", content = "detail", rename_all = "snake_case")]
 pub enum GameOver {
-    /// The power flow has no solution (divergence, split grid, isolated element...).
-    PowerFlow(String),
+    /// The power flow has no solution (divergence, split grid, isolated element...); the
+    /// JSON detail is its message.
+    #[serde(serialize_with = "as_message")]
+    PowerFlow(PowerFlowError),
     /// No dispatch meets pmin / pmax and the ramps (Grid2Op's `ImpossibleRedispatching`).
     Redispatching(String),
     /// Every row of the scenario was played (not a failure).
     EndOfData,
+}
+
+fn as_message<S: serde::Serializer>(e: &PowerFlowError, s: S) -> Result<S::Ok, S::Error> {
+    s.collect_str(e)
 }
 
 impl GameOver {
@@ -74,4 +81,18 @@ pub struct StepResult {
     pub score_cost: f64,
     pub done: bool,
     pub info: StepInfo,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The typed power-flow error leaves as its message, as Grid2Op's info would show it.
+    #[test]
+    fn a_game_over_serialises_with_its_message() {
+        let g = GameOver::PowerFlow(PowerFlowError::SlackDisconnected);
+        assert_eq!(serde_json::to_value(&g).unwrap(), serde_json::json!({"kind": "power_flow", "detail": "the slack generator is disconnected"}));
+        assert_eq!(g.to_string(), "power flow: the slack generator is disconnected");
+        assert!(g.is_failure() && !GameOver::EndOfData.is_failure());
+    }
 }

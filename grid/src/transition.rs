@@ -77,7 +77,7 @@ pub(crate) fn transition(net: &Network, params: &Parameters, prev: &Observation,
     let res = match power_flow_and_cascade(net, params, prev, &inputs, &mut topo, pf, mode, &mut info) {
         Ok(r) => r,
         Err(e) => {
-            info.game_over = Some(GameOver::PowerFlow(e.to_string()));
+            info.game_over = Some(GameOver::PowerFlow(e));
             return StepResult { obs: game_over_obs(prev, &inputs), reward: loss_reward_error(&info), score_cost: 1.0, done: true, info };
         }
     };
