@@ -244,7 +244,9 @@ pub fn run_episode(spec: &Arc<EnvSpec>, ep: &EpisodeSpec, driver: &mut dyn Drive
         costs.push(r.score_cost, &r.obs.flows.load_p);
         max_rho_per_step.push(r.obs.max_rho());
         on_step(env.steps_played(), max_steps);
-        if outputs.snapshot == Some(SnapshotAt::Step(env.steps_played())) {
+        // a fatal step leaves the empty grid of a game over: nothing to draw there
+        let fatal = r.done && r.info.game_over.as_ref().is_some_and(|g| g.is_failure());
+        if outputs.snapshot == Some(SnapshotAt::Step(env.steps_played())) && !fatal {
             snapshot = Some(GridSnapshot::of(env.steps_played(), &r.obs));
         }
         if let Some(w) = trace_out.as_mut() {

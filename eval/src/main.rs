@@ -123,7 +123,7 @@ struct RunArgs {
     #[arg(long, global = true, value_name = "STEP|game-over")]
     plot_grid: Option<grid_eval::plot_grid::SnapshotAt>,
     /// Where --plot-grid writes its pictures.
-    #[arg(long, global = true, default_value = ".")]
+    #[arg(long, global = true, default_value = "grids")]
     plot_grid_dir: PathBuf,
     /// Send observations to a running grid-agent over HTTP (e.g. http://127.0.0.1:8080).
     #[arg(long, global = true, conflicts_with = "grpc")]
@@ -247,6 +247,14 @@ fn run(cli: Cli) -> Result<()> {
         None
     };
     let cache_dir = run.cache_dir.clone().unwrap_or_else(grid_eval::default_cache_dir);
+    // --plot-grid's layout and folder checked before any episode is played
+    let grid_layout = match run.plot_grid {
+        Some(_) => {
+            std::fs::create_dir_all(&run.plot_grid_dir).with_context(|| format!("{}: cannot create", run.plot_grid_dir.display()))?;
+            Some(grid_eval::plot_grid::read_layout(&run.env, &spec.network)?)
+        }
+        None => None,
+    };
     let mut reports: Vec<Report> = Vec::new();
     for kind in &kinds {
         let f = factory(*kind, &ctx, &model, &run)?;
@@ -257,9 +265,7 @@ fn run(cli: Cli) -> Result<()> {
         let report = evaluate(&spec, &episodes, f.as_ref(), run.jobs, &cache_dir, outputs, &bars, kind.as_str(), model_label)?;
         drop(bars);
         print!("{}", table(&report));
-        if run.plot_grid.is_some() {
-            draw_grids(&spec, &run.env, &report, &run.plot_grid_dir)?;
-        }
+
         reports.push(report);
     }
     if reports.len() > 1 {
@@ -284,24 +290,27 @@ fn run(cli: Cli) -> Result<()> {
         };
         plot::plot(&reports, path, Some(hazard))?;
     }
+    if let Some(subs) = &grid_layout {
+        for report in &reports {
+            draw_grids(&spec, subs, report, &run.plot_grid_dir)?;
+        }
+    }
     Ok(())
 }
 
 /// `--plot-grid`: one picture per episode that reached the asked moment, named after the
 /// agent, the episode's index in the report, its scenario, seed and step.
-fn draw_grids(spec: &Arc<EnvSpec>, env_dir: &std::path::Path, report: &Report, dir: &std::path::Path) -> Result<()> {
-    let subs = grid_eval::plot_grid::read_layout(env_dir, &spec.network)?;
-    std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
+fn draw_grids(spec: &Arc<EnvSpec>, subs: &[(f64, f64)], report: &Report, dir: &std::path::Path) -> Result<()> {
     let mut written = 0;
     for (i, ep) in report.episodes.iter().enumerate() {
         let Some(snap) = &ep.snapshot else { continue };
         let path = dir.join(format!("grid_{}_{i:03}_{}_seed{}_step{}.png", report.agent, ep.scenario, ep.seed, snap.step));
         let title = format!("{} — {} — {} seed {}", report.env, report.agent, ep.scenario, ep.seed);
-        grid_eval::plot_grid::draw_grid(&path, &spec.network, &subs, snap, &title)?;
+        grid_eval::plot_grid::draw_grid(&path, &spec.network, subs, snap, &title)?;
         written += 1;
     }
     let skipped = report.episodes.len() - written;
-    println!("grid pictures: {written} in {}{}", dir.display(), if skipped > 0 { format!(" ({skipped} episode(s) did not reach that moment)") } else { String::new() });
+    println!("grid pictures of {}: {written} in {}{}", report.agent, dir.display(), if skipped > 0 { format!(" ({skipped} episode(s) did not reach that moment)") } else { String::new() });
     Ok(())
 }
 

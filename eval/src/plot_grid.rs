@@ -92,15 +92,31 @@ pub fn draw_grid(path: &Path, net: &Network, subs: &[(f64, f64)], snap: &GridSna
         .build_cartesian_2d(span(&xs), span(&ys))
         .map_err(|x| e(&x))?;
     let lay = &net.layout;
+    let (xr, yr) = (span(&xs), span(&ys));
+    // lines in parallel between the same two substations side by side, a fraction of the picture apart
+    let gap = 0.012 * (xr.end - xr.start).max(yr.end - yr.start);
+    let pair = |l: usize| {
+        let (o, x) = (lay.line_or_to_subid[l], lay.line_ex_to_subid[l]);
+        (o.min(x), o.max(x))
+    };
     for l in 0..net.n_line() {
-        let (a, b) = (subs[lay.line_or_to_subid[l]], subs[lay.line_ex_to_subid[l]]);
+        let twins: Vec<usize> = (0..net.n_line()).filter(|&m| pair(m) == pair(l)).collect();
+        let rank = twins.iter().position(|&m| m == l).unwrap_or(0) as f64 - (twins.len() as f64 - 1.0) / 2.0;
+        let (a, b) = (subs[pair(l).0], subs[pair(l).1]);
+        let len = ((b.0 - a.0).powi(2) + (b.1 - a.1).powi(2)).sqrt().max(1e-9);
+        let (nx, ny) = (-(b.1 - a.1) / len * gap * rank, (b.0 - a.0) / len * gap * rank);
+        let (a, b) = ((a.0 + nx, a.1 + ny), (b.0 + nx, b.1 + ny));
         if snap.line_status[l] {
             let color = rho_color(snap.rho[l]);
             chart.draw_series(LineSeries::new(vec![a, b], color.stroke_width(if snap.rho[l] >= 1.0 { 5 } else { 3 }))).map_err(|x| e(&x))?;
-            let mid = ((a.0 + b.0) / 2.0, (a.1 + b.1) / 2.0);
-            chart.draw_series(std::iter::once(Text::new(format!("{:.2}", snap.rho[l]), mid, ("sans-serif", 11).into_font().color(&BLACK.mix(0.7))))).map_err(|x| e(&x))?;
+            // the line's index and its rho, a little off the middle so that parallel labels part
+            let t = 0.5 + 0.08 * rank;
+            let at = (a.0 + (b.0 - a.0) * t, a.1 + (b.1 - a.1) * t);
+            chart.draw_series(std::iter::once(Text::new(format!("{l}: {:.2}", snap.rho[l]), at, ("sans-serif", 11).into_font().color(&BLACK.mix(0.75))))).map_err(|x| e(&x))?;
         } else {
             chart.draw_series(DashedLineSeries::new(vec![a, b], 6, 6, BLACK.mix(0.45).stroke_width(2))).map_err(|x| e(&x))?;
+            let at = ((a.0 + b.0) / 2.0, (a.1 + b.1) / 2.0);
+            chart.draw_series(std::iter::once(Text::new(format!("{l}: out"), at, ("sans-serif", 11).into_font().color(&BLACK.mix(0.6))))).map_err(|x| e(&x))?;
         }
     }
     for (s, &(x, y)) in subs.iter().enumerate() {
@@ -116,8 +132,8 @@ pub fn draw_grid(path: &Path, net: &Network, subs: &[(f64, f64)], snap: &GridSna
     }
     // the legend, drawn by hand in the picture's corner (plotters' legends need series)
     let legend: [(&str, ShapeStyle, bool); 5] = [
-        ("rho < 0.9", rho_color(0.3).stroke_width(3), false),
-        ("rho 0.9 .. 1", rho_color(0.95).stroke_width(3), false),
+        ("rho 0 .. 0.9: green to orange", rho_color(0.45).stroke_width(3), false),
+        ("rho 0.9 .. 1: orange to red", rho_color(0.95).stroke_width(3), false),
         ("rho >= 1 (over the limit)", rho_color(1.2).stroke_width(5), false),
         ("disconnected", BLACK.mix(0.45).stroke_width(2), true),
         ("split substation (bus 2 used)", RGBColor(31, 119, 180).stroke_width(3), false),

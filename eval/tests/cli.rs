@@ -66,8 +66,9 @@ fn report_traces_plot_and_determinism() {
     assert!(kinds.iter().all(|k| ["do_nothing", "reconnect", "greedy"].contains(&k.as_str())), "greedy's decisions are explained: {kinds:?}");
     let png = std::fs::read(d.join("plot.png")).unwrap();
     assert_eq!(&png[1..4], b"PNG");
-    // --plot-grid 150: one picture of the grid after step 150 per episode that got there
-    let reached = eps.iter().filter(|e| e["steps_played"].as_u64().unwrap() >= 150).count();
+    // --plot-grid 150: one picture of the grid after step 150 per episode that got there (a
+    // game over at step 150 leaves nothing to draw)
+    let reached = eps.iter().filter(|e| { let s = e["steps_played"].as_u64().unwrap(); s > 150 || (s == 150 && e["game_over"].is_null()) }).count();
     let mut grids: Vec<String> = std::fs::read_dir(d.join("grids")).unwrap().flatten().map(|e| e.file_name().to_string_lossy().to_string()).collect();
     grids.sort();
     assert!(reached > 0 && grids.len() == reached, "{grids:?}");
