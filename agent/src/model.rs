@@ -143,14 +143,19 @@ pub struct ModelMeta {
     pub provenance: Provenance,
 }
 
+/// `dir/model.json` read as `T` (and its path); the error names the field
+/// (`thresholds.recovery_rho: invalid type ...`), not only a column.
+fn read_model_json<T: serde::de::DeserializeOwned>(dir: &Path) -> Result<(PathBuf, T), AgentError> {
+    let path = dir.join("model.json");
+    let text = std::fs::read_to_string(&path).map_err(|e| AgentError::Model { path: path.clone(), msg: e.to_string() })?;
+    let value = serde_path_to_error::deserialize(&mut serde_json::Deserializer::from_str(&text)).map_err(|e| AgentError::Model { path: path.clone(), msg: format!("{}: {}", e.path(), e.inner()) })?;
+    Ok((path, value))
+}
+
 impl ModelMeta {
     /// Read and check `dir/model.json` against grid `net`.
     pub fn load(dir: &Path, net: &Network) -> Result<ModelMeta, AgentError> {
-        let path = dir.join("model.json");
-        let text = std::fs::read_to_string(&path).map_err(|e| AgentError::Model { path: path.clone(), msg: e.to_string() })?;
-        // the error names the field (`thresholds.recovery_rho: invalid type ...`), not only a column
-        let meta: ModelMeta = serde_path_to_error::deserialize(&mut serde_json::Deserializer::from_str(&text))
-            .map_err(|e| AgentError::Model { path: path.clone(), msg: format!("{}: {}", e.path(), e.inner()) })?;
+        let (path, meta): (_, ModelMeta) = read_model_json(dir)?;
         meta.validate(&path, net)?;
         Ok(meta)
     }
@@ -162,10 +167,7 @@ impl ModelMeta {
         struct GridOnly {
             grid: GridIdentity,
         }
-        let path = dir.join("model.json");
-        let text = std::fs::read_to_string(&path).map_err(|e| AgentError::Model { path: path.clone(), msg: e.to_string() })?;
-        let only: GridOnly = serde_path_to_error::deserialize(&mut serde_json::Deserializer::from_str(&text))
-            .map_err(|e| AgentError::Model { path: path.clone(), msg: format!("{}: {}", e.path(), e.inner()) })?;
+        let (_, only): (_, GridOnly) = read_model_json(dir)?;
         Ok(only.grid.env_name)
     }
 

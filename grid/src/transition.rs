@@ -329,7 +329,7 @@ fn observation(net: &Network, params: &Parameters, prev: &Observation, topo: Vec
         duration_next_maintenance: inputs.duration_next_maintenance.to_vec(),
         target_dispatch: dispatch.target,
         actual_dispatch: dispatch.actual,
-        shunt_bus: net.shunts.iter().map(|s| if s.in_service { 1 } else { -1 }).collect(),
+        shunt_bus: net.shunt_buses(),
         current_step: inputs.current_step,
         max_step: inputs.max_step,
         delta_time: inputs.delta_time,

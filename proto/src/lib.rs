@@ -80,13 +80,7 @@ pub fn forecast_from_proto(net: &Network, f: &v1::Forecast) -> Result<grid::obse
 pub fn observation_from_proto(net: &Network, p: &v1::Observation) -> Result<Observation, ObsError> {
     let or = |v: &[f64], n: usize, default: f64| if v.is_empty() { vec![default; n] } else { v.to_vec() };
     let (ng, nl, nline, ns) = (net.n_gen(), net.n_load(), net.n_line(), net.n_storage());
-    // a gen_p of the wrong size is validate's to name; gen_p_delta's own size is checked here
-    let gen_p_target = match p.gen_p_delta.len() {
-        0 => p.gen_p.clone(),
-        n if n != ng => return Err(ObsError { field: "gen_p_delta".into(), msg: format!("{n} values, the grid needs {ng}") }),
-        _ if p.gen_p.len() == ng => p.gen_p.iter().zip(&p.gen_p_delta).map(|(g, d)| g - d).collect(),
-        _ => p.gen_p.clone(),
-    };
+    let gen_p_target = grid::observation::set_points(net, &p.gen_p, Some(&p.gen_p_delta[..]).filter(|d| !d.is_empty()))?;
     let mut obs = Observation {
         calendar: Calendar { year: p.year, month: p.month, day: p.day, hour_of_day: p.hour_of_day, minute_of_hour: p.minute_of_hour, day_of_week: p.day_of_week },
         flows: ElementFlows {
@@ -125,7 +119,7 @@ pub fn observation_from_proto(net: &Network, p: &v1::Observation) -> Result<Obse
         duration_next_maintenance: p.duration_next_maintenance.clone(),
         target_dispatch: p.target_dispatch.clone(),
         actual_dispatch: p.actual_dispatch.clone(),
-        shunt_bus: net.shunts.iter().map(|s| if s.in_service { 1 } else { -1 }).collect(),
+        shunt_bus: net.shunt_buses(),
         current_step: p.current_step,
         max_step: p.max_step,
         // 0 means Grid2Op's default 5 minutes; anything else (negative, NaN) goes to the check

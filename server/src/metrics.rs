@@ -6,12 +6,12 @@ use prometheus::{Encoder, Histogram, HistogramOpts, HistogramVec, IntCounterVec,
 
 pub struct Metrics {
     registry: Registry,
-    pub requests: IntCounterVec,
-    pub request_seconds: HistogramVec,
-    pub decision_seconds: Histogram,
-    pub active_episodes: IntGauge,
-    pub actions: IntCounterVec,
-    pub errors: IntCounterVec,
+    requests: IntCounterVec,
+    request_seconds: HistogramVec,
+    decision_seconds: Histogram,
+    active_episodes: IntGauge,
+    actions: IntCounterVec,
+    errors: IntCounterVec,
 }
 
 impl Default for Metrics {

@@ -294,6 +294,12 @@ impl Network {
         self.sub_vn_kv[self.gens[gen].sub]
     }
 
+    /// The bus of every shunt as grid.json describes it (1 in service, -1 out): what an
+    /// observation shows, shunts being outside the agents' actions.
+    pub fn shunt_buses(&self) -> Vec<i32> {
+        self.shunts.iter().map(|s| if s.in_service { 1 } else { -1 }).collect()
+    }
+
     /// The topology vector of the grid as grid.json describes it: every element on bus 1,
     /// out-of-service lines at -1.
     pub fn initial_topo_vect(&self) -> Vec<i32> {

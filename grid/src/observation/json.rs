@@ -4,7 +4,7 @@
 
 use serde_json::{json, Map, Value};
 
-use super::{obs_err, ObsError, ObsSchema, Observation};
+use super::{obs_err, set_points, ObsError, ObsSchema, Observation};
 use crate::powerflow::ElementFlows;
 use crate::chronics::Calendar;
 use crate::network::Network;
@@ -105,12 +105,7 @@ impl Observation {
         let (ng, nl, nline, ns, nsh) = (net.n_gen(), net.n_load(), net.n_line(), net.n_storage(), net.shunts.len());
         let timestep_overflow = r.ints("timestep_overflow")?;
         let gen_p = r.floats("gen_p")?;
-        // a gen_p of the wrong size is validate's to name; gen_p_delta's own size is checked here
-        let gen_p_target = match r.opt_floats("gen_p_delta")? {
-            Some(d) if d.len() != ng => return Err(obs_err("gen_p_delta", format!("{} values, the grid needs {ng}", d.len()))),
-            Some(d) if gen_p.len() == ng => gen_p.iter().zip(&d).map(|(p, d)| p - d).collect(),
-            _ => gen_p.clone(),
-        };
+        let gen_p_target = set_points(net, &gen_p, r.opt_floats("gen_p_delta")?.as_deref())?;
         let obs = Observation {
             calendar: r.calendar()?,
             flows: ElementFlows {
@@ -148,7 +143,7 @@ impl Observation {
             duration_next_maintenance: r.ints("duration_next_maintenance")?,
             target_dispatch: r.floats_or("target_dispatch", ng, 0.0)?,
             actual_dispatch: r.floats_or("actual_dispatch", ng, 0.0)?,
-            shunt_bus: r.opt_ints("_shunt_bus")?.unwrap_or_else(|| net.shunts.iter().map(|s| if s.in_service { 1 } else { -1 }).collect()),
+            shunt_bus: r.opt_ints("_shunt_bus")?.unwrap_or_else(|| net.shunt_buses()),
             current_step: r.opt_scalar("current_step")?.unwrap_or(0),
             max_step: r.opt_scalar("max_step")?.unwrap_or(-1),
             delta_time: match r.opt_floats("delta_time")? {

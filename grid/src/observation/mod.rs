@@ -97,6 +97,18 @@ fn obs_err(field: &str, msg: impl Into<String>) -> ObsError {
     ObsError { field: field.to_string(), msg: msg.into() }
 }
 
+/// The production set-points of an observation from outside: `gen_p` less Grid2Op's
+/// `gen_p_delta` (`gen_p` itself without one). A `gen_p` of the wrong size is
+/// [`Observation::validate`]'s to name; `gen_p_delta`'s own size is checked here.
+pub fn set_points(net: &Network, gen_p: &[f64], gen_p_delta: Option<&[f64]>) -> Result<Vec<f64>, ObsError> {
+    let ng = net.n_gen();
+    match gen_p_delta {
+        Some(d) if d.len() != ng => Err(obs_err("gen_p_delta", format!("{} values, the grid needs {ng}", d.len()))),
+        Some(d) if gen_p.len() == ng => Ok(gen_p.iter().zip(d).map(|(p, d)| p - d).collect()),
+        _ => Ok(gen_p.to_vec()),
+    }
+}
+
 impl Observation {
     pub fn max_rho(&self) -> f64 {
         self.rho.iter().copied().fold(0.0, f64::max)
