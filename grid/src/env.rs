@@ -9,6 +9,7 @@ use std::sync::Arc;
 
 use crate::action::Action;
 use crate::chronics::{list_scenarios, Calendar, Chronic, ChronicOptions, MaintenanceSource};
+use crate::episode_data::ConfigClasses;
 use crate::error::{EnvError, PowerFlowError};
 use crate::network::Network;
 use crate::observation::{ObsSchema, Observation};
@@ -30,6 +31,8 @@ pub struct EnvSpec {
     pub scenarios: Vec<String>,
     /// The opponent `config.py` declares (`None`: none).
     pub opponent: Option<OpponentSpec>,
+    /// The Grid2Op classes `config.py` names (what Grid2Op's episode logs describe).
+    pub classes: ConfigClasses,
 }
 
 impl EnvSpec {
@@ -47,16 +50,17 @@ impl EnvSpec {
         let network = Arc::new(Network::from_env_dir(&dir)?);
         let mut params = Parameters::from_env_dir(&dir)?;
         let config = dir.join("config.py");
-        let (obs_schema, opponent) = match std::fs::read_to_string(&config) {
+        let (obs_schema, opponent, classes) = match std::fs::read_to_string(&config) {
             Ok(text) => {
                 let opponent = OpponentSpec::from_config_text(&text, &network).map_err(|(field, msg)| EnvError::format(&config, field, msg))?;
                 params.rules_by_area = crate::rules::areas_from_config(&text, &network).map_err(|msg| EnvError::format(&config, "gamerules_class", msg))?;
-                (ObsSchema::from_config_text(&text), opponent)
+                let classes = ConfigClasses::from_config_text(&text);
+                (ObsSchema::of_class(classes.observation.as_deref()), opponent, classes)
             }
-            Err(_) => (ObsSchema::Complete, None),
+            Err(_) => (ObsSchema::Complete, None, ConfigClasses::default()),
         };
         let scenarios = list_scenarios(&dir)?;
-        Ok(EnvSpec { dir, network, params, obs_schema, scenarios, opponent })
+        Ok(EnvSpec { dir, network, params, obs_schema, scenarios, opponent, classes })
     }
 
     /// Index of a scenario given by name or by index (as text).
@@ -183,6 +187,11 @@ impl Env {
     }
     pub fn steps_played(&self) -> usize {
         self.steps
+    }
+    /// The scenario row the current observation is of (the episode's start, then one more
+    /// every step).
+    pub fn row(&self) -> usize {
+        self.row
     }
     pub fn max_steps(&self) -> usize {
         self.max_steps

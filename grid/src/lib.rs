@@ -10,6 +10,8 @@
 //! - [`env`]: `reset` and `step` with Grid2Op 1.12's rules (one step: the private
 //!   `transition` module, in named phases; legality: [`rules`]); [`simulate`]: the lookahead.
 //! - [`score`]: the L2RPN 2020 score and SMAAC's training reward.
+//! - [`episode_data`]: what Grid2Op's `EpisodeData` logs store of an episode (vectors,
+//!   space descriptions).
 //!
 //! The crate knows nothing of agents or neural networks.
 
@@ -18,6 +20,7 @@ pub mod chronics;
 pub mod cost;
 pub mod dispatch;
 pub mod env;
+pub mod episode_data;
 pub mod error;
 pub mod forecast;
 pub mod network;

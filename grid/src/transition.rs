@@ -392,6 +392,15 @@ pub(crate) fn game_over_obs(prev: &Observation, inputs: &TransitionInputs<'_>) -
     }
     o.line_status.iter_mut().for_each(|x| *x = false);
     o.topo_vect.iter_mut().for_each(|x| *x = -1);
+    // and the env's counters and dispatch, as Grid2Op's `set_game_over` leaves them
+    for v in [&mut o.target_dispatch, &mut o.actual_dispatch, &mut o.storage_charge, &mut o.gen_p_target, &mut o.flows.shunt_p, &mut o.flows.shunt_q, &mut o.flows.shunt_v] {
+        v.iter_mut().for_each(|x| *x = 0.0);
+    }
+    for v in [&mut o.time_before_cooldown_line, &mut o.time_before_cooldown_sub, &mut o.duration_next_maintenance, &mut o.timestep_overflow, &mut o.timestep_protection_engaged] {
+        v.iter_mut().for_each(|x| *x = 0);
+    }
+    o.time_next_maintenance.iter_mut().for_each(|x| *x = -1);
+    o.shunt_bus.iter_mut().for_each(|x| *x = -1);
     o.forecast = None;
     o
 }

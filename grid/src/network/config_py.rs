@@ -190,6 +190,25 @@ pub fn string(raw: &str) -> Result<&str, String> {
     raw.strip_prefix('"').and_then(|r| r.strip_suffix('"')).or_else(|| raw.strip_prefix('\'').and_then(|r| r.strip_suffix('\''))).ok_or_else(|| format!("`{raw}` is not a string"))
 }
 
+/// The Grid2Op class names a `config.py` gives (`None`: the key is absent, or `None`): what
+/// the observation schema, redispatching and the episode logs' layouts follow.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct ConfigClasses {
+    pub action: Option<String>,
+    pub observation: Option<String>,
+    pub opponent_action: Option<String>,
+}
+
+impl ConfigClasses {
+    /// The names as written (not through the module's assignments: an env's fallback for old
+    /// Grid2Op versions, `ActionWCCI2020 = TopologyAndDispatchAction`, is not what 1.12 uses).
+    pub fn from_config_text(text: &str) -> ConfigClasses {
+        let text = strip_comments(text);
+        let name = |key: &str| dict_entry(&text, key).map(|v| v.rsplit('.').next().unwrap_or(v).trim().to_string()).filter(|v| !v.is_empty() && v != "None");
+        ConfigClasses { action: name("action_class"), observation: name("observation_class"), opponent_action: name("opponent_action_class") }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -4,6 +4,7 @@
 use std::path::Path;
 
 use super::pandapower::read_grid_json;
+use super::config_py::ConfigClasses;
 use super::{Layout, Network};
 use crate::error::EnvError;
 
@@ -53,9 +54,11 @@ impl Network {
             layout: Layout::build(0, &[], &[], &[], &[]),
             topo_elements: Vec::new(),
             redispatching: false,
+            unit_commitment_data: false,
         }
         .finish();
         let all_columns = read_prods_charac(&dir.join("prods_charac.csv"), &mut net)?;
+        net.unit_commitment_data = all_columns;
         if net.n_storage() > 0 {
             read_storage_charac(&dir.join("storage_units_charac.csv"), &mut net)?;
         }
@@ -65,7 +68,7 @@ impl Network {
             if let Some(limits) = parse_thermal_limits(&text, &net).map_err(|msg| EnvError::format(&config, "thermal_limits", msg))? {
                 net.thermal_limit_a = limits;
             }
-            net.redispatching = all_columns && action_class_redispatches(&text);
+            net.redispatching = all_columns && ConfigClasses::from_config_text(&text).action.as_deref().is_some_and(action_class_redispatches);
         }
         if let Some((l, v)) = net.thermal_limit_a.iter().enumerate().find(|(_, v)| !(**v > 0.0)) {
             return Err(EnvError::format(dir.join("config.py"), "thermal_limits", format!("line {l}: limit {v} must be positive")));
@@ -116,12 +119,9 @@ fn column(path: &Path, headers: &csv::StringRecord, name: &str) -> Result<usize,
 /// Whether the action class config.py names takes `redispatch` (Grid2Op's `authorized_keys`):
 /// `PlayableAction` and the competitions' classes built on it, the `*Dispatch*` classes and
 /// `CompleteAction`; not `TopologyAction` and the other topology-only classes.
-fn action_class_redispatches(config: &str) -> bool {
-    let Some(i) = ["\"action_class\"", "'action_class'"].iter().find_map(|k| config.find(k).map(|i| i + k.len())) else { return false };
-    let rest = config[i..].trim_start().trim_start_matches(':').trim_start();
-    let class: String = rest.chars().take_while(|c| c.is_alphanumeric() || *c == '_').collect();
+fn action_class_redispatches(class: &str) -> bool {
     class.contains("Dispatch")
-        || matches!(class.as_str(), "PlayableAction" | "CompleteAction" | "ActionWCCI2020" | "ActionNeurips2020" | "ActionICAPS2021" | "ActionIDF2023" | "ActionWCCI2022")
+        || matches!(class, "PlayableAction" | "CompleteAction" | "ActionWCCI2020" | "ActionNeurips2020" | "ActionICAPS2021" | "ActionIDF2023" | "ActionWCCI2022")
 }
 
 /// Reads the generator characteristics; returns whether every column Grid2Op needs for
@@ -173,13 +173,22 @@ fn read_prods_charac(path: &Path, net: &mut Network) -> Result<bool, EnvError> {
     Ok(all_columns)
 }
 
-/// Capacity, least charge and loss of every storage unit.
+/// Every storage unit's row: capacity, least charge and loss (what the simulator uses), and
+/// the rest Grid2Op's spaces describe. As in Grid2Op, the loss (0) and the efficiencies (1)
+/// may be left out.
 fn read_storage_charac(path: &Path, net: &mut Network) -> Result<(), EnvError> {
+    const MANDATORY: [&str; 3] = ["max_p_prod", "max_p_absorb", "marginal_cost"];
+    const OPTIONAL: [(&str, f64); 3] = [("power_loss", 0.0), ("charging_efficiency", 1.0), ("discharging_efficiency", 1.0)];
     let names: Vec<String> = net.storages.iter().map(|s| s.name.clone()).collect();
     let names: Vec<&str> = names.iter().map(String::as_str).collect();
-    let columns = |h: &csv::StringRecord| -> Result<_, EnvError> { Ok((column(path, h, "Emax")?, column(path, h, "Emin")?, column(path, h, "power_loss")?)) };
+    let columns = |h: &csv::StringRecord| -> Result<_, EnvError> {
+        let mandatory: Vec<usize> = MANDATORY.iter().map(|n| column(path, h, n)).collect::<Result<_, _>>()?;
+        let optional: Vec<Option<usize>> = OPTIONAL.iter().map(|(n, _)| h.iter().position(|x| x == *n)).collect();
+        Ok((column(path, h, "Emax")?, column(path, h, "Emin")?, column(path, h, "type")?, mandatory, optional))
+    };
     let storages = &mut net.storages;
-    read_charac_rows(path, "storage unit", &names, columns, |&(c_emax, c_emin, c_loss), s, row, rec| {
+    read_charac_rows(path, "storage unit", &names, columns, |(c_emax, c_emin, c_type, c_mandatory, c_optional), s, row, rec| {
+        let (c_emax, c_emin) = (*c_emax, *c_emin);
         let num = |c: usize, field: &str| -> Result<f64, EnvError> {
             let t = rec.get(c).unwrap_or("");
             match t.parse::<f64>() {
@@ -190,7 +199,11 @@ fn read_storage_charac(path: &Path, net: &mut Network) -> Result<(), EnvError> {
         let st = &mut storages[s];
         st.emax = num(c_emax, "Emax")?;
         st.emin = num(c_emin, "Emin")?;
-        st.loss_mw = num(c_loss, "power_loss")?;
+        st.storage_type = rec.get(*c_type).unwrap_or("").to_string();
+        let m: Vec<f64> = c_mandatory.iter().zip(MANDATORY).map(|(c, n)| num(*c, n)).collect::<Result<_, _>>()?;
+        let o: Vec<f64> = c_optional.iter().zip(OPTIONAL).map(|(c, (n, default))| c.map_or(Ok(default), |c| num(c, n))).collect::<Result<_, _>>()?;
+        (st.max_p_prod, st.max_p_absorb, st.marginal_cost) = (m[0], m[1], m[2]);
+        (st.loss_mw, st.charging_efficiency, st.discharging_efficiency) = (o[0], o[1], o[2]);
         Ok(())
     })
 }

@@ -101,6 +101,14 @@ pub struct Storage {
     pub emax: f64,
     pub emin: f64,
     pub loss_mw: f64,
+    /// The rest of its row, which Grid2Op's spaces describe (this simulator never moves a
+    /// storage unit's power): type, power limits (MW), cost, efficiencies.
+    pub storage_type: String,
+    pub max_p_prod: f64,
+    pub max_p_absorb: f64,
+    pub marginal_cost: f64,
+    pub charging_efficiency: f64,
+    pub discharging_efficiency: f64,
 }
 
 /// A shunt, always on busbar 1 of its substation (Grid2Op actions do not move shunts here).
@@ -261,6 +269,9 @@ pub struct Network {
     /// action class with `redispatch`): prods_charac.csv has every column Grid2Op asks for and
     /// config.py's action class takes redispatching.
     pub redispatching: bool,
+    /// Grid2Op's `redispatching_unit_commitment_availble`: prods_charac.csv has every column
+    /// of the generators' ramps, times and costs (whatever the action class).
+    pub unit_commitment_data: bool,
 }
 
 impl Network {

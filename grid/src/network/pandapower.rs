@@ -519,7 +519,7 @@ fn read_storages(grid: &GridDoc) -> Result<Vec<Storage>, EnvError> {
             }
             let names = names_or(storage.opt_strings("name"), |i| format!("storage_{}_{}", st_bus[i], i));
             for (i, name) in names.into_iter().enumerate() {
-                storages.push(Storage { name, sub: st_bus[i], in_service: st_in[i], emax: f64::NAN, emin: f64::NAN, loss_mw: f64::NAN });
+                storages.push(Storage { name, sub: st_bus[i], in_service: st_in[i], emax: f64::NAN, emin: f64::NAN, loss_mw: f64::NAN, storage_type: String::new(), max_p_prod: f64::NAN, max_p_absorb: f64::NAN, marginal_cost: f64::NAN, charging_efficiency: f64::NAN, discharging_efficiency: f64::NAN });
             }
         }
     }

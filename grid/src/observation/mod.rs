@@ -19,12 +19,11 @@ pub enum ObsSchema {
 }
 
 impl ObsSchema {
-    /// The observation class a Grid2Op `config.py` names.
-    pub fn from_config_text(text: &str) -> ObsSchema {
-        if text.contains("ObservationWCCI2020") || text.contains("ObservationNeurips2020") {
-            ObsSchema::Wcci2020
-        } else {
-            ObsSchema::Complete
+    /// The schema of the observation class `config.py` names (`None`: Grid2Op's default).
+    pub fn of_class(name: Option<&str>) -> ObsSchema {
+        match name {
+            Some("ObservationWCCI2020" | "ObservationNeurips2020") => ObsSchema::Wcci2020,
+            _ => ObsSchema::Complete,
         }
     }
 }
@@ -124,10 +123,19 @@ impl Observation {
         }
     }
 
-    /// Grid2Op's `gen_margin_up` / `gen_margin_down`.
+    /// Whether this is the observation of a game over (Grid2Op's `set_game_over`: every
+    /// element off the grid, which no playable state is).
+    pub fn is_game_over(&self) -> bool {
+        !self.topo_vect.is_empty() && self.topo_vect.iter().all(|b| *b == -1)
+    }
+
+    /// Grid2Op's `gen_margin_up` / `gen_margin_down` (0 after a game over).
     fn gen_margins(&self, net: &Network) -> (Vec<f64>, Vec<f64>) {
         let mut up = vec![0.0; net.n_gen()];
         let mut down = vec![0.0; net.n_gen()];
+        if self.is_game_over() {
+            return (up, down);
+        }
         for (g, gen) in net.gens.iter().enumerate() {
             if gen.redispatchable() {
                 up[g] = (gen.pmax - self.flows.gen_p[g]).min(gen.max_ramp_up).max(0.0);
