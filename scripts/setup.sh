@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Set-up on a fresh machine (Rust toolchain + Python 3.11 with pip): a virtual environment in
 # .venv with ONNX Runtime (for the ort crate) and Grid2Op + LightSim2Grid (reference tests,
-# Python client). `--train` adds PyTorch + onnx (model export) and builds the Python bindings (gridagent_py).
+# Python client). `--train` adds PyTorch + onnx (model export), Ray (scale-out) and builds the Python bindings (gridagent_py).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PYTHON:-python3}
@@ -14,10 +14,11 @@ if ! .venv/bin/python -c "import onnxruntime, grid2op, lightsim2grid" 2>/dev/nul
     pip_install onnxruntime==1.32.0 grid2op==1.12.6 lightsim2grid==1.2.0 numpy
 fi
 if [ "${1:-}" = "--train" ]; then
-    if ! .venv/bin/python -c "import torch, onnx, maturin, tqdm, matplotlib" 2>/dev/null; then
-        echo "setup: installing torch, onnx, maturin, tqdm, matplotlib into .venv" >&2
-        # onnx: torch.onnx.export (TorchScript exporter) imports it to write the file
-        pip_install torch onnx maturin tqdm matplotlib
+    if ! .venv/bin/python -c "import torch, onnx, maturin, tqdm, matplotlib, ray" 2>/dev/null; then
+        echo "setup: installing torch, onnx, maturin, tqdm, matplotlib, ray into .venv" >&2
+        # onnx: torch.onnx.export (TorchScript exporter) imports it to write the file;
+        # ray: python -m train.ray_eval and python -m train --ray
+        pip_install torch onnx maturin tqdm matplotlib "ray==2.61.*"
     fi
     echo "setup: building the Python bindings (train/rust -> gridagent_py)" >&2
     (cd train && VIRTUAL_ENV="$PWD/../.venv" ../.venv/bin/maturin develop --release -q)

@@ -21,6 +21,8 @@ def main(argv=None):
     ap.add_argument("--device", default="cpu", help="cpu or cuda")
     ap.add_argument("--threads", type=int, default=2, help="torch CPU threads")
     ap.add_argument("--workers", type=int, default=1, help="training episodes played at once, each simulator in its own thread")
+    ap.add_argument("--ray", metavar="ADDR", help="play the --workers rollouts on Ray actors of the cluster at ADDR (`local`: "
+                    "start one here); the learner stays in this process (train/ray_workers.py)")
     ap.add_argument("--valid-every", type=int, default=500)
     ap.add_argument("--checkpoint-every", type=int, default=500)
     ap.add_argument("--learn-start", type=int, default=512, help="transitions collected before the first update")

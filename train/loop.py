@@ -285,7 +285,14 @@ class Trainer:
         its goal in a thread of its own (the Rust simulator releases the GIL), and the
         transitions are stored and learnt from here, in order."""
         from concurrent.futures import ThreadPoolExecutor
-        sims = [self.sim] + [gridagent_py.SmaacSim(self.env_dir, json.dumps(self.meta), self.params) for _ in range(workers - 1)]
+        if getattr(self.args, "ray", None):
+            # every rollout on a Ray actor; the learner's own simulators stay here (validation)
+            from .ray_workers import connect, ray_sims
+            nodes = connect(self.args.ray)
+            sims = ray_sims(workers, self.env_dir, json.dumps(self.meta), self.params)
+            print(f"{workers} rollout workers as Ray actors on {nodes} node(s)", flush=True)
+        else:
+            sims = [self.sim] + [gridagent_py.SmaacSim(self.env_dir, json.dumps(self.meta), self.params) for _ in range(workers - 1)]
         with ThreadPoolExecutor(workers) as pool:
             slots = [Rollout(self, sim, self.sample_train_episode()) for sim in sims]
             while self.agent.updates < self.args.updates:
@@ -312,7 +319,7 @@ class Trainer:
             if new_log:
                 w.writeheader()
             workers = max(1, int(getattr(self.args, "workers", 1) or 1))
-            episodes = self.parallel_episodes(workers) if workers > 1 else self.sequential_episodes()
+            episodes = self.parallel_episodes(workers) if workers > 1 or getattr(self.args, "ray", None) else self.sequential_episodes()
             for played, max_steps, total, infos in episodes:
                 self.counters["env_steps"] += played
                 self.counters["episodes"] += 1

@@ -5,10 +5,15 @@
 //! environment's observation, read back (no forecasts, no internal history). That is what
 //! makes in-process and remote runs give the same actions.
 
+pub mod episode_logs;
 pub mod mine;
+#[cfg(feature = "plot")]
 pub mod plot;
+#[cfg(feature = "plot")]
 pub mod plot_grid;
+#[cfg(feature = "remote")]
 pub mod remote;
+pub mod snapshot;
 
 
 use std::io::Write;
@@ -18,7 +23,7 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use agent::splits::{EnvSplit, SplitName};
-use plot_grid::{GridSnapshot, SnapshotAt};
+use snapshot::{GridSnapshot, SnapshotAt};
 use agent::{make_agent, Agent, AgentKind, GridContext, LoadedModel};
 use anyhow::{bail, Context, Result};
 use grid::chronics::MaintenanceSource;
@@ -28,7 +33,7 @@ use serde::Serialize;
 use serde_json::json;
 
 /// One episode to play.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct EpisodeSpec {
     pub scenario: String,
     pub seed: u64,
@@ -161,7 +166,7 @@ impl DriverFactory for InProcessFactory {
 }
 
 /// What one episode gave.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, serde::Deserialize)]
 pub struct EpisodeResult {
     pub scenario: String,
     pub seed: u64,
@@ -198,6 +203,8 @@ pub struct EpisodeOutputs<'a> {
     pub trace: Option<&'a Path>,
     /// The grid at this moment, for `--plot-grid`.
     pub snapshot: Option<SnapshotAt>,
+    /// Grid2Op's `EpisodeData` of the episode, in this folder ([`episode_logs`]).
+    pub episode_log: Option<&'a Path>,
 }
 
 /// Play one episode with `driver`; write its trace (JSON lines) if asked.
@@ -210,6 +217,10 @@ pub fn run_episode(spec: &Arc<EnvSpec>, ep: &EpisodeSpec, driver: &mut dyn Drive
     let max_steps = env.max_steps();
     let mut trace_out = match trace {
         Some(p) => Some(std::io::BufWriter::new(std::fs::File::create(p).with_context(|| format!("{}: cannot create", p.display()))?)),
+        None => None,
+    };
+    let mut log = match outputs.episode_log {
+        Some(_) => Some(episode_logs::EpisodeLog::start(&env).with_context(|| format!("--episode-logs, scenario {}", ep.scenario))?),
         None => None,
     };
     driver.begin()?;
@@ -225,7 +236,8 @@ pub fn run_episode(spec: &Arc<EnvSpec>, ep: &EpisodeSpec, driver: &mut dyn Drive
         let obs_json = obs.to_grid2op_json(&net, spec.obs_schema);
         let ta = Instant::now();
         let action = driver.act(&obs, &obs_json);
-        agent_s += ta.elapsed().as_secs_f64();
+        let this_agent_s = ta.elapsed().as_secs_f64();
+        agent_s += this_agent_s;
         let Played { action, reason } = match action {
             Ok(a) => a,
             Err(e) => {
@@ -241,6 +253,12 @@ pub fn run_episode(spec: &Arc<EnvSpec>, ep: &EpisodeSpec, driver: &mut dyn Drive
         let r = env.step(&action);
         env_s += te.elapsed().as_secs_f64();
         n_illegal += r.info.refused() as usize;
+        if let Some(log) = log.as_mut() {
+            if let Err(e) = log.record(&env, &action, &r, this_agent_s) {
+                driver.end();
+                return Err(e.context(format!("--episode-logs, scenario {}", ep.scenario)));
+            }
+        }
         costs.push(r.score_cost, &r.obs.flows.load_p);
         max_rho_per_step.push(r.obs.max_rho());
         on_step(env.steps_played(), max_steps);
@@ -283,6 +301,9 @@ pub fn run_episode(spec: &Arc<EnvSpec>, ep: &EpisodeSpec, driver: &mut dyn Drive
     if let Some(mut w) = trace_out {
         w.flush()?;
     }
+    if let (Some(log), Some(dir)) = (&log, outputs.episode_log) {
+        log.write(dir, &env, ep, &episode_logs::EpisodeTimes { env_s, agent_s, wall_s: t0.elapsed().as_secs_f64() })?;
+    }
     let played = env.steps_played();
     Ok(EpisodeResult {
         scenario: ep.scenario.clone(),
@@ -313,10 +334,12 @@ pub struct RunOutputs<'a> {
     pub trace_dir: Option<&'a Path>,
     /// Each episode's grid at this moment, for `--plot-grid`.
     pub snapshot: Option<SnapshotAt>,
+    /// Grid2Op `EpisodeData` logs: the spaces in this folder, one sub-folder per episode.
+    pub episode_logs: Option<&'a Path>,
 }
 
 /// A whole evaluation of one agent.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, serde::Deserialize)]
 pub struct Report {
     pub env: String,
     pub agent: String,
@@ -372,29 +395,40 @@ pub fn evaluate(spec: &Arc<EnvSpec>, episodes: &[EpisodeSpec], factory: &dyn Dri
     if let Some(d) = trace_dir {
         std::fs::create_dir_all(d).with_context(|| format!("{}: cannot create", d.display()))?;
     }
+    if let Some(d) = outputs.episode_logs {
+        episode_logs::write_spaces(d, spec)?;
+    }
     let out = in_parallel(episodes, jobs, |i, ep| {
         progress.started(i, ep);
         let reference = ScoreReference::cached(cache_dir, spec, &ep.reset_options()).with_context(|| format!("reference runs for scenario {}", ep.scenario))?;
         let mut driver = factory.make()?;
         let trace = trace_dir.map(|d| d.join(format!("{:03}_{}_seed{}.jsonl", i, ep.scenario, ep.seed)));
-        let res = run_episode(spec, ep, driver.as_mut(), &reference, EpisodeOutputs { trace: trace.as_deref(), snapshot: outputs.snapshot }, &|s, m| progress.step(i, s, m))?;
+        let log = outputs.episode_logs.map(|d| episode_logs::episode_dir(d, i, &ep.scenario, ep.seed));
+        let res = run_episode(spec, ep, driver.as_mut(), &reference, EpisodeOutputs { trace: trace.as_deref(), snapshot: outputs.snapshot, episode_log: log.as_deref() }, &|s, m| progress.step(i, s, m))?;
         progress.finished(i, &res);
         Ok(res)
     })?;
-    if out.is_empty() {
-        bail!("no episode was played");
+    Report::of(&spec.network.name, agent_label, factory.describe(), model, out, t0.elapsed().as_secs_f64())
+}
+
+impl Report {
+    /// The report of one agent's `episodes` (in order), with their means.
+    pub fn of(env: &str, agent: &str, mode: String, model: Option<String>, episodes: Vec<EpisodeResult>, wall_s: f64) -> Result<Report> {
+        if episodes.is_empty() {
+            bail!("no episode was played");
+        }
+        let n = episodes.len() as f64;
+        let mean_score = episodes.iter().map(|r| r.score).sum::<f64>() / n;
+        let mean_survival = episodes.iter().map(|r| r.steps_played as f64 / r.max_steps.max(1) as f64).sum::<f64>() / n;
+        Ok(Report { env: env.to_string(), agent: agent.to_string(), mode, model, mean_score, mean_survival, wall_s, episodes })
     }
-    let mean_score = out.iter().map(|r| r.score).sum::<f64>() / out.len() as f64;
-    let mean_survival = out.iter().map(|r| r.steps_played as f64 / r.max_steps.max(1) as f64).sum::<f64>() / out.len() as f64;
-    Ok(Report {
-        env: spec.network.name.clone(),
-        agent: agent_label.to_string(),
-        mode: factory.describe(),
-        model,
-        mean_score,
-        mean_survival,
-        wall_s: t0.elapsed().as_secs_f64(),
-        episodes: out,
+}
+
+/// The `--report` document of a run: the report of its one agent, or `{"env", "agents": [...]}`.
+pub fn reports_document(env: &str, reports: &[Report]) -> Result<serde_json::Value> {
+    Ok(match reports {
+        [one] => serde_json::to_value(one)?,
+        many => json!({ "env": env, "agents": many }),
     })
 }
 
@@ -423,6 +457,18 @@ pub fn table(report: &Report) -> String {
     }
     s.push_str(&format!("mean score {:.2} over {} episode(s), mean survival {:.1} %, {:.1} s\n", report.mean_score, report.episodes.len(), 100.0 * report.mean_survival, report.wall_s));
     s
+}
+
+/// Where one agent's traces or logs go in a run of `n_agents`: `dir` itself for one agent,
+/// `dir/<agent>` for several.
+pub fn agent_dir(dir: &Path, agent: &str, n_agents: usize) -> PathBuf {
+    if n_agents > 1 { dir.join(agent) } else { dir.to_path_buf() }
+}
+
+/// The model folder the SMAAC agents play with: `explicit`, else the one under `models_root`
+/// for this grid ([`agent::ModelMeta::find_for`]), else `models_root/<env>`.
+pub fn model_dir(explicit: Option<&Path>, models_root: &Path, net: &grid::Network) -> PathBuf {
+    explicit.map(Path::to_path_buf).unwrap_or_else(|| agent::ModelMeta::find_for(models_root, net).unwrap_or_else(|| models_root.join(&net.name)))
 }
 
 /// Default cache of the reference runs.

@@ -122,6 +122,11 @@ struct RunArgs {
     /// `game-over` (the state the fatal step was played from; lost episodes only).
     #[arg(long, global = true, value_name = "STEP|game-over")]
     plot_grid: Option<grid_eval::plot_grid::SnapshotAt>,
+    /// Write each episode as Grid2Op's Runner does (`EpisodeData`: load it with
+    /// `grid2op.Episode.EpisodeData.from_disk(DIR, name)`, or open DIR in grid2viz); one
+    /// folder per agent under DIR with `compare`.
+    #[arg(long, global = true, value_name = "DIR")]
+    episode_logs: Option<PathBuf>,
     /// Where --plot-grid writes its pictures.
     #[arg(long, global = true, default_value = "grids")]
     plot_grid_dir: PathBuf,
@@ -203,7 +208,7 @@ fn run(cli: Cli) -> Result<()> {
     spec.params.apply_overrides(&run.params).map_err(|e| anyhow::anyhow!("--param {e}"))?;
     let spec = Arc::new(spec);
     let name = spec.network.name.clone();
-    let model_dir = run.model.clone().unwrap_or_else(|| agent::ModelMeta::find_for(Path::new("models"), &spec.network).unwrap_or_else(|| PathBuf::from("models").join(&name)));
+    let model_dir = grid_eval::model_dir(run.model.as_deref(), Path::new("models"), &spec.network);
     let agents: Vec<String> = match &cli.command {
         Some(Command::Compare { agents }) if !agents.is_empty() => agents.clone(),
         Some(Command::Compare { .. }) => bail!("compare needs --agents a,b,..."),
@@ -255,13 +260,17 @@ fn run(cli: Cli) -> Result<()> {
         }
         None => None,
     };
+    if run.episode_logs.is_some() {
+        grid_eval::episode_logs::spaces_of(&spec)?;
+    }
     let mut reports: Vec<Report> = Vec::new();
     for kind in &kinds {
         let f = factory(*kind, &ctx, &model, &run)?;
         let bars = Bars::new(episodes.len(), run.quiet);
-        let trace_dir = run.trace_dir.as_ref().map(|d| if kinds.len() > 1 { d.join(kind.as_str()) } else { d.clone() });
+        let trace_dir = run.trace_dir.as_ref().map(|d| grid_eval::agent_dir(d, kind.as_str(), kinds.len()));
         let model_label = kind.needs_model().then(|| model_dir.display().to_string());
-        let outputs = grid_eval::RunOutputs { trace_dir: trace_dir.as_deref(), snapshot: run.plot_grid };
+        let episode_logs = run.episode_logs.as_ref().map(|d| grid_eval::agent_dir(d, kind.as_str(), kinds.len()));
+        let outputs = grid_eval::RunOutputs { trace_dir: trace_dir.as_deref(), snapshot: run.plot_grid, episode_logs: episode_logs.as_deref() };
         let report = evaluate(&spec, &episodes, f.as_ref(), run.jobs, &cache_dir, outputs, &bars, kind.as_str(), model_label)?;
         drop(bars);
         print!("{}", table(&report));
@@ -275,11 +284,7 @@ fn run(cli: Cli) -> Result<()> {
         }
     }
     if let Some(path) = &run.report {
-        let doc = if reports.len() == 1 {
-            serde_json::to_value(&reports[0])?
-        } else {
-            serde_json::json!({ "env": name, "agents": reports })
-        };
+        let doc = grid_eval::reports_document(&name, &reports)?;
         std::fs::write(path, serde_json::to_string_pretty(&doc)?).with_context(|| format!("{}: cannot write the report", path.display()))?;
     }
     if let Some(path) = &run.plot {

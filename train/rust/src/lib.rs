@@ -4,6 +4,8 @@
 //! training and serving cannot drift apart. Tensors cross as little-endian float32 bytes
 //! (`numpy.frombuffer(b, dtype=numpy.float32)`).
 
+mod evaluation;
+
 use std::path::PathBuf;
 use std::sync::Arc;
 
@@ -536,5 +538,9 @@ fn gridagent_py(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(score_reference, m)?)?;
     m.add_function(wrap_pyfunction!(l2rpn_score, m)?)?;
     m.add_function(wrap_pyfunction!(split, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluation::eval_episodes, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluation::play_episode, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluation::eval_report, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluation::reports_document, m)?)?;
     Ok(())
 }
