@@ -20,8 +20,12 @@ if [ "${1:-}" = "--train" ]; then
         # ray: python -m train.ray_eval and python -m train --ray
         pip_install torch onnx maturin tqdm matplotlib "ray==2.61.*"
     fi
-    echo "setup: building the Python bindings (train/rust -> gridagent_py)" >&2
-    (cd train && VIRTUAL_ENV="$PWD/../.venv" ../.venv/bin/maturin develop --release -q)
+    # one wheel (abi3: any CPython >= 3.11), installed here and reused by scripts/test.sh's
+    # clean-venv package check, so the bindings are compiled once
+    echo "setup: building the Python bindings (train/rust -> target/wheels/gridagent_py-*.whl, installed into .venv)" >&2
+    rm -f target/wheels/gridagent_py-*.whl
+    (cd train && VIRTUAL_ENV="$PWD/../.venv" ../.venv/bin/maturin build --release -q -i ../.venv/bin/python -o ../target/wheels)
+    pip_install --force-reinstall --no-deps target/wheels/gridagent_py-*.whl
 fi
 ORT=$(ls .venv/lib/python3*/site-packages/onnxruntime/capi/libonnxruntime.so* 2>/dev/null | head -n 1)
 if [ -z "$ORT" ]; then

@@ -5,6 +5,8 @@
 # the Rust agent.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+# every stage says when it starts (seconds since this script began), to see where CI's time goes
+stage() { echo "== $* (at ${SECONDS} s)"; }
 # a plain assignment, so that a failed set-up (pipefail) stops the run; `export X=$(...)` would hide it
 ORT=$(./scripts/setup.sh --train | tail -n 1)
 export ORT_DYLIB_PATH="$PWD/$ORT"
@@ -12,30 +14,42 @@ export GRIDAGENT_PYTHON="$PWD/.venv/bin/python"
 export GRIDAGENT_CACHE="$PWD/target/score-cache"
 
 # the packages as a user installs them, in a clean venv (tests/tests/python_packages.rs):
-# gridagent-client from clients/python and the bindings' wheel from maturin build
-echo "== packages: gridagent-client and the gridagent_py wheel in a clean venv (target/pkg-venv)"
+# gridagent-client from clients/python and the bindings' wheel from maturin build (setup.sh)
+stage "packages: gridagent-client and the gridagent_py wheel in a clean venv (target/pkg-venv)"
 PKG=target/pkg-venv
-rm -rf "$PKG" target/wheels
+rm -rf "$PKG"
 "${PYTHON:-python3}" -m venv "$PKG"
 "$PKG/bin/python" -m pip install -q --disable-pip-version-check ./clients/python
-(cd train && VIRTUAL_ENV="$PWD/../.venv" ../.venv/bin/maturin build --release -q -i "../$PKG/bin/python" -o ../target/wheels)
+# the wheel `maturin build` made in the set-up above (abi3, so it serves this venv's Python too)
 "$PKG/bin/python" -m pip install -q --disable-pip-version-check target/wheels/gridagent_py-*.whl
 export GRIDAGENT_PKG_PYTHON="$PWD/$PKG/bin/python"
 
+stage "cargo test --workspace (every Rust test: the server on loopback, real Grid2Op through the client and the logs)"
 cargo test --workspace --locked
 
-echo "== API fuzzing: schemathesis, every check, against the generated /openapi.json (bounded)"
+stage "API fuzzing: schemathesis, every check, against the generated /openapi.json (bounded)"
 ./tools/api/fuzz.sh target/debug/grid-agent 150
 
-echo "== generated scenario sets (data/*_generated) against their plan, and in real Grid2Op"
+stage "generated scenario sets (data/*_generated) against their plan, and in real Grid2Op"
 .venv/bin/python -m unittest tools/scenarios/test_generated.py
 
-echo "== Python bindings and trainer (train/tests, against real Grid2Op)"
+# grid2viz pins numpy < 2: its wheel alone (no dependencies) and plotly, in a folder of their own
+stage "grid2viz's episode analytics on a grid-eval --episode-logs folder (WCCI, greedy)"
+G2V=target/grid2viz
+if [ ! -d "$G2V/grid2viz" ]; then
+    .venv/bin/python -m pip install -q --disable-pip-version-check --no-deps --target "$G2V" grid2viz==1.4.1.post1
+    .venv/bin/python -m pip install -q --disable-pip-version-check --target "$G2V" plotly==7.2.0
+fi
+rm -rf target/grid2viz-logs
+target/debug/grid-eval --env data/l2rpn_wcci_2020 --agent greedy --scenarios Scenario_april_000 --episode-logs target/grid2viz-logs --quiet
+.venv/bin/python tools/reference/check_grid2viz.py target/grid2viz-logs 000_Scenario_april_000_seed0 greedy "$G2V" 2>/dev/null
+
+stage "Python bindings and trainer (train/tests, against real Grid2Op)"
 .venv/bin/python -m unittest discover -s train/tests -t .
 
 # a narrow network keeps it under a minute on 2 cores; one torch thread (OpenMP threads spin
 # badly when the cores are shared)
-echo "== training smoke test (case5, 200 updates, 2 rollout workers)"
+stage "training smoke test (case5, 200 updates, 2 rollout workers)"
 SMOKE=target/smoke
 rm -rf "$SMOKE"
 .venv/bin/python -m train --env data/rte_case5_example --updates 200 --learn-start 128 --valid-every 100 \
@@ -45,4 +59,4 @@ rm -rf "$SMOKE"
 GRIDAGENT_EXTRA_MODEL="$PWD/$SMOKE/model" cargo test --workspace --locked --test models
 target/debug/grid-eval --env data/rte_case5_example --agent smaac --model "$SMOKE/model" \
     --episodes 2 --max-steps 300 --quiet
-echo "== all tests passed"
+stage "all tests passed"
