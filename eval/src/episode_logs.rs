@@ -32,8 +32,9 @@ pub fn spaces_of(spec: &EnvSpec) -> Result<Spaces> {
     Spaces::of(&spec.classes).map_err(|e| anyhow!("--episode-logs: {}: {e}", spec.dir.join("config.py").display()))
 }
 
-/// Write the four space descriptions into `dir` (created if needed).
-pub fn write_spaces(dir: &Path, spec: &EnvSpec) -> Result<()> {
+/// Write the four space descriptions into `dir` (created if needed); the classes they
+/// describe, which every episode of the run is written in.
+pub fn write_spaces(dir: &Path, spec: &EnvSpec) -> Result<Spaces> {
     let spaces = spaces_of(spec)?;
     std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
     let layout_path = spec.dir.join("grid_layout.json");
@@ -44,7 +45,7 @@ pub fn write_spaces(dir: &Path, spec: &EnvSpec) -> Result<()> {
     for (file, class) in SPACE_FILES.iter().zip([spaces.observation, spaces.action, spaces.env_modification, spaces.attack]) {
         write_json(&dir.join(file), &space_dict(&spec.network, class, layout.as_ref()))?;
     }
-    Ok(())
+    Ok(spaces)
 }
 
 fn write_json(path: &Path, v: &Value) -> Result<()> {
@@ -100,13 +101,13 @@ fn layout_len(class: SpaceClass, sample: Result<Vec<f32>, String>) -> Result<usi
 }
 
 impl EpisodeLog {
-    /// Start with the env just reset (its first observation is row 0).
-    pub fn start(env: &Env) -> Result<EpisodeLog> {
+    /// Start with the env just reset: its first observation, whose Grid2Op JSON is `obs_json`,
+    /// is row 0; the arrays are those of `spaces` (the run's, from [`write_spaces`]).
+    pub fn start(env: &Env, spaces: Spaces, obs_json: &Value) -> Result<EpisodeLog> {
         let spec = env.spec();
-        let spaces = spaces_of(spec)?;
         let net = &spec.network;
         let max_steps = env.max_steps();
-        let obs = vect::observation_vect(env.observation(), net, spec.obs_schema, spaces.observation).map_err(|e| anyhow!(e))?;
+        let obs = vect::observation_vect_of_json(obs_json, spaces.observation).map_err(|e| anyhow!(e))?;
         let n_act = layout_len(spaces.action, vect::action_vect(&Action::do_nothing(), net, spaces.action))?;
         let chronic = env.chronic().context("the env is not reset")?;
         let n_mod = layout_len(spaces.env_modification, vect::env_modification_vect(chronic, env.row(), net, spaces.env_modification))?;
@@ -130,8 +131,9 @@ impl EpisodeLog {
     }
 
     /// Record the step `env` just played: the agent's `action` (which took `agent_s`) and
-    /// what it led to.
-    pub fn record(&mut self, env: &Env, action: &Action, r: &StepResult, agent_s: f64) -> Result<()> {
+    /// what it led to, `r`, whose observation's Grid2Op JSON is `obs_json` (the one the agent
+    /// is given next, built once).
+    pub fn record(&mut self, env: &Env, action: &Action, r: &StepResult, obs_json: &Value, agent_s: f64) -> Result<()> {
         let spec = env.spec();
         let net = &spec.network;
         let t = self.steps;
@@ -144,7 +146,7 @@ impl EpisodeLog {
         let chronic = env.chronic().context("the env is not reset")?;
         self.env_modifications.set(t, vect::env_modification_vect(chronic, env.row(), net, s.env_modification).map_err(|e| anyhow!(e))?).with_context(|| at("env modification"))?;
         self.attacks.set(t, vect::attack_vect(r.info.attack.as_ref(), net, s.attack).map_err(|e| anyhow!(e))?).with_context(|| at("attack"))?;
-        self.observations.set(t + 1, vect::observation_vect(&r.obs, net, spec.obs_schema, s.observation).map_err(|e| anyhow!(e))?).with_context(|| at("observation"))?;
+        self.observations.set(t + 1, vect::observation_vect_of_json(obs_json, s.observation).map_err(|e| anyhow!(e))?).with_context(|| at("observation"))?;
         self.rewards[t] = r.reward as f32;
         self.cumulative_reward += r.reward as f32;
         self.agent_times[t] = agent_s as f32;
@@ -227,10 +229,7 @@ pub struct EpisodeTimes {
     pub wall_s: f64,
 }
 
-/// The folder of episode `index` of a run (the name its trace has too).
-pub fn episode_dir(dir: &Path, index: usize, scenario: &str, seed: u64) -> PathBuf {
-    dir.join(format!("{index:03}_{scenario}_seed{seed}"))
-}
+
 
 /// The data of one `.npy` array.
 pub enum NpyData<'a> {

@@ -203,8 +203,21 @@ pub struct EpisodeOutputs<'a> {
     pub trace: Option<&'a Path>,
     /// The grid at this moment, for `--plot-grid`.
     pub snapshot: Option<SnapshotAt>,
-    /// Grid2Op's `EpisodeData` of the episode, in this folder ([`episode_logs`]).
-    pub episode_log: Option<&'a Path>,
+    /// Grid2Op's `EpisodeData` of the episode ([`episode_logs`]).
+    pub episode_log: Option<EpisodeLogTo<'a>>,
+}
+
+/// Where an episode's Grid2Op log goes, and the classes it is written in (resolved once per
+/// run, by [`episode_logs::write_spaces`]).
+#[derive(Debug, Clone, Copy)]
+pub struct EpisodeLogTo<'a> {
+    pub dir: &'a Path,
+    pub spaces: grid::episode_data::Spaces,
+}
+
+/// The name of episode `index` of a run: its trace's file stem, its `--episode-logs` folder.
+pub fn episode_name(index: usize, scenario: &str, seed: u64) -> String {
+    format!("{index:03}_{scenario}_seed{seed}")
 }
 
 /// Play one episode with `driver`; write its trace (JSON lines) if asked.
@@ -219,8 +232,10 @@ pub fn run_episode(spec: &Arc<EnvSpec>, ep: &EpisodeSpec, driver: &mut dyn Drive
         Some(p) => Some(std::io::BufWriter::new(std::fs::File::create(p).with_context(|| format!("{}: cannot create", p.display()))?)),
         None => None,
     };
+    // the agent's input, built once per observation (the log's rows are taken from it too)
+    let mut obs_json = env.observation().to_grid2op_json(&net, spec.obs_schema);
     let mut log = match outputs.episode_log {
-        Some(_) => Some(episode_logs::EpisodeLog::start(&env).with_context(|| format!("--episode-logs, scenario {}", ep.scenario))?),
+        Some(to) => Some(episode_logs::EpisodeLog::start(&env, to.spaces, &obs_json).with_context(|| format!("--episode-logs, scenario {}", ep.scenario))?),
         None => None,
     };
     driver.begin()?;
@@ -233,7 +248,6 @@ pub fn run_episode(spec: &Arc<EnvSpec>, ep: &EpisodeSpec, driver: &mut dyn Drive
     let mut snapshot = (outputs.snapshot == Some(SnapshotAt::Step(0))).then(|| GridSnapshot::of(0, env.observation()));
     loop {
         let obs = env.observation().clone();
-        let obs_json = obs.to_grid2op_json(&net, spec.obs_schema);
         let ta = Instant::now();
         let action = driver.act(&obs, &obs_json);
         let this_agent_s = ta.elapsed().as_secs_f64();
@@ -253,8 +267,9 @@ pub fn run_episode(spec: &Arc<EnvSpec>, ep: &EpisodeSpec, driver: &mut dyn Drive
         let r = env.step(&action);
         env_s += te.elapsed().as_secs_f64();
         n_illegal += r.info.refused() as usize;
+        obs_json = r.obs.to_grid2op_json(&net, spec.obs_schema);
         if let Some(log) = log.as_mut() {
-            if let Err(e) = log.record(&env, &action, &r, this_agent_s) {
+            if let Err(e) = log.record(&env, &action, &r, &obs_json, this_agent_s) {
                 driver.end();
                 return Err(e.context(format!("--episode-logs, scenario {}", ep.scenario)));
             }
@@ -301,8 +316,8 @@ pub fn run_episode(spec: &Arc<EnvSpec>, ep: &EpisodeSpec, driver: &mut dyn Drive
     if let Some(mut w) = trace_out {
         w.flush()?;
     }
-    if let (Some(log), Some(dir)) = (&log, outputs.episode_log) {
-        log.write(dir, &env, ep, &episode_logs::EpisodeTimes { env_s, agent_s, wall_s: t0.elapsed().as_secs_f64() })?;
+    if let (Some(log), Some(to)) = (&log, outputs.episode_log) {
+        log.write(to.dir, &env, ep, &episode_logs::EpisodeTimes { env_s, agent_s, wall_s: t0.elapsed().as_secs_f64() })?;
     }
     let played = env.steps_played();
     Ok(EpisodeResult {
@@ -395,16 +410,19 @@ pub fn evaluate(spec: &Arc<EnvSpec>, episodes: &[EpisodeSpec], factory: &dyn Dri
     if let Some(d) = trace_dir {
         std::fs::create_dir_all(d).with_context(|| format!("{}: cannot create", d.display()))?;
     }
-    if let Some(d) = outputs.episode_logs {
-        episode_logs::write_spaces(d, spec)?;
-    }
+    let log_spaces = match outputs.episode_logs {
+        Some(d) => Some(episode_logs::write_spaces(d, spec)?),
+        None => None,
+    };
     let out = in_parallel(episodes, jobs, |i, ep| {
         progress.started(i, ep);
         let reference = ScoreReference::cached(cache_dir, spec, &ep.reset_options()).with_context(|| format!("reference runs for scenario {}", ep.scenario))?;
         let mut driver = factory.make()?;
-        let trace = trace_dir.map(|d| d.join(format!("{:03}_{}_seed{}.jsonl", i, ep.scenario, ep.seed)));
-        let log = outputs.episode_logs.map(|d| episode_logs::episode_dir(d, i, &ep.scenario, ep.seed));
-        let res = run_episode(spec, ep, driver.as_mut(), &reference, EpisodeOutputs { trace: trace.as_deref(), snapshot: outputs.snapshot, episode_log: log.as_deref() }, &|s, m| progress.step(i, s, m))?;
+        let name = episode_name(i, &ep.scenario, ep.seed);
+        let trace = trace_dir.map(|d| d.join(format!("{name}.jsonl")));
+        let log_dir = outputs.episode_logs.map(|d| d.join(&name));
+        let episode_log = log_dir.as_deref().zip(log_spaces).map(|(dir, spaces)| EpisodeLogTo { dir, spaces });
+        let res = run_episode(spec, ep, driver.as_mut(), &reference, EpisodeOutputs { trace: trace.as_deref(), snapshot: outputs.snapshot, episode_log }, &|s, m| progress.step(i, s, m))?;
         progress.finished(i, &res);
         Ok(res)
     })?;

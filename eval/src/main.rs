@@ -309,7 +309,7 @@ fn draw_grids(spec: &Arc<EnvSpec>, subs: &[(f64, f64)], report: &Report, dir: &s
     let mut written = 0;
     for (i, ep) in report.episodes.iter().enumerate() {
         let Some(snap) = &ep.snapshot else { continue };
-        let path = dir.join(format!("grid_{}_{i:03}_{}_seed{}_step{}.png", report.agent, ep.scenario, ep.seed, snap.step));
+        let path = dir.join(format!("grid_{}_{}_step{}.png", report.agent, grid_eval::episode_name(i, &ep.scenario, ep.seed), snap.step));
         let title = format!("{} — {} — {} seed {}", report.env, report.agent, ep.scenario, ep.seed);
         grid_eval::plot_grid::draw_grid(&path, &spec.network, subs, snap, &title)?;
         written += 1;
