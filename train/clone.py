@@ -109,6 +109,34 @@ class ConfigPolicy(nn.Module):
         return self.compose(self.choice(self.logits(features, adjacency, topology)), topology)
 
 
+class ConfigEnsemble(ConfigPolicy):
+    """Several configuration policies of one run voting: the mean of their log-probabilities
+    over the configurations they all know (the table only ever grows, so a later round's table
+    starts with an earlier one's), then the same margin rule and goal. DAgger rounds of one
+    recipe disagree on single hard states while scoring alike on average (validation swings by
+    several points from round to round); averaging them keeps what they agree on."""
+
+    def __init__(self, members, margin=0.0, dense=False):
+        k = min(len(m.table) for m in members)
+        for i, m in enumerate(members[1:], 1):
+            if not torch.equal(m.table[:k], members[0].table[:k]):
+                raise ValueError(f"member {i}: its configuration table does not start with member 0's (not the same run)")
+            if not torch.equal(m.nodes, members[0].nodes):
+                raise ValueError(f"member {i}: its goal entries drive other topology nodes than member 0's")
+        super().__init__(None, None, members[0].table[:k], members[0].nodes, margin, dense)
+        del self.encoder, self.head
+        # an ensemble among the members gives its own members (each network one vote)
+        nets = [pair for m in members for pair in (zip(m.encoders, m.heads) if isinstance(m, ConfigEnsemble) else [(m.encoder, m.head)])]
+        self.encoders = nn.ModuleList(e for e, _ in nets)
+        self.heads = nn.ModuleList(h for _, h in nets)
+        self.known = k  # configurations every member knows
+
+    def logits(self, features, adjacency, topology):
+        bias = graph_of(adjacency, self.dense)
+        k = self.known
+        return torch.stack([F.log_softmax(h(e(features, bias), topology, bias)[:, :k], dim=-1) for e, h in zip(self.encoders, self.heads)]).mean(0)
+
+
 class Configs:
     """The configuration table: row 0 keeps the topology; the others are (substation, buses)
     pairs as the expert chose them, in the order first seen."""

@@ -4,7 +4,10 @@ PyTorch outputs).
 
 `python -m train.export --batch-axis models/<env> ...` gives a model folder exported before the
 batch axis existed one, with the same weights (read back from its ONNX file): the server's
-batching queue then runs concurrent requests in one ONNX Runtime call."""
+batching queue then runs concurrent requests in one ONNX Runtime call.
+
+`python -m train.export --ensemble SOURCE... --margin M --env ENV --out models/<env>` exports
+the rounds of one imitation run (checkpoints or model folders) as one policy that votes."""
 import argparse
 import json
 import pathlib
@@ -164,8 +167,8 @@ def weights_from_onnx(onnx_path):
 def policy_from_folder(model_dir):
     """The exported module of a model folder, rebuilt from model.json's configuration and the
     ONNX file's weights: SMAAC's goal policy, or the imitation learner's configuration policy
-    (its table, nodes and margin are buffers in the file)."""
-    from .clone import ConfigHead, ConfigPolicy
+    (its table, nodes and margin are buffers in the file), or an ensemble of those."""
+    from .clone import ConfigEnsemble, ConfigHead, ConfigPolicy
 
     model_dir = pathlib.Path(model_dir)
     meta = json.loads((model_dir / "model.json").read_text())
@@ -173,12 +176,18 @@ def policy_from_folder(model_dir):
     state = weights_from_onnx(model_dir / "policy.onnx")
     _, n, f = meta["onnx"]["inputs"][0]["shape"]
     d, heads, gate = cfg["width"], cfg["heads"], cfg.get("gate", "gru")
-    encoder = Encoder(f, d, heads, cfg["enc_blocks"], gate)
-    if "table" in state:
+    if "encoders.0.inp.weight" in state:
+        members = []
+        while f"heads.{len(members)}.out.weight" in state:
+            i = len(members)
+            head = ConfigHead(d, heads, cfg["actor_blocks"], n, state[f"heads.{i}.out.weight"].shape[0], gate)
+            members.append(ConfigPolicy(Encoder(f, d, heads, cfg["enc_blocks"], gate), head, state["table"], state["nodes"]))
+        policy = ConfigEnsemble(members, float(state["margin"]))
+    elif "table" in state:
         head = ConfigHead(d, heads, cfg["actor_blocks"], n, state["table"].shape[0], gate)
-        policy = ConfigPolicy(encoder, head, state["table"], state["nodes"], float(state["margin"]))
+        policy = ConfigPolicy(Encoder(f, d, heads, cfg["enc_blocks"], gate), head, state["table"], state["nodes"], float(state["margin"]))
     else:
-        policy = GoalPolicy(encoder, Actor(d, heads, cfg["actor_blocks"], n, meta["goal"]["dim"], gate))
+        policy = GoalPolicy(Encoder(f, d, heads, cfg["enc_blocks"], gate), Actor(d, heads, cfg["actor_blocks"], n, meta["goal"]["dim"], gate))
     # a submodule called through a method (the actor's `mean`) names its nodes without its prefix
     expected = policy.state_dict().keys()
     for key in [k for k in state if k not in expected]:
@@ -192,6 +201,54 @@ def policy_from_folder(model_dir):
         # (missing ones can also be parameters the export merged with an identical one: an untrained layer)
         raise SystemExit(f"{model_dir}: the ONNX weights do not fit model.json's configuration (missing {missing}, unexpected {unexpected})")
     return policy.eval(), meta
+
+
+def config_policy_of(source):
+    """A configuration policy and its (meta, cfg, provenance notes) from a `python -m
+    train.clone` checkpoint (.pt) or a model folder it was exported to."""
+    from .clone import ConfigPolicy, load_policy
+
+    source = pathlib.Path(source)
+    if source.is_dir():
+        policy, meta = policy_from_folder(source)
+        notes = json.loads(meta["provenance"]["notes"])
+        origin = {"model": str(source), "commit": meta["provenance"].get("commit"), "env_steps": int(meta["provenance"].get("env_steps", 0))} | {
+            k: notes[k] for k in ("round", "margin", "valid_score") if k in notes}
+        cfg = notes["cfg"]
+    else:
+        policy, ck = load_policy(source)
+        meta, cfg = ck["meta"], ck["cfg"]
+        origin = {"checkpoint": str(source), "env_steps": int(ck.get("env_steps", 0)), "round": ck.get("round"), "margin": ck.get("margin"), "valid_score": ck.get("valid_score")}
+    if not isinstance(policy, ConfigPolicy):
+        raise SystemExit(f"{source}: not a configuration policy (python -m train.clone); only those can vote")
+    return policy, meta, cfg, origin
+
+
+def export_ensemble(sources, margin, env_dir, out_dir):
+    """The configuration policies of `sources` (checkpoints or model folders of one imitation
+    run) as one ConfigEnsemble in `out_dir`. They must read the same features and drive the same
+    goal space. The rule settings (`thresholds`) are those of `out_dir`'s model.json when it
+    has one (a re-export keeps the folder's chosen rules), else the first member's. Every source
+    is read before anything is written, so a folder can be a member of its own ensemble."""
+    from .clone import ConfigEnsemble
+
+    loaded = [config_policy_of(s) for s in sources]
+    meta, cfg = dict(loaded[0][1]), loaded[0][2]
+    for src, (_p, m, c, _o) in zip(sources[1:], loaded[1:]):
+        for key in ("grid", "features", "goal"):
+            if m[key] != meta[key]:
+                raise SystemExit(f"{src}: model.json `{key}` differs from {sources[0]}'s; members must come from one run")
+        if c != cfg:
+            raise SystemExit(f"{src}: network settings {c} differ from {sources[0]}'s {cfg}")
+    current = pathlib.Path(out_dir) / "model.json"
+    if current.exists():
+        meta["thresholds"] = json.loads(current.read_text())["thresholds"]
+    policy = ConfigEnsemble([p for p, *_ in loaded], margin)
+    provenance = {"trainer": "train/clone.py (DAgger of the search expert), an ensemble of its rounds (python -m train.export --ensemble)",
+                  # the run's env steps up to its latest member
+                  "updates": 0, "env_steps": max(o["env_steps"] for *_, o in loaded), "seed": 0,
+                  "notes": json.dumps({"cfg": cfg, "margin": margin, "configs": len(policy.table), "members": [o for *_, o in loaded]})}
+    return export_policy(policy, meta, env_dir, out_dir, provenance)
 
 
 def add_batch_axis(model_dir):
@@ -214,10 +271,22 @@ def add_batch_axis(model_dir):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(prog="python -m train.export", description=__doc__.split("\n\n")[1])
-    ap.add_argument("--batch-axis", nargs="+", metavar="MODEL_DIR", required=True, help="model folders whose policy.onnx gets a batch axis")
+    ap = argparse.ArgumentParser(prog="python -m train.export", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--batch-axis", nargs="+", metavar="MODEL_DIR", help="model folders whose policy.onnx gets a batch axis")
+    ap.add_argument("--ensemble", nargs="+", metavar="SOURCE", help="checkpoints (.pt) or model folders of one python -m train.clone run, exported as one voting policy to --out")
+    ap.add_argument("--margin", type=float, default=0.0, help="with --ensemble: the logit margin a change must win by (chosen on validation)")
+    ap.add_argument("--env", help="with --ensemble: the Grid2Op environment folder (parity inputs)")
+    ap.add_argument("--out", help="with --ensemble: the model folder written")
     args = ap.parse_args(argv)
-    for d in args.batch_axis:
+    if bool(args.batch_axis) == bool(args.ensemble):
+        ap.error("give one of --batch-axis or --ensemble")
+    if args.ensemble:
+        if not (args.env and args.out):
+            ap.error("--ensemble needs --env and --out")
+        out = export_ensemble(args.ensemble, args.margin, str(pathlib.Path(args.env).resolve()), args.out)
+        worst = check_batched(out / "policy.onnx", json.loads((out / "parity.json").read_text()))
+        print(f"{out}: ensemble of {len(args.ensemble)} policies, margin {args.margin}; ONNX Runtime within {worst:.1e} of parity.json")
+    for d in args.batch_axis or []:
         worst = add_batch_axis(d)
         print(f"{d}: policy.onnx has a batch axis; parity.json, one call per input and the PyTorch module agree within {worst:.1e}")
 

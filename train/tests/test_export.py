@@ -14,9 +14,9 @@ import numpy as np
 import onnxruntime as ort
 import torch
 
-from train.clone import ConfigHead, ConfigPolicy
+from train.clone import ConfigEnsemble, ConfigHead, ConfigPolicy
 from train.data import ROOT
-from train.export import INPUTS, add_batch_axis, batch_inputs, export_policy, parity_feeds, policy_from_folder
+from train.export import INPUTS, add_batch_axis, batch_inputs, export_ensemble, export_policy, parity_feeds, policy_from_folder
 from train.model import Actor, Encoder, GoalPolicy
 
 CASE5 = ROOT / "data" / "rte_case5_example"
@@ -111,6 +111,92 @@ class BatchAxis(unittest.TestCase):
                 want = old(*batch).numpy()
             np.testing.assert_allclose(run_onnx(folder / "policy.onnx", *batch), want, atol=parity["tolerance"])
             self.assertFalse((folder / "policy.onnx.tmp").exists())
+
+
+def small_config_policy(n, f, table, seed, margin=0.0):
+    torch.manual_seed(seed)
+    nodes = list(range(table.shape[1]))
+    return trained_like(ConfigPolicy(Encoder(f, 16, 2, 1, "residual"), ConfigHead(16, 2, 1, n, len(table), "residual"), table, nodes, margin))
+
+
+def case5_table(rows):
+    """A configuration table over case5's goal entries (row 0 keeps the topology)."""
+    meta = json.loads((CASE5_MODEL / "model.json").read_text())
+    table = np.zeros((rows, meta["goal"]["dim"]), np.float32)
+    for r in range(1, rows):
+        table[r, (r - 1) % table.shape[1]] = 1 if r % 2 else -1
+    return meta, table
+
+
+class Ensemble(unittest.TestCase):
+    CFG = {"width": 16, "heads": 2, "enc_blocks": 1, "actor_blocks": 1, "gate": "residual"}
+
+    def test_one_member_votes_as_it_alone(self):
+        x, a, t = random_graphs(6, 21)
+        table = np.zeros((5, 4), np.float32)
+        table[1:, :] = np.eye(4)
+        for margin in (0.0, 0.5, 2.0):
+            p = small_config_policy(21, 30, table, 3, margin)
+            with torch.no_grad():
+                want, got = p(x, a, t), ConfigEnsemble([p, p], margin)(x, a, t)
+            np.testing.assert_array_equal(got.numpy(), want.numpy())
+
+    def test_members_vote_on_the_configurations_they_all_know(self):
+        x, a, t = random_graphs(8, 21)
+        table = np.zeros((6, 4), np.float32)
+        table[1:5, :] = np.eye(4)
+        table[5, :2] = -1
+        p, q = small_config_policy(21, 30, table[:5], 4), small_config_policy(21, 30, table, 5)
+        e = ConfigEnsemble([p, q])
+        self.assertEqual(len(e.table), 5, "the later member's extra row is left out")
+        with torch.no_grad():
+            want = (torch.log_softmax(p.logits(x, a, t), -1) + torch.log_softmax(q.logits(x, a, t)[:, :5], -1)) / 2
+            np.testing.assert_allclose(e.logits(x, a, t).numpy(), want.numpy(), atol=1e-6)
+        other = table.copy()
+        other[2] = -other[2]
+        with self.assertRaisesRegex(ValueError, "member 1: its configuration table"):
+            ConfigEnsemble([p, small_config_policy(21, 30, other, 6)])
+
+    def test_export_reads_back_and_keeps_the_folder_rules(self):
+        meta, table = case5_table(6)
+        _, n, f = meta["onnx"]["inputs"][0]["shape"]
+        with tempfile.TemporaryDirectory() as d:
+            d = pathlib.Path(d)
+            sources = []
+            for i, rows in enumerate((5, 6, 6)):
+                p = small_config_policy(n, f, table[:rows], 10 + i)
+                torch.save({"encoder": p.encoder.state_dict(), "head": p.head.state_dict(), "table": table[:rows], "nodes": p.nodes.tolist(),
+                            "meta": meta, "cfg": self.CFG, "round": i, "margin": 0.0, "env_steps": 100 * (i + 1), "valid_score": 1.0}, d / f"r{i}.pt")
+                sources.append(d / f"r{i}.pt")
+            out = d / "model"
+            out.mkdir()
+            rules = dict(meta["thresholds"], recovery_rho=0.7, recovery_check="observed")
+            (out / "model.json").write_text(json.dumps(meta | {"thresholds": rules}))
+            export_ensemble(sources[:2], 0.5, str(CASE5), out)
+            written = json.loads((out / "model.json").read_text())
+            self.assertEqual(written["thresholds"], rules, "a re-export keeps the folder's rule settings")
+            self.assertEqual(written["provenance"]["env_steps"], 200)
+            self.assertEqual(len(json.loads(written["provenance"]["notes"])["members"]), 2)
+            back, _ = policy_from_folder(out)
+            self.assertIsInstance(back, ConfigEnsemble)
+            self.assertEqual(float(back.margin), 0.5)
+            x, a, t = random_graphs(5, n)
+            x = x[..., :f]
+            with torch.no_grad():
+                want = back(x, a, t).numpy()
+            np.testing.assert_allclose(run_onnx(out / "policy.onnx", x, a, t), want, atol=1e-6)
+            # the folder as a member of its own ensemble: read before it is written again, its
+            # networks one vote each
+            export_ensemble([out, sources[2]], 0.5, str(CASE5), out)
+            again, _ = policy_from_folder(out)
+            self.assertEqual(len(again.encoders), 3)
+            # members must read the same features
+            bad = torch.load(sources[1], weights_only=False)
+            bad["meta"] = json.loads(json.dumps(meta))
+            bad["meta"]["features"]["p_mean"][0] += 1.0
+            torch.save(bad, d / "bad.pt")
+            with self.assertRaisesRegex(SystemExit, "features"):
+                export_ensemble([sources[0], d / "bad.pt"], 0.0, str(CASE5), d / "other")
 
 
 if __name__ == "__main__":
