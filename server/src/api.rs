@@ -7,6 +7,7 @@
 
 use agent::Reason;
 use serde::{Deserialize, Serialize};
+use serde_json::value::RawValue;
 use serde_json::Value;
 use utoipa::ToSchema;
 
@@ -120,10 +121,10 @@ pub struct ActRequest {
     /// Read against the model's grid once the model is known (422 names the field).
     #[schema(value_type = Grid2OpObservation, required = true)]
     #[serde(default)]
-    pub observation: Option<Value>,
+    pub observation: Option<Box<RawValue>>,
     #[schema(value_type = Option<Forecast>, nullable)]
     #[serde(default)]
-    pub forecast: Option<Value>,
+    pub forecast: Option<Box<RawValue>>,
     /// From `POST /episodes`.
     #[schema(nullable, max_length = 64)]
     #[serde(default)]

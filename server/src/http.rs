@@ -9,6 +9,7 @@ use axum::http::{header, HeaderValue, StatusCode};
 use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
 use axum::Json;
+use serde_json::value::RawValue;
 use serde_json::Value;
 
 use crate::api::{ActRequest, ActResponse, EpisodeCreated, EpisodeRequest, ErrorBody, Models, Readiness};
@@ -60,22 +61,38 @@ impl IntoResponse for ApiError {
 
 /// A request body read into its type (an empty body is `{}`): malformed JSON, a body that is
 /// not an object (`shape` says what is expected) and a field of the wrong type (named by its
-/// path) are 400s.
+/// path) are 400s. Read straight from the bytes: the observation inside stays raw text until
+/// the model's grid is known (`parse_observation`), so it is parsed once.
 fn parse_body<T: serde::de::DeserializeOwned>(body: &Bytes, shape: &str) -> Result<T, ApiError> {
     let bad = |msg: String| ApiError(StatusCode::BAD_REQUEST, msg, "bad_request");
-    let v: Value = if body.is_empty() { Value::Object(Default::default()) } else { serde_json::from_slice(body).map_err(|e| bad(format!("malformed JSON: {e}")))? };
+    let text: &[u8] = if body.is_empty() { b"{}" } else { body };
     // checked before the type: serde would also read a struct from a JSON array
-    if !v.is_object() {
-        return Err(bad(format!("expected a JSON object {shape}")));
+    if text.iter().find(|b| !b.is_ascii_whitespace()) != Some(&b'{') {
+        return Err(match serde_json::from_slice::<serde::de::IgnoredAny>(text) {
+            Ok(_) => bad(format!("expected a JSON object {shape}")),
+            Err(e) => bad(format!("malformed JSON: {e}")),
+        });
     }
-    serde_path_to_error::deserialize(v).map_err(|e| bad(format!("field `{}`: {}", e.path(), e.inner())))
+    let mut de = serde_json::Deserializer::from_slice(text);
+    let read = serde_path_to_error::deserialize(&mut de).map_err(|e| {
+        let inner = e.inner();
+        if inner.is_syntax() || inner.is_eof() {
+            bad(format!("malformed JSON: {inner}"))
+        } else {
+            bad(format!("field `{}`: {inner}", e.path()))
+        }
+    })?;
+    de.end().map_err(|e| bad(format!("malformed JSON: {e}")))?;
+    Ok(read)
 }
 
 /// Grid2Op's observation JSON (and its forecast) read into ours and checked against the grid
 /// of the model that decides.
-fn parse_observation(net: &grid::Network, obs: &Value, forecast: Option<&Value>) -> Result<grid::Observation, ServiceError> {
-    let mut o = grid::Observation::from_grid2op_json(net, obs)?;
-    o.forecast = forecast.map(|f| grid::forecast_from_json(net, f)).transpose()?;
+fn parse_observation(net: &grid::Network, obs: &RawValue, forecast: Option<&RawValue>) -> Result<grid::Observation, ServiceError> {
+    let mut o = grid::Observation::from_grid2op_json_str(net, obs.get())?;
+    // (valid JSON already: parse_body checked it)
+    let forecast = forecast.map(|f| serde_json::from_str::<Value>(f.get()).map_err(|e| ServiceError::BadRequest(format!("malformed JSON: {e}")))).transpose()?;
+    o.forecast = forecast.map(|f| grid::forecast_from_json(net, &f)).transpose()?;
     Ok(o)
 }
 
@@ -100,7 +117,7 @@ pub(crate) async fn act(State(svc): State<Arc<Service>>, State(gate): State<Gate
     let out = gate
         .decide(move || {
             let route = s.route(model.as_deref(), episode.as_deref())?;
-            let obs = parse_observation(route.network(), &obs, forecast.as_ref())?;
+            let obs = parse_observation(route.network(), &obs, forecast.as_deref())?;
             s.act(route, obs)
         })
         .await?;

@@ -45,6 +45,29 @@ async fn routes_and_errors() {
     let e: Value = r.json().await.unwrap();
     assert!(e["error"].as_str().unwrap().contains("malformed JSON"));
     assert_eq!(c.post(format!("{base}/act")).header("content-type", "application/json").body("[1, 2]").send().await.unwrap().status(), 400);
+    // the body is read straight from its bytes, the observation kept raw until the model is known:
+    // a syntax error inside it, or text after the object, is still malformed JSON (400); a field
+    // of the wrong type is named (400); an observation that is not an object is the model's 422
+    let text = json!({ "observation": obs }).to_string();
+    for body in [text.replacen("]", ",]", 1), format!("{text} x"), format!("{text}{text}")] {
+        let r = c.post(format!("{base}/act")).header("content-type", "application/json").body(body).send().await.unwrap();
+        assert_eq!(r.status(), 400);
+        assert!(r.json::<Value>().await.unwrap()["error"].as_str().unwrap().contains("malformed JSON"));
+    }
+    let r = c.post(format!("{base}/act")).json(&json!({ "observation": obs, "episode_id": 3 })).send().await.unwrap();
+    assert_eq!(r.status(), 400);
+    assert!(r.json::<Value>().await.unwrap()["error"].as_str().unwrap().contains("field `episode_id`"));
+    let r = c.post(format!("{base}/act")).json(&json!({ "observation": 3 })).send().await.unwrap();
+    assert_eq!(r.status(), 422);
+    assert!(r.json::<Value>().await.unwrap()["error"].as_str().unwrap().contains("expected a JSON object"));
+    // a plain Grid2Op text and the same with integers written as 3.0 and booleans as 0 / 1 (the
+    // tree reader's forms): the same decision
+    let mut loose = obs.clone();
+    loose["topo_vect"] = json!(obs["topo_vect"].as_array().unwrap().iter().map(|b| b.as_f64().unwrap()).collect::<Vec<f64>>());
+    loose["line_status"] = json!(obs["line_status"].as_array().unwrap().iter().map(|b| b.as_bool().unwrap() as i32).collect::<Vec<i32>>());
+    let act = |o: &Value| c.post(format!("{base}/act")).json(&json!({ "observation": o })).send();
+    let (a, b): (Value, Value) = (act(&obs).await.unwrap().json().await.unwrap(), act(&loose).await.unwrap().json().await.unwrap());
+    assert_eq!((&a["action"], &a["reason"]["kind"]), (&b["action"], &b["reason"]["kind"]), "{a} / {b}");
     // an observation of another grid: 422 naming the field
     let r = c.post(format!("{base}/act")).json(&json!({ "observation": obs14 })).send().await.unwrap();
     assert_eq!(r.status(), 422);

@@ -101,125 +101,57 @@ impl Observation {
     /// model are ignored; optional ones default to the grid's own values.
     pub fn from_grid2op_json(net: &Network, v: &Value) -> Result<Observation, ObsError> {
         let obj = v.as_object().ok_or_else(|| obs_err("(observation)", "expected a JSON object"))?;
-        let r = Reader(obj);
-        let (ng, nl, nline, ns, nsh) = (net.n_gen(), net.n_load(), net.n_line(), net.n_storage(), net.shunts.len());
-        let timestep_overflow = r.ints("timestep_overflow")?;
-        let gen_p = r.floats("gen_p")?;
-        let gen_p_target = set_points(net, &gen_p, r.opt_floats("gen_p_delta")?.as_deref())?;
-        let obs = Observation {
-            calendar: r.calendar()?,
-            flows: ElementFlows {
-                gen_q: r.floats("gen_q")?,
-                gen_v: r.floats("gen_v")?,
-                gen_theta: r.floats_or("gen_theta", ng, 0.0)?,
-                gen_p,
-                load_p: r.floats("load_p")?,
-                load_q: r.floats("load_q")?,
-                load_v: r.floats("load_v")?,
-                load_theta: r.floats_or("load_theta", nl, 0.0)?,
-                p_or: r.floats("p_or")?,
-                q_or: r.floats("q_or")?,
-                v_or: r.floats("v_or")?,
-                a_or: r.floats("a_or")?,
-                theta_or: r.floats_or("theta_or", nline, 0.0)?,
-                p_ex: r.floats("p_ex")?,
-                q_ex: r.floats("q_ex")?,
-                v_ex: r.floats("v_ex")?,
-                a_ex: r.floats("a_ex")?,
-                theta_ex: r.floats_or("theta_ex", nline, 0.0)?,
-                shunt_p: r.floats_or("_shunt_p", nsh, 0.0)?,
-                shunt_q: r.floats_or("_shunt_q", nsh, 0.0)?,
-                shunt_v: r.floats_or("_shunt_v", nsh, 0.0)?,
-            },
-            rho: r.floats("rho")?,
-            line_status: r.bools("line_status")?,
-            // the protection counter equals the overflow counter when the soft threshold is 1
-            timestep_protection_engaged: r.opt_ints("timestep_protection_engaged")?.unwrap_or_else(|| timestep_overflow.clone()),
-            timestep_overflow,
-            topo_vect: r.ints("topo_vect")?,
-            time_before_cooldown_line: r.ints("time_before_cooldown_line")?,
-            time_before_cooldown_sub: r.ints("time_before_cooldown_sub")?,
-            time_next_maintenance: r.ints("time_next_maintenance")?,
-            duration_next_maintenance: r.ints("duration_next_maintenance")?,
-            target_dispatch: r.floats_or("target_dispatch", ng, 0.0)?,
-            actual_dispatch: r.floats_or("actual_dispatch", ng, 0.0)?,
-            shunt_bus: r.opt_ints("_shunt_bus")?.unwrap_or_else(|| net.shunt_buses()),
-            current_step: r.opt_scalar("current_step")?.unwrap_or(0),
-            max_step: r.opt_scalar("max_step")?.unwrap_or(-1),
-            delta_time: match r.opt_floats("delta_time")? {
-                Some(d) if d.len() == 1 => d[0],
-                Some(d) => return Err(obs_err("delta_time", format!("{} values, the grid needs 1", d.len()))),
-                None => 5.0,
-            },
-            thermal_limit: r.opt_floats("_thermal_limit")?.unwrap_or_else(|| net.thermal_limit_a.clone()),
-            gen_p_target,
-            storage_charge: r.floats_or("storage_charge", ns, 0.0)?,
-            storage_theta: r.floats_or("storage_theta", ns, 0.0)?,
-            forecast: None,
-            last_topo: None,
-            redispatched: None,
-        };
-        obs.validate(net)?;
-        Ok(obs)
+        read_observation(net, &mut Reader(obj))
+    }
+
+    /// [`Observation::from_grid2op_json`] of the JSON text: the same observation, or the same
+    /// error. Text in the plain form Grid2Op writes is read straight into typed fields
+    /// ([`super::wire`]), without a `Value` tree; anything else goes through the tree.
+    pub fn from_grid2op_json_str(net: &Network, text: &str) -> Result<Observation, ObsError> {
+        if let Some(mut wire) = super::wire::Wire::parse(text) {
+            if let Ok(obs) = read_observation(net, &mut wire) {
+                return Ok(obs);
+            }
+        }
+        let v: Value = serde_json::from_str(text).map_err(|e| obs_err("(observation)", format!("malformed JSON: {e}")))?;
+        Observation::from_grid2op_json(net, &v)
     }
 }
 
-/// The fields of a JSON observation, read by type (numbers, integers, booleans); sizes and
-/// ranges are [`Observation::validate`]'s.
-struct Reader<'a>(&'a Map<String, Value>);
+/// The fields of an observation's JSON, read by type: integers, numbers, booleans (lists of
+/// them; scalars are one-element lists, as Grid2Op writes them). A field is read once.
+pub(super) trait Fields {
+    /// `None` when the key is absent.
+    fn opt_floats(&mut self, k: &str) -> Result<Option<Vec<f64>>, ObsError>;
+    fn opt_ints(&mut self, k: &str) -> Result<Option<Vec<i32>>, ObsError>;
+    fn bools(&mut self, k: &str) -> Result<Vec<bool>, ObsError>;
 
-impl Reader<'_> {
-    fn list(&self, k: &str) -> Result<&Vec<Value>, ObsError> {
-        self.0.get(k).ok_or_else(|| obs_err(k, "missing"))?.as_array().ok_or_else(|| obs_err(k, "expected a list"))
+    fn floats(&mut self, k: &str) -> Result<Vec<f64>, ObsError> {
+        self.opt_floats(k)?.ok_or_else(|| obs_err(k, "missing"))
     }
 
-    fn each<T>(&self, k: &str, what: &str, read: impl Fn(&Value) -> Option<T>) -> Result<Vec<T>, ObsError> {
-        self.list(k)?.iter().enumerate().map(|(i, x)| read(x).ok_or_else(|| obs_err(k, format!("[{i}] = {x} is not {what}")))).collect()
-    }
-
-    fn floats(&self, k: &str) -> Result<Vec<f64>, ObsError> {
-        self.each(k, "a finite number", |x| x.as_f64().filter(|f| f.is_finite()))
-    }
-
-    fn ints(&self, k: &str) -> Result<Vec<i32>, ObsError> {
-        self.each(k, "an integer", |x| x.as_f64().filter(|f| f.is_finite() && f.fract() == 0.0 && f.abs() < 1e9).map(|f| f as i32))
-    }
-
-    fn bools(&self, k: &str) -> Result<Vec<bool>, ObsError> {
-        self.each(k, "a boolean", |x| match x {
-            Value::Bool(b) => Some(*b),
-            Value::Number(n) if n.as_f64() == Some(0.0) || n.as_f64() == Some(1.0) => Some(n.as_f64() == Some(1.0)),
-            _ => None,
-        })
-    }
-
-    fn opt_floats(&self, k: &str) -> Result<Option<Vec<f64>>, ObsError> {
-        self.0.contains_key(k).then(|| self.floats(k)).transpose()
-    }
-
-    fn opt_ints(&self, k: &str) -> Result<Option<Vec<i32>>, ObsError> {
-        self.0.contains_key(k).then(|| self.ints(k)).transpose()
+    fn ints(&mut self, k: &str) -> Result<Vec<i32>, ObsError> {
+        self.opt_ints(k)?.ok_or_else(|| obs_err(k, "missing"))
     }
 
     /// An optional field that is absent: `n` times `default`.
-    fn floats_or(&self, k: &str, n: usize, default: f64) -> Result<Vec<f64>, ObsError> {
+    fn floats_or(&mut self, k: &str, n: usize, default: f64) -> Result<Vec<f64>, ObsError> {
         Ok(self.opt_floats(k)?.unwrap_or_else(|| vec![default; n]))
     }
 
-    /// A one-element list (Grid2Op writes its scalars so).
-    fn scalar(&self, k: &str) -> Result<i32, ObsError> {
-        let v = self.ints(k)?;
-        if v.len() != 1 {
-            return Err(obs_err(k, format!("{} values, the grid needs 1", v.len())));
+    fn opt_scalar(&mut self, k: &str) -> Result<Option<i32>, ObsError> {
+        match self.opt_ints(k)? {
+            Some(v) if v.len() == 1 => Ok(Some(v[0])),
+            Some(v) => Err(obs_err(k, format!("{} values, the grid needs 1", v.len()))),
+            None => Ok(None),
         }
-        Ok(v[0])
     }
 
-    fn opt_scalar(&self, k: &str) -> Result<Option<i32>, ObsError> {
-        self.0.contains_key(k).then(|| self.scalar(k)).transpose()
+    fn scalar(&mut self, k: &str) -> Result<i32, ObsError> {
+        self.opt_scalar(k)?.ok_or_else(|| obs_err(k, "missing"))
     }
 
-    fn calendar(&self) -> Result<Calendar, ObsError> {
+    fn calendar(&mut self) -> Result<Calendar, ObsError> {
         Ok(Calendar {
             year: self.scalar("year")?,
             month: self.scalar("month")?,
@@ -230,6 +162,104 @@ impl Reader<'_> {
         })
     }
 }
+
+/// The observation of grid `net` that the fields describe, checked.
+pub(super) fn read_observation(net: &Network, r: &mut impl Fields) -> Result<Observation, ObsError> {
+    let (ng, nl, nline, ns, nsh) = (net.n_gen(), net.n_load(), net.n_line(), net.n_storage(), net.shunts.len());
+    let timestep_overflow = r.ints("timestep_overflow")?;
+    let gen_p = r.floats("gen_p")?;
+    let gen_p_target = set_points(net, &gen_p, r.opt_floats("gen_p_delta")?.as_deref())?;
+    let obs = Observation {
+        calendar: r.calendar()?,
+        flows: ElementFlows {
+            gen_q: r.floats("gen_q")?,
+            gen_v: r.floats("gen_v")?,
+            gen_theta: r.floats_or("gen_theta", ng, 0.0)?,
+            gen_p,
+            load_p: r.floats("load_p")?,
+            load_q: r.floats("load_q")?,
+            load_v: r.floats("load_v")?,
+            load_theta: r.floats_or("load_theta", nl, 0.0)?,
+            p_or: r.floats("p_or")?,
+            q_or: r.floats("q_or")?,
+            v_or: r.floats("v_or")?,
+            a_or: r.floats("a_or")?,
+            theta_or: r.floats_or("theta_or", nline, 0.0)?,
+            p_ex: r.floats("p_ex")?,
+            q_ex: r.floats("q_ex")?,
+            v_ex: r.floats("v_ex")?,
+            a_ex: r.floats("a_ex")?,
+            theta_ex: r.floats_or("theta_ex", nline, 0.0)?,
+            shunt_p: r.floats_or("_shunt_p", nsh, 0.0)?,
+            shunt_q: r.floats_or("_shunt_q", nsh, 0.0)?,
+            shunt_v: r.floats_or("_shunt_v", nsh, 0.0)?,
+        },
+        rho: r.floats("rho")?,
+        line_status: r.bools("line_status")?,
+        // the protection counter equals the overflow counter when the soft threshold is 1
+        timestep_protection_engaged: r.opt_ints("timestep_protection_engaged")?.unwrap_or_else(|| timestep_overflow.clone()),
+        timestep_overflow,
+        topo_vect: r.ints("topo_vect")?,
+        time_before_cooldown_line: r.ints("time_before_cooldown_line")?,
+        time_before_cooldown_sub: r.ints("time_before_cooldown_sub")?,
+        time_next_maintenance: r.ints("time_next_maintenance")?,
+        duration_next_maintenance: r.ints("duration_next_maintenance")?,
+        target_dispatch: r.floats_or("target_dispatch", ng, 0.0)?,
+        actual_dispatch: r.floats_or("actual_dispatch", ng, 0.0)?,
+        shunt_bus: r.opt_ints("_shunt_bus")?.unwrap_or_else(|| net.shunt_buses()),
+        current_step: r.opt_scalar("current_step")?.unwrap_or(0),
+        max_step: r.opt_scalar("max_step")?.unwrap_or(-1),
+        delta_time: match r.opt_floats("delta_time")? {
+            Some(d) if d.len() == 1 => d[0],
+            Some(d) => return Err(obs_err("delta_time", format!("{} values, the grid needs 1", d.len()))),
+            None => 5.0,
+        },
+        thermal_limit: r.opt_floats("_thermal_limit")?.unwrap_or_else(|| net.thermal_limit_a.clone()),
+        gen_p_target,
+        storage_charge: r.floats_or("storage_charge", ns, 0.0)?,
+        storage_theta: r.floats_or("storage_theta", ns, 0.0)?,
+        forecast: None,
+        last_topo: None,
+        redispatched: None,
+    };
+    obs.validate(net)?;
+    Ok(obs)
+}
+
+/// The fields of a JSON object tree; accepts integers written as numbers (`3.0`) and
+/// booleans written as 0 / 1.
+struct Reader<'a>(&'a Map<String, Value>);
+
+impl Reader<'_> {
+    fn list(&self, k: &str) -> Result<&Vec<Value>, ObsError> {
+        self.0.get(k).ok_or_else(|| obs_err(k, "missing"))?.as_array().ok_or_else(|| obs_err(k, "expected a list"))
+    }
+
+    fn each<T>(&self, k: &str, what: &str, read: impl Fn(&Value) -> Option<T>) -> Result<Vec<T>, ObsError> {
+        self.list(k)?.iter().enumerate().map(|(i, x)| read(x).ok_or_else(|| obs_err(k, format!("[{i}] = {x} is not {what}")))).collect()
+    }
+}
+
+impl Fields for Reader<'_> {
+    fn opt_floats(&mut self, k: &str) -> Result<Option<Vec<f64>>, ObsError> {
+        self.0.contains_key(k).then(|| self.each(k, "a finite number", |x| x.as_f64().filter(|f| f.is_finite()))).transpose()
+    }
+
+    fn opt_ints(&mut self, k: &str) -> Result<Option<Vec<i32>>, ObsError> {
+        self.0.contains_key(k).then(|| self.each(k, "an integer", |x| x.as_f64().filter(|f| f.is_finite() && f.fract() == 0.0 && f.abs() < INT_LIMIT).map(|f| f as i32))).transpose()
+    }
+
+    fn bools(&mut self, k: &str) -> Result<Vec<bool>, ObsError> {
+        self.each(k, "a boolean", |x| match x {
+            Value::Bool(b) => Some(*b),
+            Value::Number(n) if n.as_f64() == Some(0.0) || n.as_f64() == Some(1.0) => Some(n.as_f64() == Some(1.0)),
+            _ => None,
+        })
+    }
+}
+
+/// The largest magnitude an integer field may have (counters, buses, steps).
+pub(super) const INT_LIMIT: f64 = 1e9;
 
 /// `CompleteObservation`'s alarm fields (no alarm raised).
 fn put_alarms(m: &mut Map<String, Value>) {

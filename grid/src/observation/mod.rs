@@ -3,6 +3,7 @@
 
 mod json;
 mod validate;
+mod wire;
 
 use crate::chronics::Calendar;
 use crate::network::Network;

@@ -1,0 +1,298 @@
+//! The fast path of [`Observation::from_grid2op_json_str`](super::Observation::from_grid2op_json_str):
+//! a Grid2Op observation's JSON text read straight into typed lists, without building a
+//! `serde_json::Value` tree (the largest cost of a served decision inside an episode). It takes
+//! only the plain form Grid2Op writes: numbers, integers as integers, booleans as booleans,
+//! each key once, no `null`. Any other text, and any value the checks refuse, goes through the
+//! tree reader instead, which accepts more and names the field; so the two give the same
+//! observation, or the same error (tested below on random observations).
+
+use serde::{Deserialize, Deserializer};
+
+use super::json::{Fields, INT_LIMIT};
+use super::{obs_err, ObsError};
+
+/// A key of the object: absent, or a list (`null` is not a list, so it sends the text to the
+/// tree reader, which refuses it by name).
+#[derive(Debug, Default)]
+enum Field<T> {
+    #[default]
+    Absent,
+    Present(Vec<T>),
+}
+
+impl<'de, T: Deserialize<'de>> Deserialize<'de> for Field<T> {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        Vec::deserialize(d).map(Field::Present)
+    }
+}
+
+impl<T> Field<T> {
+    fn take(&mut self) -> Option<Vec<T>> {
+        match std::mem::take(self) {
+            Field::Absent => None,
+            Field::Present(v) => Some(v),
+        }
+    }
+}
+
+/// The keys the observation reader asks for; the others are skipped unread.
+#[derive(Debug, Default, Deserialize)]
+#[serde(default)]
+pub(super) struct Wire {
+    year: Field<i64>,
+    month: Field<i64>,
+    day: Field<i64>,
+    hour_of_day: Field<i64>,
+    minute_of_hour: Field<i64>,
+    day_of_week: Field<i64>,
+    gen_p: Field<f64>,
+    gen_q: Field<f64>,
+    gen_v: Field<f64>,
+    gen_theta: Field<f64>,
+    gen_p_delta: Field<f64>,
+    load_p: Field<f64>,
+    load_q: Field<f64>,
+    load_v: Field<f64>,
+    load_theta: Field<f64>,
+    p_or: Field<f64>,
+    q_or: Field<f64>,
+    v_or: Field<f64>,
+    a_or: Field<f64>,
+    theta_or: Field<f64>,
+    p_ex: Field<f64>,
+    q_ex: Field<f64>,
+    v_ex: Field<f64>,
+    a_ex: Field<f64>,
+    theta_ex: Field<f64>,
+    #[serde(rename = "_shunt_p")]
+    shunt_p: Field<f64>,
+    #[serde(rename = "_shunt_q")]
+    shunt_q: Field<f64>,
+    #[serde(rename = "_shunt_v")]
+    shunt_v: Field<f64>,
+    #[serde(rename = "_shunt_bus")]
+    shunt_bus: Field<i64>,
+    rho: Field<f64>,
+    line_status: Field<bool>,
+    timestep_overflow: Field<i64>,
+    timestep_protection_engaged: Field<i64>,
+    topo_vect: Field<i64>,
+    time_before_cooldown_line: Field<i64>,
+    time_before_cooldown_sub: Field<i64>,
+    time_next_maintenance: Field<i64>,
+    duration_next_maintenance: Field<i64>,
+    target_dispatch: Field<f64>,
+    actual_dispatch: Field<f64>,
+    current_step: Field<i64>,
+    max_step: Field<i64>,
+    delta_time: Field<f64>,
+    #[serde(rename = "_thermal_limit")]
+    thermal_limit: Field<f64>,
+    storage_charge: Field<f64>,
+    storage_theta: Field<f64>,
+}
+
+impl Wire {
+    /// `None` when the text is not in the plain form (the tree reader then reads it).
+    pub(super) fn parse(text: &str) -> Option<Wire> {
+        serde_json::from_str(text).ok()
+    }
+
+    fn floats_field(&mut self, k: &str) -> Option<&mut Field<f64>> {
+        Some(match k {
+            "gen_p" => &mut self.gen_p,
+            "gen_q" => &mut self.gen_q,
+            "gen_v" => &mut self.gen_v,
+            "gen_theta" => &mut self.gen_theta,
+            "gen_p_delta" => &mut self.gen_p_delta,
+            "load_p" => &mut self.load_p,
+            "load_q" => &mut self.load_q,
+            "load_v" => &mut self.load_v,
+            "load_theta" => &mut self.load_theta,
+            "p_or" => &mut self.p_or,
+            "q_or" => &mut self.q_or,
+            "v_or" => &mut self.v_or,
+            "a_or" => &mut self.a_or,
+            "theta_or" => &mut self.theta_or,
+            "p_ex" => &mut self.p_ex,
+            "q_ex" => &mut self.q_ex,
+            "v_ex" => &mut self.v_ex,
+            "a_ex" => &mut self.a_ex,
+            "theta_ex" => &mut self.theta_ex,
+            "_shunt_p" => &mut self.shunt_p,
+            "_shunt_q" => &mut self.shunt_q,
+            "_shunt_v" => &mut self.shunt_v,
+            "rho" => &mut self.rho,
+            "target_dispatch" => &mut self.target_dispatch,
+            "actual_dispatch" => &mut self.actual_dispatch,
+            "delta_time" => &mut self.delta_time,
+            "_thermal_limit" => &mut self.thermal_limit,
+            "storage_charge" => &mut self.storage_charge,
+            "storage_theta" => &mut self.storage_theta,
+            _ => return None,
+        })
+    }
+
+    fn ints_field(&mut self, k: &str) -> Option<&mut Field<i64>> {
+        Some(match k {
+            "year" => &mut self.year,
+            "month" => &mut self.month,
+            "day" => &mut self.day,
+            "hour_of_day" => &mut self.hour_of_day,
+            "minute_of_hour" => &mut self.minute_of_hour,
+            "day_of_week" => &mut self.day_of_week,
+            "_shunt_bus" => &mut self.shunt_bus,
+            "timestep_overflow" => &mut self.timestep_overflow,
+            "timestep_protection_engaged" => &mut self.timestep_protection_engaged,
+            "topo_vect" => &mut self.topo_vect,
+            "time_before_cooldown_line" => &mut self.time_before_cooldown_line,
+            "time_before_cooldown_sub" => &mut self.time_before_cooldown_sub,
+            "time_next_maintenance" => &mut self.time_next_maintenance,
+            "duration_next_maintenance" => &mut self.duration_next_maintenance,
+            "current_step" => &mut self.current_step,
+            "max_step" => &mut self.max_step,
+            _ => return None,
+        })
+    }
+}
+
+/// A key the reader does not know here: a programming error, reported as the field's.
+fn unknown(k: &str) -> ObsError {
+    obs_err(k, "not a field of the typed reader")
+}
+
+impl Fields for Wire {
+    fn opt_floats(&mut self, k: &str) -> Result<Option<Vec<f64>>, ObsError> {
+        // JSON numbers are finite: serde_json refuses what would overflow
+        Ok(self.floats_field(k).ok_or_else(|| unknown(k))?.take())
+    }
+
+    fn opt_ints(&mut self, k: &str) -> Result<Option<Vec<i32>>, ObsError> {
+        let Some(v) = self.ints_field(k).ok_or_else(|| unknown(k))?.take() else { return Ok(None) };
+        // the tree reader's bound, so that both refuse the same values
+        if v.iter().any(|&i| (i as f64).abs() >= INT_LIMIT) {
+            return Err(obs_err(k, "an integer out of range"));
+        }
+        Ok(Some(v.into_iter().map(|i| i as i32).collect()))
+    }
+
+    fn bools(&mut self, k: &str) -> Result<Vec<bool>, ObsError> {
+        match k {
+            "line_status" => self.line_status.take().ok_or_else(|| obs_err(k, "missing")),
+            _ => Err(unknown(k)),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use proptest::prelude::*;
+    use serde_json::{json, Value};
+
+    use crate::network::Network;
+    use crate::observation::{ObsSchema, Observation};
+
+    fn case14() -> (Network, Observation) {
+        let spec = crate::EnvSpec::from_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/../data/l2rpn_case14_sandbox")).unwrap();
+        let mut env = crate::Env::new(std::sync::Arc::new(spec.clone()));
+        env.reset(&crate::ResetOptions::default()).unwrap();
+        ((*spec.network).clone(), env.observation().clone())
+    }
+
+    /// Both readers on one text: the same observation, or errors naming the same field.
+    fn same(net: &Network, text: &str) {
+        let tree = serde_json::from_str::<Value>(text).map_err(|e| e.to_string()).and_then(|v| Observation::from_grid2op_json(net, &v).map_err(|e| e.field));
+        let fast = Observation::from_grid2op_json_str(net, text).map_err(|e| e.field);
+        match (tree, fast) {
+            (Ok(a), Ok(b)) => assert_eq!(a, b),
+            (Err(a), Err(b)) if text.trim_start().starts_with('{') => assert_eq!(a, b),
+            (Err(_), Err(_)) => {}
+            (a, b) => panic!("tree {a:?}, typed {b:?} on {text}"),
+        }
+    }
+
+    /// Text in Grid2Op's plain form that the tree reader accepts: the typed reader alone reads
+    /// it, into the same observation.
+    fn fast_path_reads(net: &Network, text: &str) {
+        let tree = Observation::from_grid2op_json(net, &serde_json::from_str(text).unwrap()).unwrap();
+        let mut wire = super::Wire::parse(text).expect("Grid2Op's plain form is the typed reader's");
+        assert_eq!(crate::observation::json::read_observation(net, &mut wire).unwrap(), tree);
+        assert_eq!(Observation::from_grid2op_json_str(net, text).unwrap(), tree);
+    }
+
+    #[test]
+    fn grid2op_text_takes_the_fast_path_and_reads_the_same() {
+        let (net, obs) = case14();
+        fast_path_reads(&net, &obs.to_grid2op_json(&net, ObsSchema::Complete).to_string());
+        // the WCCI class's key set (storage, curtailment, alarms)
+        let spec = crate::EnvSpec::from_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/../data/l2rpn_wcci_2020")).unwrap();
+        let mut env = crate::Env::new(std::sync::Arc::new(spec.clone()));
+        env.reset(&crate::ResetOptions::default()).unwrap();
+        fast_path_reads(&spec.network, &env.observation().to_grid2op_json(&spec.network, ObsSchema::Wcci2020).to_string());
+    }
+
+    #[test]
+    fn what_only_the_tree_accepts_or_refuses_is_left_to_it() {
+        let (net, obs) = case14();
+        let base = obs.to_grid2op_json(&net, ObsSchema::Complete);
+        let n_line = net.n_line();
+        let edits: Vec<(&str, Value)> = vec![
+            ("line_status", json!(vec![1; n_line])),          // booleans as 0 / 1
+            ("topo_vect", json!(obs.topo_vect.iter().map(|&b| b as f64).collect::<Vec<_>>())), // integers as 3.0
+            ("rho", Value::Null),                                // null
+            ("gen_theta", Value::Null),                          // null on an optional key
+            ("time_next_maintenance", json!(vec![2_000_000_000i64; n_line])), // above the bound
+            ("year", json!([2019, 2020])),                       // a scalar of two values
+            ("rho", json!("high")),                              // a string
+            ("delta_time", json!([5.0, 5.0])),
+        ];
+        for (k, v) in edits {
+            let mut o = base.clone();
+            o[k] = v;
+            same(&net, &o.to_string());
+        }
+        let mut missing = base.clone();
+        missing.as_object_mut().unwrap().remove("p_or");
+        same(&net, &missing.to_string());
+        // a key twice: the tree keeps the last
+        let text = base.to_string();
+        let twice = format!("{{\"rho\": [0.0],{}", &text[1..]);
+        same(&net, &twice);
+        for bad in ["[1, 2]", "{", "{\"rho\": [1,]}", "null", ""] {
+            assert!(Observation::from_grid2op_json_str(&net, bad).is_err(), "{bad}");
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(48))]
+        /// Random observations (rho and flows moved, lines out, buses changed, counters set):
+        /// both readers agree.
+        #[test]
+        fn both_readers_agree_on_random_observations(scale in 0.0f64..3.0, out in proptest::collection::vec(any::<bool>(), 20), bus2 in proptest::collection::vec(any::<bool>(), 56), counter in 0i32..20, frac in any::<bool>()) {
+            let (net, mut obs) = case14();
+            for (i, r) in obs.rho.iter_mut().enumerate() {
+                *r *= scale * (1.0 + i as f64 / 7.0);
+            }
+            for (l, o) in out.iter().enumerate().take(net.n_line()) {
+                if *o {
+                    obs.line_status[l] = false;
+                }
+            }
+            for (i, b) in bus2.iter().enumerate().take(obs.topo_vect.len()) {
+                if *b && obs.topo_vect[i] > 0 {
+                    obs.topo_vect[i] = 2;
+                }
+            }
+            obs.timestep_overflow.iter_mut().for_each(|c| *c = counter);
+            let mut v = obs.to_grid2op_json(&net, ObsSchema::Complete);
+            if frac {
+                v["p_or"][0] = json!(0.1 + 0.2);
+            }
+            let text = v.to_string();
+            same(&net, &text);
+            if Observation::from_grid2op_json(&net, &v).is_ok() {
+                fast_path_reads(&net, &text);
+            }
+        }
+    }
+}
