@@ -10,7 +10,10 @@ batching queue then runs concurrent requests in one ONNX Runtime call.
 the rounds of one imitation run (checkpoints or model folders) as one policy that votes."""
 import argparse
 import json
+import os
 import pathlib
+import shutil
+import tempfile
 
 import numpy as np
 import torch
@@ -232,6 +235,8 @@ def export_ensemble(sources, margin, env_dir, out_dir):
     is read before anything is written, so a folder can be a member of its own ensemble."""
     from .clone import ConfigEnsemble
 
+    if len({pathlib.Path(s).resolve() for s in sources}) < len(sources):
+        raise SystemExit(f"--ensemble: a source given twice ({', '.join(map(str, sources))}); each network votes once")
     loaded = [config_policy_of(s) for s in sources]
     meta, cfg = dict(loaded[0][1]), loaded[0][2]
     for src, (_p, m, c, _o) in zip(sources[1:], loaded[1:]):
@@ -240,15 +245,38 @@ def export_ensemble(sources, margin, env_dir, out_dir):
                 raise SystemExit(f"{src}: model.json `{key}` differs from {sources[0]}'s; members must come from one run")
         if c != cfg:
             raise SystemExit(f"{src}: network settings {c} differ from {sources[0]}'s {cfg}")
-    current = pathlib.Path(out_dir) / "model.json"
+    out = pathlib.Path(out_dir)
+    current = out / "model.json"
     if current.exists():
-        meta["thresholds"] = json.loads(current.read_text())["thresholds"]
+        folder = json.loads(current.read_text())
+        for key in ("grid", "features", "goal"):
+            if folder.get(key) != meta[key]:
+                raise SystemExit(f"{current}: `{key}` differs from the members'; this folder's rules are not theirs (export elsewhere)")
+        meta["thresholds"] = folder["thresholds"]
     policy = ConfigEnsemble([p for p, *_ in loaded], margin)
     provenance = {"trainer": "train/clone.py (DAgger of the search expert), an ensemble of its rounds (python -m train.export --ensemble)",
                   # the run's env steps up to its latest member
                   "updates": 0, "env_steps": max(o["env_steps"] for *_, o in loaded), "seed": 0,
                   "notes": json.dumps({"cfg": cfg, "margin": margin, "configs": len(policy.table), "members": [o for *_, o in loaded]})}
-    return export_policy(policy, meta, env_dir, out_dir, provenance)
+    # written beside the folder and checked (ONNX Runtime against PyTorch, read back from the
+    # file) before its three files replace the folder's: a served folder is never half-written
+    out.mkdir(parents=True, exist_ok=True)
+    tmp = pathlib.Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    try:
+        export_policy(policy, meta, env_dir, tmp, provenance)
+        parity = json.loads((tmp / "parity.json").read_text())
+        check_batched(tmp / "policy.onnx", parity, policy)
+        back, _ = policy_from_folder(tmp)
+        feeds = batch_inputs(parity)
+        with torch.no_grad():
+            x = tuple(torch.from_numpy(feeds[k]) for k in INPUTS)
+            if not torch.allclose(back.logits(*x), policy.logits(*x), atol=1e-5):
+                raise SystemExit(f"{out}: the exported ensemble does not read back as the one written")
+        for name in ("policy.onnx", "parity.json", "model.json"):
+            os.replace(tmp / name, out / name)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return out
 
 
 def add_batch_axis(model_dir):
@@ -284,8 +312,7 @@ def main(argv=None):
         if not (args.env and args.out):
             ap.error("--ensemble needs --env and --out")
         out = export_ensemble(args.ensemble, args.margin, str(pathlib.Path(args.env).resolve()), args.out)
-        worst = check_batched(out / "policy.onnx", json.loads((out / "parity.json").read_text()))
-        print(f"{out}: ensemble of {len(args.ensemble)} policies, margin {args.margin}; ONNX Runtime within {worst:.1e} of parity.json")
+        print(f"{out}: ensemble of {len(args.ensemble)} policies, margin {args.margin} (checked: ONNX Runtime against PyTorch, read back from the file)")
     for d in args.batch_axis or []:
         worst = add_batch_axis(d)
         print(f"{d}: policy.onnx has a batch axis; parity.json, one call per input and the PyTorch module agree within {worst:.1e}")

@@ -229,8 +229,6 @@ pub struct EpisodeTimes {
     pub wall_s: f64,
 }
 
-
-
 /// The data of one `.npy` array.
 pub enum NpyData<'a> {
     F32(&'a [f32]),

@@ -89,9 +89,11 @@ fn parse_body<T: serde::de::DeserializeOwned>(body: &Bytes, shape: &str) -> Resu
 /// Grid2Op's observation JSON (and its forecast) read into ours and checked against the grid
 /// of the model that decides.
 fn parse_observation(net: &grid::Network, obs: &RawValue, forecast: Option<&RawValue>) -> Result<grid::Observation, ServiceError> {
-    let mut o = grid::Observation::from_grid2op_json_str(net, obs.get())?;
-    // (valid JSON already: parse_body checked it)
-    let forecast = forecast.map(|f| serde_json::from_str::<Value>(f.get()).map_err(|e| ServiceError::BadRequest(format!("malformed JSON: {e}")))).transpose()?;
+    // parse_body checked the syntax of both; a number out of f64's range, say, is only found
+    // here, and is still a malformed body (400), not a bad observation (422)
+    let malformed = |e: String| ServiceError::BadRequest(format!("malformed JSON: {e}"));
+    let mut o = grid::Observation::from_grid2op_json_str(net, obs.get()).map_err(|e| if e.is_malformed_json() { ServiceError::BadRequest(e.msg) } else { e.into() })?;
+    let forecast = forecast.map(|f| serde_json::from_str::<Value>(f.get()).map_err(|e| malformed(e.to_string()))).transpose()?;
     o.forecast = forecast.map(|f| grid::forecast_from_json(net, &f)).transpose()?;
     Ok(o)
 }

@@ -54,6 +54,14 @@ async fn routes_and_errors() {
         assert_eq!(r.status(), 400);
         assert!(r.json::<Value>().await.unwrap()["error"].as_str().unwrap().contains("malformed JSON"));
     }
+    // a number out of f64's range passes the syntax check of the raw observation: still 400
+    let r = c.post(format!("{base}/act")).header("content-type", "application/json").body(text.replacen("\"rho\":[", "\"rho\":[1e400,", 1)).send().await.unwrap();
+    assert_eq!(r.status(), 400);
+    assert!(r.json::<Value>().await.unwrap()["error"].as_str().unwrap().contains("malformed JSON"));
+    // the fields of an observation as a JSON array: not an object (422), as before
+    let keys = ["year", "month", "day", "hour_of_day", "minute_of_hour", "day_of_week", "gen_p"];
+    let array = Value::Array(keys.iter().map(|k| obs[*k].clone()).collect());
+    assert_eq!(c.post(format!("{base}/act")).json(&json!({ "observation": array })).send().await.unwrap().status(), 422);
     let r = c.post(format!("{base}/act")).json(&json!({ "observation": obs, "episode_id": 3 })).send().await.unwrap();
     assert_eq!(r.status(), 400);
     assert!(r.json::<Value>().await.unwrap()["error"].as_str().unwrap().contains("field `episode_id`"));

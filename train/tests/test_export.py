@@ -197,6 +197,16 @@ class Ensemble(unittest.TestCase):
             torch.save(bad, d / "bad.pt")
             with self.assertRaisesRegex(SystemExit, "features"):
                 export_ensemble([sources[0], d / "bad.pt"], 0.0, str(CASE5), d / "other")
+            with self.assertRaisesRegex(SystemExit, "given twice"):
+                export_ensemble([sources[0], sources[0]], 0.0, str(CASE5), d / "other")
+            # a folder of another run keeps its files: nothing is written
+            other = d / "other"
+            other.mkdir()
+            (other / "model.json").write_text(json.dumps(bad["meta"]))
+            with self.assertRaisesRegex(SystemExit, "features"):
+                export_ensemble(sources[:2], 0.0, str(CASE5), other)
+            self.assertEqual(sorted(p.name for p in other.iterdir()), ["model.json"])
+            self.assertEqual([p.name for p in d.iterdir() if p.name.startswith(".")], [], "no temporary folder left")
 
 
 if __name__ == "__main__":

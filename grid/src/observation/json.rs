@@ -105,15 +105,16 @@ impl Observation {
     }
 
     /// [`Observation::from_grid2op_json`] of the JSON text: the same observation, or the same
-    /// error. Text in the plain form Grid2Op writes is read straight into typed fields
-    /// ([`super::wire`]), without a `Value` tree; anything else goes through the tree.
+    /// error, for any text serde_json reads into a `Value` (text that is not JSON:
+    /// [`ObsError::is_malformed_json`]). Text in the plain form Grid2Op writes is read straight
+    /// into typed fields ([`super::wire`]), without a `Value` tree; anything else goes through
+    /// the tree. (The typed reader skips the keys it does not read after a syntax check only:
+    /// a number out of f64's range there is not refused.)
     pub fn from_grid2op_json_str(net: &Network, text: &str) -> Result<Observation, ObsError> {
         if let Some(mut wire) = super::wire::Wire::parse(text) {
-            if let Ok(obs) = read_observation(net, &mut wire) {
-                return Ok(obs);
-            }
+            return read_observation(net, &mut wire);
         }
-        let v: Value = serde_json::from_str(text).map_err(|e| obs_err("(observation)", format!("malformed JSON: {e}")))?;
+        let v: Value = serde_json::from_str(text).map_err(ObsError::malformed)?;
         Observation::from_grid2op_json(net, &v)
     }
 }

@@ -87,6 +87,17 @@ pub struct ObsError {
     pub msg: String,
 }
 
+impl ObsError {
+    /// The text of the observation is not JSON (a transport answers as for a malformed body).
+    pub(crate) fn malformed(e: serde_json::Error) -> ObsError {
+        obs_err("(observation)", format!("malformed JSON: {e}"))
+    }
+
+    pub fn is_malformed_json(&self) -> bool {
+        self.field == "(observation)" && self.msg.starts_with("malformed JSON")
+    }
+}
+
 /// Largest rho an observation may carry (a line at 10,000 × its limit has long tripped).
 pub const MAX_RHO: f64 = 1e4;
 /// Range of `delta_time` (minutes between steps): more than zero, at most a day.

@@ -2,9 +2,10 @@
 //! a Grid2Op observation's JSON text read straight into typed lists, without building a
 //! `serde_json::Value` tree (the largest cost of a served decision inside an episode). It takes
 //! only the plain form Grid2Op writes: numbers, integers as integers, booleans as booleans,
-//! each key once, no `null`. Any other text, and any value the checks refuse, goes through the
-//! tree reader instead, which accepts more and names the field; so the two give the same
-//! observation, or the same error (tested below on random observations).
+//! each key once, no `null`. Any other text goes through the tree reader instead, which accepts
+//! more; where the typed reader reads the text, the checks are the same function and its
+//! errors the tree's, so the two give the same observation, or the same error (tested below
+//! on random observations). Keys it does not read are skipped after a syntax check only.
 
 use serde::{Deserialize, Deserializer};
 
@@ -93,8 +94,12 @@ pub(super) struct Wire {
 }
 
 impl Wire {
-    /// `None` when the text is not in the plain form (the tree reader then reads it).
+    /// `None` when the text is not in the plain form (the tree reader then reads it). An
+    /// object only: serde would also read the struct from a JSON array of its fields in order.
     pub(super) fn parse(text: &str) -> Option<Wire> {
+        if text.trim_start().as_bytes().first() != Some(&b'{') {
+            return None;
+        }
         serde_json::from_str(text).ok()
     }
 
@@ -169,9 +174,9 @@ impl Fields for Wire {
 
     fn opt_ints(&mut self, k: &str) -> Result<Option<Vec<i32>>, ObsError> {
         let Some(v) = self.ints_field(k).ok_or_else(|| unknown(k))?.take() else { return Ok(None) };
-        // the tree reader's bound, so that both refuse the same values
-        if v.iter().any(|&i| (i as f64).abs() >= INT_LIMIT) {
-            return Err(obs_err(k, "an integer out of range"));
+        // the tree reader's bound and message, so that both refuse the same values alike
+        if let Some((i, x)) = v.iter().enumerate().find(|(_, &x)| (x as f64).abs() >= INT_LIMIT) {
+            return Err(obs_err(k, format!("[{i}] = {x} is not an integer")));
         }
         Ok(Some(v.into_iter().map(|i| i as i32).collect()))
     }
@@ -201,12 +206,12 @@ mod tests {
 
     /// Both readers on one text: the same observation, or errors naming the same field.
     fn same(net: &Network, text: &str) {
-        let tree = serde_json::from_str::<Value>(text).map_err(|e| e.to_string()).and_then(|v| Observation::from_grid2op_json(net, &v).map_err(|e| e.field));
-        let fast = Observation::from_grid2op_json_str(net, text).map_err(|e| e.field);
+        let tree = serde_json::from_str::<Value>(text).map_err(|e| e.to_string()).and_then(|v| Observation::from_grid2op_json(net, &v).map_err(|e| e.to_string()));
+        let fast = Observation::from_grid2op_json_str(net, text).map_err(|e| if e.is_malformed_json() { "(observation)".to_string() } else { e.to_string() });
         match (tree, fast) {
             (Ok(a), Ok(b)) => assert_eq!(a, b),
-            (Err(a), Err(b)) if text.trim_start().starts_with('{') => assert_eq!(a, b),
-            (Err(_), Err(_)) => {}
+            (Err(a), Err(b)) if serde_json::from_str::<Value>(text).is_ok() => assert_eq!(a, b, "{text}"),
+            (Err(_), Err(b)) => assert_eq!(b, "(observation)"),
             (a, b) => panic!("tree {a:?}, typed {b:?} on {text}"),
         }
     }
@@ -260,6 +265,18 @@ mod tests {
         same(&net, &twice);
         for bad in ["[1, 2]", "{", "{\"rho\": [1,]}", "null", ""] {
             assert!(Observation::from_grid2op_json_str(&net, bad).is_err(), "{bad}");
+        }
+        assert!(Observation::from_grid2op_json_str(&net, "{").unwrap_err().is_malformed_json());
+        assert!(!Observation::from_grid2op_json_str(&net, "[1, 2]").unwrap_err().is_malformed_json(), "JSON, but not an object");
+        // the fields in order as a JSON array: the tree reader refuses it, so the typed one must
+        let keys = ["year", "month", "day", "hour_of_day", "minute_of_hour", "day_of_week"];
+        let array = Value::Array(keys.iter().map(|k| base[*k].clone()).collect());
+        same(&net, &array.to_string());
+        // other spellings of numbers: 1e2 and -0 in integer fields, integers in float fields
+        for (k, v) in [("topo_vect", "1e0"), ("timestep_overflow", "-0"), ("rho", "1")] {
+            let mut o = base.clone();
+            o[k][0] = serde_json::from_str(v).unwrap();
+            same(&net, &o.to_string());
         }
     }
 
