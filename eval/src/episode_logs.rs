@@ -107,7 +107,7 @@ impl EpisodeLog {
         let spec = env.spec();
         let net = &spec.network;
         let max_steps = env.max_steps();
-        let obs = vect::observation_vect_of_json(obs_json, spaces.observation).map_err(|e| anyhow!(e))?;
+        let obs = vect::observation_vect(obs_json, spaces.observation).map_err(|e| anyhow!(e))?;
         let n_act = layout_len(spaces.action, vect::action_vect(&Action::do_nothing(), net, spaces.action))?;
         let chronic = env.chronic().context("the env is not reset")?;
         let n_mod = layout_len(spaces.env_modification, vect::env_modification_vect(chronic, env.row(), net, spaces.env_modification))?;
@@ -146,7 +146,7 @@ impl EpisodeLog {
         let chronic = env.chronic().context("the env is not reset")?;
         self.env_modifications.set(t, vect::env_modification_vect(chronic, env.row(), net, s.env_modification).map_err(|e| anyhow!(e))?).with_context(|| at("env modification"))?;
         self.attacks.set(t, vect::attack_vect(r.info.attack.as_ref(), net, s.attack).map_err(|e| anyhow!(e))?).with_context(|| at("attack"))?;
-        self.observations.set(t + 1, vect::observation_vect_of_json(obs_json, s.observation).map_err(|e| anyhow!(e))?).with_context(|| at("observation"))?;
+        self.observations.set(t + 1, vect::observation_vect(obs_json, s.observation).map_err(|e| anyhow!(e))?).with_context(|| at("observation"))?;
         self.rewards[t] = r.reward as f32;
         self.cumulative_reward += r.reward as f32;
         self.agent_times[t] = agent_s as f32;

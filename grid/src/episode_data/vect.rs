@@ -7,19 +7,12 @@ use super::classes::SpaceClass;
 use crate::action::Action;
 use crate::chronics::Chronic;
 use crate::network::Network;
-use crate::observation::{ObsSchema, Observation};
 use crate::opponent::Attack;
 
-/// The observation's vector. The values are those of its Grid2Op JSON, so the two forms
-/// cannot disagree; an attribute the JSON lacks is an error (a class this schema does not
-/// write).
-pub fn observation_vect(obs: &Observation, net: &Network, schema: ObsSchema, class: SpaceClass) -> Result<Vec<f32>, String> {
-    observation_vect_of_json(&obs.to_grid2op_json(net, schema), class)
-}
-
-/// [`observation_vect`] of an observation's Grid2Op JSON (`Observation::to_grid2op_json`), for
-/// a caller that has built it already.
-pub fn observation_vect_of_json(json: &Value, class: SpaceClass) -> Result<Vec<f32>, String> {
+/// An observation's vector, from its Grid2Op JSON (`Observation::to_grid2op_json`, which the
+/// caller has built for its agent already), so the two forms cannot disagree; an attribute the
+/// JSON lacks is an error (a class this schema does not write).
+pub fn observation_vect(json: &Value, class: SpaceClass) -> Result<Vec<f32>, String> {
     let mut out = Vec::new();
     for attr in class.attrs {
         let v = json.get(*attr).ok_or_else(|| format!("{}'s `{attr}` is not in the observation", class.name()))?;
