@@ -83,16 +83,16 @@ class ConfigPolicy(nn.Module):
     argmax): without `simulate` at decision time, a wrong split costs more than a missed one,
     and the margin that serves best is chosen on the validation episodes."""
 
-    def __init__(self, encoder, head, table, nodes, margin=0.0, dense=False):
+    def __init__(self, encoder, head, table, nodes, margin=0.0, form=None):
         super().__init__()
         self.encoder, self.head = encoder, head
-        self.dense = dense  # the attention's form, as in GoalPolicy
+        self.form = form  # the attention's form, as in GoalPolicy
         self.register_buffer("table", torch.as_tensor(table, dtype=torch.float32))
         self.register_buffer("nodes", torch.as_tensor(nodes, dtype=torch.long))
         self.register_buffer("margin", torch.tensor(float(margin)))
 
     def logits(self, features, adjacency, topology):
-        bias = graph_of(adjacency, self.dense)
+        bias = graph_of(adjacency, self.form)
         return self.head(self.encoder(features, bias), topology, bias)
 
     def compose(self, k, topology):
@@ -116,14 +116,14 @@ class ConfigEnsemble(ConfigPolicy):
     recipe disagree on single hard states while scoring alike on average (validation swings by
     several points from round to round); averaging them keeps what they agree on."""
 
-    def __init__(self, members, margin=0.0, dense=False):
+    def __init__(self, members, margin=0.0, form=None):
         k = min(len(m.table) for m in members)
         for i, m in enumerate(members[1:], 1):
             if not torch.equal(m.table[:k], members[0].table[:k]):
                 raise ValueError(f"member {i}: its configuration table does not start with member 0's (not the same run)")
             if not torch.equal(m.nodes, members[0].nodes):
                 raise ValueError(f"member {i}: its goal entries drive other topology nodes than member 0's")
-        super().__init__(None, None, members[0].table[:k], members[0].nodes, margin, dense)
+        super().__init__(None, None, members[0].table[:k], members[0].nodes, margin, form)
         del self.encoder, self.head
         # an ensemble among the members gives its own members (each network one vote)
         nets = [pair for m in members for pair in (zip(m.encoders, m.heads) if isinstance(m, ConfigEnsemble) else [(m.encoder, m.head)])]
@@ -132,7 +132,7 @@ class ConfigEnsemble(ConfigPolicy):
         self.known = k  # configurations every member knows
 
     def logits(self, features, adjacency, topology):
-        bias = graph_of(adjacency, self.dense)
+        bias = graph_of(adjacency, self.form)
         k = self.known
         return torch.stack([F.log_softmax(h(e(features, bias), topology, bias)[:, :k], dim=-1) for e, h in zip(self.encoders, self.heads)]).mean(0)
 

@@ -2,9 +2,10 @@
 batch axis on every input and the output), model.json, parity.json (recorded inputs with the
 PyTorch outputs).
 
-`python -m train.export --batch-axis models/<env> ...` gives a model folder exported before the
-batch axis existed one, with the same weights (read back from its ONNX file): the server's
-batching queue then runs concurrent requests in one ONNX Runtime call.
+`python -m train.export --reexport models/<env> ...` exports a model folder's policy again, with
+the same weights (read back from its ONNX file), in the current form: a batch axis (the server's
+batching queue runs concurrent requests in one ONNX Runtime call) and the attention packed by
+substation (`PackedGraph`: on WCCI a third less time per call). `--batch-axis` is its older name.
 
 `python -m train.export --ensemble SOURCE... --margin M --env ENV --out models/<env>` exports
 the rounds of one imitation run (checkpoints or model folders) as one policy that votes."""
@@ -20,9 +21,9 @@ import torch
 
 import gridagent_py
 
-from .data import split_of, to_state
+from .data import ROOT, split_of, to_state
 from .loop import git_commit
-from .model import Actor, Encoder, GoalPolicy
+from .model import Actor, Encoder, GoalPolicy, PackedGraph
 from .sac import SMAAC
 
 INPUTS = ["features", "adjacency", "topology"]
@@ -71,7 +72,7 @@ def export_policy(policy, meta, env_dir, out_dir, provenance):
     out.mkdir(parents=True, exist_ok=True)
     states = parity_inputs(env_dir, meta, split_of(env_dir))
     x, a, t = (torch.from_numpy(v).unsqueeze(0) for v in states[0])
-    write_onnx(policy, (x, a, t), out / "policy.onnx")
+    write_onnx(policy, (x, a, t), out / "policy.onnx", packing_of(env_dir, meta))
     cases = []
     with torch.no_grad():
         for s in states:
@@ -86,15 +87,27 @@ def export_policy(policy, meta, env_dir, out_dir, provenance):
     return out
 
 
-def write_onnx(policy, example, path):
-    """policy.onnx with the batch axis and the dense form of the attention (same weights, same
-    function: see MaskedAttention.dense)."""
-    trained_form, policy.dense = policy.dense, True
+def packing_of(env_dir, meta):
+    """The packed attention's structure for the grid of `env_dir`, which must be the grid of
+    model.json's `meta`."""
+    layout = json.loads(gridagent_py.Env(str(env_dir)).layout_json())
+    grid = meta["grid"]
+    seen = {"dim_topo": layout["dim_topo"], "n_sub": len(layout["sub_info"]), "n_line": len(layout["line_or_pos_topo_vect"])}
+    for key, value in seen.items():
+        if key in grid and grid[key] != value:
+            raise SystemExit(f"{env_dir}: {key} {value}, where the model's grid ({grid.get('env_name')}) has {grid[key]}")
+    return PackedGraph.of_layout(layout)
+
+
+def write_onnx(policy, example, path, packing):
+    """policy.onnx with the batch axis and the attention packed by substation (same weights,
+    same function: see MaskedAttention.packed)."""
+    trained_form, policy.form = policy.form, packing
     try:
         torch.onnx.export(policy, example, str(path), input_names=INPUTS, output_names=["goal"], opset_version=17,
                           dynamo=False, dynamic_axes=BATCH_AXES)
     finally:
-        policy.dense = trained_form
+        policy.form = trained_form
 
 
 def parity_feeds(cases, n):
@@ -279,17 +292,26 @@ def export_ensemble(sources, margin, env_dir, out_dir):
     return out
 
 
-def add_batch_axis(model_dir):
-    """Export a model folder's policy again with the batch axis, same weights; checked against
-    its parity.json (batched and one by one) before policy.onnx is replaced."""
+def default_env(model_dir):
+    """The bundled environment folder of a model folder's grid (data/<env_name>)."""
+    meta = json.loads((pathlib.Path(model_dir) / "model.json").read_text())
+    return ROOT / "data" / meta["grid"]["env_name"]
+
+
+def reexport(model_dir, env_dir=None):
+    """Export a model folder's policy again in the current form (batch axis, packed attention),
+    same weights; checked against its parity.json (batched and one by one) and the module
+    before policy.onnx is replaced. `env_dir`: the grid's environment folder (default: the
+    bundled one of model.json's grid)."""
     model_dir = pathlib.Path(model_dir)
     parity = json.loads((model_dir / "parity.json").read_text())
-    policy, _ = policy_from_folder(model_dir)
+    policy, meta = policy_from_folder(model_dir)
+    packing = packing_of(env_dir or default_env(model_dir), meta)
     n = len(parity["cases"][0]["topology"])
     example = tuple(torch.from_numpy(v[:1]) for v in parity_feeds(parity["cases"], n).values())
     tmp = model_dir / "policy.onnx.tmp"
     try:
-        write_onnx(policy, example, tmp)
+        write_onnx(policy, example, tmp, packing)
         worst = check_batched(tmp, parity, policy)
     except BaseException:
         tmp.unlink(missing_ok=True)
@@ -300,22 +322,23 @@ def add_batch_axis(model_dir):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m train.export", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--batch-axis", nargs="+", metavar="MODEL_DIR", help="model folders whose policy.onnx gets a batch axis")
+    ap.add_argument("--reexport", "--batch-axis", dest="reexport", nargs="+", metavar="MODEL_DIR",
+                    help="model folders whose policy.onnx is exported again in the current form (batch axis, packed attention), same weights")
     ap.add_argument("--ensemble", nargs="+", metavar="SOURCE", help="checkpoints (.pt) or model folders of one python -m train.clone run, exported as one voting policy to --out")
     ap.add_argument("--margin", type=float, default=0.0, help="with --ensemble: the logit margin a change must win by (chosen on validation)")
-    ap.add_argument("--env", help="with --ensemble: the Grid2Op environment folder (parity inputs)")
+    ap.add_argument("--env", help="with --ensemble: the Grid2Op environment folder (parity inputs); with --reexport: the grid's folder (default data/<env_name>)")
     ap.add_argument("--out", help="with --ensemble: the model folder written")
     args = ap.parse_args(argv)
-    if bool(args.batch_axis) == bool(args.ensemble):
-        ap.error("give one of --batch-axis or --ensemble")
+    if bool(args.reexport) == bool(args.ensemble):
+        ap.error("give one of --reexport or --ensemble")
     if args.ensemble:
         if not (args.env and args.out):
             ap.error("--ensemble needs --env and --out")
         out = export_ensemble(args.ensemble, args.margin, str(pathlib.Path(args.env).resolve()), args.out)
         print(f"{out}: ensemble of {len(args.ensemble)} policies, margin {args.margin} (checked: ONNX Runtime against PyTorch, read back from the file)")
-    for d in args.batch_axis or []:
-        worst = add_batch_axis(d)
-        print(f"{d}: policy.onnx has a batch axis; parity.json, one call per input and the PyTorch module agree within {worst:.1e}")
+    for d in args.reexport or []:
+        worst = reexport(d, args.env)
+        print(f"{d}: policy.onnx exported again (batch axis, packed attention); parity.json, one call per input and the PyTorch module agree within {worst:.1e}")
 
 
 if __name__ == "__main__":

@@ -9,6 +9,7 @@ the official WCCI setting is width 128, 8 heads, 6 + 3 + 1 blocks.
 """
 import math
 
+import numpy as np
 import torch
 import torch.nn as nn
 import torch.nn.functional as F
@@ -69,9 +70,11 @@ class MaskedAttention(nn.Module):
 
     def forward(self, x, graph):
         # x: B, N, d ; graph: (dst, src) node indices of the edges in the flattened batch, or
-        # the B, N, N 0/1 mask of the same edges (`dense_graph`)
+        # the B, N, N 0/1 mask of the same edges (`dense_graph`), or their PackedMasks
         if isinstance(graph, torch.Tensor):
             return self.dense(x, graph)
+        if isinstance(graph, PackedMasks):
+            return self.packed(x, graph)
         dst, src = graph
         b, n, d = x.shape
         hd = self.heads * self.dk
@@ -90,9 +93,10 @@ class MaskedAttention(nn.Module):
 
     def dense(self, x, mask):
         """The same attention as the edge list, as masked B, H, N, N products: more arithmetic,
-        but matrix products. Exported this way because ONNX Runtime's CPU scatter-add, half of
-        the edge-list graph's time, made a WCCI decision twice as slow (2.3 vs 1.1 ms); a
-        padded neighbour list (TopK, gathers) was slower still. Training keeps the edge list."""
+        but matrix products, and no scatter (ONNX Runtime's CPU scatter-add, half of the
+        edge-list graph's time, made a WCCI decision twice as slow: 2.3 vs 1.1 ms; a padded
+        neighbour list, TopK and gathers, was slower still). Training keeps the edge list; the
+        export uses `packed`, which computes a twelfth of these products on WCCI."""
         b, n, d = x.shape
         hd = self.heads * self.dk
         h = self.ln(x)
@@ -102,6 +106,106 @@ class MaskedAttention(nn.Module):
         out = torch.matmul(w, v) / w.sum(-1, keepdim=True)
         out = out.transpose(1, 2).reshape(b, n, hd)
         return self.gate(x, F.relu(self.fc(out)))
+
+
+    def packed(self, x, g):
+        """The same attention in the export's packed form (`PackedGraph`): a node's edges are
+        the nodes of its own substation (on its bus) and the other end of its line, so each
+        block of substations attends to its own nodes and to the far ends of its lines, as one
+        small dense product. Gathers with constant indices, no scatter."""
+        pk, h = g.packing, self.heads
+        nb, s, keys, dk = pk.blocks, pk.size, pk.keys, self.dk
+        y = self.ln(x)[:, pk.node_of_slot]  # B, P, d: the nodes in block order (padding repeats node 0)
+        q, k, v = self.q(y), self.k(y), self.v(y)  # B, P, H * dk
+        q = q.reshape(-1, nb, s, h, dk).transpose(2, 3)  # B, blocks, H, S, dk
+        k, v = (t[:, pk.key_slot].reshape(-1, nb, keys, h, dk).transpose(2, 3) for t in (k, v))  # B, blocks, H, K, dk
+        logit = torch.matmul(q, k.transpose(-1, -2)) / math.sqrt(dk)  # B, blocks, H, S, K
+        w = torch.exp(torch.clamp(logit, -30.0, 30.0)) * g.mask
+        out = torch.matmul(w, v) / w.sum(-1, keepdim=True)  # B, blocks, H, S, dk
+        out = out.transpose(2, 3).reshape(-1, nb * s, h * dk)[:, pk.slot_of_node]  # B, N, H * dk
+        return self.gate(x, F.relu(self.fc(out)))
+
+
+class PackedGraph:
+    """The export's form of the attention for one grid, from its element layout (Grid2Op's
+    `sub_info` and line-end positions). The adjacency links only elements of one substation (on
+    the same bus) and the two ends of a line, so the substations are packed (first fit, largest
+    first) into blocks of the largest one's size, and each block's nodes attend to its keys:
+    its own nodes, then the far ends of its lines. On WCCI 36 substations of up to 17 elements
+    fill 11 blocks with at most 13 line ends each: 11 x 17 x 30 products per head instead of
+    177 x 177. The indices are constants of the exported graph; its inputs stay (features,
+    adjacency, topology), and it reads the adjacency only where the grid can have an edge."""
+
+    def __init__(self, sub_info, line_ends):
+        n = int(sum(sub_info))
+        start = np.concatenate([[0], np.cumsum(sub_info)[:-1]]).astype(int)
+        sub_of = np.repeat(np.arange(len(sub_info)), sub_info)
+        far = np.full(n, -1)
+        for o, e in line_ends:
+            if sub_of[o] != sub_of[e]:  # a line inside one substation is already among its nodes
+                far[o], far[e] = e, o
+        size = max(sub_info)
+        bins = []  # [room left, substations]
+        for sub in sorted((s for s in range(len(sub_info)) if sub_info[s]), key=lambda s: (-sub_info[s], s)):
+            fit = next((b for b in bins if b[0] >= sub_info[sub]), None)
+            if fit is None:
+                fit = [size, []]
+                bins.append(fit)
+            fit[0] -= sub_info[sub]
+            fit[1].append(sub)
+        node = np.full((len(bins), size), -1)
+        for b, (_, subs) in enumerate(bins):
+            nodes = np.concatenate([np.arange(start[sub], start[sub] + sub_info[sub]) for sub in subs])
+            node[b, :len(nodes)] = nodes
+        slot = np.empty(n, int)
+        real = node.reshape(-1) >= 0
+        slot[node.reshape(-1)[real]] = np.nonzero(real)[0]
+        # each block's keys: its own slots, then the far end of each of its lines (a query slot
+        # of the block that owns that node)
+        extra = [[(a, far[i]) for a, i in enumerate(node[b]) if i >= 0 and far[i] >= 0] for b in range(len(bins))]
+        keys = size + max((len(e) for e in extra), default=0)
+        key_slot = np.zeros((len(bins), keys), int)
+        entry = np.zeros((len(bins), size, keys), int)  # index into the flattened N x N adjacency
+        valid = np.zeros((len(bins), size, keys), np.float32)
+        pad = np.zeros((len(bins), size, keys), np.float32)
+        for b in range(len(bins)):
+            key_slot[b, :size] = b * size + np.arange(size)
+            for a, i in enumerate(node[b]):
+                for c, j in enumerate(node[b]):
+                    if i >= 0 and j >= 0 and sub_of[i] == sub_of[j]:
+                        entry[b, a, c], valid[b, a, c] = i * n + j, 1.0
+                if i < 0:  # a padding slot attends to itself, so that no softmax is empty
+                    pad[b, a, a] = 1.0
+            for e, (a, j) in enumerate(extra[b]):
+                key_slot[b, size + e] = slot[j]
+                entry[b, a, size + e], valid[b, a, size + e] = node[b, a] * n + j, 1.0
+        self.blocks, self.size, self.keys, self.n = len(bins), size, keys, n
+        self.node_of_slot = torch.tensor(np.maximum(node.reshape(-1), 0))
+        self.slot_of_node = torch.tensor(slot)
+        self.key_slot = torch.tensor(key_slot.reshape(-1))
+        self.entry = torch.tensor(entry.reshape(-1))
+        self.valid = torch.tensor(valid).unsqueeze(1)  # blocks, 1, S, K
+        self.pad = torch.tensor(pad).unsqueeze(1)
+
+    @classmethod
+    def of_layout(cls, layout):
+        """From the grid's layout (`gridagent_py.Env(env_dir).layout_json()`, parsed)."""
+        ends = list(zip(layout["line_or_pos_topo_vect"], layout["line_ex_pos_topo_vect"]))
+        return cls(layout["sub_info"], ends)
+
+    def masks(self, adj):
+        """The adjacency entries the packed attention reads (B, blocks, 1, S, K), 0/1 floats;
+        padding attends to itself only."""
+        # the entries first, then the comparison: on a twentieth of the N x N values
+        read = (adj.reshape(-1, self.n * self.n)[:, self.entry] > 0).to(torch.float32)
+        return PackedMasks(self, read.reshape(-1, self.blocks, 1, self.size, self.keys) * self.valid + self.pad)
+
+
+class PackedMasks:
+    """A batch's masks in the packed form."""
+
+    def __init__(self, packing, mask):
+        self.packing, self.mask = packing, mask
 
 
 class FeedForward(nn.Module):
@@ -131,8 +235,12 @@ def dense_graph(adj):
     return (adj > 0).to(torch.float32)
 
 
-def graph_of(adj, dense):
-    return dense_graph(adj) if dense else mask_bias(adj)
+def graph_of(adj, form):
+    """The graph in the attention's form: None, the edge list (training); "dense", the N x N
+    mask; a PackedGraph, its packed masks (the export)."""
+    if isinstance(form, PackedGraph):
+        return form.masks(adj)
+    return dense_graph(adj) if form == "dense" else mask_bias(adj)
 
 
 def mask_bias(adj):
@@ -231,13 +339,13 @@ class TwinQ(nn.Module):
 class GoalPolicy(nn.Module):
     """What serving needs: features, adjacency, topology -> tanh(mu). Exported to ONNX."""
 
-    def __init__(self, encoder, actor, dense=False):
+    def __init__(self, encoder, actor, form=None):
         super().__init__()
         self.encoder = encoder
         self.actor = actor
-        # the attention's form (the same function): the export sets dense, see MaskedAttention.dense
-        self.dense = dense
+        # the attention's form (the same function, see graph_of): the export sets a PackedGraph
+        self.form = form
 
     def forward(self, features, adjacency, topology):
-        bias = graph_of(adjacency, self.dense)
+        bias = graph_of(adjacency, self.form)
         return self.actor.mean(self.encoder(features, bias), topology, bias)

@@ -1,6 +1,6 @@
-"""The export (train/export.py): the dense form of the attention computes what the trained edge
-list computes, policy.onnx takes a batch, and a model folder exported before the batch axis gets
-one with its own weights (python -m train.export --batch-axis).
+"""The export (train/export.py): the dense and the packed forms of the attention compute what the
+trained edge list computes, policy.onnx takes a batch, and a model folder exported in an older
+form is exported again with its own weights (python -m train.export --reexport).
 
     .venv/bin/python -m unittest train.tests.test_export
 """
@@ -16,8 +16,9 @@ import torch
 
 from train.clone import ConfigEnsemble, ConfigHead, ConfigPolicy
 from train.data import ROOT
-from train.export import INPUTS, add_batch_axis, batch_inputs, export_ensemble, export_policy, parity_feeds, policy_from_folder
-from train.model import Actor, Encoder, GoalPolicy
+import gridagent_py
+from train.export import INPUTS, reexport, batch_inputs, export_ensemble, export_policy, parity_feeds, policy_from_folder
+from train.model import Actor, Encoder, GoalPolicy, PackedGraph
 
 CASE5 = ROOT / "data" / "rte_case5_example"
 CASE5_MODEL = ROOT / "models" / "rte_case5_example"
@@ -57,7 +58,7 @@ class DenseForm(unittest.TestCase):
             p = small_goal_policy(21, 16, gate)
             with torch.no_grad():
                 edges = p(x, a, t)
-                p.dense = True
+                p.form = "dense"
                 dense = p(x, a, t)
             np.testing.assert_allclose(dense.numpy(), edges.numpy(), atol=1e-5)
             self.assertGreater(float(edges.std()), 0.01, "the goals are not constant")
@@ -70,8 +71,73 @@ class DenseForm(unittest.TestCase):
         p = trained_like(ConfigPolicy(Encoder(30, 16, 2, 1, "gru"), ConfigHead(16, 2, 1, 21, 4, "gru"), table, [0, 3, 5, 8, 13], 0.0))
         with torch.no_grad():
             edges = p.logits(x, a, t)
-            p.dense = True
+            p.form = "dense"
             np.testing.assert_allclose(p.logits(x, a, t).numpy(), edges.numpy(), atol=1e-5)
+
+
+def layout_of(env):
+    return json.loads(gridagent_py.Env(str(ROOT / "data" / env)).layout_json())
+
+
+def grid_graphs(layout, b, seed=0):
+    """Adjacencies as the agent's features build them (agent::features::adjacency): elements of
+    one substation on the same bus, the two ends of a connected line, self-loops; random buses
+    (some elements off), random line status."""
+    rng = np.random.default_rng(seed)
+    n, sizes = layout["dim_topo"], layout["sub_info"]
+    start = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    adj = np.zeros((b, n, n), np.float32)
+    for k in range(b):
+        bus = rng.choice([-1, 1, 2], size=n, p=[0.1, 0.6, 0.3])
+        adj[k][np.arange(n), np.arange(n)] = 1
+        for s0, m in zip(start, sizes):
+            r = np.arange(s0, s0 + m)
+            same = (bus[r, None] == bus[None, r]) & (bus[r, None] > 0)
+            adj[k][np.ix_(r, r)] = np.maximum(adj[k][np.ix_(r, r)], same)
+        for o, e in zip(layout["line_or_pos_topo_vect"], layout["line_ex_pos_topo_vect"]):
+            if rng.random() < 0.9:
+                adj[k, o, e] = adj[k, e, o] = 1
+    g = torch.Generator().manual_seed(seed)
+    return torch.randn(b, n, 30, generator=g), torch.from_numpy(adj), (torch.rand(b, n, generator=g) < 0.3).float()
+
+
+class PackedForm(unittest.TestCase):
+    def test_the_packed_attention_equals_the_edge_list_on_grid_graphs(self):
+        for env in ("rte_case5_example", "l2rpn_case14_sandbox", "l2rpn_wcci_2020"):
+            layout = layout_of(env)
+            packing = PackedGraph.of_layout(layout)
+            self.assertEqual(sorted(packing.node_of_slot[packing.slot_of_node].tolist()), list(range(layout["dim_topo"])))
+            x, a, t = grid_graphs(layout, 4)
+            for gate in ("gru", "residual"):
+                p = small_goal_policy(layout["dim_topo"], 16, gate)
+                with torch.no_grad():
+                    edges = p(x, a, t)
+                    p.form = packing
+                    packed = p(x, a, t)
+                np.testing.assert_allclose(packed.numpy(), edges.numpy(), atol=1e-5, err_msg=env)
+                self.assertGreater(float(edges.std()), 0.01, "the goals are not constant")
+
+    def test_wcci_packs_into_eleven_blocks(self):
+        packing = PackedGraph.of_layout(layout_of("l2rpn_wcci_2020"))
+        self.assertEqual((packing.blocks, packing.size, packing.keys, packing.n), (11, 17, 30, 177))
+        # every edge the grid can have is read once: same-substation pairs and both line ends
+        layout = layout_of("l2rpn_wcci_2020")
+        pairs = sum(k * k for k in layout["sub_info"]) + 2 * len(layout["line_or_pos_topo_vect"])
+        self.assertEqual(int(packing.valid.sum()), pairs)
+
+    def test_a_line_inside_one_substation_is_counted_once(self):
+        # two substations of 3 elements; line 0 joins positions 0 and 1 (both in substation 0),
+        # line 1 joins 2 and 3
+        packing = PackedGraph([3, 3], [(0, 1), (2, 3)])
+        adj = torch.eye(6).unsqueeze(0)
+        adj[0, 0, 1] = adj[0, 1, 0] = adj[0, 2, 3] = adj[0, 3, 2] = 1
+        adj[0, 4, 5] = adj[0, 5, 4] = 1
+        x = torch.randn(1, 6, 30)
+        p = small_goal_policy(6, 4)
+        with torch.no_grad():
+            edges = p(x, adj, torch.zeros(1, 6))
+            p.form = packing
+            np.testing.assert_allclose(p(x, adj, torch.zeros(1, 6)).numpy(), edges.numpy(), atol=1e-6)
 
 
 class BatchAxis(unittest.TestCase):
@@ -82,11 +148,12 @@ class BatchAxis(unittest.TestCase):
         meta["provenance"]["notes"] = json.dumps({"cfg": {"width": 16, "heads": 2, "enc_blocks": 2, "actor_blocks": 1, "gate": "gru"}})
         with tempfile.TemporaryDirectory() as d:
             out = export_policy(p, meta, str(CASE5), d, {"trainer": "test", "notes": meta["provenance"]["notes"]})
-            x, a, t = random_graphs(5, n)
+            # graphs the grid can have: the packed form reads the adjacency only there
+            x, a, t = grid_graphs(layout_of("rte_case5_example"), 5)
             with torch.no_grad():
                 want = p(x, a, t).numpy()
             np.testing.assert_allclose(run_onnx(out / "policy.onnx", x, a, t), want, atol=1e-5)
-            self.assertFalse(p.dense, "the export leaves the module in its trained form")
+            self.assertIsNone(p.form, "the export leaves the module in its trained form")
             back, _ = policy_from_folder(out)
             with torch.no_grad():
                 np.testing.assert_allclose(back(x, a, t).numpy(), want, atol=1e-6)
@@ -105,7 +172,7 @@ class BatchAxis(unittest.TestCase):
             self.assertGreater(len(batch[0]), 4)
             with self.assertRaises(Exception, msg="the old file takes one observation"):
                 run_onnx(folder / "policy.onnx", *batch)
-            worst = add_batch_axis(folder)
+            worst = reexport(folder)
             self.assertLessEqual(worst, parity["tolerance"])
             with torch.no_grad():
                 want = old(*batch).numpy()
@@ -180,7 +247,7 @@ class Ensemble(unittest.TestCase):
             back, _ = policy_from_folder(out)
             self.assertIsInstance(back, ConfigEnsemble)
             self.assertEqual(float(back.margin), 0.5)
-            x, a, t = random_graphs(5, n)
+            x, a, t = grid_graphs(layout_of("rte_case5_example"), 5)
             x = x[..., :f]
             with torch.no_grad():
                 want = back(x, a, t).numpy()

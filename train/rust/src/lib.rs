@@ -81,6 +81,12 @@ impl Env {
         self.inner.network().dim_topo()
     }
 
+    /// Where every element sits (Grid2Op's `sub_info`, `line_or_pos_topo_vect`, ...), as JSON:
+    /// what the export needs to pack the attention by substation.
+    fn layout_json(&self) -> String {
+        serde_json::to_string(&self.inner.network().layout).unwrap_or_default()
+    }
+
     #[pyo3(signature = (scenario, seed=0, start=0, max_steps=None, stress=1.0, maintenance_file=None))]
     fn reset(&mut self, scenario: &str, seed: u64, start: usize, max_steps: Option<usize>, stress: f64, maintenance_file: Option<String>) -> PyResult<()> {
         let opts = reset_options(self.inner.spec(), scenario, seed, start, max_steps, stress, maintenance_file)?;
