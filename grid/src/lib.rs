@@ -44,6 +44,6 @@ pub use forecast::{forecast_from_json, forecast_from_parts, forecast_to_json, pr
 pub use error::{ElementKind, EnvError, PowerFlowError};
 pub use network::{BranchKind, Layout, Network, TopoElement};
 pub use chronics::Calendar;
-pub use observation::{ObsError, ObsSchema, Observation};
+pub use observation::{ObsError, ObsSchema, Observation, ObservationWire};
 pub use params::Parameters;
 pub use powerflow::{ElementFlows, Injections, PfOptions, PfResults, PowerFlow};

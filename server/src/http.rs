@@ -86,13 +86,52 @@ fn parse_body<T: serde::de::DeserializeOwned>(body: &Bytes, shape: &str) -> Resu
     Ok(read)
 }
 
+/// `POST /act`'s body (the fields of [`ActRequest`]) with the observation read in the same
+/// pass, in Grid2Op's plain form: one pass over the text instead of a syntax check and a read.
+/// Any body it does not take (another form of the observation, a duplicated key, an error)
+/// goes to [`parse_body`] and [`ActRequest`], which read more forms and name the error.
+#[derive(serde::Deserialize)]
+struct PlainActRequest {
+    #[serde(default)]
+    observation: Option<grid::ObservationWire>,
+    #[serde(default)]
+    forecast: Option<Box<RawValue>>,
+    #[serde(default)]
+    episode_id: Option<String>,
+    #[serde(default)]
+    model: Option<String>,
+}
+
+impl PlainActRequest {
+    fn parse(body: &[u8]) -> Option<PlainActRequest> {
+        // an object only (serde would also read the struct from an array)
+        if body.iter().find(|b| !b.is_ascii_whitespace()) != Some(&b'{') {
+            return None;
+        }
+        let mut de = serde_json::Deserializer::from_slice(body);
+        let read = serde::Deserialize::deserialize(&mut de).ok()?;
+        de.end().ok()?;
+        Some(read)
+    }
+}
+
+/// A body's observation: already read in the plain form, or raw text.
+enum ObservationText {
+    Plain(grid::ObservationWire),
+    Raw(Box<RawValue>),
+}
+
 /// Grid2Op's observation JSON (and its forecast) read into ours and checked against the grid
 /// of the model that decides.
-fn parse_observation(net: &grid::Network, obs: &RawValue, forecast: Option<&RawValue>) -> Result<grid::Observation, ServiceError> {
+fn parse_observation(net: &grid::Network, obs: ObservationText, forecast: Option<&RawValue>) -> Result<grid::Observation, ServiceError> {
     // parse_body checked the syntax of both; a number out of f64's range, say, is only found
     // here, and is still a malformed body (400), not a bad observation (422)
     let malformed = |e: String| ServiceError::BadRequest(format!("malformed JSON: {e}"));
-    let mut o = grid::Observation::from_grid2op_json_str(net, obs.get()).map_err(|e| if e.is_malformed_json() { ServiceError::BadRequest(e.msg) } else { e.into() })?;
+    let read = match obs {
+        ObservationText::Plain(wire) => grid::Observation::from_wire(net, wire),
+        ObservationText::Raw(text) => grid::Observation::from_grid2op_json_str(net, text.get()),
+    };
+    let mut o = read.map_err(|e| if e.is_malformed_json() { ServiceError::BadRequest(e.msg) } else { e.into() })?;
     let forecast = forecast.map(|f| serde_json::from_str::<Value>(f.get()).map_err(|e| malformed(e.to_string()))).transpose()?;
     o.forecast = forecast.map(|f| grid::forecast_from_json(net, &f)).transpose()?;
     Ok(o)
@@ -113,13 +152,19 @@ fn parse_observation(net: &grid::Network, obs: &RawValue, forecast: Option<&RawV
         (status = 503, description = "the server is shutting down", body = ErrorBody),
     ))]
 pub(crate) async fn act(State(svc): State<Arc<Service>>, State(gate): State<Gate>, body: Bytes) -> Result<Json<ActResponse>, ApiError> {
-    let ActRequest { observation, forecast, episode_id: episode, model } = parse_body(&body, "{\"observation\": ..., \"forecast\"?, \"episode_id\"?, \"model\"?}")?;
+    let (observation, forecast, episode, model) = match PlainActRequest::parse(&body) {
+        Some(r) => (r.observation.map(ObservationText::Plain), r.forecast, r.episode_id, r.model),
+        None => {
+            let r: ActRequest = parse_body(&body, "{\"observation\": ..., \"forecast\"?, \"episode_id\"?, \"model\"?}")?;
+            (r.observation.map(ObservationText::Raw), r.forecast, r.episode_id, r.model)
+        }
+    };
     let obs = observation.ok_or_else(|| ApiError(StatusCode::UNPROCESSABLE_ENTITY, "field `observation`: missing".into(), "invalid_observation"))?;
     let s = svc.clone();
     let out = gate
         .decide(move || {
             let route = s.route(model.as_deref(), episode.as_deref())?;
-            let obs = parse_observation(route.network(), &obs, forecast.as_deref())?;
+            let obs = parse_observation(route.network(), obs, forecast.as_deref())?;
             s.act(route, obs)
         })
         .await?;

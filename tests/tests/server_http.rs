@@ -62,6 +62,17 @@ async fn routes_and_errors() {
     let keys = ["year", "month", "day", "hour_of_day", "minute_of_hour", "day_of_week", "gen_p"];
     let array = Value::Array(keys.iter().map(|k| obs[*k].clone()).collect());
     assert_eq!(c.post(format!("{base}/act")).json(&json!({ "observation": array })).send().await.unwrap().status(), 422);
+    // a key given twice is a 400, whichever reader takes the body (the plain observation is read
+    // in the body's pass; a duplicate sends the body to the reader that names the error)
+    let o = obs.to_string();
+    for body in [format!("{{\"observation\": {o}, \"observation\": {o}}}"), format!("{{\"model\": \"rte_case5_example\", \"observation\": {o}, \"model\": \"rte_case5_example\"}}")] {
+        let r = c.post(format!("{base}/act")).header("content-type", "application/json").body(body).send().await.unwrap();
+        assert_eq!(r.status(), 400);
+        assert!(r.json::<Value>().await.unwrap()["error"].as_str().unwrap().contains("duplicate field"));
+    }
+    // the model named before or after the observation
+    let before = format!("{{\"model\": \"l2rpn_case14_sandbox\", \"observation\": {obs14}}}");
+    assert_eq!(c.post(format!("{base}/act")).header("content-type", "application/json").body(before).send().await.unwrap().status(), 200);
     let r = c.post(format!("{base}/act")).json(&json!({ "observation": obs, "episode_id": 3 })).send().await.unwrap();
     assert_eq!(r.status(), 400);
     assert!(r.json::<Value>().await.unwrap()["error"].as_str().unwrap().contains("field `episode_id`"));

@@ -117,6 +117,13 @@ impl Observation {
         let v: Value = serde_json::from_str(text).map_err(ObsError::malformed)?;
         Observation::from_grid2op_json(net, &v)
     }
+
+    /// An observation read in Grid2Op's plain form without its grid (in a request body's pass),
+    /// read against `net`: the same observation, or the same error, as
+    /// [`Observation::from_grid2op_json_str`] of its text.
+    pub fn from_wire(net: &Network, mut wire: super::ObservationWire) -> Result<Observation, ObsError> {
+        read_observation(net, &mut wire.0)
+    }
 }
 
 /// The fields of an observation's JSON, read by type: integers, numbers, booleans (lists of

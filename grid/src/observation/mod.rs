@@ -5,6 +5,8 @@ mod json;
 mod validate;
 mod wire;
 
+pub use wire::ObservationWire;
+
 use crate::chronics::Calendar;
 use crate::network::Network;
 use crate::powerflow::{ElementFlows, Injections};

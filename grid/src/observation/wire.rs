@@ -7,6 +7,10 @@
 //! errors the tree's, so the two give the same observation, or the same error (tested below
 //! on random observations). Keys it does not read are skipped after a syntax check only.
 
+use std::fmt;
+
+use serde::de::value::MapAccessDeserializer;
+use serde::de::{MapAccess, Visitor};
 use serde::{Deserialize, Deserializer};
 
 use super::json::{Fields, INT_LIMIT};
@@ -93,14 +97,35 @@ pub(super) struct Wire {
     storage_theta: Field<f64>,
 }
 
-impl Wire {
-    /// `None` when the text is not in the plain form (the tree reader then reads it). An
-    /// object only: serde would also read the struct from a JSON array of its fields in order.
-    pub(super) fn parse(text: &str) -> Option<Wire> {
-        if text.trim_start().as_bytes().first() != Some(&b'{') {
-            return None;
+/// An observation's JSON in Grid2Op's plain form, read without its grid: a request body's
+/// observation, read in the same pass as the body; [`Observation::from_wire`](super::Observation::from_wire)
+/// then reads it against the grid. Anything else fails to deserialize into it (the caller then
+/// reads the text with [`Observation::from_grid2op_json_str`](super::Observation::from_grid2op_json_str),
+/// which accepts more and names the error).
+#[derive(Debug)]
+pub struct ObservationWire(pub(super) Wire);
+
+impl<'de> Deserialize<'de> for ObservationWire {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Object;
+        impl<'de> Visitor<'de> for Object {
+            type Value = Wire;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("an observation object")
+            }
+            fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<Wire, A::Error> {
+                Wire::deserialize(MapAccessDeserializer::new(map))
+            }
         }
-        serde_json::from_str(text).ok()
+        // an object only: serde would also read the struct from a JSON array of its fields
+        d.deserialize_map(Object).map(ObservationWire)
+    }
+}
+
+impl Wire {
+    /// `None` when the text is not in the plain form (the tree reader then reads it).
+    pub(super) fn parse(text: &str) -> Option<Wire> {
+        serde_json::from_str::<ObservationWire>(text).ok().map(|w| w.0)
     }
 
     fn floats_field(&mut self, k: &str) -> Option<&mut Field<f64>> {
@@ -234,6 +259,31 @@ mod tests {
         let mut env = crate::Env::new(std::sync::Arc::new(spec.clone()));
         env.reset(&crate::ResetOptions::default()).unwrap();
         fast_path_reads(&spec.network, &env.observation().to_grid2op_json(&spec.network, ObsSchema::Wcci2020).to_string());
+    }
+
+    #[test]
+    fn a_plain_observation_is_read_in_its_body_s_pass_into_the_same_observation() {
+        #[derive(serde::Deserialize)]
+        struct Body {
+            observation: super::ObservationWire,
+            #[allow(dead_code)]
+            model: String,
+        }
+        let (net, obs) = case14();
+        let text = obs.to_grid2op_json(&net, ObsSchema::Complete).to_string();
+        let body: Body = serde_json::from_str(&format!("{{\"observation\": {text}, \"model\": \"m\"}}")).unwrap();
+        assert_eq!(Observation::from_wire(&net, body.observation).unwrap(), Observation::from_grid2op_json_str(&net, &text).unwrap());
+        // an array of the fields, null, a 0/1 boolean: not the plain form
+        let v: Value = serde_json::from_str(&text).unwrap();
+        let mut loose = v.clone();
+        loose["line_status"][0] = json!(1);
+        let mut null = v.clone();
+        null["rho"] = Value::Null;
+        let array = Value::Array(v.as_object().unwrap().values().cloned().collect());
+        for other in [loose, null, array] {
+            assert!(serde_json::from_value::<super::ObservationWire>(other.clone()).is_err(), "{other}");
+            assert!(serde_json::from_str::<super::ObservationWire>(&other.to_string()).is_err());
+        }
     }
 
     #[test]
