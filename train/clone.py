@@ -40,7 +40,7 @@ import gridagent_py
 
 from .data import References, env_name, fitted_meta, split_of, to_state
 from .loop import DEFAULTS, FALLBACK
-from .model import Encoder, GATBlock, graph_of, mask_bias
+from .model import Encoder, GATBlock, graph_of, mask_bias, node_rows, per_node
 
 VALUE = 0.8  # the goal entries' magnitude (SmaacSim's goals use the same)
 
@@ -58,7 +58,7 @@ class ConfigHead(nn.Module):
     def forward(self, h, topo, bias):
         for blk in self.blocks:
             h = blk(h, bias)
-        return self.out(F.leaky_relu(torch.cat([self.down(h).squeeze(-1), topo], dim=-1)))
+        return self.out(F.leaky_relu(torch.cat([per_node(h, self.down, topo), topo], dim=-1)))
 
     def grow(self, n_configs):
         """More configurations: the known ones keep their weights, new ones start at the
@@ -93,7 +93,7 @@ class ConfigPolicy(nn.Module):
 
     def logits(self, features, adjacency, topology):
         bias = graph_of(adjacency, self.form)
-        return self.head(self.encoder(features, bias), topology, bias)
+        return self.head(self.encoder(node_rows(features, bias), bias), topology, bias)
 
     def compose(self, k, topology):
         cfg = self.table[k]
@@ -133,8 +133,8 @@ class ConfigEnsemble(ConfigPolicy):
 
     def logits(self, features, adjacency, topology):
         bias = graph_of(adjacency, self.form)
-        k = self.known
-        return torch.stack([F.log_softmax(h(e(features, bias), topology, bias)[:, :k], dim=-1) for e, h in zip(self.encoders, self.heads)]).mean(0)
+        k, rows = self.known, node_rows(features, bias)
+        return torch.stack([F.log_softmax(h(e(rows, bias), topology, bias)[:, :k], dim=-1) for e, h in zip(self.encoders, self.heads)]).mean(0)
 
 
 class Configs:

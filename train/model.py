@@ -113,16 +113,18 @@ class MaskedAttention(nn.Module):
         the nodes of its own substation (on its bus) and the other end of its line, so each
         block of substations attends to its own nodes and to the far ends of its lines, as one
         small dense product. Gathers with constant indices, no scatter."""
+        # x: B * N rows (`node_rows`), so that ONNX Runtime runs each Linear as one Gemm
         pk, h = g.packing, self.heads
         nb, s, keys, dk = pk.blocks, pk.size, pk.keys, self.dk
-        y = self.ln(x)[:, pk.node_of_slot]  # B, P, d: the nodes in block order (padding repeats node 0)
-        q, k, v = self.q(y), self.k(y), self.v(y)  # B, P, H * dk
+        hd = h * dk
+        y = self.ln(x)[g.rows_in]  # B * P rows: the nodes in block order (padding repeats a node)
+        q, k, v = self.q(y), self.k(y), self.v(y)  # B * P, H * dk
         q = q.reshape(-1, nb, s, h, dk).transpose(2, 3)  # B, blocks, H, S, dk
-        k, v = (t[:, pk.key_slot].reshape(-1, nb, keys, h, dk).transpose(2, 3) for t in (k, v))  # B, blocks, H, K, dk
+        k, v = (t.reshape(-1, nb * s, hd)[:, pk.key_slot].reshape(-1, nb, keys, h, dk).transpose(2, 3) for t in (k, v))  # B, blocks, H, K, dk
         logit = torch.matmul(q, k.transpose(-1, -2)) / math.sqrt(dk)  # B, blocks, H, S, K
         w = torch.exp(torch.clamp(logit, -30.0, 30.0)) * g.mask
         out = torch.matmul(w, v) / w.sum(-1, keepdim=True)  # B, blocks, H, S, dk
-        out = out.transpose(2, 3).reshape(-1, nb * s, h * dk)[:, pk.slot_of_node]  # B, N, H * dk
+        out = out.transpose(2, 3).reshape(-1, hd)[g.rows_out]  # B * N rows
         return self.gate(x, F.relu(self.fc(out)))
 
 
@@ -198,14 +200,31 @@ class PackedGraph:
         padding attends to itself only."""
         # the entries first, then the comparison: on a twentieth of the N x N values
         read = (adj.reshape(-1, self.n * self.n)[:, self.entry] > 0).to(torch.float32)
-        return PackedMasks(self, read.reshape(-1, self.blocks, 1, self.size, self.keys) * self.valid + self.pad)
+        mask = read.reshape(-1, self.blocks, 1, self.size, self.keys) * self.valid + self.pad
+        # the rows of each sample's nodes in block order, and back, among B * N (B * P) rows
+        first = torch.arange(adj.shape[0]).unsqueeze(1)
+        rows_in = (first * self.n + self.node_of_slot).reshape(-1)
+        rows_out = (first * (self.blocks * self.size) + self.slot_of_node).reshape(-1)
+        return PackedMasks(self, mask, rows_in, rows_out)
 
 
 class PackedMasks:
-    """A batch's masks in the packed form."""
+    """A batch's masks in the packed form, and the rows its nodes go to and come from."""
 
-    def __init__(self, packing, mask):
-        self.packing, self.mask = packing, mask
+    def __init__(self, packing, mask, rows_in, rows_out):
+        self.packing, self.mask, self.rows_in, self.rows_out = packing, mask, rows_in, rows_out
+
+
+def node_rows(features, graph):
+    """The input as the attention's form takes it: B, N, F, or, in the packed form, B * N rows
+    (each Linear then runs as one Gemm in ONNX Runtime: on WCCI a call takes 7 % less than with
+    MatMul + Add)."""
+    return features.reshape(-1, features.shape[-1]) if isinstance(graph, PackedMasks) else features
+
+
+def per_node(h, down, topo):
+    """`down`'s scalar per node, as the topology's B, N (from B, N, d or B * N rows)."""
+    return down(h).reshape(topo.shape)
 
 
 class FeedForward(nn.Module):
@@ -283,7 +302,7 @@ class Actor(nn.Module):
     def forward(self, h, topo, bias):
         for blk in self.blocks:
             h = blk(h, bias)
-        x = torch.cat([self.down(h).squeeze(-1), topo], dim=-1)
+        x = torch.cat([per_node(h, self.down, topo), topo], dim=-1)
         x = F.leaky_relu(x)
         mu = self.mu(x)
         log_std = torch.clamp(self.log_std(x), self.log_std_min, self.log_std_max)
@@ -348,4 +367,4 @@ class GoalPolicy(nn.Module):
 
     def forward(self, features, adjacency, topology):
         bias = graph_of(adjacency, self.form)
-        return self.actor.mean(self.encoder(features, bias), topology, bias)
+        return self.actor.mean(self.encoder(node_rows(features, bias), bias), topology, bias)
