@@ -167,7 +167,7 @@ class PackedGraph:
         extra = [[(a, far[i]) for a, i in enumerate(node[b]) if i >= 0 and far[i] >= 0] for b in range(len(bins))]
         keys = size + max((len(e) for e in extra), default=0)
         key_slot = np.zeros((len(bins), keys), int)
-        entry = np.zeros((len(bins), size, keys), int)  # index into the flattened N x N adjacency
+        entry = np.zeros((len(bins), size, keys), int)  # i * N + j: the adjacency entry read
         valid = np.zeros((len(bins), size, keys), np.float32)
         pad = np.zeros((len(bins), size, keys), np.float32)
         for b in range(len(bins)):
@@ -185,7 +185,8 @@ class PackedGraph:
         self.node_of_slot = torch.tensor(np.maximum(node.reshape(-1), 0))
         self.slot_of_node = torch.tensor(slot)
         self.key_slot = torch.tensor(key_slot.reshape(-1))
-        self.entry = torch.tensor(entry.reshape(-1))
+        # the adjacency column each slot reads at each key of its block (its row: node_of_slot)
+        self.column = torch.tensor((entry % n).reshape(len(bins) * size, keys))
         self.valid = torch.tensor(valid).unsqueeze(1)  # blocks, 1, S, K
         self.pad = torch.tensor(pad).unsqueeze(1)
 
@@ -198,9 +199,12 @@ class PackedGraph:
     def masks(self, adj):
         """The adjacency entries the packed attention reads (B, blocks, 1, S, K), 0/1 floats;
         padding attends to itself only."""
-        # the entries first, then the comparison: on a twentieth of the N x N values
-        read = (adj.reshape(-1, self.n * self.n)[:, self.entry] > 0).to(torch.float32)
-        mask = read.reshape(-1, self.blocks, 1, self.size, self.keys) * self.valid + self.pad
+        # whole rows first (block copies), then each row's K columns: ONNX Runtime's Gather
+        # copies element by element, which made one gather of the K entries from the flattened
+        # N x N the graph's costliest node
+        rows = adj[:, self.node_of_slot]  # B, P, N
+        read = torch.gather(rows, 2, self.column.expand(adj.shape[0], -1, -1)) > 0  # B, P, K
+        mask = read.to(torch.float32).reshape(-1, self.blocks, 1, self.size, self.keys) * self.valid + self.pad
         # the rows of each sample's nodes in block order, and back, among B * N (B * P) rows
         first = torch.arange(adj.shape[0]).unsqueeze(1)
         rows_in = (first * self.n + self.node_of_slot).reshape(-1)
