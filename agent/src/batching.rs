@@ -2,20 +2,16 @@
 //! gRPC decisions of any episode) are gathered into one backend call of at most `max_batch`
 //! inputs, and each result goes back to its caller.
 //!
-//! With `max_wait` zero a worker takes, when it is free, its share of what is queued: the queue
-//! split over the `workers` (at most `max_batch`), so a lone request pays no wait, a few
-//! concurrent ones run side by side on free workers rather than one after another in one call,
-//! and a long queue gives full batches (on WCCI a batch of 4 costs about 4 single calls, so a
-//! worker that took the whole queue made the others idle and its callers wait). A `max_wait`
-//! holds a batch open until it is full or that long (a lone request then waits it out, and the
-//! other workers wait for the gathering one). `workers` batches run at once (give the backend as
+//! A worker takes what is queued when it is free, so with `max_wait` zero a lone request pays
+//! no wait and requests that arrive while a batch runs form the next one; a `max_wait` holds a
+//! batch that is not full open that long (a lone request then waits it out, and the other
+//! workers wait for the gathering one). `workers` batches run at once (give the backend as
 //! many sessions). The queue is bounded by its callers: each waits for its answer. A backend
 //! that runs one input per call (`Policy::batches` false) is given batches of one: a batch
 //! would only make its first caller wait for the others.
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender, SyncSender, TryRecvError};
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, PoisonError};
 use std::time::{Duration, Instant};
 
@@ -53,8 +49,6 @@ struct Job {
 pub struct BatchingPolicy {
     /// None only while dropping: closing it ends the workers.
     queue: Option<Sender<Job>>,
-    /// Jobs sent and not yet taken by a worker (what a worker's share is computed from).
-    queued: Arc<AtomicUsize>,
     workers: Vec<std::thread::JoinHandle<()>>,
 }
 
@@ -64,18 +58,18 @@ impl BatchingPolicy {
             options.max_batch = 1;
         }
         let (tx, rx) = mpsc::channel::<Job>();
-        let queue = Arc::new(Queue { rx: Mutex::new(rx), queued: Arc::new(AtomicUsize::new(0)) });
+        let rx = Arc::new(Mutex::new(rx));
         let observer = Arc::new(observer);
         let workers = (0..options.workers.max(1))
             .map(|k| {
-                let (inner, queue, observer) = (inner.clone(), queue.clone(), observer.clone());
+                let (inner, rx, observer) = (inner.clone(), rx.clone(), observer.clone());
                 std::thread::Builder::new()
                     .name(format!("policy-batch-{k}"))
-                    .spawn(move || work(&*inner, &queue, options, (*observer).as_deref()))
+                    .spawn(move || work(&*inner, &rx, options, (*observer).as_deref()))
                     .expect("spawn a policy worker")
             })
             .collect();
-        BatchingPolicy { queue: Some(tx), queued: queue.queued.clone(), workers }
+        BatchingPolicy { queue: Some(tx), workers }
     }
 }
 
@@ -93,24 +87,16 @@ impl Policy for BatchingPolicy {
     fn goal(&self, input: &PolicyInput) -> Result<Vec<f32>, AgentError> {
         let (reply, answer) = mpsc::sync_channel(1);
         let job = Job { input: input.clone(), reply };
-        self.queued.fetch_add(1, Ordering::SeqCst);
         if !self.queue.as_ref().is_some_and(|q| q.send(job).is_ok()) {
-            self.queued.fetch_sub(1, Ordering::SeqCst);
             return Err(AgentError::Runtime("the policy queue is closed".into()));
         }
         answer.recv().map_err(|_| AgentError::Runtime("the policy worker stopped before answering".into()))?
     }
 }
 
-/// The workers' side of the queue.
-struct Queue {
-    rx: Mutex<Receiver<Job>>,
-    queued: Arc<AtomicUsize>,
-}
-
 /// One worker: take a batch, run it, answer each caller; until the queue closes.
-fn work(inner: &dyn Policy, queue: &Queue, options: BatchOptions, observer: Option<&(dyn Fn(usize) + Send + Sync)>) {
-    while let Some(batch) = take_batch(queue, options) {
+fn work(inner: &dyn Policy, rx: &Mutex<Receiver<Job>>, options: BatchOptions, observer: Option<&(dyn Fn(usize) + Send + Sync)>) {
+    while let Some(batch) = take_batch(rx, options) {
         let n = batch.len();
         if let Some(observe) = observer {
             observe(n);
@@ -138,28 +124,14 @@ fn answer_all(batch: Vec<Job>, msg: &str) {
     }
 }
 
-/// How many jobs a free worker takes: with no `max_wait`, its share of the `queued` ones (the
-/// queue split over the workers, rounded up), else as many as `max_batch` (it waits for them).
-fn batch_target(options: BatchOptions, queued: usize) -> usize {
-    let most = options.max_batch.max(1);
-    if options.max_wait.is_zero() {
-        queued.div_ceil(options.workers.max(1)).clamp(1, most)
-    } else {
-        most
-    }
-}
-
-/// The next batch: the first job (waiting for it), then what is queued, up to
-/// [`batch_target`], waiting at most `max_wait` for more. None when the queue is closed and
-/// empty.
-fn take_batch(queue: &Queue, options: BatchOptions) -> Option<Vec<Job>> {
+/// The next batch: the first job (waiting for it), then what is queued, up to `max_batch`,
+/// waiting at most `max_wait` for more. None when the queue is closed and empty.
+fn take_batch(rx: &Mutex<Receiver<Job>>, options: BatchOptions) -> Option<Vec<Job>> {
     // one worker gathers at a time; the others wait here for the next batch
-    let rx = queue.rx.lock().unwrap_or_else(PoisonError::into_inner);
-    let first = rx.recv().ok()?;
-    let target = batch_target(options, queue.queued.load(Ordering::SeqCst));
-    let mut batch = vec![first];
+    let rx = rx.lock().unwrap_or_else(PoisonError::into_inner);
+    let mut batch = vec![rx.recv().ok()?];
     let deadline = Instant::now() + options.max_wait;
-    while batch.len() < target {
+    while batch.len() < options.max_batch.max(1) {
         match rx.try_recv() {
             Ok(job) => batch.push(job),
             Err(TryRecvError::Disconnected) => break,
@@ -175,7 +147,6 @@ fn take_batch(queue: &Queue, options: BatchOptions) -> Option<Vec<Job>> {
             }
         }
     }
-    queue.queued.fetch_sub(batch.len(), Ordering::SeqCst);
     Some(batch)
 }
 
@@ -253,32 +224,6 @@ mod tests {
         assert!(sizes.iter().all(|&n| n <= 4), "no batch above max_batch: {sizes:?}");
         assert!(inner.calls.load(Ordering::SeqCst) < 12, "callers that wait together share a call: {sizes:?}");
         assert_eq!(inner.calls.load(Ordering::SeqCst), sizes.len());
-    }
-
-    #[test]
-    fn a_free_worker_takes_its_share_of_the_queue() {
-        let two = BatchOptions { max_batch: 4, max_wait: Duration::ZERO, workers: 2 };
-        let share: Vec<usize> = [0, 1, 2, 3, 4, 5, 8, 20].iter().map(|&q| batch_target(two, q)).collect();
-        assert_eq!(share, vec![1, 1, 1, 2, 2, 3, 4, 4]);
-        assert_eq!(batch_target(BatchOptions { workers: 1, ..two }, 3), 3, "one worker takes the queue");
-        assert_eq!(batch_target(BatchOptions { max_wait: Duration::from_millis(1), ..two }, 1), 4, "a max_wait fills the batch");
-        assert_eq!(batch_target(BatchOptions { max_batch: 0, ..two }, 9), 1);
-    }
-
-    #[test]
-    fn concurrent_callers_on_two_workers_each_get_their_own_goal_in_shared_batches() {
-        let inner = summing(None);
-        let sizes = Arc::new(Mutex::new(Vec::new()));
-        let seen = sizes.clone();
-        let policy = BatchingPolicy::new(inner.clone(), BatchOptions { max_batch: 4, max_wait: Duration::ZERO, workers: 2 }, Some(Box::new(move |n| seen.lock().unwrap().push(n))));
-        let xs: Vec<f32> = (0..16).map(|k| k as f32).collect();
-        for (x, g) in xs.iter().zip(run_concurrently(&policy, &xs)) {
-            assert_eq!(g.unwrap()[0], x + 1.0);
-        }
-        let sizes = sizes.lock().unwrap().clone();
-        assert_eq!(sizes.iter().sum::<usize>(), 16);
-        assert!(sizes.iter().all(|&n| (1..=4).contains(&n)), "{sizes:?}");
-        assert_eq!(policy.queued.load(Ordering::SeqCst), 0, "every job sent was taken");
     }
 
     #[test]
