@@ -108,7 +108,10 @@ impl PlainActRequest {
         if body.iter().find(|b| !b.is_ascii_whitespace()) != Some(&b'{') {
             return None;
         }
-        let mut de = serde_json::Deserializer::from_slice(body);
+        // text: the values of keys the typed reader skips are not checked for UTF-8 on their
+        // own (the raw observation of the other reader is), and invalid UTF-8 is a 400
+        let text = std::str::from_utf8(body).ok()?;
+        let mut de = serde_json::Deserializer::from_str(text);
         let read = serde::Deserialize::deserialize(&mut de).ok()?;
         de.end().ok()?;
         Some(read)
@@ -117,18 +120,19 @@ impl PlainActRequest {
 
 /// A body's observation: already read in the plain form, or raw text.
 enum ObservationText {
-    Plain(grid::ObservationWire),
+    Plain(Box<grid::ObservationWire>),
     Raw(Box<RawValue>),
 }
 
 /// Grid2Op's observation JSON (and its forecast) read into ours and checked against the grid
 /// of the model that decides.
 fn parse_observation(net: &grid::Network, obs: ObservationText, forecast: Option<&RawValue>) -> Result<grid::Observation, ServiceError> {
-    // parse_body checked the syntax of both; a number out of f64's range, say, is only found
-    // here, and is still a malformed body (400), not a bad observation (422)
+    // the body's reader checked the syntax of both (and read a plain observation); a number
+    // out of f64's range in raw text, say, is only found here, and is still a malformed body
+    // (400), not a bad observation (422)
     let malformed = |e: String| ServiceError::BadRequest(format!("malformed JSON: {e}"));
     let read = match obs {
-        ObservationText::Plain(wire) => grid::Observation::from_wire(net, wire),
+        ObservationText::Plain(wire) => grid::Observation::from_wire(net, *wire),
         ObservationText::Raw(text) => grid::Observation::from_grid2op_json_str(net, text.get()),
     };
     let mut o = read.map_err(|e| if e.is_malformed_json() { ServiceError::BadRequest(e.msg) } else { e.into() })?;
@@ -153,7 +157,7 @@ fn parse_observation(net: &grid::Network, obs: ObservationText, forecast: Option
     ))]
 pub(crate) async fn act(State(svc): State<Arc<Service>>, State(gate): State<Gate>, body: Bytes) -> Result<Json<ActResponse>, ApiError> {
     let (observation, forecast, episode, model) = match PlainActRequest::parse(&body) {
-        Some(r) => (r.observation.map(ObservationText::Plain), r.forecast, r.episode_id, r.model),
+        Some(r) => (r.observation.map(|o| ObservationText::Plain(Box::new(o))), r.forecast, r.episode_id, r.model),
         None => {
             let r: ActRequest = parse_body(&body, "{\"observation\": ..., \"forecast\"?, \"episode_id\"?, \"model\"?}")?;
             (r.observation.map(ObservationText::Raw), r.forecast, r.episode_id, r.model)

@@ -70,6 +70,13 @@ async fn routes_and_errors() {
         assert_eq!(r.status(), 400);
         assert!(r.json::<Value>().await.unwrap()["error"].as_str().unwrap().contains("duplicate field"));
     }
+    // invalid UTF-8 inside the observation, in a key the server does not read: still 400
+    let mut bytes = format!("{{\"observation\": {}, \"note\": \"x\"}}}}", &o[..o.len() - 1]).into_bytes();
+    let at = bytes.len() - 4;
+    bytes[at] = 0xFF;
+    let r = c.post(format!("{base}/act")).header("content-type", "application/json").body(bytes).send().await.unwrap();
+    assert_eq!(r.status(), 400);
+    assert!(r.json::<Value>().await.unwrap()["error"].as_str().unwrap().contains("malformed JSON"));
     // the model named before or after the observation
     let before = format!("{{\"model\": \"l2rpn_case14_sandbox\", \"observation\": {obs14}}}");
     assert_eq!(c.post(format!("{base}/act")).header("content-type", "application/json").body(before).send().await.unwrap().status(), 200);

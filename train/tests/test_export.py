@@ -106,7 +106,8 @@ class PackedForm(unittest.TestCase):
         for env in ("rte_case5_example", "l2rpn_case14_sandbox", "l2rpn_wcci_2020"):
             layout = layout_of(env)
             packing = PackedGraph.of_layout(layout)
-            self.assertEqual(sorted(packing.node_of_slot[packing.slot_of_node].tolist()), list(range(layout["dim_topo"])))
+            # every node has a slot, and the slot holds that node
+            self.assertEqual(packing.node_of_slot[packing.slot_of_node].tolist(), list(range(layout["dim_topo"])))
             x, a, t = grid_graphs(layout, 4)
             for gate in ("gru", "residual"):
                 p = small_goal_policy(layout["dim_topo"], 16, gate)
@@ -138,6 +139,17 @@ class PackedForm(unittest.TestCase):
             edges = p(x, adj, torch.zeros(1, 6))
             p.form = packing
             np.testing.assert_allclose(p(x, adj, torch.zeros(1, 6)).numpy(), edges.numpy(), atol=1e-6)
+
+
+    def test_an_empty_substation_and_a_batch_of_grids(self):
+        # substation 1 has no element; lines 0-3 and 1-4 link substations 0 and 2
+        layout = {"dim_topo": 5, "sub_info": [3, 0, 2], "line_or_pos_topo_vect": [0, 1], "line_ex_pos_topo_vect": [3, 4]}
+        x, a, t = grid_graphs(layout, 3, seed=4)
+        p = small_goal_policy(5, 4)
+        with torch.no_grad():
+            edges = p(x, a, t)
+            p.form = PackedGraph.of_layout(layout)
+            np.testing.assert_allclose(p(x, a, t).numpy(), edges.numpy(), atol=1e-6)
 
 
 class BatchAxis(unittest.TestCase):
