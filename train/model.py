@@ -96,7 +96,7 @@ class MaskedAttention(nn.Module):
         but matrix products, and no scatter (ONNX Runtime's CPU scatter-add, half of the
         edge-list graph's time, made a WCCI decision twice as slow: 2.3 vs 1.1 ms; a padded
         neighbour list, TopK and gathers, was slower still). Training keeps the edge list; the
-        export uses `packed`, which computes a twelfth of these products on WCCI."""
+        export uses `packed`, which computes about a sixth of these products on WCCI."""
         b, n, d = x.shape
         hd = self.heads * self.dk
         h = self.ln(x)
@@ -106,7 +106,6 @@ class MaskedAttention(nn.Module):
         out = torch.matmul(w, v) / w.sum(-1, keepdim=True)
         out = out.transpose(1, 2).reshape(b, n, hd)
         return self.gate(x, F.relu(self.fc(out)))
-
 
     def packed(self, x, g):
         """The same attention in the export's packed form (`PackedGraph`): a node's edges are
@@ -167,7 +166,7 @@ class PackedGraph:
         extra = [[(a, far[i]) for a, i in enumerate(node[b]) if i >= 0 and far[i] >= 0] for b in range(len(bins))]
         keys = size + max((len(e) for e in extra), default=0)
         key_slot = np.zeros((len(bins), keys), int)
-        entry = np.zeros((len(bins), size, keys), int)  # i * N + j: the adjacency entry read
+        column = np.zeros((len(bins), size, keys), int)  # the adjacency column read (row: the slot's node)
         valid = np.zeros((len(bins), size, keys), np.float32)
         pad = np.zeros((len(bins), size, keys), np.float32)
         for b in range(len(bins)):
@@ -175,18 +174,18 @@ class PackedGraph:
             for a, i in enumerate(node[b]):
                 for c, j in enumerate(node[b]):
                     if i >= 0 and j >= 0 and sub_of[i] == sub_of[j]:
-                        entry[b, a, c], valid[b, a, c] = i * n + j, 1.0
+                        column[b, a, c], valid[b, a, c] = j, 1.0
                 if i < 0:  # a padding slot attends to itself, so that no softmax is empty
                     pad[b, a, a] = 1.0
             for e, (a, j) in enumerate(extra[b]):
                 key_slot[b, size + e] = slot[j]
-                entry[b, a, size + e], valid[b, a, size + e] = node[b, a] * n + j, 1.0
+                column[b, a, size + e], valid[b, a, size + e] = j, 1.0
         self.blocks, self.size, self.keys, self.n = len(bins), size, keys, n
         self.node_of_slot = torch.tensor(np.maximum(node.reshape(-1), 0))
         self.slot_of_node = torch.tensor(slot)
         self.key_slot = torch.tensor(key_slot.reshape(-1))
         # the adjacency column each slot reads at each key of its block (its row: node_of_slot)
-        self.column = torch.tensor((entry % n).reshape(len(bins) * size, keys))
+        self.column = torch.tensor(column.reshape(len(bins) * size, keys))
         self.valid = torch.tensor(valid).unsqueeze(1)  # blocks, 1, S, K
         self.pad = torch.tensor(pad).unsqueeze(1)
 

@@ -59,6 +59,12 @@ impl IntoResponse for ApiError {
     }
 }
 
+/// Whether a body's text starts (after whitespace) as a JSON object: checked before a struct is
+/// read from it, since serde would also read a struct from a JSON array.
+fn opens_an_object(text: &[u8]) -> bool {
+    text.iter().find(|b| !b.is_ascii_whitespace()) == Some(&b'{')
+}
+
 /// A request body read into its type (an empty body is `{}`): malformed JSON, a body that is
 /// not an object (`shape` says what is expected) and a field of the wrong type (named by its
 /// path) are 400s. Read straight from the bytes: the observation inside stays raw text until
@@ -67,7 +73,7 @@ fn parse_body<T: serde::de::DeserializeOwned>(body: &Bytes, shape: &str) -> Resu
     let bad = |msg: String| ApiError(StatusCode::BAD_REQUEST, msg, "bad_request");
     let text: &[u8] = if body.is_empty() { b"{}" } else { body };
     // checked before the type: serde would also read a struct from a JSON array
-    if text.iter().find(|b| !b.is_ascii_whitespace()) != Some(&b'{') {
+    if !opens_an_object(text) {
         return Err(match serde_json::from_slice::<serde::de::IgnoredAny>(text) {
             Ok(_) => bad(format!("expected a JSON object {shape}")),
             Err(e) => bad(format!("malformed JSON: {e}")),
@@ -105,7 +111,7 @@ struct PlainActRequest {
 impl PlainActRequest {
     fn parse(body: &[u8]) -> Option<PlainActRequest> {
         // an object only (serde would also read the struct from an array)
-        if body.iter().find(|b| !b.is_ascii_whitespace()) != Some(&b'{') {
+        if !opens_an_object(body) {
             return None;
         }
         // text: the values of keys the typed reader skips are not checked for UTF-8 on their

@@ -40,61 +40,62 @@ impl<T> Field<T> {
     }
 }
 
-/// The keys the observation reader asks for; the others are skipped unread.
-#[derive(Debug, Default, Deserialize)]
-#[serde(default)]
-pub(super) struct Wire {
-    year: Field<i64>,
-    month: Field<i64>,
-    day: Field<i64>,
-    hour_of_day: Field<i64>,
-    minute_of_hour: Field<i64>,
-    day_of_week: Field<i64>,
-    gen_p: Field<f64>,
-    gen_q: Field<f64>,
-    gen_v: Field<f64>,
-    gen_theta: Field<f64>,
-    gen_p_delta: Field<f64>,
-    load_p: Field<f64>,
-    load_q: Field<f64>,
-    load_v: Field<f64>,
-    load_theta: Field<f64>,
-    p_or: Field<f64>,
-    q_or: Field<f64>,
-    v_or: Field<f64>,
-    a_or: Field<f64>,
-    theta_or: Field<f64>,
-    p_ex: Field<f64>,
-    q_ex: Field<f64>,
-    v_ex: Field<f64>,
-    a_ex: Field<f64>,
-    theta_ex: Field<f64>,
-    #[serde(rename = "_shunt_p")]
-    shunt_p: Field<f64>,
-    #[serde(rename = "_shunt_q")]
-    shunt_q: Field<f64>,
-    #[serde(rename = "_shunt_v")]
-    shunt_v: Field<f64>,
-    #[serde(rename = "_shunt_bus")]
-    shunt_bus: Field<i64>,
-    rho: Field<f64>,
-    line_status: Field<bool>,
-    timestep_overflow: Field<i64>,
-    timestep_protection_engaged: Field<i64>,
-    topo_vect: Field<i64>,
-    time_before_cooldown_line: Field<i64>,
-    time_before_cooldown_sub: Field<i64>,
-    time_next_maintenance: Field<i64>,
-    duration_next_maintenance: Field<i64>,
-    target_dispatch: Field<f64>,
-    actual_dispatch: Field<f64>,
-    current_step: Field<i64>,
-    max_step: Field<i64>,
-    delta_time: Field<f64>,
-    #[serde(rename = "_thermal_limit")]
-    thermal_limit: Field<f64>,
-    storage_charge: Field<f64>,
-    storage_theta: Field<f64>,
+/// The typed reader's struct and its key -> field tables from one list: each key the
+/// observation reader asks for is named once here (the others are skipped unread).
+macro_rules! wire {
+    (floats: [$($f:ident = $fk:literal),* $(,)?], ints: [$($i:ident = $ik:literal),* $(,)?], bools: [$($b:ident = $bk:literal),* $(,)?] $(,)?) => {
+        /// The keys the observation reader asks for; the others are skipped unread.
+        #[derive(Debug, Default, Deserialize)]
+        #[serde(default)]
+        pub(super) struct Wire {
+            $(#[serde(rename = $fk)] $f: Field<f64>,)*
+            $(#[serde(rename = $ik)] $i: Field<i64>,)*
+            $(#[serde(rename = $bk)] $b: Field<bool>,)*
+        }
+
+        impl Wire {
+            fn floats_field(&mut self, k: &str) -> Option<&mut Field<f64>> {
+                Some(match k {
+                    $($fk => &mut self.$f,)*
+                    _ => return None,
+                })
+            }
+
+            fn ints_field(&mut self, k: &str) -> Option<&mut Field<i64>> {
+                Some(match k {
+                    $($ik => &mut self.$i,)*
+                    _ => return None,
+                })
+            }
+
+            fn bools_field(&mut self, k: &str) -> Option<&mut Field<bool>> {
+                Some(match k {
+                    $($bk => &mut self.$b,)*
+                    _ => return None,
+                })
+            }
+        }
+    };
+}
+
+wire! {
+    floats: [
+        gen_p = "gen_p", gen_q = "gen_q", gen_v = "gen_v", gen_theta = "gen_theta", gen_p_delta = "gen_p_delta",
+        load_p = "load_p", load_q = "load_q", load_v = "load_v", load_theta = "load_theta",
+        p_or = "p_or", q_or = "q_or", v_or = "v_or", a_or = "a_or", theta_or = "theta_or",
+        p_ex = "p_ex", q_ex = "q_ex", v_ex = "v_ex", a_ex = "a_ex", theta_ex = "theta_ex",
+        shunt_p = "_shunt_p", shunt_q = "_shunt_q", shunt_v = "_shunt_v",
+        rho = "rho", target_dispatch = "target_dispatch", actual_dispatch = "actual_dispatch", delta_time = "delta_time",
+        thermal_limit = "_thermal_limit", storage_charge = "storage_charge", storage_theta = "storage_theta",
+    ],
+    ints: [
+        year = "year", month = "month", day = "day", hour_of_day = "hour_of_day", minute_of_hour = "minute_of_hour", day_of_week = "day_of_week",
+        shunt_bus = "_shunt_bus", timestep_overflow = "timestep_overflow", timestep_protection_engaged = "timestep_protection_engaged",
+        topo_vect = "topo_vect", time_before_cooldown_line = "time_before_cooldown_line", time_before_cooldown_sub = "time_before_cooldown_sub",
+        time_next_maintenance = "time_next_maintenance", duration_next_maintenance = "duration_next_maintenance",
+        current_step = "current_step", max_step = "max_step",
+    ],
+    bools: [line_status = "line_status"],
 }
 
 /// An observation's JSON in Grid2Op's plain form, read without its grid: a request body's
@@ -127,63 +128,6 @@ impl Wire {
     pub(super) fn parse(text: &str) -> Option<Wire> {
         serde_json::from_str::<ObservationWire>(text).ok().map(|w| w.0)
     }
-
-    fn floats_field(&mut self, k: &str) -> Option<&mut Field<f64>> {
-        Some(match k {
-            "gen_p" => &mut self.gen_p,
-            "gen_q" => &mut self.gen_q,
-            "gen_v" => &mut self.gen_v,
-            "gen_theta" => &mut self.gen_theta,
-            "gen_p_delta" => &mut self.gen_p_delta,
-            "load_p" => &mut self.load_p,
-            "load_q" => &mut self.load_q,
-            "load_v" => &mut self.load_v,
-            "load_theta" => &mut self.load_theta,
-            "p_or" => &mut self.p_or,
-            "q_or" => &mut self.q_or,
-            "v_or" => &mut self.v_or,
-            "a_or" => &mut self.a_or,
-            "theta_or" => &mut self.theta_or,
-            "p_ex" => &mut self.p_ex,
-            "q_ex" => &mut self.q_ex,
-            "v_ex" => &mut self.v_ex,
-            "a_ex" => &mut self.a_ex,
-            "theta_ex" => &mut self.theta_ex,
-            "_shunt_p" => &mut self.shunt_p,
-            "_shunt_q" => &mut self.shunt_q,
-            "_shunt_v" => &mut self.shunt_v,
-            "rho" => &mut self.rho,
-            "target_dispatch" => &mut self.target_dispatch,
-            "actual_dispatch" => &mut self.actual_dispatch,
-            "delta_time" => &mut self.delta_time,
-            "_thermal_limit" => &mut self.thermal_limit,
-            "storage_charge" => &mut self.storage_charge,
-            "storage_theta" => &mut self.storage_theta,
-            _ => return None,
-        })
-    }
-
-    fn ints_field(&mut self, k: &str) -> Option<&mut Field<i64>> {
-        Some(match k {
-            "year" => &mut self.year,
-            "month" => &mut self.month,
-            "day" => &mut self.day,
-            "hour_of_day" => &mut self.hour_of_day,
-            "minute_of_hour" => &mut self.minute_of_hour,
-            "day_of_week" => &mut self.day_of_week,
-            "_shunt_bus" => &mut self.shunt_bus,
-            "timestep_overflow" => &mut self.timestep_overflow,
-            "timestep_protection_engaged" => &mut self.timestep_protection_engaged,
-            "topo_vect" => &mut self.topo_vect,
-            "time_before_cooldown_line" => &mut self.time_before_cooldown_line,
-            "time_before_cooldown_sub" => &mut self.time_before_cooldown_sub,
-            "time_next_maintenance" => &mut self.time_next_maintenance,
-            "duration_next_maintenance" => &mut self.duration_next_maintenance,
-            "current_step" => &mut self.current_step,
-            "max_step" => &mut self.max_step,
-            _ => return None,
-        })
-    }
 }
 
 /// A key the reader does not know here: a programming error, reported as the field's.
@@ -207,10 +151,7 @@ impl Fields for Wire {
     }
 
     fn bools(&mut self, k: &str) -> Result<Vec<bool>, ObsError> {
-        match k {
-            "line_status" => self.line_status.take().ok_or_else(|| obs_err(k, "missing")),
-            _ => Err(unknown(k)),
-        }
+        self.bools_field(k).ok_or_else(|| unknown(k))?.take().ok_or_else(|| obs_err(k, "missing"))
     }
 }
 
