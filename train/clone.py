@@ -58,7 +58,7 @@ class ConfigHead(nn.Module):
     def forward(self, h, topo, bias):
         for blk in self.blocks:
             h = blk(h, bias)
-        return self.out(F.leaky_relu(torch.cat([per_node(h, self.down, topo), topo], dim=-1)))
+        return self.out(F.leaky_relu(torch.cat([per_node(h, self.down, topo, bias), topo], dim=-1)))
 
     def grow(self, n_configs):
         """More configurations: the known ones keep their weights, new ones start at the

@@ -105,7 +105,7 @@ def write_onnx(policy, example, path, packing):
     trained_form, policy.form = policy.form, packing
     try:
         torch.onnx.export(policy, example, str(path), input_names=INPUTS, output_names=["goal"], opset_version=17,
-                          dynamo=False, dynamic_axes=BATCH_AXES)
+                          dynamo=False, dynamic_axes=BATCH_AXES, do_constant_folding=False)
     finally:
         policy.form = trained_form
 

@@ -111,20 +111,46 @@ class MaskedAttention(nn.Module):
         """The same attention in the export's packed form (`PackedGraph`): a node's edges are
         the nodes of its own substation (on its bus) and the other end of its line, so each
         block of substations attends to its own nodes and to the far ends of its lines, as one
-        small dense product. Gathers with constant indices, no scatter."""
-        # x: B * N rows (`node_rows`), so that ONNX Runtime runs each Linear as one Gemm
-        pk, h = g.packing, self.heads
-        nb, s, keys, dk = pk.blocks, pk.size, pk.keys, self.dk
-        hd = h * dk
-        y = self.ln(x)[g.rows_in]  # B * P rows: the nodes in block order (padding repeats a node)
-        q, k, v = self.q(y), self.k(y), self.v(y)  # B * P, H * dk
-        q = q.reshape(-1, nb, s, h, dk).transpose(2, 3)  # B, blocks, H, S, dk
-        k, v = (t.reshape(-1, nb * s, hd)[:, pk.key_slot].reshape(-1, nb, keys, h, dk).transpose(2, 3) for t in (k, v))  # B, blocks, H, K, dk
-        logit = torch.matmul(q, k.transpose(-1, -2)) / math.sqrt(dk)  # B, blocks, H, S, K
-        w = torch.exp(torch.clamp(logit, -30.0, 30.0)) * g.mask
-        out = torch.matmul(w, v) / w.sum(-1, keepdim=True)  # B, blocks, H, S, dk
-        out = out.transpose(2, 3).reshape(-1, hd)[g.rows_out]  # B * N rows
-        return self.gate(x, F.relu(self.fc(out)))
+        small dense product. Gathers with constant indices, no scatter. The masked softmax is
+        one Softmax over the block's keys (masked keys get MASKED: their weight is exactly 0)."""
+        # x: B * P rows in block order (`node_rows`: padding slots repeat a node)
+        pk, h, dk = g.packing, self.heads, self.dk
+        y = self.ln(x)
+        q = self.by_head(F.linear(y, *self.heads_innermost(self.q)), 1).reshape(h, -1, pk.size, dk)  # H, B * blocks, S, dk
+        # keys and values: each block's rows are gathered while whole, then split by head
+        kv = F.linear(y, *self.heads_innermost(self.k, self.v)).reshape(-1, pk.blocks * pk.size, 2 * h * dk).index_select(1, pk.key_slot)
+        kv = self.by_head(kv, 2).reshape(2 * h, -1, pk.keys, dk)
+        k, v = kv[:h], kv[h:]  # H, B * blocks, K, dk
+        logit = torch.matmul(q, k.transpose(-1, -2)) / math.sqrt(dk)  # H, B * blocks, S, K
+        att = torch.softmax(torch.clamp(logit, -30.0, 30.0) + g.mask, -1)
+        out = torch.matmul(att, v).reshape(h, -1, dk).permute(1, 2, 0).reshape(-1, h * dk)  # B * P rows of (dk, H)
+        d = self.fc.out_features
+        fc = self.fc.weight.view(d, h, dk).transpose(1, 2).reshape(d, h * dk)  # the same layer, on (dk, H) inputs
+        return self.gate(x, F.relu(F.linear(out, fc, self.fc.bias)))
+
+    def heads_innermost(self, *lins):
+        """The weight and bias of `lins` (projections of this layer, stacked) with their outputs
+        reordered (dk, layer, head): the heads are then the innermost axis, which ONNX Runtime
+        moves outwards with its SIMD transpose, where moving blocks of dk floats copies them one
+        by one (10-30 us per transpose on WCCI). The export keeps the reordering in the graph
+        (no constant folding), so the file's initializers stay the trained parameters; ONNX
+        Runtime folds it when it loads the file."""
+        h, dk, d = self.heads, self.dk, lins[0].in_features
+        w = torch.cat([lin.weight for lin in lins]).view(len(lins), h, dk, d).permute(2, 0, 1, 3).reshape(len(lins) * h * dk, d)
+        b = torch.cat([lin.bias for lin in lins]).view(len(lins), h, dk).permute(2, 0, 1).reshape(-1)
+        return w, b
+
+    def by_head(self, t, layers):
+        """Rows of (dk, layer, head) outputs (`heads_innermost`) as (layer x head, rows, dk)."""
+        return t.reshape(-1, self.dk, layers * self.heads).permute(2, 0, 1)
+
+
+# the keys of a block are padded to a multiple of the CPU's vector width (8 floats with AVX2):
+# MLAS's softmax and products then have no ragged tail (on WCCI 30 -> 32 keys, a call 3-6 %
+# faster)
+KEY_ALIGN = 8
+# a masked logit: far below the clipped ones (+-30), so its softmax weight is exactly 0
+MASKED = -1e4
 
 
 class PackedGraph:
@@ -133,8 +159,8 @@ class PackedGraph:
     the same bus) and the two ends of a line, so the substations are packed (first fit, largest
     first) into blocks of the largest one's size, and each block's nodes attend to its keys:
     its own nodes, then the far ends of its lines. On WCCI 36 substations of up to 17 elements
-    fill 11 blocks with at most 13 line ends each: 11 x 17 x 30 products per head instead of
-    177 x 177. The indices are constants of the exported graph; its inputs stay (features,
+    fill 11 blocks with at most 13 line ends each: 11 x 17 x 32 products per head (17 + 13 keys,
+    padded to KEY_ALIGN) instead of 177 x 177. The indices are constants of the exported graph; its inputs stay (features,
     adjacency, topology), and it reads the adjacency only where the grid can have an edge."""
 
     def __init__(self, sub_info, line_ends):
@@ -165,6 +191,7 @@ class PackedGraph:
         # of the block that owns that node)
         extra = [[(a, far[i]) for a, i in enumerate(node[b]) if i >= 0 and far[i] >= 0] for b in range(len(bins))]
         keys = size + max((len(e) for e in extra), default=0)
+        keys = -(-keys // KEY_ALIGN) * KEY_ALIGN  # the extra keys are masked
         key_slot = np.zeros((len(bins), keys), int)
         column = np.zeros((len(bins), size, keys), int)  # the adjacency column read (row: the slot's node)
         valid = np.zeros((len(bins), size, keys), np.float32)
@@ -184,10 +211,11 @@ class PackedGraph:
         self.node_of_slot = torch.tensor(np.maximum(node.reshape(-1), 0))
         self.slot_of_node = torch.tensor(slot)
         self.key_slot = torch.tensor(key_slot.reshape(-1))
-        # the adjacency column each slot reads at each key of its block (its row: node_of_slot)
-        self.column = torch.tensor(column.reshape(len(bins) * size, keys))
-        self.valid = torch.tensor(valid).unsqueeze(1)  # blocks, 1, S, K
-        self.pad = torch.tensor(pad).unsqueeze(1)
+        # the adjacency entry each slot reads at each key of its block (row: its node; column:
+        # the key's node), in the flattened N x N
+        self.entry = (self.node_of_slot.unsqueeze(1) * n + torch.tensor(column.reshape(len(bins) * size, keys))).reshape(-1)
+        self.valid = torch.tensor(valid)  # blocks, S, K
+        self.pad = torch.tensor(pad)
 
     @classmethod
     def of_layout(cls, layout):
@@ -196,38 +224,39 @@ class PackedGraph:
         return cls(layout["sub_info"], ends)
 
     def masks(self, adj):
-        """The adjacency entries the packed attention reads (B, blocks, 1, S, K), 0/1 floats;
-        padding attends to itself only."""
-        # whole rows first (block copies), then each row's K columns: ONNX Runtime's Gather
-        # copies element by element, which made one gather of the K entries from the flattened
-        # N x N the graph's costliest node
-        rows = adj[:, self.node_of_slot]  # B, P, N
-        read = torch.gather(rows, 2, self.column.expand(adj.shape[0], -1, -1)) > 0  # B, P, K
-        mask = read.to(torch.float32).reshape(-1, self.blocks, 1, self.size, self.keys) * self.valid + self.pad
-        # the rows of each sample's nodes in block order, and back, among B * N (B * P) rows
-        first = torch.arange(adj.shape[0]).unsqueeze(1)
-        rows_in = (first * self.n + self.node_of_slot).reshape(-1)
-        rows_out = (first * (self.blocks * self.size) + self.slot_of_node).reshape(-1)
-        return PackedMasks(self, mask, rows_in, rows_out)
+        """The packed attention's additive mask (B * blocks, S, K): 0 where a slot attends to a
+        key, MASKED elsewhere (padding attends to itself only)."""
+        # one GatherElements from the flattened N x N (ONNX Runtime's Gather copies element by
+        # element, and copying the P whole rows first copied 130 kB per WCCI call)
+        flat = adj.reshape(adj.shape[0], self.n * self.n)
+        read = torch.gather(flat, 1, self.entry.expand(adj.shape[0], -1)) > 0  # B, P * K
+        allowed = read.to(torch.float32).reshape(-1, self.blocks, self.size, self.keys) * self.valid + self.pad
+        return PackedMasks(self, ((1.0 - allowed) * MASKED).reshape(-1, self.size, self.keys))
 
 
 class PackedMasks:
-    """A batch's masks in the packed form, and the rows its nodes go to and come from."""
+    """A batch's mask in the packed form, and its packing."""
 
-    def __init__(self, packing, mask, rows_in, rows_out):
-        self.packing, self.mask, self.rows_in, self.rows_out = packing, mask, rows_in, rows_out
+    def __init__(self, packing, mask):
+        self.packing, self.mask = packing, mask
 
 
 def node_rows(features, graph):
-    """The input as the attention's form takes it: B, N, F, or, in the packed form, B * N rows
-    (each Linear then runs as one Gemm in ONNX Runtime: on WCCI a call takes 7 % less than with
-    MatMul + Add)."""
-    return features.reshape(-1, features.shape[-1]) if isinstance(graph, PackedMasks) else features
+    """The input as the attention's form takes it: B, N, F, or, in the packed form, B * P rows
+    in block order (each Linear then runs as one Gemm in ONNX Runtime: on WCCI a call takes 7 %
+    less than with MatMul + Add)."""
+    if not isinstance(graph, PackedMasks):
+        return features
+    return features.index_select(1, graph.packing.node_of_slot).reshape(-1, features.shape[-1])
 
 
-def per_node(h, down, topo):
-    """`down`'s scalar per node, as the topology's B, N (from B, N, d or B * N rows)."""
-    return down(h).reshape(topo.shape)
+def per_node(h, down, topo, graph):
+    """`down`'s scalar per node, as the topology's B, N (from B, N, d, or from the packed
+    form's B * P rows in block order)."""
+    if not isinstance(graph, PackedMasks):
+        return down(h).reshape(topo.shape)
+    pk = graph.packing
+    return down(h).reshape(-1, pk.blocks * pk.size).index_select(1, pk.slot_of_node)
 
 
 class FeedForward(nn.Module):
@@ -305,7 +334,7 @@ class Actor(nn.Module):
     def forward(self, h, topo, bias):
         for blk in self.blocks:
             h = blk(h, bias)
-        x = torch.cat([per_node(h, self.down, topo), topo], dim=-1)
+        x = torch.cat([per_node(h, self.down, topo, bias), topo], dim=-1)
         x = F.leaky_relu(x)
         mu = self.mu(x)
         log_std = torch.clamp(self.log_std(x), self.log_std_min, self.log_std_max)

@@ -120,7 +120,8 @@ class PackedForm(unittest.TestCase):
 
     def test_wcci_packs_into_eleven_blocks(self):
         packing = PackedGraph.of_layout(layout_of("l2rpn_wcci_2020"))
-        self.assertEqual((packing.blocks, packing.size, packing.keys, packing.n), (11, 17, 30, 177))
+        # 17 nodes and up to 13 far line ends per block: 30 keys, padded to 32
+        self.assertEqual((packing.blocks, packing.size, packing.keys, packing.n), (11, 17, 32, 177))
         # every edge the grid can have is read once: same-substation pairs and both line ends
         layout = layout_of("l2rpn_wcci_2020")
         pairs = sum(k * k for k in layout["sub_info"]) + 2 * len(layout["line_or_pos_topo_vect"])
