@@ -2,17 +2,22 @@
 //! gRPC decisions of any episode) are gathered into one backend call of at most `max_batch`
 //! inputs, and each result goes back to its caller.
 //!
-//! A worker takes what is queued when it is free, so with `max_wait` zero a lone request pays
-//! no wait and requests that arrive while a batch runs form the next one; a `max_wait` holds a
-//! batch that is not full open that long (a lone request then waits it out, and the other
-//! workers wait for the gathering one). `workers` batches run at once (give the backend as
-//! many sessions). The queue is bounded by its callers: each waits for its answer. A backend
-//! that runs one input per call (`Policy::batches` false) is given batches of one: a batch
-//! would only make its first caller wait for the others.
+//! At most `workers` batches run at once (give the backend as many sessions). A caller that
+//! finds a slot free and nobody queued runs its own input at once, on its own thread: no
+//! hand-off to another thread and back, which cost a lone request two thread wake-ups (a
+//! fifth of its time on one core). Otherwise it queues and sleeps, and the queue's worker
+//! threads take what is queued when a slot is free, back to back while the queue is not
+//! empty, so under load a slot does not wait for a thread to wake between batches. With
+//! `max_wait` zero a batch is what is queued when it starts; a `max_wait` holds a batch that
+//! is not full open that long, while requests that arrive meanwhile join it (and the other
+//! slots wait for it). The queue is bounded by its callers: each waits for its answer. A
+//! backend that runs one input per call (`Policy::batches` false) is given batches of one: a
+//! batch would only make its first caller wait for the others.
 
+use std::collections::VecDeque;
 use std::panic::{catch_unwind, AssertUnwindSafe};
-use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender, SyncSender, TryRecvError};
-use std::sync::{Arc, Mutex, PoisonError};
+use std::sync::{Arc, Condvar, Mutex, MutexGuard, PoisonError};
+use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use crate::features::PolicyInput;
@@ -24,8 +29,8 @@ use crate::AgentError;
 pub struct BatchOptions {
     /// Inputs in one backend call at most.
     pub max_batch: usize,
-    /// How long a worker holding fewer than `max_batch` inputs waits for more (zero: it runs
-    /// what is queued at once).
+    /// How long a batch of fewer than `max_batch` inputs waits for more (zero: it runs what is
+    /// queued at once).
     pub max_wait: Duration,
     /// Batches that run at once.
     pub workers: usize,
@@ -40,16 +45,43 @@ impl Default for BatchOptions {
 /// Called with the size of every batch run (the server's metrics histogram).
 pub type BatchObserver = Box<dyn Fn(usize) + Send + Sync>;
 
+type GoalResult = Result<Vec<f32>, AgentError>;
+
+/// One caller's request, shared between the caller and the runner of its batch.
 struct Job {
     input: PolicyInput,
-    reply: SyncSender<Result<Vec<f32>, AgentError>>,
+    answer: Mutex<Option<GoalResult>>,
+    answered: Condvar,
+}
+
+type Batch = Vec<Arc<Job>>;
+
+struct Queue {
+    /// Callers waiting for a batch, in arrival order.
+    waiting: VecDeque<Arc<Job>>,
+    /// Batches running (at most `workers`).
+    running: usize,
+    /// A batch is held open for `max_wait`: new requests join it.
+    gathering: bool,
+    /// The queue is dropped: its workers end.
+    closed: bool,
+}
+
+struct Shared {
+    inner: Arc<dyn Policy>,
+    options: BatchOptions,
+    observer: Option<BatchObserver>,
+    queue: Mutex<Queue>,
+    /// Signalled when a worker can take a batch (callers queued and a slot free).
+    work: Condvar,
+    /// Signalled when a request joins the queue while a batch is held open.
+    arrived: Condvar,
 }
 
 /// A [`Policy`] that batches concurrent calls into calls of `inner.goals`.
 pub struct BatchingPolicy {
-    /// None only while dropping: closing it ends the workers.
-    queue: Option<Sender<Job>>,
-    workers: Vec<std::thread::JoinHandle<()>>,
+    shared: Arc<Shared>,
+    workers: Vec<JoinHandle<()>>,
 }
 
 impl BatchingPolicy {
@@ -57,97 +89,194 @@ impl BatchingPolicy {
         if !inner.batches() {
             options.max_batch = 1;
         }
-        let (tx, rx) = mpsc::channel::<Job>();
-        let rx = Arc::new(Mutex::new(rx));
-        let observer = Arc::new(observer);
-        let workers = (0..options.workers.max(1))
+        options.max_batch = options.max_batch.max(1);
+        options.workers = options.workers.max(1);
+        let queue = Mutex::new(Queue { waiting: VecDeque::new(), running: 0, gathering: false, closed: false });
+        let shared = Arc::new(Shared { inner, options, observer, queue, work: Condvar::new(), arrived: Condvar::new() });
+        let workers = (0..options.workers)
             .map(|k| {
-                let (inner, rx, observer) = (inner.clone(), rx.clone(), observer.clone());
-                std::thread::Builder::new()
-                    .name(format!("policy-batch-{k}"))
-                    .spawn(move || work(&*inner, &rx, options, (*observer).as_deref()))
-                    .expect("spawn a policy worker")
+                let shared = shared.clone();
+                std::thread::Builder::new().name(format!("policy-batch-{k}")).spawn(move || shared.work()).expect("spawn a policy worker")
             })
             .collect();
-        BatchingPolicy { queue: Some(tx), workers }
+        BatchingPolicy { shared, workers }
     }
 }
 
 impl Drop for BatchingPolicy {
     fn drop(&mut self) {
-        // closing the queue ends the workers once they have answered what they hold
-        self.queue.take();
+        // nobody is queued (every caller borrows the queue until answered): the workers end
+        self.shared.lock().closed = true;
+        self.shared.work.notify_all();
         for w in self.workers.drain(..) {
             let _ = w.join();
         }
     }
 }
 
+impl Shared {
+    fn lock(&self) -> MutexGuard<'_, Queue> {
+        self.queue.lock().unwrap_or_else(PoisonError::into_inner)
+    }
+
+    fn slot_free(&self, q: &Queue) -> bool {
+        !q.gathering && q.running < self.options.workers
+    }
+
+    /// A worker: batches from the queue while it is not empty and a slot is free; until closed.
+    fn work(&self) {
+        let mut q = self.lock();
+        loop {
+            if q.closed {
+                return;
+            }
+            if q.waiting.is_empty() || !self.slot_free(&q) {
+                q = self.work.wait(q).unwrap_or_else(PoisonError::into_inner);
+                continue;
+            }
+            q.running += 1;
+            let first = self.next_batch(&mut q);
+            let (g, batch) = self.gather(q, first);
+            drop(g);
+            self.run(batch);
+            q = self.lock();
+            q.running -= 1;
+        }
+    }
+
+    /// Up to `max_batch` callers from the head of the queue; another worker is woken when more
+    /// remain and a slot is free.
+    fn next_batch(&self, q: &mut Queue) -> Batch {
+        let n = q.waiting.len().min(self.options.max_batch);
+        let batch = q.waiting.drain(..n).collect();
+        if !q.waiting.is_empty() && self.slot_free(q) {
+            self.work.notify_one();
+        }
+        batch
+    }
+
+    /// `batch` held open `max_wait` for more arrivals (none when `max_wait` is zero or the
+    /// batch is full).
+    fn gather<'a>(&'a self, mut q: MutexGuard<'a, Queue>, mut batch: Batch) -> (MutexGuard<'a, Queue>, Batch) {
+        if self.options.max_wait.is_zero() || batch.len() >= self.options.max_batch {
+            return (q, batch);
+        }
+        let deadline = Instant::now() + self.options.max_wait;
+        q.gathering = true;
+        while batch.len() < self.options.max_batch {
+            if let Some(job) = q.waiting.pop_front() {
+                batch.push(job);
+                continue;
+            }
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                break;
+            }
+            q = self.arrived.wait_timeout(q, left).unwrap_or_else(PoisonError::into_inner).0;
+        }
+        q.gathering = false;
+        if !q.waiting.is_empty() && self.slot_free(&q) {
+            self.work.notify_one();
+        }
+        (q, batch)
+    }
+
+    /// One backend call; each caller of the batch gets its answer.
+    fn run(&self, batch: Batch) {
+        let inputs: Vec<&PolicyInput> = batch.iter().map(|j| &j.input).collect();
+        match self.call(&inputs) {
+            Ok(goals) => {
+                for (job, goal) in batch.iter().zip(goals) {
+                    job.answer(Ok(goal));
+                }
+            }
+            Err(e) => {
+                for job in &batch {
+                    job.answer(Err(AgentError::Runtime(e.to_string())));
+                }
+            }
+        }
+    }
+
+    /// One backend call: a goal per input, or the error of all of them.
+    fn call(&self, inputs: &[&PolicyInput]) -> Result<Vec<Vec<f32>>, AgentError> {
+        let n = inputs.len();
+        // a panic in the backend fails this batch's callers, not the queue
+        let goals = catch_unwind(AssertUnwindSafe(|| {
+            if let Some(observe) = &self.observer {
+                observe(n);
+            }
+            self.inner.goals(inputs)
+        }))
+        .unwrap_or_else(|_| Err(AgentError::Runtime("the policy panicked".into())))?;
+        if goals.len() != n {
+            return Err(AgentError::Runtime(format!("the policy returned {} goals for {n} inputs", goals.len())));
+        }
+        Ok(goals)
+    }
+
+    /// A slot ends: a worker is woken when callers queued meanwhile.
+    fn release(&self) {
+        let mut q = self.lock();
+        q.running -= 1;
+        if !q.waiting.is_empty() && self.slot_free(&q) {
+            self.work.notify_one();
+        }
+    }
+}
+
+impl Job {
+    fn of(input: &PolicyInput) -> Arc<Job> {
+        Arc::new(Job { input: input.clone(), answer: Mutex::new(None), answered: Condvar::new() })
+    }
+
+    fn answer(&self, answer: GoalResult) {
+        *self.answer.lock().unwrap_or_else(PoisonError::into_inner) = Some(answer);
+        self.answered.notify_one();
+    }
+
+    fn wait(&self) -> GoalResult {
+        let mut answer = self.answer.lock().unwrap_or_else(PoisonError::into_inner);
+        loop {
+            if let Some(a) = answer.take() {
+                return a;
+            }
+            answer = self.answered.wait(answer).unwrap_or_else(PoisonError::into_inner);
+        }
+    }
+}
+
 impl Policy for BatchingPolicy {
     fn goal(&self, input: &PolicyInput) -> Result<Vec<f32>, AgentError> {
-        let (reply, answer) = mpsc::sync_channel(1);
-        let job = Job { input: input.clone(), reply };
-        if !self.queue.as_ref().is_some_and(|q| q.send(job).is_ok()) {
-            return Err(AgentError::Runtime("the policy queue is closed".into()));
-        }
-        answer.recv().map_err(|_| AgentError::Runtime("the policy worker stopped before answering".into()))?
-    }
-}
-
-/// One worker: take a batch, run it, answer each caller; until the queue closes.
-fn work(inner: &dyn Policy, rx: &Mutex<Receiver<Job>>, options: BatchOptions, observer: Option<&(dyn Fn(usize) + Send + Sync)>) {
-    while let Some(batch) = take_batch(rx, options) {
-        let n = batch.len();
-        if let Some(observe) = observer {
-            observe(n);
-        }
-        let result = {
-            let inputs: Vec<&PolicyInput> = batch.iter().map(|j| &j.input).collect();
-            // a panic in the backend fails this batch's callers, not the worker
-            catch_unwind(AssertUnwindSafe(|| inner.goals(&inputs))).unwrap_or_else(|_| Err(AgentError::Runtime("the policy panicked".into())))
-        };
-        match result {
-            Ok(goals) if goals.len() == n => {
-                for (job, goal) in batch.into_iter().zip(goals) {
-                    let _ = job.reply.send(Ok(goal));
-                }
+        let s = &*self.shared;
+        let mut q = s.lock();
+        if q.running == 0 && q.waiting.is_empty() && s.slot_free(&q) {
+            // nothing running: run at once, on this thread
+            q.running += 1;
+            if s.options.max_wait.is_zero() || s.options.max_batch == 1 {
+                drop(q);
+                let goal = s.call(&[input]).map(|mut goals| goals.remove(0));
+                s.release();
+                return goal;
             }
-            Ok(goals) => answer_all(batch, &format!("the policy returned {} goals for {n} inputs", goals.len())),
-            Err(e) => answer_all(batch, &e.to_string()),
+            // held open for others, who queue meanwhile
+            let me = Job::of(input);
+            let (g, batch) = s.gather(q, vec![me.clone()]);
+            drop(g);
+            s.run(batch);
+            s.release();
+            return me.wait();
         }
-    }
-}
-
-fn answer_all(batch: Vec<Job>, msg: &str) {
-    for job in batch {
-        let _ = job.reply.send(Err(AgentError::Runtime(msg.to_string())));
-    }
-}
-
-/// The next batch: the first job (waiting for it), then what is queued, up to `max_batch`,
-/// waiting at most `max_wait` for more. None when the queue is closed and empty.
-fn take_batch(rx: &Mutex<Receiver<Job>>, options: BatchOptions) -> Option<Vec<Job>> {
-    // one worker gathers at a time; the others wait here for the next batch
-    let rx = rx.lock().unwrap_or_else(PoisonError::into_inner);
-    let mut batch = vec![rx.recv().ok()?];
-    let deadline = Instant::now() + options.max_wait;
-    while batch.len() < options.max_batch.max(1) {
-        match rx.try_recv() {
-            Ok(job) => batch.push(job),
-            Err(TryRecvError::Disconnected) => break,
-            Err(TryRecvError::Empty) => {
-                let left = deadline.saturating_duration_since(Instant::now());
-                if left.is_zero() {
-                    break;
-                }
-                match rx.recv_timeout(left) {
-                    Ok(job) => batch.push(job),
-                    Err(RecvTimeoutError::Timeout | RecvTimeoutError::Disconnected) => break,
-                }
-            }
+        let me = Job::of(input);
+        q.waiting.push_back(me.clone());
+        if q.gathering {
+            s.arrived.notify_one();
+        } else if q.running < s.options.workers {
+            s.work.notify_one();
         }
+        drop(q);
+        me.wait()
     }
-    Some(batch)
 }
 
 #[cfg(test)]
@@ -202,6 +331,20 @@ mod tests {
         })
     }
 
+    /// The queue's state once the runners of the last batches (which answer before they free
+    /// their slot) are done: (running, waiting, gathering).
+    fn settled(policy: &BatchingPolicy) -> (usize, usize, bool) {
+        let deadline = Instant::now() + Duration::from_secs(5);
+        loop {
+            let q = policy.shared.lock();
+            if q.running == 0 || Instant::now() > deadline {
+                return (q.running, q.waiting.len(), q.gathering);
+            }
+            drop(q);
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+
     /// 12 concurrent callers with batches of up to 4; the batch sizes the queue ran.
     fn twelve_callers(inner: Arc<Summing>) -> Vec<usize> {
         let sizes = Arc::new(Mutex::new(Vec::new()));
@@ -245,12 +388,88 @@ mod tests {
     }
 
     #[test]
-    fn a_panicking_batch_fails_its_callers_and_the_worker_goes_on() {
+    fn a_panicking_batch_fails_its_callers_and_the_queue_goes_on() {
         let inner = summing(Some(7.0));
         let policy = BatchingPolicy::new(inner, BatchOptions { max_batch: 1, ..BatchOptions::default() }, None);
         let err = policy.goal(&input(7.0)).unwrap_err();
         assert!(err.to_string().contains("panicked"), "{err}");
         assert_eq!(policy.goal(&input(1.0)).unwrap()[0], 2.0);
+    }
+
+    #[test]
+    fn a_caller_with_a_free_slot_runs_on_its_own_thread() {
+        /// Records the thread of each backend call.
+        struct OnWhichThread(Mutex<Vec<std::thread::ThreadId>>);
+        impl Policy for OnWhichThread {
+            fn goal(&self, input: &PolicyInput) -> Result<Vec<f32>, AgentError> {
+                Ok(self.goals(&[input])?.remove(0))
+            }
+            fn goals(&self, inputs: &[&PolicyInput]) -> Result<Vec<Vec<f32>>, AgentError> {
+                self.0.lock().unwrap().push(std::thread::current().id());
+                Ok(inputs.iter().map(|i| vec![i.features[0]]).collect())
+            }
+        }
+        let inner = Arc::new(OnWhichThread(Mutex::new(Vec::new())));
+        let policy = BatchingPolicy::new(inner.clone(), BatchOptions::default(), None);
+        assert_eq!(policy.goal(&input(1.0)).unwrap(), vec![1.0]);
+        let other = std::thread::spawn({
+            let policy = Arc::new(policy);
+            move || {
+                policy.goal(&input(2.0)).unwrap();
+                std::thread::current().id()
+            }
+        })
+        .join()
+        .unwrap();
+        assert_eq!(*inner.0.lock().unwrap(), vec![std::thread::current().id(), other], "each call ran on its caller's thread");
+    }
+
+    /// Counts the backend calls running at once.
+    struct Overlap {
+        now: AtomicUsize,
+        most: AtomicUsize,
+    }
+
+    impl Policy for Overlap {
+        fn goal(&self, input: &PolicyInput) -> Result<Vec<f32>, AgentError> {
+            Ok(self.goals(&[input])?.remove(0))
+        }
+        fn goals(&self, inputs: &[&PolicyInput]) -> Result<Vec<Vec<f32>>, AgentError> {
+            let now = self.now.fetch_add(1, Ordering::SeqCst) + 1;
+            self.most.fetch_max(now, Ordering::SeqCst);
+            std::thread::sleep(Duration::from_millis(10));
+            self.now.fetch_sub(1, Ordering::SeqCst);
+            Ok(inputs.iter().map(|i| vec![i.features[0]]).collect())
+        }
+    }
+
+    #[test]
+    fn at_most_workers_batches_run_at_once_and_every_caller_is_answered() {
+        let inner = Arc::new(Overlap { now: AtomicUsize::new(0), most: AtomicUsize::new(0) });
+        let policy = BatchingPolicy::new(inner.clone(), BatchOptions { max_batch: 2, max_wait: Duration::ZERO, workers: 2 }, None);
+        let xs: Vec<f32> = (0..24).map(|k| k as f32).collect();
+        // several rounds, so that slots pass from caller to caller many times
+        for _ in 0..3 {
+            let goals = run_concurrently(&policy, &xs);
+            for (x, g) in xs.iter().zip(&goals) {
+                assert_eq!(g.as_ref().unwrap(), &vec![*x], "each caller gets the goal of its own input");
+            }
+        }
+        let most = inner.most.load(Ordering::SeqCst);
+        assert!((1..=2).contains(&most), "{most} backend calls at once with two workers");
+        assert_eq!(settled(&policy), (0, 0, false), "every slot is free again and nobody is left queued");
+    }
+
+    #[test]
+    fn a_held_open_batch_lets_the_others_run_in_free_slots() {
+        let inner = Arc::new(Overlap { now: AtomicUsize::new(0), most: AtomicUsize::new(0) });
+        let policy = BatchingPolicy::new(inner.clone(), BatchOptions { max_batch: 2, max_wait: Duration::from_millis(20), workers: 3 }, None);
+        let xs: Vec<f32> = (0..9).map(|k| k as f32).collect();
+        let goals = run_concurrently(&policy, &xs);
+        for (x, g) in xs.iter().zip(&goals) {
+            assert_eq!(g.as_ref().unwrap(), &vec![*x]);
+        }
+        assert_eq!(settled(&policy), (0, 0, false), "every slot is free again and nobody is left queued");
     }
 
     #[test]
