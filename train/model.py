@@ -225,7 +225,9 @@ class PackedGraph:
 
     def masks(self, adj):
         """The packed attention's additive mask (B * blocks, S, K): 0 where a slot attends to a
-        key, MASKED elsewhere (padding attends to itself only)."""
+        key, MASKED elsewhere (padding attends to itself only). A node must attend to itself
+        (`agent::features::adjacency` sets the diagonal): a row with no key allowed would average
+        every key here, where the edge list divides 0 by 0."""
         # one GatherElements from the flattened N x N (ONNX Runtime's Gather copies element by
         # element, and copying the P whole rows first copied 130 kB per WCCI call)
         flat = adj.reshape(adj.shape[0], self.n * self.n)

@@ -3,14 +3,16 @@
 //! inputs, and each result goes back to its caller.
 //!
 //! At most `workers` batches run at once (give the backend as many sessions). A caller that
-//! finds a slot free and nobody queued runs its own input at once, on its own thread: no
-//! hand-off to another thread and back, which cost a lone request two thread wake-ups (a
-//! fifth of its time on one core). Otherwise it queues and sleeps, and the queue's worker
-//! threads take what is queued when a slot is free, back to back while the queue is not
-//! empty, so under load a slot does not wait for a thread to wake between batches. With
+//! finds nothing running and nobody queued runs its own batch on its own thread: no hand-off
+//! to another thread and back, which cost a lone request two thread wake-ups (a fifth of its
+//! time on one core). Otherwise it queues and sleeps, and the queue's worker threads take what
+//! is queued when a slot is free, back to back while the queue is not empty, so under load a
+//! slot does not wait for a thread to wake between batches. (Running on the caller's thread
+//! whenever a slot is free, not only when nothing runs, measured worse at 4 concurrent
+//! callers: the callers' threads then compete with the workers for the cores.) With
 //! `max_wait` zero a batch is what is queued when it starts; a `max_wait` holds a batch that
-//! is not full open that long, while requests that arrive meanwhile join it (and the other
-//! slots wait for it). The queue is bounded by its callers: each waits for its answer. A
+//! is not full open that long, the lone caller's too, while requests that arrive meanwhile
+//! join it (and the other slots wait for it). The queue is bounded by its callers: each waits for its answer. A
 //! backend that runs one input per call (`Policy::batches` false) is given batches of one: a
 //! batch would only make its first caller wait for the others.
 
@@ -191,8 +193,9 @@ impl Shared {
                 }
             }
             Err(e) => {
+                // every caller of the batch gets the same error a caller that ran alone gets
                 for job in &batch {
-                    job.answer(Err(AgentError::Runtime(e.to_string())));
+                    job.answer(Err(e.clone()));
                 }
             }
         }
@@ -381,10 +384,9 @@ mod tests {
     fn a_lone_caller_runs_alone_and_at_once() {
         let inner = summing(None);
         let policy = BatchingPolicy::new(inner.clone(), BatchOptions::default(), None);
-        let t = Instant::now();
-        assert_eq!(policy.goal(&input(2.0)).unwrap(), vec![3.0, 1.0]);
-        assert!(t.elapsed() < Duration::from_secs(5));
+        assert_eq!(policy.goal(&input(2.0)).unwrap(), vec![3.0, 1.0], "a batch of one");
         assert_eq!(inner.calls.load(Ordering::SeqCst), 1);
+        assert_eq!(settled(&policy), (0, 0, false));
     }
 
     #[test]
@@ -394,6 +396,31 @@ mod tests {
         let err = policy.goal(&input(7.0)).unwrap_err();
         assert!(err.to_string().contains("panicked"), "{err}");
         assert_eq!(policy.goal(&input(1.0)).unwrap()[0], 2.0);
+    }
+
+    #[test]
+    fn a_panic_in_a_workers_batch_fails_that_batch_only() {
+        // a caller with a slow input runs alone; the others queue, and the worker's batches of
+        // two hold the failing input in one of them
+        let inner = summing(Some(7.0));
+        let policy = BatchingPolicy::new(inner.clone(), BatchOptions { max_batch: 2, max_wait: Duration::ZERO, workers: 1 }, None);
+        let xs = [2.0, 3.0, 7.0, 5.0];
+        let goals = std::thread::scope(|s| {
+            let alone = s.spawn(|| policy.goal(&input(1.0)));
+            std::thread::sleep(Duration::from_millis(5)); // within its 20 ms call: the others queue
+            let goals = run_concurrently(&policy, &xs);
+            assert_eq!(alone.join().unwrap().unwrap()[0], 2.0);
+            goals
+        });
+        let failed: Vec<f32> = xs.iter().zip(&goals).filter(|(_, g)| g.is_err()).map(|(x, _)| *x).collect();
+        assert!(failed.contains(&7.0) && failed.len() <= 2, "only the failing input's batch fails: {failed:?}");
+        for g in goals.iter().filter_map(|g| g.as_ref().err()) {
+            assert!(g.to_string().contains("panicked"), "{g}");
+        }
+        assert_eq!(settled(&policy), (0, 0, false), "the slot of the failed batch is free again");
+        assert_eq!(policy.goal(&input(1.0)).unwrap()[0], 2.0, "the queue goes on");
+        drop(policy); // the worker that ran the batches ends
+        assert_eq!(Arc::strong_count(&inner), 1);
     }
 
     #[test]
@@ -456,7 +483,8 @@ mod tests {
             }
         }
         let most = inner.most.load(Ordering::SeqCst);
-        assert!((1..=2).contains(&most), "{most} backend calls at once with two workers");
+        // 24 callers of 10 ms batches of two: the two slots overlap, and never a third
+        assert_eq!(most, 2, "backend calls at once with two workers");
         assert_eq!(settled(&policy), (0, 0, false), "every slot is free again and nobody is left queued");
     }
 

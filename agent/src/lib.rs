@@ -45,7 +45,7 @@ pub use policy::{OnnxOptions, OnnxPolicy, Policy};
 pub use smaac::{SmaacAgent, SmaacCore, SmaacGuarded};
 
 /// Why an agent could not decide (never a panic).
-#[derive(Debug, thiserror::Error)]
+#[derive(Debug, Clone, thiserror::Error)]
 pub enum AgentError {
     #[error("{}: {msg}", path.display())]
     Model { path: PathBuf, msg: String },
