@@ -12,9 +12,9 @@
 //! callers: the callers' threads then compete with the workers for the cores.) With
 //! `max_wait` zero a batch is what is queued when it starts; a `max_wait` holds a batch that
 //! is not full open that long, the lone caller's too, while requests that arrive meanwhile
-//! join it (and the other slots wait for it). The queue is bounded by its callers: each waits for its answer. A
-//! backend that runs one input per call (`Policy::batches` false) is given batches of one: a
-//! batch would only make its first caller wait for the others.
+//! join it (and the other slots wait for it). The queue is bounded by its callers: each waits
+//! for its answer. A backend that runs one input per call (`Policy::batches` false) is given
+//! batches of one: a batch would only make its first caller wait for the others.
 
 use std::collections::VecDeque;
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -274,7 +274,7 @@ impl Policy for BatchingPolicy {
         q.waiting.push_back(me.clone());
         if q.gathering {
             s.arrived.notify_one();
-        } else if q.running < s.options.workers {
+        } else if s.slot_free(&q) {
             s.work.notify_one();
         }
         drop(q);
@@ -424,7 +424,7 @@ mod tests {
     }
 
     #[test]
-    fn a_caller_with_a_free_slot_runs_on_its_own_thread() {
+    fn a_caller_that_finds_nothing_running_runs_on_its_own_thread() {
         /// Records the thread of each backend call.
         struct OnWhichThread(Mutex<Vec<std::thread::ThreadId>>);
         impl Policy for OnWhichThread {
@@ -468,6 +468,9 @@ mod tests {
             self.now.fetch_sub(1, Ordering::SeqCst);
             Ok(inputs.iter().map(|i| vec![i.features[0]]).collect())
         }
+        fn batches(&self) -> bool {
+            true // else the queue gives it batches of one, and no batch is held open
+        }
     }
 
     #[test]
@@ -489,14 +492,19 @@ mod tests {
     }
 
     #[test]
-    fn a_held_open_batch_lets_the_others_run_in_free_slots() {
+    fn held_open_batches_with_several_slots_answer_every_caller() {
         let inner = Arc::new(Overlap { now: AtomicUsize::new(0), most: AtomicUsize::new(0) });
-        let policy = BatchingPolicy::new(inner.clone(), BatchOptions { max_batch: 2, max_wait: Duration::from_millis(20), workers: 3 }, None);
+        let sizes = Arc::new(Mutex::new(Vec::new()));
+        let seen = sizes.clone();
+        let options = BatchOptions { max_batch: 2, max_wait: Duration::from_millis(20), workers: 3 };
+        let policy = BatchingPolicy::new(inner.clone(), options, Some(Box::new(move |n| seen.lock().unwrap().push(n))));
         let xs: Vec<f32> = (0..9).map(|k| k as f32).collect();
         let goals = run_concurrently(&policy, &xs);
         for (x, g) in xs.iter().zip(&goals) {
             assert_eq!(g.as_ref().unwrap(), &vec![*x]);
         }
+        let sizes = sizes.lock().unwrap().clone();
+        assert!(sizes.contains(&2) && sizes.iter().sum::<usize>() == 9, "held-open batches filled up: {sizes:?}");
         assert_eq!(settled(&policy), (0, 0, false), "every slot is free again and nobody is left queued");
     }
 
