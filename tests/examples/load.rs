@@ -1,7 +1,9 @@
 //! Load generator for a running `grid-agent`: replays the observations of a do-nothing
 //! episode of a bundled env to `POST /act` (stateless, or inside episodes) or to gRPC
 //! `RunEpisode` streams, from several concurrent clients, and prints p50 / p99 / max latency
-//! and requests per second.
+//! and requests per second, and the p50 / p99 of the decision time each answer reports
+//! (`latency_us`: the server's `Service::act`, the policy queue included; not the body's read,
+//! the wait for a thread, or the transport), which tells how much of a latency is the decision.
 //!
 //! ```text
 //! cargo run --release -p gridagent-e2e --example load -- --env l2rpn_wcci_2020 \
@@ -92,19 +94,29 @@ async fn main() -> anyhow::Result<()> {
         }
     }
     let mut latencies = Vec::new();
+    let mut decisions = Vec::new();
     let mut measuring_since = Vec::new();
     for t in tasks {
-        let (since, l) = t.await??;
+        let (since, l, d) = t.await??;
         measuring_since.push(since);
         latencies.extend(l);
+        decisions.extend(d);
     }
     let since = measuring_since.into_iter().min().unwrap_or(started);
     let wall = since.elapsed();
-    report(&args, &mut latencies, wall);
+    report(&args, &mut latencies, &mut decisions, wall);
     Ok(())
 }
 
-type ClientResult = anyhow::Result<(Instant, Vec<Duration>)>;
+/// When a client's measurement started, its requests' latencies, and the decision times its
+/// answers reported.
+type ClientResult = anyhow::Result<(Instant, Vec<Duration>, Vec<Duration>)>;
+
+/// The part of `POST /act`'s answer read here.
+#[derive(serde::Deserialize)]
+struct Answer {
+    latency_us: u64,
+}
 
 #[allow(clippy::too_many_arguments)]
 async fn http_client(client: reqwest::Client, base: &str, model: &str, mode: Mode, bodies: &[String], offset: usize, warmup: usize, n: usize) -> ClientResult {
@@ -125,6 +137,7 @@ async fn http_client(client: reqwest::Client, base: &str, model: &str, mode: Mod
     let head = Value::Object(head).to_string();
     let prefix = format!("{}\"observation\":", if head.len() > 2 { format!("{},", &head[..head.len() - 1]) } else { "{".to_string() });
     let mut out = Vec::with_capacity(n);
+    let mut decided = Vec::with_capacity(n);
     let mut since = Instant::now();
     for i in 0..warmup + n {
         if i == warmup {
@@ -144,12 +157,13 @@ async fn http_client(client: reqwest::Client, base: &str, model: &str, mode: Mod
         }
         if i >= warmup {
             out.push(t.elapsed());
+            decided.push(Duration::from_micros(serde_json::from_slice::<Answer>(&bytes)?.latency_us));
         }
     }
     if let Some(id) = episode_id {
         client.delete(format!("{base}/episodes/{id}")).send().await?;
     }
-    Ok((since, out))
+    Ok((since, out, decided))
 }
 
 async fn grpc_client(addr: &str, model: &str, msgs: &[proto::v1::Observation], warmup: usize, n: usize) -> ClientResult {
@@ -159,6 +173,7 @@ async fn grpc_client(addr: &str, model: &str, msgs: &[proto::v1::Observation], w
     tx.send(EpisodeMessage { kind: Some(episode_message::Kind::Start(EpisodeStart { model: model.to_string() })) }).await?;
     let mut answers = client.run_episode(ReceiverStream::new(rx)).await?.into_inner();
     let mut out = Vec::with_capacity(n);
+    let mut decided = Vec::with_capacity(n);
     let mut since = Instant::now();
     for i in 0..warmup + n {
         if i == warmup {
@@ -166,18 +181,25 @@ async fn grpc_client(addr: &str, model: &str, msgs: &[proto::v1::Observation], w
         }
         let t = Instant::now();
         tx.send(EpisodeMessage { kind: Some(episode_message::Kind::Observation(msgs[i % msgs.len()].clone())) }).await?;
-        answers.next().await.ok_or_else(|| anyhow::anyhow!("stream closed"))??;
+        let answer = answers.next().await.ok_or_else(|| anyhow::anyhow!("stream closed"))??;
         if i >= warmup {
             out.push(t.elapsed());
+            decided.push(Duration::from_micros(answer.latency_us));
         }
     }
     drop(tx);
-    Ok((since, out))
+    Ok((since, out, decided))
 }
 
-fn report(args: &Args, latencies: &mut [Duration], wall: Duration) {
+/// The `p` quantile of sorted durations, in ms.
+fn quantile_ms(sorted: &[Duration], p: f64) -> f64 {
+    sorted[((sorted.len() as f64 - 1.0) * p).round() as usize].as_secs_f64() * 1e3
+}
+
+fn report(args: &Args, latencies: &mut [Duration], decisions: &mut [Duration], wall: Duration) {
     latencies.sort();
-    let q = |p: f64| latencies[((latencies.len() as f64 - 1.0) * p).round() as usize].as_secs_f64() * 1e3;
+    decisions.sort();
+    let q = |p: f64| quantile_ms(latencies, p);
     let rps = latencies.len() as f64 / wall.as_secs_f64();
     println!(
         "{}",
@@ -191,6 +213,8 @@ fn report(args: &Args, latencies: &mut [Duration], wall: Duration) {
             "p99_ms": q(0.99),
             "max_ms": q(1.0),
             "requests_per_s": rps,
+            "decision_p50_ms": quantile_ms(decisions, 0.5),
+            "decision_p99_ms": quantile_ms(decisions, 0.99),
         })
     );
 }

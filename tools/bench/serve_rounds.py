@@ -1,8 +1,9 @@
 """Side-by-side serving benchmark: servers (a `grid-agent` binary and a model folder each) are
 run in alternation, one at a time, for several rounds of the load generator
 (`tests/examples/load.rs`) on every case (mode x clients); the table gives each server's range
-over the rounds (p50 / p99 ms, requests per second), its server CPU per request (from
-/proc/<pid>/stat) and the ratio of the median requests per second to the first server's.
+over the rounds (p50 / p99 ms, the p99 of the decision time the answers report, requests per
+second), its server CPU per request (from /proc/<pid>/stat) and the ratio of the median
+requests per second to the first server's.
 Alternating matters on a shared machine: its speed drifts by tens of percent within minutes.
 
     cargo build --release -p server && cargo build --release -p gridagent-e2e --example load
@@ -48,9 +49,20 @@ def wait_ready(url, proc, timeout=30.0):
     sys.exit(f"serve_rounds: {url} did not answer 200 within {timeout:.0f} s")
 
 
+def answers(url):
+    try:
+        with urllib.request.urlopen(url, timeout=1):
+            return True
+    except OSError:
+        return False
+
+
 def one_run(server, mode, clients, requests, load, env):
     binary, model, extra = server
     http, grpc = "127.0.0.1:18080", "127.0.0.1:15051"
+    # a server left running on the port would answer in this one's place (its own fails to bind)
+    if answers(f"http://{http}/readyz"):
+        sys.exit(f"serve_rounds: something already answers on {http}; stop it first (pkill -f 'grid-agent.* serve')")
     cmd = [binary, "serve", "--model", model, "--http", http, "--grpc", grpc, *extra]
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
     try:
@@ -116,22 +128,23 @@ def main():
                 r = one_run(servers[name], case[0], case[1], args.requests, args.load, env)
                 runs[(name, case)].append(r)
                 print(f"round {k + 1} {case[0]} {case[1]:>3} {name:>8}: p50 {r['p50_ms']:.2f} p99 {r['p99_ms']:.2f} "
-                      f"max {r['max_ms']:.2f} ms, {r['requests_per_s']:.0f} req/s, cpu {r['cpu_ms']:.3f} ms/req", file=sys.stderr, flush=True)
+                      f"max {r['max_ms']:.2f} ms (decision p99 {r['decision_p99_ms']:.2f}), {r['requests_per_s']:.0f} req/s, "
+                      f"cpu {r['cpu_ms']:.3f} ms/req", file=sys.stderr, flush=True)
     if args.json:
         pathlib.Path(args.json).write_text(json.dumps({f"{n}|{m}|{c}": v for (n, (m, c)), v in runs.items()}, indent=1))
 
     first = next(iter(servers))
-    head = "| mode | clients | " + " | ".join(f"{n} p50 / p99 ms | {n} req/s | {n} CPU ms/req" for n in servers)
+    head = "| mode | clients | " + " | ".join(f"{n} p50 / p99 ms | {n} decision p99 ms | {n} req/s | {n} CPU ms/req" for n in servers)
     head += "".join(f" | req/s {n} / {first}" for n in list(servers)[1:]) + " |"
     print(head)
-    print("|---|---:|" + "---:|" * (3 * len(servers) + len(servers) - 1))
+    print("|---|---:|" + "---:|" * (4 * len(servers) + len(servers) - 1))
     for case in cases:
         row = f"| {case[0]} | {case[1]} |"
         med = {}
         for n in servers:
             rs = runs[(n, case)]
             med[n] = statistics.median(r["requests_per_s"] for r in rs)
-            row += (f" {span([r['p50_ms'] for r in rs])} / {span([r['p99_ms'] for r in rs])} |"
+            row += (f" {span([r['p50_ms'] for r in rs])} / {span([r['p99_ms'] for r in rs])} | {span([r['decision_p99_ms'] for r in rs])} |"
                     f" {span([r['requests_per_s'] for r in rs], '{:.0f}')} | {span([r['cpu_ms'] for r in rs], '{:.3f}')} |")
         row += "".join(f" {med[n] / med[first]:.2f} |" for n in list(servers)[1:])
         print(row)
