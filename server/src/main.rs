@@ -106,8 +106,9 @@ struct ServeArgs {
     /// what is queued at once, and a lone request never waits).
     #[arg(long, env = "GRIDAGENT_BATCH_WAIT", default_value = "0s", value_parser = batch_wait)]
     batch_wait: Duration,
-    /// Policy batches that run at once, each on its own ONNX Runtime session (default: the
-    /// machine's cores, at most 4).
+    /// Policy batches that run at once, each on its own ONNX Runtime session (default: one
+    /// fewer than the machine's cores, at least 1 and at most 4: a core is left to reading and
+    /// answering requests).
     #[arg(long, env = "GRIDAGENT_POLICY_WORKERS", value_parser = clap::value_parser!(u16).range(1..=64))]
     policy_workers: Option<u16>,
     /// ONNX Runtime intra-op threads per session.

@@ -81,11 +81,19 @@ impl PolicyServing {
         PolicyServing { onnx: OnnxOptions { sessions: workers, intra_threads: 1 }, batch: Some(BatchOptions { workers, ..BatchOptions::default() }) }
     }
 
-    /// The workers `grid-agent serve` starts with: the machine's cores, at most 4 (the workers,
-    /// not ONNX Runtime's threads, use the cores; see the README's "Policy batching").
+    /// The workers `grid-agent serve` starts with: one core fewer than the machine has, at
+    /// least 1 and at most 4. The workers, not ONNX Runtime's threads, use the cores, and the
+    /// core left over reads and answers the requests: on 2 cores one worker gave 4 stateless
+    /// WCCI clients a p99 15-25 % lower than two, for 9-15 % fewer requests per second at 16
+    /// to 64 clients (the README's "Policy batching").
     pub fn default_workers() -> usize {
-        std::thread::available_parallelism().map_or(1, |n| n.get()).min(4)
+        workers_for_cores(std::thread::available_parallelism().map_or(1, |n| n.get()))
     }
+}
+
+/// [`PolicyServing::default_workers`] on a machine of `cores` cores.
+fn workers_for_cores(cores: usize) -> usize {
+    cores.saturating_sub(1).clamp(1, 4)
 }
 
 impl Default for PolicyServing {
@@ -340,5 +348,16 @@ impl Service {
         decision.mark_forecast(entry.kind, &obs);
         self.metrics.record_decision(decision.reason.kind.as_str(), t0.elapsed());
         Ok(Outcome { action: decision.action, reason: decision.reason, episode_id, model: entry, latency_us: t0.elapsed().as_micros() as u64 })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::workers_for_cores;
+
+    #[test]
+    fn a_core_is_left_to_the_front_end_and_at_most_four_workers_run() {
+        let workers: Vec<usize> = [1, 2, 3, 4, 5, 8, 64].into_iter().map(workers_for_cores).collect();
+        assert_eq!(workers, vec![1, 1, 2, 3, 4, 4, 4]);
     }
 }
