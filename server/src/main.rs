@@ -108,7 +108,7 @@ struct ServeArgs {
     batch_wait: Duration,
     /// Policy batches that run at once, each on its own ONNX Runtime session (default: one
     /// fewer than the machine's cores, at least 1 and at most 4: a core is left to reading and
-    /// answering requests).
+    /// answering requests); with `--max-batch 0`, the sessions the decisions share.
     #[arg(long, env = "GRIDAGENT_POLICY_WORKERS", value_parser = clap::value_parser!(u16).range(1..=64))]
     policy_workers: Option<u16>,
     /// ONNX Runtime intra-op threads per session.

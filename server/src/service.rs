@@ -84,8 +84,9 @@ impl PolicyServing {
     /// The workers `grid-agent serve` starts with: one core fewer than the machine has, at
     /// least 1 and at most 4. The workers, not ONNX Runtime's threads, use the cores, and the
     /// core left over reads and answers the requests: on 2 cores one worker gave 4 stateless
-    /// WCCI clients a p99 15-25 % lower than two, for 9-15 % fewer requests per second at 16
-    /// to 64 clients (the README's "Policy batching").
+    /// WCCI clients a lower p99 than two in 32 of 37 rounds, for 0.85-0.91x the requests per
+    /// second at 16 stateless clients (the README's "Policy batching"). Without the queue
+    /// (`--max-batch 0`) the workers are the sessions the decisions share.
     pub fn default_workers() -> usize {
         workers_for_cores(std::thread::available_parallelism().map_or(1, |n| n.get()))
     }

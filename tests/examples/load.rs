@@ -3,7 +3,8 @@
 //! `RunEpisode` streams, from several concurrent clients, and prints p50 / p99 / max latency
 //! and requests per second, and the p50 / p99 of the decision time each answer reports
 //! (`latency_us`: the server's `Service::act`, the policy queue included; not the body's read,
-//! the wait for a thread, or the transport), which tells how much of a latency is the decision.
+//! the observation's conversion, the wait for a decision permit and a thread, or the transport).
+//! The two are quantiles of their own (the decision p99 is not the p99 request's decision).
 //!
 //! ```text
 //! cargo run --release -p gridagent-e2e --example load -- --env l2rpn_wcci_2020 \
@@ -157,7 +158,8 @@ async fn http_client(client: reqwest::Client, base: &str, model: &str, mode: Mod
         }
         if i >= warmup {
             out.push(t.elapsed());
-            decided.push(Duration::from_micros(serde_json::from_slice::<Answer>(&bytes)?.latency_us));
+            let answer: Answer = serde_json::from_slice(&bytes).map_err(|e| anyhow::anyhow!("POST /act answered 200 without a readable `latency_us`: {e}"))?;
+            decided.push(Duration::from_micros(answer.latency_us));
         }
     }
     if let Some(id) = episode_id {

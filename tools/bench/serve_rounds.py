@@ -18,6 +18,7 @@ import json
 import os
 import pathlib
 import signal
+import socket
 import statistics
 import subprocess
 import sys
@@ -49,9 +50,10 @@ def wait_ready(url, proc, timeout=30.0):
     sys.exit(f"serve_rounds: {url} did not answer 200 within {timeout:.0f} s")
 
 
-def answers(url):
+def listening(addr):
+    host, port = addr.rsplit(":", 1)
     try:
-        with urllib.request.urlopen(url, timeout=1):
+        with socket.create_connection((host, int(port)), timeout=1):
             return True
     except OSError:
         return False
@@ -60,9 +62,10 @@ def answers(url):
 def one_run(server, mode, clients, requests, load, env):
     binary, model, extra = server
     http, grpc = "127.0.0.1:18080", "127.0.0.1:15051"
-    # a server left running on the port would answer in this one's place (its own fails to bind)
-    if answers(f"http://{http}/readyz"):
-        sys.exit(f"serve_rounds: something already answers on {http}; stop it first (pkill -f 'grid-agent.* serve')")
+    # a server left running on a port would answer in this one's place (its own fails to bind)
+    for addr in (http, grpc):
+        if listening(addr):
+            sys.exit(f"serve_rounds: something already listens on {addr}; stop it first (`ss -ltnp 'sport = :{addr.rsplit(':', 1)[1]}'` names it)")
     cmd = [binary, "serve", "--model", model, "--http", http, "--grpc", grpc, *extra]
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
     try:
@@ -79,6 +82,7 @@ def one_run(server, mode, clients, requests, load, env):
             proc.wait(timeout=15)
         except subprocess.TimeoutExpired:
             proc.kill()
+            proc.wait()
     if out.returncode != 0:
         sys.exit(f"serve_rounds: the load generator failed ({mode}, {clients} clients): {out.stderr.strip()[-500:]}")
     r = json.loads(out.stdout.strip().splitlines()[-1])
