@@ -61,6 +61,60 @@ pub struct CompetitionConfig {
     /// grid that one trip cascades through. 0 (absent): any gain.
     #[serde(default, skip_serializing_if = "is_zero_f64")]
     pub min_gain: f64,
+    /// While doing nothing is safe (its simulated max rho below this, at the next step and
+    /// with the lines of the maintenance lookahead out), the agent plays only what lowers the
+    /// expected cost: a reconnection, else a return to bus 1 (`recovery_rho`), else nothing;
+    /// no search and no policy goal. Where do-nothing survives, the L2RPN score is a contest
+    /// of losses, and every split made "just in case" raises them. Absent: search at hazard.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub safe_rho: Option<f64>,
+    /// Also searched: each redispatchable generator up or down by its ramp (Grid2Op spreads
+    /// the opposite over the others); what topology cannot relieve, a few steps of redispatch
+    /// may. Redispatch costs every step it is held (the L2RPN cost counts |dispatch|), so
+    /// while doing nothing is safe the targets go back towards zero, by ramps.
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub redispatch: bool,
+}
+
+fn is_false(b: &bool) -> bool {
+    !*b
+}
+
+/// Each redispatchable generator moved up and down by its ramp, where its limits leave room
+/// (a move the rules refuse is refused again by `simulate`).
+pub fn redispatch_moves(net: &Network, obs: &Observation) -> Vec<Action> {
+    let mut out = Vec::new();
+    for (g, gen) in net.gens.iter().enumerate() {
+        if !gen.redispatchable() || gen.max_ramp_up <= 0.0 {
+            continue;
+        }
+        let p = obs.gen_p_target[g];
+        let up = gen.max_ramp_up.min(gen.pmax - p);
+        let down = gen.max_ramp_down.min(p - gen.pmin);
+        if up > 1e-3 {
+            out.push(Action::do_nothing().redispatch_gen(net, g, up));
+        }
+        if down > 1e-3 {
+            out.push(Action::do_nothing().redispatch_gen(net, g, -down));
+        }
+    }
+    out
+}
+
+/// The redispatch that takes every target back towards zero by at most its ramp; `None`
+/// when nothing is redispatched.
+pub fn release_redispatch(net: &Network, obs: &Observation) -> Option<Action> {
+    let mut a = Action::do_nothing();
+    let mut any = false;
+    for (g, gen) in net.gens.iter().enumerate() {
+        let t = obs.target_dispatch.get(g).copied().unwrap_or(0.0);
+        if t.abs() > 1e-6 {
+            let step = if t > 0.0 { -t.min(gen.max_ramp_down) } else { (-t).min(gen.max_ramp_up) };
+            a = a.redispatch_gen(net, g, step);
+            any = true;
+        }
+    }
+    any.then_some(a)
 }
 
 fn yes() -> bool {
@@ -77,7 +131,7 @@ fn is_zero_f64(x: &f64) -> bool {
 
 impl Default for CompetitionConfig {
     fn default() -> Self {
-        CompetitionConfig { table_size: 100, maintenance_lookahead: 24, policy: true, recovery_rho: None, goal_space_splits: 0, min_gain: 0.0 }
+        CompetitionConfig { table_size: 100, maintenance_lookahead: 24, policy: true, recovery_rho: None, goal_space_splits: 0, min_gain: 0.0, safe_rho: None, redispatch: false }
     }
 }
 
@@ -88,6 +142,7 @@ enum Source {
     Reconnection,
     Table(usize),
     GoalSpaceSplit(usize),
+    Redispatch,
 }
 
 pub struct Competition {
@@ -133,7 +188,7 @@ impl Competition {
     /// substation, fewest elements on bus 2 first) of every substation as the table.
     pub fn expert(ctx: GridContext, features: FeatureSpec, cap: usize, maintenance_lookahead: i32) -> Competition {
         let table = every_split(&ctx.network, cap);
-        let cfg = CompetitionConfig { table_size: table.len(), maintenance_lookahead, policy: false, recovery_rho: None, goal_space_splits: 0, min_gain: 0.0 };
+        let cfg = CompetitionConfig { table_size: table.len(), maintenance_lookahead, policy: false, recovery_rho: None, goal_space_splits: 0, min_gain: 0.0, safe_rho: None, redispatch: false };
         Competition::new(ctx, features, None, table, cfg)
     }
 
@@ -234,6 +289,79 @@ impl Competition {
         Decision { action: Action::do_nothing(), reason: r }
     }
 
+    /// While doing nothing is safe: the proposal if it reconnects a line and brings no
+    /// trouble, else the best reconnection that brings none, else a return to bus 1, else
+    /// nothing. A goal the policy proposed is dropped.
+    fn while_safe(&mut self, obs: &Observation, ahead: Option<&Observation>, proposal: Decision) -> Decision {
+        if proposal.reason.kind == DecisionKind::Reconnect {
+            let (o, trouble) = self.evaluate(obs, &proposal.action);
+            if !trouble {
+                let mut d = proposal;
+                d.reason.simulated_max_rho = Some(o.max_rho);
+                return d;
+            }
+        }
+        self.abandon(&proposal);
+        let net = self.net();
+        let mut best: Option<(Action, Outcome)> = None;
+        for a in reconnections(&net, obs, self.last.for_obs(obs)) {
+            let (o, trouble) = self.evaluate(obs, &a);
+            if !trouble && best.as_ref().is_none_or(|(_, b)| o.better_than(b)) {
+                best = Some((a, o));
+            }
+        }
+        if let Some((action, o)) = best {
+            let mut r = plain_reason(DecisionKind::Reconnect, obs, false);
+            r.simulated_max_rho = Some(o.max_rho);
+            return Decision { action, reason: r };
+        }
+        if let Some(d) = self.release(obs, ahead) {
+            return d;
+        }
+        if let Some(d) = self.recovery(obs, ahead) {
+            return d;
+        }
+        let mut r = plain_reason(DecisionKind::DoNothing, obs, self.features.hazard(obs));
+        if !proposal.action.is_do_nothing() {
+            r.note = Some(format!("{} not played: doing nothing is safe", proposal.reason.kind.as_str()));
+        }
+        Decision { action: Action::do_nothing(), reason: r }
+    }
+
+    /// While safe: the redispatch held taken back towards zero, if the grid stays below the
+    /// recovery threshold (else `safe_rho`) now and with the maintenance ahead.
+    fn release(&mut self, obs: &Observation, ahead: Option<&Observation>) -> Option<Decision> {
+        let action = release_redispatch(&self.ctx.network, obs)?;
+        let limit = self.cfg.recovery_rho.or(self.cfg.safe_rho)?;
+        let (o, trouble) = self.evaluate(obs, &action);
+        if trouble || o.max_rho >= limit {
+            return None;
+        }
+        if let Some(a) = ahead {
+            let (oa, trouble_ahead) = self.evaluate(a, &action);
+            if trouble_ahead || oa.max_rho >= limit {
+                return None;
+            }
+        }
+        let mut r = plain_reason(DecisionKind::Recover, obs, false);
+        r.simulated_max_rho = Some(o.max_rho);
+        r.note = Some("redispatch released towards zero".into());
+        Some(Decision { action, reason: r })
+    }
+
+    /// Whether doing nothing keeps every line below `safe_rho`, at the next step and with
+    /// the lines of the maintenance lookahead out.
+    fn nothing_is_safe(&mut self, nothing: &Outcome, ahead: Option<&Observation>) -> bool {
+        let Some(limit) = self.cfg.safe_rho else { return false };
+        if nothing.max_rho >= limit {
+            return false;
+        }
+        match ahead {
+            Some(a) => self.evaluate(a, &Action::do_nothing()).0.max_rho < limit,
+            None => true,
+        }
+    }
+
     fn abandon(&mut self, proposal: &Decision) {
         if proposal.reason.kind == DecisionKind::GoalStep {
             if let Some(p) = self.policy.as_mut() {
@@ -263,6 +391,12 @@ impl Agent for Competition {
         };
         let hazard_now = self.features.hazard(obs);
         let (nothing, nothing_trouble) = self.evaluate(obs, &Action::do_nothing());
+        if self.cfg.safe_rho.is_some() {
+            let ahead = maintenance_ahead(obs, self.cfg.maintenance_lookahead);
+            if self.nothing_is_safe(&nothing, ahead.as_ref()) {
+                return Ok(self.while_safe(obs, ahead.as_ref(), proposal));
+            }
+        }
         // the state to search from: the next step, or the grid without the lines about to go
         let ahead = if hazard_now || nothing_trouble { None } else { maintenance_ahead(obs, self.cfg.maintenance_lookahead) };
         let (target, baseline) = match ahead {
@@ -290,6 +424,9 @@ impl Agent for Competition {
                     candidates.push((a, source));
                 }
             }
+        }
+        if self.cfg.redispatch {
+            candidates.extend(redispatch_moves(&net, &target).into_iter().map(|a| (a, Source::Redispatch)));
         }
         let outcomes: Vec<Outcome> = candidates.iter().map(|(a, _)| self.evaluate(&target, a).0).collect();
         let mut chosen = best_over(&baseline, outcomes.iter().copied());
@@ -350,6 +487,7 @@ impl Agent for Competition {
         r.note = Some(match source {
             Source::Table(t) => format!("table entry {t} (substation {}), best of {n} candidates", self.table[t].sub),
             Source::GoalSpaceSplit(t) => format!("split of goal-space substation {}, best of {n} candidates", self.goal_splits[t].sub),
+            Source::Redispatch => format!("redispatch, best of {n} candidates"),
             _ => format!("reconnection, best of {n} candidates"),
         });
         Ok(Decision { action, reason: r })

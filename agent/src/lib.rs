@@ -72,6 +72,8 @@ pub enum DecisionKind {
     Recover,
     /// Played before a scheduled maintenance, for the grid without the line.
     Prepare,
+    /// A substation put back where it was before a goal that made the overload worse.
+    Undo,
 }
 
 impl DecisionKind {
@@ -84,6 +86,7 @@ impl DecisionKind {
             DecisionKind::Fallback => "fallback",
             DecisionKind::Recover => "recover",
             DecisionKind::Prepare => "prepare",
+            DecisionKind::Undo => "undo",
         }
     }
 }

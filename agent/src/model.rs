@@ -65,6 +65,14 @@ pub struct Thresholds {
     /// that an agent served without simulation (`smaac`) keeps the rule.
     #[serde(default, skip_serializing_if = "RecoveryCheck::is_default")]
     pub recovery_check: RecoveryCheck,
+    /// Undo rule (beyond the paper; off when absent), observed, no simulation: when the max
+    /// rho seen after a goal's steps is at least this and above the max rho the goal started
+    /// from, the goal is dropped, its substations go back to the buses they had before it (one
+    /// per step, as cooldowns allow), and the policy is not asked again until the hazard is
+    /// over. A policy out of its training distribution then cannot hold the grid in a split
+    /// that makes the overload worse until a cascade ends the episode.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub undo_rho: Option<f64>,
 }
 
 /// What the recovery rule looks at before it puts a substation back on bus 1.
@@ -241,7 +249,7 @@ impl ModelMeta {
         ModelMeta {
             format: MODEL_FORMAT.into(),
             grid: GridIdentity::of(net),
-            thresholds: Thresholds { hazard_rho: features.danger_rho, bus: goal.bus_threshold, max_low_steps: 19, reconnection: Reconnection::OutsideGoal, recovery_rho: None, recovery_check: RecoveryCheck::Simulate },
+            thresholds: Thresholds { hazard_rho: features.danger_rho, bus: goal.bus_threshold, max_low_steps: 19, reconnection: Reconnection::OutsideGoal, recovery_rho: None, recovery_check: RecoveryCheck::Simulate, undo_rho: None },
             onnx: OnnxSpec {
                 inputs: vec![
                     TensorSpec { name: "features".into(), shape: vec![1, n, f] },

@@ -44,6 +44,18 @@ pub struct SmaacCore {
     lonely_lines: Vec<usize>,
     /// The recovery rule, when `thresholds.recovery_rho` asks for it.
     recovery: Option<Recovery>,
+    /// What the undo rule (`thresholds.undo_rho`) puts back: the max rho the goal in
+    /// progress started from and, per substation it changed, the buses it had before.
+    before_goal: Option<BeforeGoal>,
+    /// The undo rule fired in this hazard: the policy waits until the hazard is over.
+    undone: bool,
+}
+
+/// The grid as a goal found it, for the undo rule.
+#[derive(Debug, Clone)]
+struct BeforeGoal {
+    max_rho: f64,
+    subs: Vec<(usize, Vec<i32>)>,
 }
 
 impl SmaacCore {
@@ -65,6 +77,8 @@ impl SmaacCore {
             hazard: false,
             lonely_lines,
             recovery: meta.thresholds.recovery_rho.map(|rho| Recovery::new(ctx, rho, meta.thresholds.recovery_check)),
+            before_goal: None,
+            undone: false,
         }
     }
 
@@ -80,6 +94,8 @@ impl SmaacCore {
         self.queue.clear();
         self.low_len = None;
         self.hazard = false;
+        self.before_goal = None;
+        self.undone = false;
     }
 
     /// Drop the goal in progress.
@@ -146,10 +162,19 @@ impl SmaacCore {
         self.history.push(&self.features, frame);
         self.last.observe(obs);
         self.hazard = self.features.hazard(obs);
+        if !self.hazard {
+            self.undone = false;
+        }
         if obs.line_status.iter().any(|s| !s) {
             if let Some(a) = self.reconnection(obs) {
                 return Observed::Act(Decision { action: a, reason: self.reason(DecisionKind::Reconnect, obs, false) });
             }
+        }
+        if let Some(d) = self.undo(obs) {
+            return Observed::Act(d);
+        }
+        if self.undone && self.goal.is_some() {
+            return Observed::Act(Decision { action: Action::do_nothing(), reason: self.reason(DecisionKind::DoNothing, obs, false) });
         }
         if self.goal.is_none() || (self.hazard && self.low_len.is_none()) {
             return Observed::NeedGoal(self.policy_input(obs));
@@ -162,6 +187,66 @@ impl SmaacCore {
             }
         }
         Observed::Act(self.low_level_step(obs, false))
+    }
+
+    /// The undo rule: once the observed max rho has risen to `undo_rho` and above where the
+    /// goal started, drop the goal and put back, one per step, the substations it changed
+    /// (those out of cooldown; disconnected ends stay out).
+    fn undo(&mut self, obs: &Observation) -> Option<Decision> {
+        let limit = self.thresholds.undo_rho?;
+        let before = self.before_goal.as_ref()?;
+        let worse = obs.max_rho() >= limit && obs.max_rho() > before.max_rho;
+        if !(worse || self.undone) {
+            // out of hazard, the goal's work is the recovery rule's to undo
+            if !self.hazard && self.low_len.is_none() {
+                self.before_goal = None;
+            }
+            return None;
+        }
+        if !self.undone {
+            self.undone = true;
+            self.abandon_goal();
+        }
+        let net = self.net.clone();
+        let before = self.before_goal.as_mut()?;
+        let k = before.subs.iter().position(|(sub, buses)| {
+            obs.time_before_cooldown_sub[*sub] == 0 && obs.topo_vect[net.layout.sub_range(*sub)].iter().zip(buses).any(|(c, b)| *c > 0 && *b > 0 && c != b)
+        })?;
+        let (sub, buses) = before.subs.remove(k);
+        let current = &obs.topo_vect[net.layout.sub_range(sub)];
+        let target: Vec<i32> = current.iter().zip(&buses).map(|(c, b)| if *c < 0 { 0 } else { (*b).max(1) }).collect();
+        if before.subs.is_empty() {
+            self.before_goal = None;
+        }
+        let mut reason = self.reason(DecisionKind::Undo, obs, false);
+        reason.note = Some(format!("substation {sub} back as before the goal: max rho rose to {:.3}", obs.max_rho()));
+        Some(Decision { action: Action::do_nothing().set_sub(&net, sub, &target), reason })
+    }
+
+    /// Whether `action` would leave a load or generator, or part of the grid, out of the
+    /// slack bus's reach (a check of the bus graph, no power flow: the policy-only agent may
+    /// use it). The grid as observed already split is not this step's doing.
+    fn islands(&self, obs: &Observation, action: &Action) -> bool {
+        if grid::check_connectivity(&self.net, &obs.topo_vect).is_err() {
+            return false;
+        }
+        let mut topo = obs.topo_vect.clone();
+        let last = self.last.for_obs(obs).to_vec();
+        action.apply_to(&self.net, &mut topo, &last);
+        grid::check_connectivity(&self.net, &topo).is_err()
+    }
+
+    /// Remember, for the undo rule, where a goal step's substation was before it.
+    fn record_before(&mut self, obs: &Observation, sub: usize) {
+        if self.thresholds.undo_rho.is_none() {
+            return;
+        }
+        let buses = obs.topo_vect[self.net.layout.sub_range(sub)].to_vec();
+        // goals that follow one another in one hazard share the record: the grid before the first
+        let before = self.before_goal.get_or_insert_with(|| BeforeGoal { max_rho: obs.max_rho(), subs: Vec::new() });
+        if !before.subs.iter().any(|(s, _)| *s == sub) {
+            before.subs.push((sub, buses));
+        }
     }
 
     /// Continue after [`Observed::NeedGoal`] with the policy's goal.
@@ -197,7 +282,16 @@ impl SmaacCore {
             (Action::do_nothing(), DecisionKind::DoNothing)
         } else {
             let t = self.queue.remove(0);
-            (sub_action(&self.net, obs, &t), DecisionKind::GoalStep)
+            let action = sub_action(&self.net, obs, &t);
+            if self.islands(obs, &action) {
+                // the goal would cut the grid: dropped, as a goal that ends
+                self.abandon_goal();
+                let mut reason = self.reason(DecisionKind::DoNothing, obs, new_goal);
+                reason.note = Some(format!("goal step at substation {} not played: it would island part of the grid", t.sub));
+                return Decision { action: Action::do_nothing(), reason };
+            }
+            self.record_before(obs, t.sub);
+            (action, DecisionKind::GoalStep)
         };
         if self.thresholds.max_low_steps <= steps {
             self.low_len = None;

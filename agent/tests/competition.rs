@@ -50,7 +50,7 @@ fn state(in_steps: i32) -> (GridContext, Observation, usize, usize) {
 fn agent(ctx: &GridContext, lookahead: i32) -> Competition {
     let net: &Arc<Network> = &ctx.network;
     let table = every_split(net, 64);
-    let cfg = CompetitionConfig { table_size: table.len(), maintenance_lookahead: lookahead, policy: false, recovery_rho: None, goal_space_splits: 0, min_gain: 0.0 };
+    let cfg = CompetitionConfig { table_size: table.len(), maintenance_lookahead: lookahead, policy: false, recovery_rho: None, goal_space_splits: 0, min_gain: 0.0, safe_rho: None, redispatch: false };
     Competition::new(ctx.clone(), FeatureSpec::unnormalised(net), None, table, cfg)
 }
 
@@ -109,7 +109,7 @@ fn with_settings(ctx: &GridContext, table_size: usize, cap: usize, min_gain: f64
     let m = LoadedModel::load(&test_model_dir("l2rpn_case14_sandbox"), &ctx.network).unwrap();
     let policy = SmaacAgent::new(ctx, &m.meta, m.policy.clone());
     let table = every_split(&ctx.network, 64);
-    let cfg = CompetitionConfig { table_size, maintenance_lookahead: 12, policy: true, recovery_rho: None, goal_space_splits: cap, min_gain };
+    let cfg = CompetitionConfig { table_size, maintenance_lookahead: 12, policy: true, recovery_rho: None, goal_space_splits: cap, min_gain, safe_rho: None, redispatch: false };
     (Competition::new(ctx.clone(), m.meta.features.clone(), Some(policy), table, cfg), m)
 }
 
@@ -196,7 +196,7 @@ fn with_the_line_about_to_go_the_game_over_baseline_is_searched_whatever_min_gai
     // doing nothing islands a load at the next step: no threshold stops the search
     let (ctx, obs, _, _) = state(1);
     let table = every_split(&ctx.network, 64);
-    let cfg = CompetitionConfig { table_size: table.len(), maintenance_lookahead: 1, policy: false, recovery_rho: None, goal_space_splits: 0, min_gain: 10.0 };
+    let cfg = CompetitionConfig { table_size: table.len(), maintenance_lookahead: 1, policy: false, recovery_rho: None, goal_space_splits: 0, min_gain: 10.0, safe_rho: None, redispatch: false };
     let d = Competition::new(ctx.clone(), FeatureSpec::unnormalised(&ctx.network), None, table, cfg).act(&obs).unwrap();
     assert_eq!(d.reason.kind, DecisionKind::Greedy, "{:?}", d.reason);
     assert!(!ends_the_game(&ctx, &obs, &d.action));
@@ -216,7 +216,7 @@ fn recovery_returns_a_split_unless_the_maintenance_ahead_takes_it_over_the_thres
     let sim = |pf: &mut PowerFlow, obs: &Observation, a: &Action| simulate(&net, &ctx.params, obs, a, pf);
     let with = |recovery_rho: f64| {
         let table = every_split(&net, 64);
-        let cfg = CompetitionConfig { table_size: table.len(), maintenance_lookahead: 24, policy: false, recovery_rho: Some(recovery_rho), goal_space_splits: 0, min_gain: 0.0 };
+        let cfg = CompetitionConfig { table_size: table.len(), maintenance_lookahead: 24, policy: false, recovery_rho: Some(recovery_rho), goal_space_splits: 0, min_gain: 0.0, safe_rho: None, redispatch: false };
         Competition::new(ctx.clone(), features.clone(), None, table, cfg)
     };
     // a split out of trouble, and a line whose maintenance leaves doing nothing out of trouble
@@ -267,4 +267,109 @@ fn recovery_returns_a_split_unless_the_maintenance_ahead_takes_it_over_the_thres
         }
     }
     assert!(checked > 0, "no split and maintenance found to check the lookahead with");
+}
+
+/// The sandbox test policy's competition agent searching the whole table, with `safe_rho`.
+fn with_safe_rho(ctx: &GridContext, safe_rho: Option<f64>, lookahead: i32) -> Competition {
+    let m = LoadedModel::load(&test_model_dir("l2rpn_case14_sandbox"), &ctx.network).unwrap();
+    let policy = SmaacAgent::new(ctx, &m.meta, m.policy.clone());
+    let table = every_split(&ctx.network, 64);
+    let cfg = CompetitionConfig { table_size: table.len(), maintenance_lookahead: lookahead, policy: true, recovery_rho: None, goal_space_splits: 0, min_gain: 0.0, safe_rho, redispatch: false };
+    Competition::new(ctx.clone(), m.meta.features.clone(), Some(policy), table, cfg)
+}
+
+#[test]
+fn while_doing_nothing_is_safe_nothing_is_searched_and_no_goal_is_played() {
+    let spec = spec("l2rpn_case14_sandbox");
+    let ctx = GridContext::of(&spec);
+    let mut searched_without = 0;
+    for i in 0..3 {
+        // read as in hazard, while the simulated flows are a calm grid's
+        let obs = in_hazard(&spec, i);
+        let mut pf = PowerFlow::new(ctx.network.clone());
+        let nothing = simulate(&ctx.network, &ctx.params, &obs, &Action::do_nothing(), &mut pf);
+        assert!(!nothing.done && nothing.obs.max_rho() < 1.0, "scenario {i}: doing nothing is safe");
+        let mut safe = with_safe_rho(&ctx, Some(1.0), 12);
+        let d = safe.act(&obs).unwrap();
+        assert!(d.action.is_do_nothing(), "scenario {i}: {:?}", d.reason);
+        assert_eq!(safe.searches(), 0);
+        let mut plain = with_safe_rho(&ctx, None, 12);
+        let d = plain.act(&obs).unwrap();
+        searched_without += plain.searches();
+        assert!(plain.searches() == 1 || d.reason.kind == DecisionKind::GoalStep, "scenario {i}: at hazard the agent searches or plays the goal: {:?}", d.reason);
+    }
+    assert!(searched_without > 0, "without safe_rho no state was searched: nothing compared");
+}
+
+#[test]
+fn with_safe_rho_trouble_ahead_is_still_searched_and_prepared_for() {
+    // doing nothing islands a load at the next step: not safe
+    let (ctx, obs, _, _) = state(1);
+    let d = with_safe_rho(&ctx, Some(1.0), 12).act(&obs).unwrap();
+    assert_eq!(d.reason.kind, DecisionKind::Greedy, "{:?}", d.reason);
+    assert!(!ends_the_game(&ctx, &obs, &d.action));
+    // the line goes in 6 steps: the next step is safe, the lookahead is not
+    let (ctx, obs, _, _) = state(6);
+    let d = with_safe_rho(&ctx, Some(1.0), 12).act(&obs).unwrap();
+    assert_eq!(d.reason.kind, DecisionKind::Prepare, "{:?}", d.reason);
+    let d = with_safe_rho(&ctx, Some(1.0), 5).act(&obs).unwrap();
+    assert!(d.action.is_do_nothing(), "beyond the lookahead the grid is safe: {:?}", d.reason);
+}
+
+#[test]
+fn while_doing_nothing_is_safe_a_line_out_goes_back_at_once() {
+    let spec = spec("l2rpn_case14_sandbox");
+    let ctx = GridContext::of(&spec);
+    let net = ctx.network.clone();
+    let mut checked = 0;
+    for l in 0..net.n_line() {
+        let mut env = Env::new(spec.clone());
+        env.reset(&grid::ResetOptions::default()).unwrap();
+        let r = env.step(&Action::do_nothing().set_line(&net, l, -1));
+        if r.done || r.info.is_illegal {
+            continue;
+        }
+        let mut obs = r.obs;
+        obs.time_before_cooldown_line.iter_mut().for_each(|c| *c = 0);
+        let mut pf = PowerFlow::new(net.clone());
+        let nothing = simulate(&net, &ctx.params, &obs, &Action::do_nothing(), &mut pf);
+        let back = simulate(&net, &ctx.params, &obs, &agent::reconnection::reconnect_line(&net, l, &vec![1; net.dim_topo()]), &mut pf);
+        if nothing.done || nothing.obs.max_rho() >= 1.0 || back.done || back.obs.max_rho() >= 0.9 {
+            continue;
+        }
+        let d = with_safe_rho(&ctx, Some(1.0), 12).act(&obs).unwrap();
+        assert_eq!(d.reason.kind, DecisionKind::Reconnect, "line {l}: {:?}", d.reason);
+        assert!(!d.action.set_bus.is_empty() && net.layout.line_ends(l).0 < d.action.set_bus.len() && d.action.set_bus[net.layout.line_ends(l).0] > 0, "line {l} is the one put back: {:?}", d.action);
+        checked += 1;
+    }
+    assert!(checked > 0, "no line could be taken out and put back safely");
+}
+
+#[test]
+fn redispatch_moves_go_by_ramps_and_release_takes_targets_back_towards_zero() {
+    let spec = spec("l2rpn_wcci_2020");
+    let net = spec.network.clone();
+    let mut obs = first_obs(&spec, 0);
+    let moves = agent::competition::redispatch_moves(&net, &obs);
+    let dispatchable: Vec<usize> = (0..net.n_gen()).filter(|&g| net.gens[g].redispatchable()).collect();
+    assert!(!moves.is_empty() && moves.len() <= 2 * dispatchable.len());
+    for a in &moves {
+        let moved: Vec<usize> = (0..net.n_gen()).filter(|&g| a.redispatch[g] != 0.0).collect();
+        assert_eq!(moved.len(), 1, "one generator per move");
+        let g = moved[0];
+        let gen = &net.gens[g];
+        assert!(gen.redispatchable());
+        let mw = a.redispatch[g];
+        assert!(mw <= gen.max_ramp_up + 1e-9 && -mw <= gen.max_ramp_down + 1e-9, "within the ramp: {mw}");
+        assert!(obs.gen_p_target[g] + mw <= gen.pmax + 1e-9 && obs.gen_p_target[g] + mw >= gen.pmin - 1e-9, "within the limits");
+    }
+    assert_eq!(agent::competition::release_redispatch(&net, &obs), None, "nothing redispatched, nothing to release");
+    let g = dispatchable[0];
+    let ramp = net.gens[g].max_ramp_down;
+    obs.target_dispatch[g] = 3.0 * ramp;
+    let a = agent::competition::release_redispatch(&net, &obs).expect("a target to release");
+    assert!((a.redispatch[g] + ramp).abs() < 1e-9, "one ramp back: {}", a.redispatch[g]);
+    obs.target_dispatch[g] = -0.5 * ramp;
+    let a = agent::competition::release_redispatch(&net, &obs).unwrap();
+    assert!((a.redispatch[g] - 0.5 * ramp).abs() < 1e-9, "the rest of the way to zero");
 }

@@ -491,3 +491,118 @@ fn cheapest_change_ahead_beats_the_reconnection_rule_over_its_horizon() {
     assert!(with_cost < base_cost, "{with_cost} vs {base_cost}");
     assert!((with_cost / base_cost - 1.0 - rel).abs() < 1e-6, "{rel}");
 }
+
+/// A core on the sandbox grid (mask 4) that has played its first step (a goal that keeps
+/// everything on bus 1), with `undo_rho`.
+fn core_after_first_step(spec: &Arc<grid::EnvSpec>, undo_rho: Option<f64>) -> (SmaacCore, GoalSpace) {
+    let ctx = GridContext::of(spec);
+    let mut m = meta(&spec.network, 4);
+    m.thresholds.undo_rho = undo_rho;
+    let mut core = SmaacCore::new(&ctx, &m);
+    let first = first_obs(spec, 0);
+    let Observed::NeedGoal(_) = core.observe(&first) else { panic!("first step") };
+    assert!(core.act_with_goal(&first, vec![-1.0; m.goal.dim]).action.is_do_nothing());
+    // that goal's (empty) low-level step
+    let Observed::Act(d) = core.observe(&first) else { panic!("safe grid") };
+    assert!(d.action.is_do_nothing() && !core.goal_active());
+    (core, m.goal)
+}
+
+/// A goal that puts the elements `on2` (1-based within substation `sub`, the first element
+/// excluded) on bus 2 and every other goal entry on bus 1.
+fn goal_with(g: &GoalSpace, sub: usize, on2: &[usize]) -> Vec<f32> {
+    let i = g.subs.iter().position(|&s| s == sub).expect("a controllable substation");
+    let mut goal = vec![-1.0f32; g.dim];
+    for &k in on2 {
+        goal[g.offsets[i] + k - 1] = 0.8;
+    }
+    goal
+}
+
+#[test]
+fn a_goal_step_that_islands_part_of_the_grid_is_not_played() {
+    let spec = spec("l2rpn_case14_sandbox");
+    let net = spec.network.clone();
+    let sub = 1;
+    let r = net.layout.sub_range(sub);
+    let (grid::network::TopoElement::LineOr(line) | grid::network::TopoElement::LineEx(line)) = net.topo_elements[r.start + 1] else { panic!("element 1 is a line end") };
+    assert!(matches!(net.topo_elements[r.start + 5], grid::network::TopoElement::Load(_)), "element 5 is the load");
+    // the line of element 1 is out (in cooldown, so not reconnected), the grid in hazard
+    let mut obs = first_obs(&spec, 0);
+    obs.line_status[line] = false;
+    let (o, e) = net.layout.line_ends(line);
+    obs.topo_vect[o] = -1;
+    obs.topo_vect[e] = -1;
+    obs.time_before_cooldown_line[line] = 5;
+    obs.rho[line] = 0.0;
+    obs.rho[0] = 0.95;
+    // the load and that line's end on bus 2: SMAAC's isolation guard lets it pass (a line
+    // end is on bus 2), but the line is out, so the load would be alone there
+    let (mut core, g) = core_after_first_step(&spec, None);
+    let Observed::NeedGoal(_) = core.observe(&obs) else { panic!("in hazard the policy decides") };
+    let d = core.act_with_goal(&obs, goal_with(&g, sub, &[1, 5]));
+    assert!(d.action.is_do_nothing(), "{:?}", d.action);
+    assert!(d.reason.note.as_deref().unwrap_or("").contains("island"), "{:?}", d.reason);
+    assert!(!core.goal_active(), "the goal is dropped");
+    // with the line in, the same goal is played
+    let (mut core, g) = core_after_first_step(&spec, None);
+    let mut calm = first_obs(&spec, 0);
+    calm.rho[0] = 0.95;
+    let Observed::NeedGoal(_) = core.observe(&calm) else { panic!("in hazard the policy decides") };
+    assert_eq!(core.act_with_goal(&calm, goal_with(&g, sub, &[1, 5])).reason.kind, DecisionKind::GoalStep);
+}
+
+#[test]
+fn undo_puts_back_a_goal_that_made_the_overload_worse() {
+    let spec = spec("l2rpn_case14_sandbox");
+    let net = spec.network.clone();
+    let sub = 1;
+    let r = net.layout.sub_range(sub);
+    let mut hazard = first_obs(&spec, 0);
+    hazard.rho[0] = 0.95;
+    let before = hazard.topo_vect[r.clone()].to_vec();
+    let play = |undo_rho: Option<f64>| {
+        let (mut core, g) = core_after_first_step(&spec, undo_rho);
+        let Observed::NeedGoal(_) = core.observe(&hazard) else { panic!("in hazard the policy decides") };
+        let d = core.act_with_goal(&hazard, goal_with(&g, sub, &[1, 2]));
+        assert_eq!(d.reason.kind, DecisionKind::GoalStep);
+        // the split is in place and the overload grew
+        let mut after = hazard.clone();
+        for p in r.clone() {
+            if d.action.set_bus[p] > 0 {
+                after.topo_vect[p] = d.action.set_bus[p];
+            }
+        }
+        assert!(after.topo_vect[r.clone()].contains(&2));
+        after.rho[0] = 1.2;
+        (core, after)
+    };
+    let (mut core, mut after) = play(Some(1.0));
+    after.time_before_cooldown_sub[sub] = 2;
+    match core.observe(&after) {
+        Observed::Act(d) => assert!(d.action.is_do_nothing() && d.reason.kind == DecisionKind::DoNothing, "in cooldown: wait, no new goal: {:?}", d.reason),
+        Observed::NeedGoal(_) => panic!("the policy is not asked again in this hazard"),
+    }
+    after.time_before_cooldown_sub[sub] = 0;
+    let Observed::Act(d) = core.observe(&after) else { panic!("the undo rule acts") };
+    assert_eq!(d.reason.kind, DecisionKind::Undo, "{:?}", d.reason);
+    assert_eq!(&d.action.set_bus[r.clone()], &before[..], "substation {sub} back as before the goal");
+    // the substation is back; the hazard goes on: the policy still waits
+    let mut back = after.clone();
+    back.topo_vect[r.clone()].copy_from_slice(&before);
+    assert!(matches!(core.observe(&back), Observed::Act(d) if d.action.is_do_nothing()));
+    // once the hazard is over, the policy decides again at the next one
+    let mut calm = back.clone();
+    calm.rho[0] = 0.5;
+    let _ = core.observe(&calm);
+    calm.rho[0] = 0.95;
+    assert!(matches!(core.observe(&calm), Observed::NeedGoal(_)));
+
+    // a max rho that stays below undo_rho, or the rule off: the goal stands
+    let (mut core, mut after) = play(Some(1.3));
+    after.time_before_cooldown_sub[sub] = 0;
+    assert!(!matches!(core.observe(&after), Observed::Act(d) if d.reason.kind == DecisionKind::Undo));
+    let (mut core, mut after) = play(None);
+    after.time_before_cooldown_sub[sub] = 0;
+    assert!(!matches!(core.observe(&after), Observed::Act(d) if d.reason.kind == DecisionKind::Undo));
+}

@@ -68,6 +68,11 @@ enum Command {
         /// choice must bring while doing nothing keeps every line within its limit (0: any).
         #[arg(long, default_value_t = 0.0)]
         min_gain: f64,
+        /// Written into the table's `settings`: while doing nothing keeps the simulated max rho
+        /// below this (next step and maintenance lookahead), the served agent only reconnects
+        /// and recovers (absent: it searches at hazard).
+        #[arg(long)]
+        safe_rho: Option<f64>,
     },
 }
 
@@ -212,8 +217,17 @@ fn run(cli: Cli) -> Result<()> {
     let agents: Vec<String> = match &cli.command {
         Some(Command::Compare { agents }) if !agents.is_empty() => agents.clone(),
         Some(Command::Compare { .. }) => bail!("compare needs --agents a,b,..."),
-        Some(Command::MineActions { out, size, cap, expert_lookahead, table_size, lookahead, recovery_rho, goal_space_splits, min_gain }) => {
-            let settings = agent::CompetitionConfig { table_size: *table_size, maintenance_lookahead: *lookahead, policy: true, recovery_rho: *recovery_rho, goal_space_splits: *goal_space_splits, min_gain: *min_gain };
+        Some(Command::MineActions { out, size, cap, expert_lookahead, table_size, lookahead, recovery_rho, goal_space_splits, min_gain, safe_rho }) => {
+            let settings = agent::CompetitionConfig {
+                table_size: *table_size,
+                maintenance_lookahead: *lookahead,
+                policy: true,
+                recovery_rho: *recovery_rho,
+                goal_space_splits: *goal_space_splits,
+                min_gain: *min_gain,
+                safe_rho: *safe_rho,
+                redispatch: false,
+            };
             return mine_actions(&spec, &run, out.clone().unwrap_or(model_dir), *size, *cap, *expert_lookahead, settings);
         }
         None => vec![cli.agent.clone()],

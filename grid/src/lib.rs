@@ -46,4 +46,4 @@ pub use network::{BranchKind, Layout, Network, TopoElement};
 pub use chronics::Calendar;
 pub use observation::{ObsError, ObsSchema, Observation, ObservationWire};
 pub use params::Parameters;
-pub use powerflow::{ElementFlows, Injections, PfOptions, PfResults, PowerFlow};
+pub use powerflow::{check_connectivity, ElementFlows, Injections, PfOptions, PfResults, PowerFlow};

@@ -19,6 +19,13 @@ use crate::error::PowerFlowError;
 use crate::network::Network;
 use structure::Structure;
 
+/// Whether topology `topo` leaves one grid that the slack bus reaches, every load and
+/// generator on it (the check a power flow makes before it solves anything): a topology
+/// that islands an element is refused without a power flow.
+pub fn check_connectivity(net: &Network, topo: &[i32]) -> Result<(), PowerFlowError> {
+    structure::connectivity(net, topo)
+}
+
 /// Power-flow inputs that change from step to step: loads and generator set-points.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Injections {

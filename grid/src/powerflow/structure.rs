@@ -105,10 +105,7 @@ impl Structure {
     /// buses, then the admittance matrix, the Jacobian pattern, the DC matrix and their
     /// symbolic factorisations.
     pub fn build(net: &Network, topo: &[i32]) -> Result<Structure, PowerFlowError> {
-        check_topology(net, topo)?;
-        let global = GlobalBuses::of(net, topo);
-        global.check_connected(net)?;
-        let energised = energised_and_connected(net, &global)?;
+        let (global, energised) = connected_buses(net, topo)?;
         let num = Numbering::new(net, &global, &energised);
         let ybus = Ybus::build(net, &num);
         let (jac, jac_src) = jacobian_pattern(&ybus.pattern, &num);
@@ -227,6 +224,21 @@ impl Structure {
             };
         }
     }
+}
+
+/// Whether `topo` gives a power flow a grid to solve, before any number is computed: every
+/// load and generator on a bus, the slack bus reaching every energised bus.
+pub(super) fn connectivity(net: &Network, topo: &[i32]) -> Result<(), PowerFlowError> {
+    connected_buses(net, topo).map(|_| ())
+}
+
+/// [`connectivity`], with where each element is and which buses are energised.
+fn connected_buses(net: &Network, topo: &[i32]) -> Result<(GlobalBuses, Vec<bool>), PowerFlowError> {
+    check_topology(net, topo)?;
+    let global = GlobalBuses::of(net, topo);
+    global.check_connected(net)?;
+    let energised = energised_and_connected(net, &global)?;
+    Ok((global, energised))
 }
 
 /// The topology vector must have one entry per element, each 1, 2 or -1.
