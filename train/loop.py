@@ -32,6 +32,8 @@ DEFAULTS = {
 # the generated scenario sets (data/*_generated) are the same grids: the same presets, with
 # training windows drawn with priority to those the policy loses early (train/priority.py)
 DEFAULTS |= {f"{name}_generated": preset | dict(priority_sampling=True) for name, preset in list(DEFAULTS.items())}
+# the whole-year WCCI set (data/l2rpn_wcci_2020_year): the same grid, the same preset
+DEFAULTS["l2rpn_wcci_2020_year"] = DEFAULTS["l2rpn_wcci_2020_generated"]
 COMMON = dict(lr=5e-5, gamma=0.995, tau=1e-3, actor_delay=2, init_log_alpha=-3.0, target_entropy_scale=-3.0,
               replay=50000, reward_clip=(-2.0, 10.0), mu_bias_init=-1.0, log_std_bias_init=-0.5,
               # weight of the Q-filtered behaviour cloning term (only with --demo-prob)

@@ -6,6 +6,10 @@
     python tools/scenarios/generate.py splits l2rpn_wcci_2020            # train/splits.json entry
     python tools/scenarios/generate.py table  l2rpn_wcci_2020            # data/README.md's table
 
+    python tools/scenarios/generate.py select l2rpn_wcci_2020_year       # the whole-year set: slots, calibration
+    python tools/scenarios/generate.py make   l2rpn_wcci_2020_year --jobs 2
+    python tools/scenarios/generate.py calibration l2rpn_wcci_2020_year  # data/README.md's calibration table
+
 Run it with the interpreter of `tools/scenarios/setup.sh` (chronix2grid, pypsa 0.23, Grid2Op,
 LightSim2Grid; `coinor-cbc` for the dispatch). Every scenario of the set is one entry of
 `tools/scenarios/plan.json` (start date, seed, name): `make --only NAME` rebuilds it from the
@@ -20,6 +24,13 @@ become the 8 interconnection loads of the region, the way chronix2grid's
 `getting_started/scripts/Create_chronics_subnet.py` cuts a region (its `match_names[2]` says which
 end of which line feeds which load). The other loads and the generators map through the
 `old_name` column of the WCCI `grid.json`; columns are written in the env's order.
+
+Two kinds of set. *Filtered* (l2rpn_wcci_2020, l2rpn_case14_sandbox): start dates whose native load
+lies in a band around the original's. *Calibrated* (l2rpn_wcci_2020_year, the entry has a
+`calibration`): every month of the year, in week slots, each scenario's loads and renewables scaled
+by its month's factor (the original's regional mean over chronix2grid's mean for that month, from
+the scan of another entry), so every month has the original's load envelope; roles by slot, so
+that no validation or test scenario overlaps a training one in time.
 """
 
 from __future__ import annotations
@@ -101,11 +112,25 @@ def build_case14(env: dict, dest: Path) -> Path:
     return case
 
 
-def input_case(env: dict, tmp: Path) -> Path:
-    """The chronix2grid input case of a plan entry: the wheel's, or one built from the env."""
+def input_case(env: dict, tmp: Path, scale: float = 1.0) -> Path:
+    """The chronix2grid input case of a plan entry: the wheel's, or one built from the env;
+    with `scale` != 1 a copy whose loads and wind and solar units have their Pmax scaled
+    (chronix2grid draws both in proportion to Pmax; the dispatch then balances the rest)."""
     if env["case"] == "case14_sandbox":
         return build_case14(env, tmp)
-    return c2g_case_dir(env["case"])
+    src = c2g_case_dir(env["case"])
+    if scale == 1.0:
+        return src
+    case = tmp / src.name
+    shutil.copytree(src, case, ignore=shutil.ignore_patterns("__pycache__"))
+    loads = pd.read_csv(case / "loads_charac.csv")
+    loads["Pmax"] = (loads["Pmax"] * scale).round(3)
+    loads.to_csv(case / "loads_charac.csv", index=False)
+    prods = pd.read_csv(case / "prods_charac.csv")
+    res = prods["type"].isin(["wind", "solar"])
+    prods.loc[res, "Pmax"] = (prods.loc[res, "Pmax"] * scale).round(3)
+    prods.to_csv(case / "prods_charac.csv", index=False)
+    return case
 
 
 def load_plan() -> dict:
@@ -236,15 +261,79 @@ def cmd_scan(env_name: str, jobs: int) -> None:
 
 
 def in_band(env: dict, mean: float, peak: float) -> bool:
+    """Filtered sets: the native load in the plan's band. Calibrated sets: the scaled load
+    within the calibration's tolerance of the original's mean (scenarios of a month vary
+    around the month's mean), its peak below the cap."""
     ref = env["reference_level_mw"]
-    lo, hi = env["load_band"]
-    return lo * ref["mean"] <= mean <= hi * ref["mean"] and peak <= env["peak_cap"] * ref["max"]
+    band = env["calibration"] if "calibration" in env else env
+    lo, hi = band["load_band"]
+    return lo * ref["mean"] <= mean <= hi * ref["mean"] and peak <= band["peak_cap"] * ref["max"]
+
+
+def month_scales(env: dict, scan: list[dict]) -> dict[str, float]:
+    """Per month, the original's regional mean over chronix2grid's: the mean of the scanned
+    candidates (each 4 weeks of native load, its own seed) that start in that month."""
+    ref = env["reference_level_mw"]["mean"]
+    by_month: dict[str, list[float]] = {}
+    for r in scan:
+        by_month.setdefault(r["start_date"][5:7], []).append(r["native_mean_mw"])
+    return {m: round(ref / float(np.mean(v)), 4) for m, v in sorted(by_month.items())}
+
+
+def slot_roles(env: dict, month: int, slots: list[dt.date]) -> list[str]:
+    """The roles of a month's week slots: test at slot (month mod n), validation two slots on,
+    training the others; a training slot that overlaps the reference scenario's dates (april_000
+    is validation only) trades places with the test slot."""
+    n = len(slots)
+    roles = ["train"] * n
+    roles[month % n] = "test"
+    roles[(month + 2) % n] = "valid"
+    ref_dir = ROOT / env["base"] / "chronics" / env["reference_scenario"]
+    ref_start = dt.datetime.strptime((ref_dir / "start_datetime.info").read_text().strip(), "%Y-%m-%d %H:%M").date()
+    ref_days = (len(read_csv(ref_dir / "load_p.csv.bz2")) + 287) // 288
+    ref_end = ref_start + dt.timedelta(days=ref_days)
+    days = env["weeks"] * 7
+    for i, start in enumerate(slots):
+        overlaps = start < ref_end and ref_start < start + dt.timedelta(days=days)
+        if roles[i] == "train" and overlaps:
+            t = roles.index("test")
+            roles[i], roles[t] = "test", "train"
+            if slots[t] < ref_end and ref_start < slots[t] + dt.timedelta(days=days):
+                raise SystemExit(f"error: month {month + 1}: no slot layout keeps training off the reference scenario")
+    return roles
+
+
+def calibrated_scenarios(env: dict, scales: dict[str, float]) -> list[dict]:
+    """Every month of `year`: week slots from days 1, 8, 15, 22 (no two slots overlap), one
+    scenario per validation or test slot, `train_seeds` per training slot (other weather, same
+    dates), each with its own chronix2grid seed and its month's scale."""
+    out = []
+    seed = env["seed_base"]
+    for m in range(12):
+        slots = [dt.date(env["year"], m + 1, 1 + 7 * k) for k in range(env["slots_per_month"])]
+        for start, role in zip(slots, slot_roles(env, m, slots)):
+            for _ in range(env["train_seeds"] if role == "train" else 1):
+                out.append({"name": f"Scenario_{start.isoformat()}_s{seed}", "start_date": start.isoformat(), "seed": seed,
+                            "role": role, "scale": scales[f"{m + 1:02d}"]})
+                seed += 1
+    return out
 
 
 def cmd_select(env_name: str) -> None:
-    """The plan's scenarios: the scanned candidates whose load lies in the band."""
+    """The plan's scenarios: the scanned candidates whose load lies in the band, or, for a
+    calibrated set, the slots of every month with their month's scale."""
     plan = load_plan()
     env = plan[env_name]
+    if "calibration" in env:
+        ref = reference_level(env)
+        env["reference_level_mw"] = {k: round(v, 1) for k, v in ref.items()}
+        scales = month_scales(env, plan[env["calibration"]["scan_of"]]["scan"])
+        scenarios = calibrated_scenarios(env, scales)
+        update_plan(env_name, reference_level_mw=env["reference_level_mw"], month_scale=scales, scenarios=scenarios)
+        roles = [sc["role"] for sc in scenarios]
+        print(f"{len(scenarios)} scenarios: {roles.count('train')} train, {roles.count('valid')} valid, {roles.count('test')} test; "
+              f"month scales {', '.join(f'{m}: {k}' for m, k in scales.items())}")
+        return
     kept = [r for r in env["scan"] if in_band(env, r["native_mean_mw"], r["native_max_mw"])]
     n = env["count"]
     if len(kept) < n:
@@ -337,6 +426,12 @@ def write_scenario(env: dict, case: Path, raw: Path, out: Path) -> dict:
             total = df[list(shares)].sum(axis=1)
             for g, w in shares.items():
                 df[g] = (total * w).round(1)
+        if kind != "prod_v" and "calibration" in env:
+            # scaled renewables stay within the env's Pmax (the region's slack takes the rest)
+            pmax = pd.read_csv(ROOT / env["base"] / "prods_charac.csv").set_index("name")
+            for g in gen_new:
+                if pmax.loc[g, "type"] in ("wind", "solar"):
+                    df[g] = df[g].clip(upper=float(pmax.loc[g, "Pmax"]))
         write_csv(df, out / f"{kind}.csv.bz2")
     if (ROOT / env["base"] / "chronics" / env["reference_scenario"] / "prod_v_forecasted.csv.bz2").exists():
         # chronix2grid writes no voltage forecast; its set-points are constant
@@ -366,7 +461,7 @@ def make_one(args) -> dict:
     env, sc = args
     out = ROOT / env["out"] / "chronics" / sc["name"]
     with tempfile.TemporaryDirectory() as tmp:
-        case = input_case(env, Path(tmp) / "case")
+        case = input_case(env, Path(tmp) / "case", sc.get("scale", 1.0))
         raw = run_chronix2grid(case, sc["start_date"], env["weeks"], sc["seed"], "LRT", Path(tmp))
         stats = write_scenario(env, case, raw, out)
     if not in_band(env, stats["native_mean_mw"], stats["native_max_mw"]):
@@ -406,20 +501,28 @@ def cmd_splits(env_name: str) -> None:
     validation episode i seed 100 + i."""
     env = load_plan()[env_name]
     names = [sc["name"] for sc in sorted(env["scenarios"], key=lambda sc: (sc["start_date"], sc["seed"]))]
-    k = env["split_every"]
-    test = names[2::k]
-    valid = names[5::k]
+    if "calibration" in env:
+        role = {sc["name"]: sc["role"] for sc in env["scenarios"]}
+        test, valid = [n for n in names if role[n] == "test"], [n for n in names if role[n] == "valid"]
+    else:
+        k = env["split_every"]
+        test = names[2::k]
+        valid = names[5::k]
     train = [n for n in names if n not in test and n not in valid]
     rows = env["weeks"] * 7 * 288 - 1
     w = env["train_window"]
     # one maintenance seed per episode: with one seed for all, Grid2Op draws the same maintenance
     # days in every scenario of a month
     full = lambda n, seed: {"scenario": n, "start": 0, "max_steps": rows - 1, "seed": seed, "stress": 1.0}  # noqa: E731
+    # calibrated sets: every test scenario with `test_repeats` seeds (one episode per seed, each
+    # its own maintenance draw), validation the same from seed 100; training at the stress margin
+    reps_test, reps_valid = env.get("test_repeats", 1), env.get("valid_repeats", 1)
     entry = {
         "mask": env["goal_mask"],
-        "train": {"scenarios": train, "starts": list(range(0, rows - w, 288)), "max_steps": w, "random_seed": True, "stress": [1.0]},
-        "valid": [full(n, 100 + i) for i, n in enumerate(valid)],
-        "test": [full(n, i) for i, n in enumerate(test)],
+        "train": {"scenarios": train, "starts": list(range(0, rows - w, 288)), "max_steps": w, "random_seed": True,
+                  "stress": env.get("train_stress", [1.0])},
+        "valid": [full(n, 100 + r * len(valid) + i) for r in range(reps_valid) for i, n in enumerate(valid)],
+        "test": [full(n, r * len(test) + i) for r in range(reps_test) for i, n in enumerate(test)],
     }
     path = ROOT / "train" / "splits.json"
     splits = json.loads(path.read_text())
@@ -455,9 +558,31 @@ def cmd_table(env_name: str) -> None:
           + "; ".join(f"{r}: {sum(p == t for p, t in v)}/{len(v)} finished, {100 * np.mean([p / t for p, t in v]):.1f} % of steps" for r, v in by.items()))
 
 
+def cmd_calibration(env_name: str) -> None:
+    """data/README.md's calibration table: per month, the scale, chronix2grid's native regional
+    mean (the scan), and the committed scenarios' regional mean and peak against the original's."""
+    plan = load_plan()
+    env = plan[env_name]
+    if "calibration" not in env:
+        raise SystemExit(f"error: {env_name} is not a calibrated set")
+    names = element_names(env)
+    ref = env["reference_level_mw"]
+    native: dict[str, list[float]] = {}
+    for r in plan[env["calibration"]["scan_of"]]["scan"]:
+        native.setdefault(r["start_date"][5:7], []).append(r["native_mean_mw"])
+    print(f"| month | scale | chronix2grid mean MW | scenarios | regional mean MW (× {env['reference_scenario']}) | peak MW (× its peak) |")
+    print("|---|---:|---:|---:|---:|---:|")
+    for m, k in env["month_scale"].items():
+        scs = [sc for sc in env["scenarios"] if sc["start_date"][5:7] == m]
+        loads = [native_load(read_csv(ROOT / env["out"] / "chronics" / sc["name"] / "load_p.csv.bz2"), names) for sc in scs]
+        mean = float(np.mean([x.mean() for x in loads]))
+        peak = float(np.max([x.max() for x in loads]))
+        print(f"| {m} | {k:.3f} | {np.mean(native[m]):.0f} | {len(scs)} | {mean:.0f} ({mean / ref['mean']:.2f}) | {peak:.0f} ({peak / ref['max']:.2f}) |")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("command", choices=["scan", "select", "make", "splits", "table"])
+    ap.add_argument("command", choices=["scan", "select", "make", "splits", "table", "calibration"])
     ap.add_argument("env", help="an entry of tools/scenarios/plan.json")
     ap.add_argument("--only", nargs="*", default=[], help="make: these scenarios only")
     ap.add_argument("--jobs", type=int, default=1)
@@ -472,6 +597,8 @@ def main() -> None:
         cmd_splits(a.env)
     elif a.command == "table":
         cmd_table(a.env)
+    elif a.command == "calibration":
+        cmd_calibration(a.env)
     else:
         cmd_make(a.env, a.only, a.jobs)
 

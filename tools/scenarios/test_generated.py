@@ -1,8 +1,10 @@
-"""Checks of the committed generated scenario sets (data/*_generated) against their plan, without
-regenerating them: every scenario of tools/scenarios/plan.json is there and nothing else, the
-files have the env's columns in the env's order and the rows of the plan's length, the regional
-load lies in the plan's band, the maintenance parameters are the original's, and every scenario
-loads and steps in real Grid2Op 1.12.6 (LightSimBackend).
+"""Checks of the committed generated scenario sets (data/*_generated, data/l2rpn_wcci_2020_year)
+against their plan, without regenerating them: every scenario of tools/scenarios/plan.json is
+there and nothing else, the files have the env's columns in the env's order and the rows of the
+plan's length, the regional load lies in the plan's band (a calibrated set: within its tolerance
+of the original's), the maintenance parameters are the original's, every scenario loads and
+steps in real Grid2Op 1.12.6 (LightSimBackend), and in a calibrated set no validation or test
+scenario, nor the original's reference scenario, overlaps a training scenario in time.
 
     .venv/bin/python -m unittest tools/scenarios/test_generated.py
 """
@@ -60,6 +62,29 @@ class GeneratedSets(unittest.TestCase):
                 meta = ref_dir / "maintenance_meta.json"
                 if meta.exists():
                     self.assertEqual((d / "maintenance_meta.json").read_bytes(), meta.read_bytes())
+
+    def test_no_held_out_scenario_overlaps_a_training_one_in_time(self):
+        import json
+
+        splits = json.loads((generate.ROOT / "train" / "splits.json").read_text())
+        for name, env in self.each_env():
+            if "calibration" not in env:
+                continue
+            split = splits[Path(env["out"]).name]
+            days = dt.timedelta(days=env["weeks"] * 7)
+            start = {sc["name"]: dt.date.fromisoformat(sc["start_date"]) for sc in env["scenarios"]}
+            train = [start[n] for n in split["train"]["scenarios"]]
+            held = {e["scenario"] for e in split["valid"] + split["test"]}
+            self.assertEqual(len(train) + len(held), len(env["scenarios"]), "every scenario in exactly one split")
+            ref_dir = generate.ROOT / env["base"] / "chronics" / env["reference_scenario"]
+            ref_start = dt.datetime.strptime((ref_dir / "start_datetime.info").read_text().strip(), "%Y-%m-%d %H:%M").date()
+            ref_days = dt.timedelta(days=(len(generate.read_csv(ref_dir / "load_p.csv.bz2")) + 287) // 288)
+            for n, s0 in [(n, start[n]) for n in sorted(held)] + [(env["reference_scenario"], ref_start)]:
+                length = ref_days if n == env["reference_scenario"] else days
+                for t in train:
+                    self.assertFalse(s0 < t + days and t < s0 + length, f"{n} ({s0}) overlaps a training scenario starting {t}")
+            months = {start[e["scenario"]].month for e in split["test"]}
+            self.assertEqual(months, set(range(1, 13)), "every month in the test split")
 
     def test_every_scenario_loads_in_grid2op(self):
         import grid2op
