@@ -358,9 +358,17 @@ class Cloner:
     # ------------------------------------------------------------------ rollouts
     def windows(self, count):
         tr = self.split["train"]
-        return [dict(scenario=tr["scenarios"][self.rng.integers(len(tr["scenarios"]))], start=int(tr["starts"][self.rng.integers(len(tr["starts"]))]),
-                     max_steps=int(tr["max_steps"]), stress=1.0, seed=int(self.rng.integers(1 << 30)), draw=float(self.rng.random()))
-                for _ in range(count)]
+        # the split's stress margin (loads and productions scaled): drawn last, and only when the
+        # split has more than [1.0], so that a split without one draws the windows it drew before
+        stress = [float(x) for x in tr.get("stress", [1.0])]
+        out = []
+        for _ in range(count):
+            ep = dict(scenario=tr["scenarios"][self.rng.integers(len(tr["scenarios"]))], start=int(tr["starts"][self.rng.integers(len(tr["starts"]))]),
+                      max_steps=int(tr["max_steps"]), stress=1.0, seed=int(self.rng.integers(1 << 30)), draw=float(self.rng.random()))
+            if stress != [1.0]:
+                ep["stress"] = stress[self.rng.integers(len(stress))]
+            out.append(ep)
+        return out
 
     @torch.no_grad()
     def goal_of_policy(self, policy, state):
@@ -379,6 +387,11 @@ class Cloner:
                 classes.append(k)
                 rhos.append(rho)
         rhos = np.asarray(rhos, np.float64)
+        safe = self.args.safe_rho
+        if safe is not None and baseline < safe:
+            # doing nothing keeps every line below the limit: any change only adds losses (the
+            # competition agent's `safe_rho`), so "keep" is the whole target
+            return [0], np.asarray([baseline]), self.configs.goal(0, current)
         # the expert plays the lowest max rho when it beats doing nothing beyond the ranking's
         # tolerance (agent::ranking), else keeps the topology
         best = int(np.argmin(rhos))
@@ -620,6 +633,8 @@ def main(argv=None):
                     help="steps ahead the features see a scheduled maintenance (a sixth feature per frame; 0: the paper's five)")
     ap.add_argument("--lookahead", type=int, default=0,
                     help="the expert also simulates the lines whose maintenance starts within this many steps out, and scores each split by the worse max rho")
+    ap.add_argument("--safe-rho", type=float, default=None,
+                    help="the expert keeps the topology while doing nothing's simulated max rho stays below this (absent: it plays any split that lowers the max rho)")
     ap.add_argument("--valid-repeats", type=int, default=1,
                     help="validation plays the validation scenarios this many times (maintenance seeds: the split's, then + 1000 r)")
     args = ap.parse_args(argv)
