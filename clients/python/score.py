@@ -31,6 +31,19 @@ from lightsim2grid import LightSimBackend  # noqa: E402
 from gridagent_client import GridAgentClient  # noqa: E402
 
 
+def episode_order(entries):
+    """A split's entries in the order Grid2Op's runner plays them (see main); a scenario held out
+    several times must be held out as often as every other one."""
+    by = {}
+    for e in entries:
+        by.setdefault(e["scenario"], []).append(e)
+    names = sorted(by)
+    rounds = {len(v) for v in by.values()}
+    if len(rounds) != 1:
+        raise SystemExit(f"error: the split repeats its scenarios unevenly ({sorted(rounds)} times): Grid2Op's runner cannot play it in order")
+    return [by[n][r] for r in range(rounds.pop()) for n in names]
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--env", required=True)
@@ -48,8 +61,10 @@ def main():
         name = pathlib.Path(args.env).name
         dst = os.path.join(tmp, name)
         if args.split:
-            # only the split's scenarios, in name order (Grid2Op's), each with its seed
-            entries = sorted(json.loads(pathlib.Path(args.splits_file).read_text())[name][args.split], key=lambda e: e["scenario"])
+            # only the split's scenarios; Grid2Op's runner plays them in name order and, for more
+            # episodes than scenarios, round after round: episode i is scenario i mod n with the
+            # seed of that scenario's (i div n)-th entry
+            entries = episode_order(json.loads(pathlib.Path(args.splits_file).read_text())[name][args.split])
             keep = {e["scenario"] for e in entries}
             shutil.copytree(args.env, dst, ignore=lambda d, files: [f for f in files if d.endswith("chronics") and f not in keep])
             seeds = [int(e["seed"]) for e in entries]
