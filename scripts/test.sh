@@ -44,6 +44,9 @@ rm -rf target/grid2viz-logs
 target/debug/grid-eval --env data/l2rpn_wcci_2020 --agent greedy --scenarios Scenario_april_000 --episode-logs target/grid2viz-logs --quiet
 .venv/bin/python tools/reference/check_grid2viz.py target/grid2viz-logs 000_Scenario_april_000_seed0 greedy "$G2V" 2>/dev/null
 
+stage "the scoring client's own tests (clients/python/tests)"
+.venv/bin/python -m unittest discover -s clients/python/tests
+
 stage "Python bindings and trainer (train/tests, against real Grid2Op)"
 .venv/bin/python -m unittest discover -s train/tests -t .
 
