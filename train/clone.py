@@ -387,7 +387,7 @@ class Cloner:
                 classes.append(k)
                 rhos.append(rho)
         rhos = np.asarray(rhos, np.float64)
-        safe = self.args.safe_rho
+        safe = getattr(self.args, "safe_rho", None)
         if safe is not None and baseline < safe:
             # doing nothing keeps every line below the limit: any change only adds losses (the
             # competition agent's `safe_rho`), so "keep" is the whole target
@@ -449,14 +449,24 @@ class Cloner:
         self.head.train()
         loss_sum = 0.0
         done = 0
+        share = getattr(self.args, "hazard_share", None)
+        searched = np.asarray([len(self.data.k[i]) > 1 for i in train_idx])
+        if share is not None and searched.any() and not searched.all():
+            # each batch draws `share` of its states from those where the expert searched (with
+            # --safe-rho most labelled states are a calm "keep", which would otherwise swamp them)
+            p = np.where(searched, share / searched.sum(), (1.0 - share) / (~searched).sum())
+            pool = train_idx.copy()  # p follows this order; train_idx is shuffled below
+            batches = lambda: [self.rng.choice(pool, size=batch, p=p) for _ in range(max(1, len(pool) // batch))]  # noqa: E731
+        else:
+            batches = lambda: [train_idx[b:b + batch] for b in range(0, len(train_idx), batch)]  # noqa: E731
         while done < updates:
             self.rng.shuffle(train_idx)
             loss_sum, seen = 0.0, 0
-            for b in range(0, len(train_idx), batch):
+            for idx in batches():
                 if done >= updates:
                     break
                 done += 1
-                x, a, t, y = self.data.batch(train_idx[b:b + batch], k, temp)
+                x, a, t, y = self.data.batch(idx, k, temp)
                 bias = mask_bias(a)
                 logp = F.log_softmax(self.head(self.encoder(x, bias), t, bias), dim=-1)
                 loss = -(y * logp).sum(-1).mean()
@@ -635,6 +645,8 @@ def main(argv=None):
                     help="the expert also simulates the lines whose maintenance starts within this many steps out, and scores each split by the worse max rho")
     ap.add_argument("--safe-rho", type=float, default=None,
                     help="the expert keeps the topology while doing nothing's simulated max rho stays below this (absent: it plays any split that lowers the max rho)")
+    ap.add_argument("--hazard-share", type=float, default=None,
+                    help="share of each batch drawn from the states where the expert searched (absent: uniform over all labelled states)")
     ap.add_argument("--valid-repeats", type=int, default=1,
                     help="validation plays the validation scenarios this many times (maintenance seeds: the split's, then + 1000 r)")
     args = ap.parse_args(argv)

@@ -99,8 +99,16 @@ class TinyRun(unittest.TestCase):
 
         with tempfile.TemporaryDirectory() as d:
             args = argparse.Namespace(env=str(CASE14), out=f"{d}/run", rounds=1, windows=3, updates=3, beta=0.5, workers=2, threads=1, seed=0,
-                                      margins=[0.0, 2.0], maintenance_horizon=12, lookahead=12, valid_repeats=2, config=json.dumps({"width": 8, "heads": 2, "enc_blocks": 1, "actor_blocks": 1, "batch": 8}))
-            best = Cloner(args).run()
+                                      margins=[0.0, 2.0], maintenance_horizon=12, lookahead=12, valid_repeats=2, config=json.dumps({"width": 8, "heads": 2, "enc_blocks": 1, "actor_blocks": 1, "batch": 8}),
+                                      safe_rho=0.95, hazard_share=0.5)
+            cloner = Cloner(args)
+            best = cloner.run()
+            # --safe-rho: where doing nothing's simulated max rho is below it, "keep" is the whole label
+            for k, rho in zip(cloner.data.k, cloner.data.rho):
+                if len(k) > 1:
+                    self.assertGreaterEqual(float(rho[0]), 0.95, "a searched state is one where doing nothing is not safe")
+                else:
+                    self.assertEqual(list(k), [0])
             log = open(f"{d}/run/clone_log.csv").read()
             self.assertIn("valid_score", log.splitlines()[0])
             policy, ck = load_policy(best)
