@@ -35,7 +35,7 @@ ENV ORT_DYLIB_PATH=/usr/local/lib/libonnxruntime.so.1.32.0 \
     GRIDAGENT_HTTP=0.0.0.0:8080 \
     GRIDAGENT_GRPC=0.0.0.0:50051 \
     GRIDAGENT_DATA_DIR=/app/data \
-    GRIDAGENT_MODEL=/app/models/l2rpn_wcci_2020,/app/models/l2rpn_wcci_2020_generated,/app/models/l2rpn_case14_sandbox,/app/models/rte_case5_example \
+    GRIDAGENT_MODEL=/app/models/l2rpn_wcci_2020,/app/models/l2rpn_case14_sandbox,/app/models/rte_case5_example \
     RUST_LOG=info
 USER gridagent
 EXPOSE 8080 50051

@@ -30,6 +30,7 @@ Written:
   $out/traces/<agent>/ one JSON line per step (action, rho, topology, the agent's reason)
   $out/plot.png       max rho per step (dots: the agent acted, crosses: game over) and survival
   $out/grids/         the grid of every lost episode, drawn at the state its fatal step was played from
-Next: the competition agent on held-out four-week scenarios of the same grid:
-  ./scripts/eval.sh compare --env data/l2rpn_wcci_2020_generated --split test --agents competition,greedy --jobs 2
+Next: the competition agent on whole episodes of april_000 and on the held-out weeks of the whole year:
+  ./scripts/eval.sh compare --scenarios Scenario_april_000 --episodes 10 --agents competition,smaac,reconnect --jobs 2
+  ./scripts/eval.sh compare --env data/l2rpn_wcci_2020_year --split test --agents competition,smaac,reconnect --jobs 2
 EOF

@@ -320,6 +320,28 @@ def reexport(model_dir, env_dir=None):
     return worst
 
 
+def apply_settings(model_json, settings):
+    """`KEY=VALUE` settings (dotted paths into model.json, values read as JSON) written into the
+    file; a path that names no existing section is refused, so a typo does not pass silently."""
+    meta = json.loads(model_json.read_text())
+    for item in settings:
+        key, sep, raw = item.partition("=")
+        if not sep or not key:
+            raise SystemExit(f"--set {item!r}: expected KEY=VALUE")
+        try:
+            value = json.loads(raw)
+        except json.JSONDecodeError:
+            value = raw
+        *path, last = key.split(".")
+        node = meta
+        for part in path:
+            if not isinstance(node.get(part), dict):
+                raise SystemExit(f"--set {item!r}: {model_json} has no section `{part}`")
+            node = node[part]
+        node[last] = value
+    model_json.write_text(json.dumps(meta, indent=2))
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m train.export", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--reexport", "--batch-axis", dest="reexport", nargs="+", metavar="MODEL_DIR",
@@ -328,6 +350,9 @@ def main(argv=None):
     ap.add_argument("--margin", type=float, default=0.0, help="with --ensemble: the logit margin a change must win by (chosen on validation)")
     ap.add_argument("--env", help="with --ensemble: the Grid2Op environment folder (parity inputs); with --reexport: the grid's folder (default data/<env_name>)")
     ap.add_argument("--out", help="with --ensemble: the model folder written")
+    ap.add_argument("--set", dest="settings", action="append", default=[], metavar="KEY=VALUE",
+                    help="with --ensemble: a serving setting written into the model.json after the export, e.g. thresholds.undo_rho=1.0 "
+                         "(a dotted path; the value is read as JSON, else kept as a string); repeatable")
     args = ap.parse_args(argv)
     if bool(args.reexport) == bool(args.ensemble):
         ap.error("give one of --reexport or --ensemble")
@@ -336,6 +361,9 @@ def main(argv=None):
             ap.error("--ensemble needs --env and --out")
         out = export_ensemble(args.ensemble, args.margin, str(pathlib.Path(args.env).resolve()), args.out)
         print(f"{out}: ensemble of {len(args.ensemble)} policies, margin {args.margin} (checked: ONNX Runtime against PyTorch, read back from the file)")
+        if args.settings:
+            apply_settings(pathlib.Path(args.out) / "model.json", args.settings)
+            print(f"{args.out}/model.json: {', '.join(args.settings)}")
     for d in args.reexport or []:
         worst = reexport(d, args.env)
         print(f"{d}: policy.onnx exported again (batch axis, packed attention); parity.json, one call per input and the PyTorch module agree within {worst:.1e}")

@@ -6,8 +6,8 @@
 //! `cargo bench -p agent --bench decision` (needs ONNX Runtime: ORT_DYLIB_PATH or .venv).
 //! After criterion's groups it prints p50 / p99 of 2000 timed decisions.
 //!
-//! The competition agent (models/l2rpn_wcci_2020_generated, with its `actions.json`): criterion times its
-//! searching decisions, from states of a generated WCCI validation scenario where it searched
+//! The competition agent (models/l2rpn_wcci_2020, with its `actions.json`): criterion times its
+//! searching decisions, from states of a whole-year WCCI validation scenario where it searched
 //! (hazard, trouble at the next step, or a maintenance to prepare for); then it prints p50 /
 //! p99 / max of every decision of that episode and of its searching ones.
 
@@ -109,25 +109,25 @@ fn bench(c: &mut Criterion) {
     println!("smaac_wcci/decision_with_policy over {} decisions: p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs", times.len(), q(0.5), q(0.99), q(1.0));
 }
 
-/// The validation scenario of the generated WCCI set where the competition agent acts most.
-const SEARCH_SCENARIO: &str = "Scenario_2012-07-31_s1153";
+/// A validation scenario of the whole-year WCCI set where the competition agent acts most.
+const SEARCH_SCENARIO: &str = "Scenario_2012-10-22_s3080";
 
 fn bench_competition(c: &mut Criterion) {
-    // the generated set's own folder (policy + action table)
-    let dir = root().join("models/l2rpn_wcci_2020_generated");
-    let generated = root().join("data/l2rpn_wcci_2020_generated");
-    if !dir.join("actions.json").exists() || !generated.is_dir() {
-        eprintln!("competition bench skipped: no {} or no {}", dir.join("actions.json").display(), generated.display());
+    // the WCCI model (policy + action table) on the whole-year set
+    let dir = root().join("models/l2rpn_wcci_2020");
+    let year = root().join("data/l2rpn_wcci_2020_year");
+    if !dir.join("actions.json").exists() || !year.is_dir() {
+        eprintln!("competition bench skipped: no {} or no {}", dir.join("actions.json").display(), year.display());
         return;
     }
-    let spec = Arc::new(EnvSpec::from_dir(&generated).unwrap());
+    let spec = Arc::new(EnvSpec::from_dir(&year).unwrap());
     let net = spec.network.clone();
     let model = LoadedModel::load(&dir, &net).unwrap();
     let ctx = GridContext::of(&spec);
     let mut agent = agent::make_agent(agent::AgentKind::Competition, &ctx, Some(&model)).unwrap();
     // one whole episode, every decision timed, as a served agent sees the observations
     let mut env = Env::new(spec.clone());
-    env.reset(&ResetOptions { scenario: Scenario::Name(SEARCH_SCENARIO.into()), seed: 103, ..ResetOptions::default() }).unwrap();
+    env.reset(&ResetOptions { scenario: Scenario::Name(SEARCH_SCENARIO.into()), seed: 121, ..ResetOptions::default() }).unwrap();
     agent.reset();
     let (mut all, mut searching, mut states) = (Vec::new(), Vec::new(), Vec::new());
     loop {

@@ -65,7 +65,12 @@ fn committed_models_match_their_pytorch_outputs() {
 #[test]
 fn a_generated_scenarios_env_finds_its_grids_model() {
     let models = common::root().join("models");
-    for (env, model) in [("l2rpn_wcci_2020", "l2rpn_wcci_2020"), ("l2rpn_wcci_2020_generated", "l2rpn_wcci_2020_generated"), ("l2rpn_case14_sandbox_generated", "l2rpn_case14_sandbox")] {
+    for (env, model) in [
+        ("l2rpn_wcci_2020", "l2rpn_wcci_2020"),
+        ("l2rpn_wcci_2020_year", "l2rpn_wcci_2020"),
+        ("l2rpn_wcci_2020_generated", "l2rpn_wcci_2020"),
+        ("l2rpn_case14_sandbox_generated", "l2rpn_case14_sandbox"),
+    ] {
         let spec = common::spec(env);
         let found = agent::ModelMeta::find_for(&models, &spec.network).unwrap_or_else(|| panic!("{env}: no model found"));
         assert_eq!(found, models.join(model), "{env}");

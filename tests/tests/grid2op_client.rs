@@ -59,7 +59,7 @@ async fn grid2op_plays_legally_and_as_long_as_our_simulator() {
 /// its full length and stops early, since a shortened episode draws other maintenance).
 const GREEDY_SCENARIOS: [(&str, usize); 2] = [("Scenario_2012-09-03_s1062", 3000), ("Scenario_2012-05-30_s1038", 1800)];
 
-/// The same for the competition agent (models/l2rpn_wcci_2020_generated with its action table): it
+/// The same for the competition agent (models/l2rpn_wcci_2020 with its action table): it
 /// searches, prepares for maintenance and follows the policy's goals in these steps.
 const COMPETITION_SCENARIOS: [(&str, usize); 2] = [("Scenario_2012-08-10_s1056", 2500), ("Scenario_2012-09-03_s1062", 3000)];
 
@@ -77,7 +77,7 @@ async fn served_greedy_plays_the_in_process_episode_in_grid2op() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn served_competition_agent_plays_the_in_process_episode_in_grid2op() {
     // (5: with its recovery rule the agent splits less, and so acts less: 8 times in the first)
-    served_agent_plays_the_in_process_episode_in_grid2op(AgentKind::Competition, Some(root().join("models/l2rpn_wcci_2020_generated")), &COMPETITION_SCENARIOS, 5).await;
+    served_agent_plays_the_in_process_episode_in_grid2op(AgentKind::Competition, Some(root().join("models/l2rpn_wcci_2020")), &COMPETITION_SCENARIOS, 5).await;
 }
 
 async fn served_agent_plays_the_in_process_episode_in_grid2op(kind: AgentKind, model_dir: Option<std::path::PathBuf>, scenarios: &[(&str, usize)], min_actions: usize) {
