@@ -10,7 +10,9 @@ seeds), as `grid-eval --split` plays them; `grid-eval --maintenance-dir` (with t
 tools/reference/freeze_maintenance.py) then replays the maintenance Grid2Op draws here.
 
 The env folder is copied to a temporary directory first: ScoreL2RPN2020 writes its
-reference statistics next to the data.
+reference statistics next to the data, keyed by scenario. Episodes that meet a scenario again
+(`--episodes 10` of the one april_000, a split that holds each week out with two seeds) are
+scored in rounds of distinct scenarios, each by its own ScoreL2RPN2020 on a fresh copy.
 """
 import argparse
 import json
@@ -56,36 +58,47 @@ def main():
     ap.add_argument("--splits-file", default=str(pathlib.Path(__file__).resolve().parents[2] / "train/splits.json"))
     ap.add_argument("--json", help="write the per-episode scores here")
     args = ap.parse_args()
+    name = pathlib.Path(args.env).name
+    if args.split:
+        # only the split's scenarios, each held out as often as the others (episode_order)
+        entries = episode_order(json.loads(pathlib.Path(args.splits_file).read_text())[name][args.split])
+        keep = sorted({e["scenario"] for e in entries})
+    else:
+        keep = sorted(p.name for p in (pathlib.Path(args.env) / "chronics").iterdir() if p.is_dir())
+        # Grid2Op's runner plays scenario i mod n for episode i, in name order, with seed i
+        entries = [{"scenario": keep[i % len(keep)], "seed": i} for i in range(args.episodes)]
+    rows = []
+    # ScoreL2RPN2020 keys its reference runs by scenario: a scenario met twice in one scorer
+    # overwrites its first reference. So the episodes go in rounds of distinct scenarios, each
+    # round scored by its own ScoreL2RPN2020 on a fresh copy of the env folder.
+    n = len(keep)
+    for r in range(0, len(entries), n):
+        rows += score_round(args, name, keep, entries[r:r + n])
+    scores = [row["score"] for row in rows]
+    print(f"ScoreL2RPN2020 (Grid2Op {grid2op.__version__}): mean {sum(scores) / len(scores):.4f} over {len(rows)} episodes")
+    if args.json:
+        pathlib.Path(args.json).write_text(json.dumps({"grid2op": grid2op.__version__, "mean_score": sum(scores) / len(scores), "episodes": rows}, indent=1))
+
+
+def score_round(args, name, keep, entries):
+    """One ScoreL2RPN2020 over `entries` (distinct scenarios, in name order from the first)."""
     tmp = tempfile.mkdtemp()
     try:
-        name = pathlib.Path(args.env).name
         dst = os.path.join(tmp, name)
-        if args.split:
-            # only the split's scenarios; Grid2Op's runner plays them in name order and, for more
-            # episodes than scenarios, round after round: episode i is scenario i mod n with the
-            # seed of that scenario's (i div n)-th entry
-            entries = episode_order(json.loads(pathlib.Path(args.splits_file).read_text())[name][args.split])
-            keep = {e["scenario"] for e in entries}
-            shutil.copytree(args.env, dst, ignore=lambda d, files: [f for f in files if d.endswith("chronics") and f not in keep])
-            seeds = [int(e["seed"]) for e in entries]
-            names = [e["scenario"] for e in entries]
-        else:
-            shutil.copytree(args.env, dst)
-            seeds = list(range(args.episodes))
-            names = None
+        used = {e["scenario"] for e in entries}
+        shutil.copytree(args.env, dst, ignore=lambda d, files: [f for f in files if d.endswith("chronics") and f in set(keep) - used])
+        seeds = [int(e["seed"]) for e in entries]
         env = grid2op.make(dst, backend=LightSimBackend())
         scorer = ScoreL2RPN2020(env, nb_scenario=len(seeds), env_seeds=seeds, agent_seeds=seeds, max_step=args.max_steps)
         agent = GridAgentClient(env.action_space, args.url, args.model, forecast=args.forecast)
         scores, steps, total = scorer.get(agent)
         agent.close()
+        env.close()
         rows = []
-        for i, (s, n, t) in enumerate(zip(scores, steps, total)):
-            label = names[i] if names else str(i)
-            print(f"episode {label} (seed {seeds[i]}): score {s:.4f}, {n}/{t} steps")
-            rows.append({"scenario": label, "seed": seeds[i], "score": float(s), "steps_played": int(n), "max_steps": int(t)})
-        print(f"ScoreL2RPN2020 (Grid2Op {grid2op.__version__}): mean {sum(scores) / len(scores):.4f}")
-        if args.json:
-            pathlib.Path(args.json).write_text(json.dumps({"grid2op": grid2op.__version__, "mean_score": sum(scores) / len(scores), "episodes": rows}, indent=1))
+        for e, sc, played, t in zip(entries, scores, steps, total):
+            print(f"episode {e['scenario']} (seed {e['seed']}): score {sc:.4f}, {played}/{t} steps", flush=True)
+            rows.append({"scenario": e["scenario"], "seed": int(e["seed"]), "score": float(sc), "steps_played": int(played), "max_steps": int(t)})
+        return rows
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 

@@ -76,8 +76,9 @@ async fn served_greedy_plays_the_in_process_episode_in_grid2op() {
 /// maintenance preparation all decide the same on Grid2Op's observations.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn served_competition_agent_plays_the_in_process_episode_in_grid2op() {
-    // (5: with its recovery rule the agent splits less, and so acts less: 8 times in the first)
-    served_agent_plays_the_in_process_episode_in_grid2op(AgentKind::Competition, Some(root().join("models/l2rpn_wcci_2020")), &COMPETITION_SCENARIOS, 5).await;
+    // (3: with `safe_rho` the agent acts only where doing nothing is not safe: 4 times in the
+    // first scenario's 2500 steps)
+    served_agent_plays_the_in_process_episode_in_grid2op(AgentKind::Competition, Some(root().join("models/l2rpn_wcci_2020")), &COMPETITION_SCENARIOS, 3).await;
 }
 
 async fn served_agent_plays_the_in_process_episode_in_grid2op(kind: AgentKind, model_dir: Option<std::path::PathBuf>, scenarios: &[(&str, usize)], min_actions: usize) {
