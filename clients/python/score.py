@@ -73,20 +73,21 @@ def main():
     # round scored by its own ScoreL2RPN2020 on a fresh copy of the env folder.
     n = len(keep)
     for r in range(0, len(entries), n):
-        rows += score_round(args, name, keep, entries[r:r + n])
+        rows += score_round(args, name, entries[r:r + n])
     scores = [row["score"] for row in rows]
     print(f"ScoreL2RPN2020 (Grid2Op {grid2op.__version__}): mean {sum(scores) / len(scores):.4f} over {len(rows)} episodes")
     if args.json:
         pathlib.Path(args.json).write_text(json.dumps({"grid2op": grid2op.__version__, "mean_score": sum(scores) / len(scores), "episodes": rows}, indent=1))
 
 
-def score_round(args, name, keep, entries):
+def score_round(args, name, entries):
     """One ScoreL2RPN2020 over `entries` (distinct scenarios, in name order from the first)."""
     tmp = tempfile.mkdtemp()
     try:
         dst = os.path.join(tmp, name)
         used = {e["scenario"] for e in entries}
-        shutil.copytree(args.env, dst, ignore=lambda d, files: [f for f in files if d.endswith("chronics") and f in set(keep) - used])
+        # only this round's scenarios: the runner plays the folder's first len(entries) in name order
+        shutil.copytree(args.env, dst, ignore=lambda d, files: [f for f in files if pathlib.Path(d).name == "chronics" and f not in used])
         seeds = [int(e["seed"]) for e in entries]
         env = grid2op.make(dst, backend=LightSimBackend())
         scorer = ScoreL2RPN2020(env, nb_scenario=len(seeds), env_seeds=seeds, agent_seeds=seeds, max_step=args.max_steps)
