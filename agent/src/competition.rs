@@ -252,18 +252,9 @@ impl Competition {
         let limit = self.cfg.recovery_rho?;
         let mut best: Option<(Action, f64)> = None;
         for action in back_to_bus_1(&self.ctx.network, obs) {
-            let (o, trouble) = self.evaluate(obs, &action);
-            if trouble || o.max_rho >= limit || best.as_ref().is_some_and(|(_, b)| o.max_rho >= *b) {
-                continue;
-            }
             // the maintenance ahead must stay below the threshold too, not just out of hazard:
             // else a substation prepared for it goes back at once and is split again
-            if let Some(a) = ahead {
-                let (oa, trouble_ahead) = self.evaluate(a, &action);
-                if trouble_ahead || oa.max_rho >= limit {
-                    continue;
-                }
-            }
+            let Some(o) = self.holds_below(obs, ahead, &action, limit, best.as_ref().map(|(_, b)| *b)) else { continue };
             best = Some((action, o.max_rho));
         }
         let (action, rho) = best?;
@@ -328,21 +319,29 @@ impl Competition {
         Decision { action: Action::do_nothing(), reason: r }
     }
 
+    /// The outcome of `action` if it brings no trouble and keeps the simulated max rho below
+    /// `limit` (and below `better_than`, when given) now, and below `limit` with the lines of
+    /// the maintenance ahead out; `None` otherwise.
+    fn holds_below(&mut self, obs: &Observation, ahead: Option<&Observation>, action: &Action, limit: f64, better_than: Option<f64>) -> Option<Outcome> {
+        let (o, trouble) = self.evaluate(obs, action);
+        if trouble || o.max_rho >= limit || better_than.is_some_and(|b| o.max_rho >= b) {
+            return None;
+        }
+        if let Some(a) = ahead {
+            let (oa, trouble_ahead) = self.evaluate(a, action);
+            if trouble_ahead || oa.max_rho >= limit {
+                return None;
+            }
+        }
+        Some(o)
+    }
+
     /// While safe: the redispatch held taken back towards zero, if the grid stays below the
     /// recovery threshold (else `safe_rho`) now and with the maintenance ahead.
     fn release(&mut self, obs: &Observation, ahead: Option<&Observation>) -> Option<Decision> {
         let action = release_redispatch(&self.ctx.network, obs)?;
         let limit = self.cfg.recovery_rho.or(self.cfg.safe_rho)?;
-        let (o, trouble) = self.evaluate(obs, &action);
-        if trouble || o.max_rho >= limit {
-            return None;
-        }
-        if let Some(a) = ahead {
-            let (oa, trouble_ahead) = self.evaluate(a, &action);
-            if trouble_ahead || oa.max_rho >= limit {
-                return None;
-            }
-        }
+        let o = self.holds_below(obs, ahead, &action, limit, None)?;
         let mut r = plain_reason(DecisionKind::Recover, obs, false);
         r.simulated_max_rho = Some(o.max_rho);
         r.note = Some("redispatch released towards zero".into());
@@ -391,14 +390,12 @@ impl Agent for Competition {
         };
         let hazard_now = self.features.hazard(obs);
         let (nothing, nothing_trouble) = self.evaluate(obs, &Action::do_nothing());
-        if self.cfg.safe_rho.is_some() {
-            let ahead = maintenance_ahead(obs, self.cfg.maintenance_lookahead);
-            if self.nothing_is_safe(&nothing, ahead.as_ref()) {
-                return Ok(self.while_safe(obs, ahead.as_ref(), proposal));
-            }
+        let lines_going = maintenance_ahead(obs, self.cfg.maintenance_lookahead);
+        if self.nothing_is_safe(&nothing, lines_going.as_ref()) {
+            return Ok(self.while_safe(obs, lines_going.as_ref(), proposal));
         }
         // the state to search from: the next step, or the grid without the lines about to go
-        let ahead = if hazard_now || nothing_trouble { None } else { maintenance_ahead(obs, self.cfg.maintenance_lookahead) };
+        let ahead = if hazard_now || nothing_trouble { None } else { lines_going };
         let (target, baseline) = match ahead {
             Some(o) => match self.evaluate(&o, &Action::do_nothing()) {
                 (b, true) => (o, b),
