@@ -321,9 +321,15 @@ def reexport(model_dir, env_dir=None):
 
 
 def apply_settings(model_json, settings):
-    """`KEY=VALUE` settings (dotted paths into model.json, values read as JSON) written into the
-    file; a path that names no existing section is refused, so a typo does not pass silently."""
-    meta = json.loads(model_json.read_text())
+    """`KEY=VALUE` settings written into a model.json file (`with_settings`)."""
+    meta = with_settings(json.loads(model_json.read_text()), settings, model_json)
+    model_json.write_text(json.dumps(meta, indent=2))
+
+
+def with_settings(meta, settings, where="model.json"):
+    """`KEY=VALUE` settings (dotted paths into model.json, values read as JSON) applied to a copy
+    of `meta`; a path that names no existing section is refused, so a typo does not pass silently."""
+    meta = json.loads(json.dumps(meta))
     for item in settings:
         key, sep, raw = item.partition("=")
         if not sep or not key:
@@ -336,10 +342,10 @@ def apply_settings(model_json, settings):
         node = meta
         for part in path:
             if not isinstance(node.get(part), dict):
-                raise SystemExit(f"--set {item!r}: {model_json} has no section `{part}`")
+                raise SystemExit(f"--set {item!r}: {where} has no section `{part}`")
             node = node[part]
         node[last] = value
-    model_json.write_text(json.dumps(meta, indent=2))
+    return meta
 
 
 def main(argv=None):

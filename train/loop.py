@@ -119,13 +119,12 @@ class Trainer:
             self.cfg = self.state["cfg"]
         else:
             self.state = None
-            self.meta, n = fitted_meta(self.env_dir, self.split, self.rng, self.params, args.reconnection, args.recovery_rho)
-            print(f"normalisation fitted on {n} do-nothing observations")
+            self.meta = self.initial_meta()
         self.sim = gridagent_py.SmaacSim(self.env_dir, json.dumps(self.meta), self.params)
         # validation runs in the middle of training episodes: its own simulator
         self.eval_sim = gridagent_py.SmaacSim(self.env_dir, json.dumps(self.meta), self.params)
         self.n, self.f, self.g = self.sim.shapes
-        self.agent = SMAAC(self.n, self.f, self.g, self.cfg, self.device)
+        self.agent = self.make_agent()
         self.replay = Replay(int(self.cfg["replay"]), self.n, self.f, self.g, args.seed)
         self.counters = {"env_steps": 0, "episodes": 0, "transitions": 0, "demonstrations": 0, "best_score": -math.inf, "wall_s": 0.0}
         if self.state is not None:
@@ -161,6 +160,20 @@ class Trainer:
                 from .demo import consistent_goal
                 self.fixed_demo, report = consistent_goal(self.sim, self.split, self.reference)
                 (self.out / "demo.json").write_text(json.dumps({"goal": self.fixed_demo} | report, indent=2))
+
+    def initial_meta(self):
+        """model.json of a fresh run: the normalisation fitted on do-nothing observations."""
+        args = self.args
+        meta, n = fitted_meta(self.env_dir, self.split, self.rng, self.params, args.reconnection, args.recovery_rho)
+        print(f"normalisation fitted on {n} do-nothing observations")
+        return meta
+
+    def make_agent(self):
+        return SMAAC(self.n, self.f, self.g, self.cfg, self.device)
+
+    def save_best(self, score, survival):
+        torch.save({"agent": self.agent.state_dict(), "meta": self.meta, "cfg": self.cfg, "updates": self.agent.updates,
+                    "valid_score": score, "valid_survival": survival}, self.out / "best.pt")
 
     # ------------------------------------------------------------------ episodes
     def sample_train_episode(self):
@@ -253,8 +266,7 @@ class Trainer:
             self.tb.add_scalar("valid/survival", survival, self.agent.updates)
         if score > self.counters["best_score"]:
             self.counters["best_score"] = score
-            torch.save({"agent": self.agent.state_dict(), "meta": self.meta, "cfg": self.cfg, "updates": self.agent.updates,
-                        "valid_score": score, "valid_survival": survival}, self.out / "best.pt")
+            self.save_best(score, survival)
         print(f"[valid] update {self.agent.updates}: score {score:.2f}, survival {survival:.3f} (best {self.counters['best_score']:.2f})", flush=True)
 
     def checkpoint(self):

@@ -374,6 +374,15 @@ class SoftQ(nn.Module):
         x = torch.cat([self.down(h).squeeze(-1), goal], dim=1)
         return self.out2(F.leaky_relu(self.out(x)))
 
+    def values(self, h, goals, bias):
+        """Q of several goals per state, goals B, M, G -> B, M: the graph blocks run once per
+        state (the goal only enters the output layers)."""
+        for blk in self.blocks:
+            h = blk(h, bias)
+        node = self.down(h).squeeze(-1)
+        x = torch.cat([node.unsqueeze(1).expand(-1, goals.shape[1], -1), goals], dim=-1)
+        return self.out2(F.leaky_relu(self.out(x))).squeeze(-1)
+
 
 class TwinQ(nn.Module):
     def __init__(self, *args):
@@ -387,6 +396,9 @@ class TwinQ(nn.Module):
     def min_q(self, h, goal, bias):
         q1, q2 = self.forward(h, goal, bias)
         return torch.min(q1, q2)
+
+    def min_values(self, h, goals, bias):
+        return torch.min(self.q1.values(h, goals, bias), self.q2.values(h, goals, bias))
 
 
 class GoalPolicy(nn.Module):
