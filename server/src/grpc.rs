@@ -156,6 +156,12 @@ impl AgentService for Grpc {
 #[derive(Clone)]
 pub struct ApiKeyCheck(Gate);
 
+impl ApiKeyCheck {
+    pub fn new(gate: Gate) -> ApiKeyCheck {
+        ApiKeyCheck(gate)
+    }
+}
+
 impl tonic::service::Interceptor for ApiKeyCheck {
     fn call(&mut self, req: Request<()>) -> Result<Request<()>, Status> {
         let header = req.metadata().get("authorization").and_then(|v| v.to_str().ok());

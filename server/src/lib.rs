@@ -3,6 +3,7 @@
 
 pub mod api;
 pub mod grpc;
+pub mod grpc_listen;
 pub mod http;
 pub mod limits;
 pub mod listen;
@@ -52,6 +53,8 @@ pub struct RunningServer {
     pub http_addr: SocketAddr,
     pub grpc_addr: SocketAddr,
     pub service: Arc<Service>,
+    /// The gRPC port's open connections and the bytes of their unfinished messages.
+    pub grpc_connections: Arc<grpc_listen::Connections>,
     stop: watch::Sender<bool>,
     tasks: Vec<tokio::task::JoinHandle<anyhow::Result<()>>>,
 }
@@ -96,18 +99,22 @@ pub async fn start(service: Arc<Service>, cfg: ServeConfig) -> anyhow::Result<Ru
     let grpc_svc = grpc::service(service.clone(), gate.clone());
     let (health, health_svc) = tonic_health::server::health_reporter();
     health.set_serving::<proto::v1::agent_service_server::AgentServiceServer<grpc::Grpc>>().await;
+    // reflection describes the API: it needs the key, as /openapi.json does (health stays open)
     let reflection = tonic_reflection::server::Builder::configure()
         .register_encoded_file_descriptor_set(proto::v1::FILE_DESCRIPTOR_SET)
         .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
         .build_v1()?;
-    let mut builder = tonic::transport::Server::builder();
-    if let Some(t) = &cfg.tls {
-        builder = builder.tls_config(t.grpc_config())?;
-    }
+    let reflection = tonic::service::interceptor::InterceptedService::new(reflection, grpc::ApiKeyCheck::new(gate.clone()));
+    let grpc_tls = cfg.tls.as_ref().map(|t| t.grpc_config().map(tokio_rustls::TlsAcceptor::from)).transpose()?;
     let (rx, rx2) = (stop.subscribe(), stop.subscribe());
     let (drain, limits) = (cfg.drain_timeout, cfg.limits);
+    let (incoming, connections) = grpc_listen::incoming(grpc_listener, limits, grpc_tls);
+    let mut builder = tonic::transport::Server::builder()
+        .max_concurrent_streams(limits.max_streams)
+        .http2_keepalive_interval(Some(limits.keepalive))
+        .http2_keepalive_timeout(Some(limits.keepalive))
+        .layer(grpc_listen::Tracking(connections.clone()));
     let grpc_task = tokio::spawn(async move {
-        let incoming = listen::capped_incoming(grpc_listener, limits.max_connections);
         let serve = builder
             .add_service(health_svc)
             .add_service(reflection)
@@ -144,5 +151,5 @@ pub async fn start(service: Arc<Service>, cfg: ServeConfig) -> anyhow::Result<Ru
         }
         Ok(())
     });
-    Ok(RunningServer { http_addr, grpc_addr, service, stop, tasks: vec![http_task, grpc_task, reaper] })
+    Ok(RunningServer { http_addr, grpc_addr, service, grpc_connections: connections, stop, tasks: vec![http_task, grpc_task, reaper] })
 }

@@ -1,6 +1,6 @@
 //! One set of limits for both transports: decisions in flight (a semaphore shared by HTTP and
 //! gRPC; the others wait), the time a decision may take (waiting included), the body size and
-//! the time to receive a body; and the optional API key.
+//! the time to receive a body; the connection rules; and the optional API key.
 
 use std::sync::Arc;
 use std::time::Duration;
@@ -23,8 +23,18 @@ pub struct HttpLimits {
     /// An HTTP request head (and a TLS handshake) must arrive within this; the connection is
     /// closed otherwise.
     pub header_timeout: Duration,
-    /// Connections open at once, per transport; further ones are closed as they arrive.
+    /// Connections open at once, per transport. HTTP closes further ones as they arrive; gRPC
+    /// first closes its longest idle connection (no call open) to make room.
     pub max_connections: usize,
+    /// gRPC: streams open at once on one connection (HTTP/2 SETTINGS_MAX_CONCURRENT_STREAMS).
+    pub max_streams: u32,
+    /// gRPC: a connection with no call open for this long is closed.
+    pub idle_timeout: Duration,
+    /// gRPC: an HTTP/2 ping after this long without traffic; no answer within it closes the connection.
+    pub keepalive: Duration,
+    /// gRPC: bytes of messages begun but not complete, per connection and over all connections.
+    pub unfinished_per_connection: usize,
+    pub unfinished_total: usize,
 }
 
 impl Default for HttpLimits {
@@ -36,6 +46,11 @@ impl Default for HttpLimits {
             body_timeout: Duration::from_secs(5),
             header_timeout: Duration::from_secs(5),
             max_connections: 1024,
+            max_streams: 100,
+            idle_timeout: Duration::from_secs(120),
+            keepalive: Duration::from_secs(30),
+            unfinished_per_connection: 8 << 20,
+            unfinished_total: 64 << 20,
         }
     }
 }

@@ -1,13 +1,11 @@
-//! How connections are taken in: a cap on the connections open at once (per transport), TLS
-//! when configured, a deadline for the TLS handshake and each HTTP request head, and graceful
-//! shutdown with a drain deadline. axum's `serve` has none of the first three, so the HTTP
-//! accept loop is written here over hyper's connection builder.
+//! How HTTP connections are taken in: a cap on the connections open at once, TLS when
+//! configured, a deadline for the TLS handshake and each request head, and graceful shutdown
+//! with a drain deadline. axum's `serve` has none of the first three, so the accept loop is
+//! written here over hyper's connection builder (gRPC's is in `grpc_listen`).
 
 use std::convert::Infallible;
 use std::net::SocketAddr;
-use std::pin::Pin;
 use std::sync::Arc;
-use std::task::{Context, Poll};
 use std::time::Duration;
 
 use axum::extract::ConnectInfo;
@@ -15,7 +13,7 @@ use axum::Router;
 use hyper::body::Incoming;
 use hyper_util::rt::{TokioIo, TokioTimer};
 use hyper_util::server::graceful::GracefulShutdown;
-use tokio::io::{AsyncRead, AsyncWrite, ReadBuf};
+use tokio::io::{AsyncRead, AsyncWrite};
 use tokio::net::{TcpListener, TcpStream};
 use tokio::sync::{watch, OwnedSemaphorePermit, Semaphore};
 use tokio_rustls::TlsAcceptor;
@@ -48,7 +46,7 @@ impl ConnectionCap {
 }
 
 /// Accept errors (too many open files, ...) are transient: wait a little and go on.
-async fn accept(listener: &TcpListener) -> (TcpStream, SocketAddr) {
+pub(crate) async fn accept(listener: &TcpListener) -> (TcpStream, SocketAddr) {
     loop {
         match listener.accept().await {
             Ok(c) => return c,
@@ -111,67 +109,5 @@ pub async fn serve_http(listener: TcpListener, app: Router, limits: HttpLimits, 
 }
 
 /// A plain or TLS stream.
-trait Io: AsyncRead + AsyncWrite + Send + Unpin {}
+pub(crate) trait Io: AsyncRead + AsyncWrite + Send + Unpin {}
 impl<T: AsyncRead + AsyncWrite + Send + Unpin> Io for T {}
-
-/// A gRPC connection that holds its permit of the cap for as long as it is open.
-pub struct Capped {
-    inner: TcpStream,
-    _permit: OwnedSemaphorePermit,
-}
-
-impl tonic::transport::server::Connected for Capped {
-    type ConnectInfo = tonic::transport::server::TcpConnectInfo;
-    fn connect_info(&self) -> Self::ConnectInfo {
-        self.inner.connect_info()
-    }
-}
-
-impl AsyncRead for Capped {
-    fn poll_read(mut self: Pin<&mut Self>, cx: &mut Context<'_>, buf: &mut ReadBuf<'_>) -> Poll<std::io::Result<()>> {
-        Pin::new(&mut self.inner).poll_read(cx, buf)
-    }
-}
-
-impl AsyncWrite for Capped {
-    fn poll_write(mut self: Pin<&mut Self>, cx: &mut Context<'_>, buf: &[u8]) -> Poll<std::io::Result<usize>> {
-        Pin::new(&mut self.inner).poll_write(cx, buf)
-    }
-    fn poll_flush(mut self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<std::io::Result<()>> {
-        Pin::new(&mut self.inner).poll_flush(cx)
-    }
-    fn poll_shutdown(mut self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<std::io::Result<()>> {
-        Pin::new(&mut self.inner).poll_shutdown(cx)
-    }
-    fn poll_write_vectored(mut self: Pin<&mut Self>, cx: &mut Context<'_>, bufs: &[std::io::IoSlice<'_>]) -> Poll<std::io::Result<usize>> {
-        Pin::new(&mut self.inner).poll_write_vectored(cx, bufs)
-    }
-    fn is_write_vectored(&self) -> bool {
-        self.inner.is_write_vectored()
-    }
-}
-
-/// The gRPC front end's incoming connections under the cap (Nagle off: it costs ~80 µs per
-/// streamed message). Connections beyond the cap are closed as they arrive.
-pub fn capped_incoming(listener: TcpListener, max: usize) -> impl tokio_stream::Stream<Item = std::io::Result<Capped>> {
-    let cap = ConnectionCap::new(max);
-    // the accept loop ends when the server drops the stream
-    let (tx, rx) = tokio::sync::mpsc::channel(16);
-    tokio::spawn(async move {
-        loop {
-            let (tcp, peer) = tokio::select! {
-                c = accept(&listener) => c,
-                _ = tx.closed() => break,
-            };
-            let Some(permit) = cap.try_take() else {
-                tracing::debug!(%peer, "gRPC connection cap reached: connection closed");
-                continue;
-            };
-            let _ = tcp.set_nodelay(true);
-            if tx.send(Ok(Capped { inner: tcp, _permit: permit })).await.is_err() {
-                break;
-            }
-        }
-    });
-    tokio_stream::wrappers::ReceiverStream::new(rx)
-}

@@ -65,7 +65,8 @@ struct ServeArgs {
     /// DEADLINE_EXCEEDED).
     #[arg(long, env = "GRIDAGENT_REQUEST_TIMEOUT", default_value = "10s", value_parser = humantime::parse_duration)]
     request_timeout: Duration,
-    /// An HTTP body must arrive within this (408 otherwise), before it waits for a permit.
+    /// An HTTP body must arrive within this (408 otherwise), before it waits for a permit; a gRPC
+    /// message, once begun, too (DEADLINE_EXCEEDED).
     #[arg(long, env = "GRIDAGENT_BODY_TIMEOUT", default_value = "5s", value_parser = humantime::parse_duration)]
     body_timeout: Duration,
     /// Largest request body and gRPC message (bytes).
@@ -82,13 +83,29 @@ struct ServeArgs {
     /// the key itself.
     #[arg(long, env = "GRIDAGENT_API_KEY_FILE")]
     api_key_file: Option<PathBuf>,
-    /// An HTTP request head, and a TLS handshake, must arrive within this; the connection is
-    /// closed otherwise.
+    /// An HTTP request head, a TLS handshake and the HTTP/2 preface of a gRPC connection must
+    /// arrive within this; the connection is closed otherwise.
     #[arg(long, env = "GRIDAGENT_HEADER_TIMEOUT", default_value = "5s", value_parser = humantime::parse_duration)]
     header_timeout: Duration,
-    /// Connections open at once, per transport (HTTP, gRPC); further ones are closed on arrival.
+    /// Connections open at once, per transport. HTTP closes further ones on arrival; gRPC first
+    /// closes its longest idle connection (no call open) to make room.
     #[arg(long, env = "GRIDAGENT_MAX_CONNECTIONS", default_value_t = 1024)]
     max_connections: usize,
+    /// gRPC: streams open at once per connection (advertised as HTTP/2 MAX_CONCURRENT_STREAMS).
+    #[arg(long, env = "GRIDAGENT_MAX_STREAMS", default_value_t = 100)]
+    max_streams: u32,
+    /// gRPC: a connection with no call open for this long is closed.
+    #[arg(long, env = "GRIDAGENT_IDLE_TIMEOUT", default_value = "2m", value_parser = humantime::parse_duration)]
+    idle_timeout: Duration,
+    /// gRPC: an HTTP/2 ping after this long without traffic; no answer within as long closes the connection.
+    #[arg(long, env = "GRIDAGENT_KEEPALIVE", default_value = "30s", value_parser = humantime::parse_duration)]
+    keepalive: Duration,
+    /// gRPC: bytes of messages begun but not yet complete, on one connection (RESOURCE_EXHAUSTED beyond).
+    #[arg(long, env = "GRIDAGENT_UNFINISHED_PER_CONNECTION", default_value_t = 8 << 20)]
+    unfinished_per_connection: usize,
+    /// gRPC: bytes of messages begun but not yet complete, over all connections.
+    #[arg(long, env = "GRIDAGENT_UNFINISHED_TOTAL", default_value_t = 64 << 20)]
+    unfinished_total: usize,
     /// PEM certificate chain: both transports then speak TLS only (with --tls-key).
     #[arg(long, env = "GRIDAGENT_TLS_CERT", requires = "tls_key")]
     tls_cert: Option<PathBuf>,
@@ -199,6 +216,11 @@ async fn serve(args: ServeArgs) -> Result<()> {
             body_timeout: args.body_timeout,
             header_timeout: args.header_timeout,
             max_connections: args.max_connections,
+            max_streams: args.max_streams,
+            idle_timeout: args.idle_timeout,
+            keepalive: args.keepalive,
+            unfinished_per_connection: args.unfinished_per_connection,
+            unfinished_total: args.unfinished_total,
         },
         drain_timeout: args.drain_timeout,
         api_key,

@@ -26,7 +26,6 @@ fn provider() -> Arc<tokio_rustls::rustls::crypto::CryptoProvider> {
 /// The PEM texts, read and checked once at start (a bad file is an error naming it).
 #[derive(Clone)]
 pub struct TlsIdentity {
-    cert_pem: Vec<u8>,
     key_pem: Vec<u8>,
     certs: Vec<CertificateDer<'static>>,
 }
@@ -50,7 +49,7 @@ impl TlsIdentity {
             .with_context(|| format!("{}: not a PEM certificate chain", files.cert.display()))?;
         anyhow::ensure!(!certs.is_empty(), "{}: no certificate in the file", files.cert.display());
         PrivateKeyDer::from_pem_slice(&key_pem).with_context(|| format!("{}: no PEM private key (PKCS#8, PKCS#1 or SEC1) in the file", files.key.display()))?;
-        let id = TlsIdentity { cert_pem, key_pem, certs };
+        let id = TlsIdentity { key_pem, certs };
         id.http_config().with_context(|| format!("{} and {} do not make a TLS identity", files.cert.display(), files.key.display()))?;
         Ok(id)
     }
@@ -63,9 +62,12 @@ impl TlsIdentity {
         Ok(Arc::new(cfg))
     }
 
-    /// The gRPC front end's configuration (tonic builds its rustls config from the PEM texts).
-    pub fn grpc_config(&self) -> tonic::transport::ServerTlsConfig {
-        tonic::transport::ServerTlsConfig::new().identity(tonic::transport::Identity::from_pem(&self.cert_pem, &self.key_pem))
+    /// The gRPC front end's configuration (HTTP/2 over ALPN).
+    pub fn grpc_config(&self) -> Result<Arc<ServerConfig>> {
+        let key = PrivateKeyDer::from_pem_slice(&self.key_pem)?;
+        let mut cfg = ServerConfig::builder_with_provider(provider()).with_safe_default_protocol_versions()?.with_no_client_auth().with_single_cert(self.certs.clone(), key)?;
+        cfg.alpn_protocols = vec![b"h2".to_vec()];
+        Ok(Arc::new(cfg))
     }
 }
 

@@ -54,6 +54,12 @@ pub struct Options {
     /// Deadline of a request head (and a TLS handshake), and connections open at once.
     pub header_timeout: Duration,
     pub max_connections: usize,
+    /// gRPC: streams per connection, the idle timeout, and the unfinished-message bounds.
+    pub max_streams: u32,
+    pub idle_timeout: Duration,
+    pub keepalive: Duration,
+    pub unfinished_per_connection: usize,
+    pub unfinished_total: usize,
     /// Both transports over TLS with the test identity (`tls_fixture`).
     pub tls: bool,
 }
@@ -66,7 +72,7 @@ pub fn tls_fixture() -> server::TlsFiles {
 
 impl Default for Options {
     fn default() -> Self {
-        Options { kind: AgentKind::Smaac, models: vec!["rte_case5_example"], max_episodes: 128, ttl: Duration::from_secs(600), body_limit: 4 << 20, model_dir: None, api_key: None, drain_timeout: Duration::from_secs(10), concurrency: 128, body_timeout: Duration::from_secs(5), client_quota: None, header_timeout: Duration::from_secs(5), max_connections: 1024, tls: false }
+        Options { kind: AgentKind::Smaac, models: vec!["rte_case5_example"], max_episodes: 128, ttl: Duration::from_secs(600), body_limit: 4 << 20, model_dir: None, api_key: None, drain_timeout: Duration::from_secs(10), concurrency: 128, body_timeout: Duration::from_secs(5), client_quota: None, header_timeout: Duration::from_secs(5), max_connections: 1024, tls: false, max_streams: 100, idle_timeout: Duration::from_secs(120), keepalive: Duration::from_secs(30), unfinished_per_connection: 8 << 20, unfinished_total: 64 << 20 }
     }
 }
 
@@ -89,7 +95,8 @@ pub async fn start(opts: Options) -> RunningServer {
     }
     let svc = Arc::new(svc);
     let mut cfg = ServeConfig::loopback();
-    cfg.limits = HttpLimits { request_timeout: Duration::from_secs(30), body_limit: opts.body_limit, concurrency: opts.concurrency, body_timeout: opts.body_timeout, header_timeout: opts.header_timeout, max_connections: opts.max_connections };
+    cfg.limits = HttpLimits { request_timeout: Duration::from_secs(30), body_limit: opts.body_limit, concurrency: opts.concurrency, body_timeout: opts.body_timeout, header_timeout: opts.header_timeout, max_connections: opts.max_connections,
+        max_streams: opts.max_streams, idle_timeout: opts.idle_timeout, keepalive: opts.keepalive, unfinished_per_connection: opts.unfinished_per_connection, unfinished_total: opts.unfinished_total };
     cfg.api_key = opts.api_key.clone();
     cfg.drain_timeout = opts.drain_timeout;
     cfg.tls = opts.tls.then(|| server::TlsIdentity::load(&tls_fixture()).unwrap());

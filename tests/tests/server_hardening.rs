@@ -219,7 +219,6 @@ async fn partial_and_silent_request_heads_are_closed_at_the_header_deadline() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn connections_beyond_the_cap_are_closed_and_freed_permits_serve_again() {
-    use tonic_health::pb::health_client::HealthClient;
     let srv = start(Options { max_connections: 4, header_timeout: Duration::from_secs(30), ..Options::default() }).await;
     // four keep-alive connections, each served once and left open
     let mut held = Vec::new();
@@ -239,26 +238,7 @@ async fn connections_beyond_the_cap_are_closed_and_freed_permits_serve_again() {
     tokio::time::sleep(Duration::from_millis(200)).await;
     assert_eq!(reqwest::get(format!("http://{}/healthz", srv.http_addr)).await.unwrap().status(), 200);
 
-    // gRPC has a cap of its own
-    let grpc = srv.grpc_addr;
-    async fn health(addr: &std::net::SocketAddr) -> Result<HealthClient<tonic::transport::Channel>, tonic::transport::Error> {
-        Ok(HealthClient::new(grpc_channel(*addr).await?))
-    }
-    let mut clients = Vec::new();
-    for _ in 0..4 {
-        let mut c = health(&grpc).await.unwrap();
-        c.check(tonic_health::pb::HealthCheckRequest { service: String::new() }).await.unwrap();
-        clients.push(c);
-    }
-    let fifth = async {
-        let mut c = health(&grpc).await.ok()?;
-        c.check(tonic_health::pb::HealthCheckRequest { service: String::new() }).await.ok()
-    };
-    assert!(tokio::time::timeout(Duration::from_secs(3), fifth).await.ok().flatten().is_none(), "a fifth gRPC connection is refused");
-    drop(clients.pop());
-    tokio::time::sleep(Duration::from_millis(200)).await;
-    let mut c = health(&grpc).await.unwrap();
-    c.check(tonic_health::pb::HealthCheckRequest { service: String::new() }).await.unwrap();
+    // gRPC's cap closes idle connections first: tests/server_grpc_edge.rs
     srv.shutdown().await.unwrap();
 }
 
