@@ -167,8 +167,18 @@ class FinetuneTrainer(Trainer):
 
     def __init__(self, args):
         self.policy, self.init = load_policy(args.init)
-        args.config = json.dumps(self.init["cfg"] | COMMON | FINETUNE | json.loads(args.config or "{}"))
+        overrides = json.loads(args.config or "{}")
+        args.config = json.dumps(self.init["cfg"] | COMMON | FINETUNE | overrides)
         super().__init__(args)
+        if self.state is not None and overrides:
+            # a resumed run goes on with the settings given now (the rates included: the
+            # optimisers' saved ones are replaced)
+            self.cfg.update(overrides)
+            for opt, key in ((self.agent.opt_actor, "actor_lr"), (self.agent.opt_q, "critic_lr")):
+                for group in opt.param_groups:
+                    group["lr"] = self.cfg[key]
+            (self.out / "config.json").write_text(json.dumps({"env": self.name, "cfg": self.cfg, "args": vars(args), "resumed_with": overrides}, indent=2, default=str))
+            print(f"resumed with {overrides}")
 
     def initial_meta(self):
         return with_settings(self.init["meta"], self.args.settings, self.args.init)
@@ -201,7 +211,7 @@ def main(argv=None):
     ap.add_argument("--checkpoint-every", type=int, default=250)
     ap.add_argument("--learn-start", type=int, default=256, help="transitions collected before the first update")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--resume", action="store_true", help="continue from <out>/checkpoint.pt")
+    ap.add_argument("--resume", action="store_true", help="continue from <out>/checkpoint.pt (--config then changes the saved settings)")
     args = ap.parse_args(argv)
     # what train/loop.py's Trainer reads beyond these
     args = types.SimpleNamespace(**vars(args), device="cpu", param=None, reconnection="any", recovery_rho=None, demo_prob=0.0,

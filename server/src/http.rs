@@ -79,6 +79,9 @@ fn parse_body<T: serde::de::DeserializeOwned>(body: &Bytes, shape: &str) -> Resu
             Err(e) => bad(format!("malformed JSON: {e}")),
         });
     }
+    // serde_json keeps the last of a duplicated key (and a derived struct refuses one only at
+    // its own level): one walk over the text finds it at any depth
+    crate::unique_keys::check(text).map_err(bad)?;
     let mut de = serde_json::Deserializer::from_slice(text);
     let read = serde_path_to_error::deserialize(&mut de).map_err(|e| {
         let inner = e.inner();
@@ -151,7 +154,7 @@ fn parse_observation(net: &grid::Network, obs: ObservationText, forecast: Option
 #[utoipa::path(post, path = "/act", tag = "decisions", request_body = ActRequest,
     responses(
         (status = 200, description = "the action", body = ActResponse),
-        (status = 400, description = "malformed JSON, not an object, or a field of the wrong type", body = ErrorBody),
+        (status = 400, description = "malformed JSON, an empty body, a duplicated key at any depth, not an object, a field of the wrong type, or a body cut short", body = ErrorBody),
         (status = 401, description = "missing or wrong API key (when the server has one)", body = ErrorBody),
         (status = 404, description = "unknown episode", body = ErrorBody),
         (status = 408, description = "the body did not arrive within --body-timeout, or the decision took longer than --request-timeout", body = ErrorBody),
@@ -162,8 +165,17 @@ fn parse_observation(net: &grid::Network, obs: ObservationText, forecast: Option
         (status = 503, description = "the server is shutting down", body = ErrorBody),
     ))]
 pub(crate) async fn act(State(svc): State<Arc<Service>>, State(gate): State<Gate>, body: Bytes) -> Result<Json<ActResponse>, ApiError> {
+    if body.iter().all(u8::is_ascii_whitespace) {
+        return Err(ApiError(StatusCode::BAD_REQUEST, "empty body: expected a JSON object {\"observation\": ...}".into(), "bad_request"));
+    }
     let (observation, forecast, episode, model) = match PlainActRequest::parse(&body) {
-        Some(r) => (r.observation.map(|o| ObservationText::Plain(Box::new(o))), r.forecast, r.episode_id, r.model),
+        // the plain form refuses a duplicated key of its own fields; the forecast is raw text
+        Some(r) => {
+            if let Some(f) = &r.forecast {
+                crate::unique_keys::check_at(f.get().as_bytes(), "forecast").map_err(|e| ApiError(StatusCode::BAD_REQUEST, e, "bad_request"))?;
+            }
+            (r.observation.map(|o| ObservationText::Plain(Box::new(o))), r.forecast, r.episode_id, r.model)
+        }
         None => {
             let r: ActRequest = parse_body(&body, "{\"observation\": ..., \"forecast\"?, \"episode_id\"?, \"model\"?}")?;
             (r.observation.map(ObservationText::Raw), r.forecast, r.episode_id, r.model)
@@ -186,7 +198,7 @@ pub(crate) async fn act(State(svc): State<Arc<Service>>, State(gate): State<Gate
 #[utoipa::path(post, path = "/episodes", tag = "decisions", request_body(content = Option<EpisodeRequest>, description = "optional"),
     responses(
         (status = 201, description = "created", body = EpisodeCreated),
-        (status = 400, description = "malformed JSON, not an object, or `model` not a string", body = ErrorBody),
+        (status = 400, description = "malformed JSON, a duplicated key, not an object, `model` not a string, or a body cut short", body = ErrorBody),
         (status = 401, description = "missing or wrong API key (when the server has one)", body = ErrorBody),
         (status = 408, description = "the body did not arrive within --body-timeout", body = ErrorBody),
         (status = 413, description = "body larger than --body-limit", body = ErrorBody),
@@ -206,6 +218,7 @@ pub(crate) async fn create_episode(State(svc): State<Arc<Service>>, State(gate):
 #[utoipa::path(delete, path = "/episodes/{id}", tag = "decisions", params(("id" = String, Path, description = "the episode id")),
     responses(
         (status = 204, description = "deleted"),
+        (status = 400, description = "an id that is not UTF-8 once percent-decoded", body = ErrorBody),
         (status = 401, description = "missing or wrong API key (when the server has one)", body = ErrorBody),
         (status = 404, description = "unknown episode", body = ErrorBody),
     ))]
@@ -297,9 +310,22 @@ pub(crate) async fn read_body(State(limits): State<HttpLimits>, req: Request, ne
     let (parts, body) = req.into_parts();
     match tokio::time::timeout(limits.body_timeout, axum::body::to_bytes(body, limits.body_limit)).await {
         Err(_) => ApiError(StatusCode::REQUEST_TIMEOUT, format!("the body did not arrive within {:?}", limits.body_timeout), "timeout").into_response(),
-        Ok(Err(_)) => ApiError(StatusCode::PAYLOAD_TOO_LARGE, format!("body larger than {} bytes (or cut short)", limits.body_limit), "body_too_large").into_response(),
+        Ok(Err(e)) if too_large(&e) => ApiError(StatusCode::PAYLOAD_TOO_LARGE, format!("body larger than {} bytes", limits.body_limit), "body_too_large").into_response(),
+        Ok(Err(_)) => ApiError(StatusCode::BAD_REQUEST, "the body was cut short or badly chunked".into(), "bad_request").into_response(),
         Ok(Ok(bytes)) => next.run(Request::from_parts(parts, Body::from(bytes))).await,
     }
+}
+
+/// Whether a body read failed on the size limit (rather than on the connection or the framing).
+fn too_large(e: &axum::Error) -> bool {
+    let mut cause: Option<&(dyn std::error::Error + 'static)> = Some(e);
+    while let Some(c) = cause {
+        if c.is::<http_body_util::LengthLimitError>() {
+            return true;
+        }
+        cause = c.source();
+    }
+    false
 }
 
 /// With an API key, every route but the probes (`/healthz`, `/readyz`) needs

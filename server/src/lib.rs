@@ -12,6 +12,7 @@ pub mod openapi;
 pub mod routes;
 pub mod service;
 pub mod tls;
+pub mod unique_keys;
 
 use std::net::SocketAddr;
 use std::sync::Arc;

@@ -63,7 +63,8 @@ pub async fn serve_http(listener: TcpListener, app: Router, limits: HttpLimits, 
     let cap = ConnectionCap::new(limits.max_connections);
     let graceful = GracefulShutdown::new();
     let mut builder = hyper::server::conn::http1::Builder::new();
-    builder.timer(TokioTimer::new()).header_read_timeout(limits.header_timeout);
+    // half_close: a client that shuts its write side after a complete request still gets the answer
+    builder.timer(TokioTimer::new()).header_read_timeout(limits.header_timeout).half_close(true);
     let builder = Arc::new(builder);
     let stop_fut = stopped(stop);
     tokio::pin!(stop_fut);

@@ -18,13 +18,28 @@ use crate::http;
 )]
 struct ApiDoc;
 
-/// The optional API key (`--api-key-file`): every route but the probes then needs it.
+/// The optional API key (`--api-key-file`): every route but the probes then needs it, and each
+/// such operation says so. Every operation can also be answered 405 (another method on its path).
 struct BearerKey;
+
+/// The routes that never need the key (`http::authenticate`).
+const OPEN: [&str; 2] = ["/healthz", "/readyz"];
 
 impl Modify for BearerKey {
     fn modify(&self, doc: &mut utoipa::openapi::OpenApi) {
+        use utoipa::openapi::{security::SecurityRequirement, ContentBuilder, Ref, RefOr, ResponseBuilder};
         let components = doc.components.get_or_insert_with(Default::default);
         components.add_security_scheme("api_key", SecurityScheme::Http(Http::new(HttpAuthScheme::Bearer)));
+        let error = || ContentBuilder::new().schema(Some(Ref::from_schema_name("ErrorBody"))).build();
+        for (path, item) in doc.paths.paths.iter_mut() {
+            for op in [&mut item.get, &mut item.post, &mut item.delete].into_iter().flatten() {
+                if !OPEN.contains(&path.as_str()) {
+                    op.security = Some(vec![SecurityRequirement::new("api_key", Vec::<String>::new())]);
+                }
+                let not_allowed = ResponseBuilder::new().description("another method on this path").content("application/json", error()).build();
+                op.responses.responses.entry("405".into()).or_insert(RefOr::T(not_allowed));
+            }
+        }
     }
 }
 
@@ -75,5 +90,15 @@ mod tests {
         assert!(kinds.iter().any(|k| k == "prepare") && kinds.iter().any(|k| k == "do_nothing"));
         assert!(schemas["Reason"]["properties"]["simulated_max_rho"].is_object());
         assert_eq!(doc["info"]["version"], env!("CARGO_PKG_VERSION"));
+        // the key's scheme on every protected operation, none on the probes; 405 everywhere
+        for (path, item) in paths.as_object().unwrap() {
+            for (method, op) in item.as_object().unwrap() {
+                let secured = op["security"].as_array().is_some_and(|s| s.iter().any(|r| r.get("api_key").is_some()));
+                assert_eq!(secured, !OPEN.contains(&path.as_str()), "{method} {path}: security");
+                assert!(op["responses"]["405"].is_object(), "{method} {path}: 405");
+            }
+        }
+        assert!(paths["/episodes/{id}"]["delete"]["responses"]["400"].is_object(), "an id that is not UTF-8 once decoded");
+        assert!(paths["/act"]["post"]["responses"]["400"]["description"].as_str().unwrap().contains("duplicated key"));
     }
 }

@@ -68,7 +68,7 @@ async fn routes_and_errors() {
     for body in [format!("{{\"observation\": {o}, \"observation\": {o}}}"), format!("{{\"model\": \"rte_case5_example\", \"observation\": {o}, \"model\": \"rte_case5_example\"}}")] {
         let r = c.post(format!("{base}/act")).header("content-type", "application/json").body(body).send().await.unwrap();
         assert_eq!(r.status(), 400);
-        assert!(r.json::<Value>().await.unwrap()["error"].as_str().unwrap().contains("duplicate field"));
+        assert!(r.json::<Value>().await.unwrap()["error"].as_str().unwrap().contains("duplicated key `"));
     }
     // invalid UTF-8 inside the observation, in a key the server does not read: still 400
     let mut bytes = format!("{{\"observation\": {}, \"note\": \"x\"}}}}", &o[..o.len() - 1]).into_bytes();
@@ -325,5 +325,84 @@ async fn forecast_is_validated_and_simulated_with() {
     // null is "no forecast"
     let r: Value = c.post(format!("{base}/act")).json(&json!({ "observation": obs_json, "forecast": null })).send().await.unwrap().json().await.unwrap();
     assert_eq!(r["reason"]["forecast"], false);
+    srv.shutdown().await.unwrap();
+}
+
+/// A raw HTTP/1.1 exchange: `request` written (then the write side shut when `half_close`),
+/// the answer read until the server closes or 5 s pass.
+async fn raw(addr: std::net::SocketAddr, request: &[u8], half_close: bool) -> String {
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    let mut s = tokio::net::TcpStream::connect(addr).await.unwrap();
+    s.write_all(request).await.unwrap();
+    if half_close {
+        s.shutdown().await.unwrap();
+    }
+    let mut got = Vec::new();
+    let mut buf = [0u8; 4096];
+    let _ = tokio::time::timeout(Duration::from_secs(5), async {
+        loop {
+            match s.read(&mut buf).await {
+                Ok(0) | Err(_) => break,
+                Ok(n) => {
+                    got.extend_from_slice(&buf[..n]);
+                    if !half_close && got.windows(4).any(|w| w == b"\r\n\r\n") && got.ends_with(b"}") {
+                        break;
+                    }
+                }
+            }
+        }
+    })
+    .await;
+    String::from_utf8_lossy(&got).into_owned()
+}
+
+fn post(body: &str) -> Vec<u8> {
+    format!("POST /act HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nContent-Length: {}\r\n\r\n{body}", body.len()).into_bytes()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_request_reader_refuses_duplicated_keys_empty_and_cut_short_bodies_and_answers_a_half_close() {
+    let srv = start(Options::default()).await;
+    let base = format!("http://{}", srv.http_addr);
+    let c = reqwest::Client::new();
+    let obs = obs_json("rte_case5_example");
+    let text = serde_json::to_string(&json!({ "observation": obs })).unwrap();
+    let send = |body: String| c.post(format!("{base}/act")).header("content-type", "application/json").body(body).send();
+    // a duplicated key inside the observation (the typed reader used to keep the last one)
+    let rho = serde_json::to_string(&obs["rho"]).unwrap();
+    let twice = text.replacen("\"rho\":", &format!("\"rho\":{rho},\"rho\":"), 1);
+    assert_ne!(twice, text);
+    let r = send(twice).await.unwrap();
+    assert_eq!(r.status(), 400);
+    let e: Value = r.json().await.unwrap();
+    assert!(e["error"].as_str().unwrap().contains("duplicated key `observation.rho`"), "{e}");
+    // at the top level, and inside the forecast
+    let r = send(format!("{{\"observation\": {}, \"model\": \"a\", \"model\": \"b\"}}", serde_json::to_string(&obs).unwrap())).await.unwrap();
+    assert_eq!(r.status(), 400);
+    let r = send(format!("{{\"observation\": {}, \"forecast\": {{\"load_p\": [[1]], \"load_p\": [[2]]}}}}", serde_json::to_string(&obs).unwrap())).await.unwrap();
+    assert_eq!(r.status(), 400);
+    let e: Value = r.json().await.unwrap();
+    assert!(e["error"].as_str().unwrap().contains("duplicated key `forecast.load_p`"), "{e}");
+    // an empty body: 400, as malformed JSON
+    for empty in ["", "  \n"] {
+        let r = send(empty.to_string()).await.unwrap();
+        assert_eq!(r.status(), 400, "{empty:?}");
+        assert_eq!(r.json::<Value>().await.unwrap()["kind"], "bad_request");
+    }
+    // a body cut short (the client shuts its side), and a bad chunk size: 400, not 413
+    let cut = b"POST /act HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nContent-Length: 5000\r\n\r\n{\"observation\": ";
+    let answer = raw(srv.http_addr, cut, true).await;
+    assert!(answer.starts_with("HTTP/1.1 400"), "{answer}");
+    assert!(answer.contains("cut short"), "{answer}");
+    let chunked = b"POST /act HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nTransfer-Encoding: chunked\r\n\r\nzz\r\n{}\r\n0\r\n\r\n";
+    let answer = raw(srv.http_addr, chunked, false).await;
+    assert!(answer.starts_with("HTTP/1.1 400"), "{answer}");
+    // a complete request, then a half-close: answered
+    let answer = raw(srv.http_addr, &post(&text), true).await;
+    assert!(answer.starts_with("HTTP/1.1 200"), "{answer}");
+    assert!(answer.contains("\"action\""), "{answer}");
+    // and a body over the limit is still a 413
+    let big = format!("{{\"observation\": \"{}\"}}", "x".repeat(5 << 20));
+    assert_eq!(send(big).await.unwrap().status(), 413);
     srv.shutdown().await.unwrap();
 }

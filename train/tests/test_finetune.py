@@ -115,9 +115,11 @@ class FineTune(unittest.TestCase):
             np.testing.assert_array_equal(ck["table"], init["table"])
             out = export_policy(policy, ck["meta"], str(CASE14), f"{d}/model", {"trainer": "test", "updates": 0, "env_steps": 0, "seed": 0, "notes": "{}"})
             self.assertTrue((out / "policy.onnx").exists())
-            main(argv[:6] + ["--updates", "9"] + argv[8:] + ["--resume"])
+            main(argv[:6] + ["--updates", "9"] + argv[8:-2] + ["--config", json.dumps({"actor_lr": 0.5, "kl_weight": 0.1}), "--resume"])
             ck2 = torch.load(f"{d}/sac/checkpoint.pt", weights_only=False)
             self.assertEqual(ck2["agent"]["updates"], 9, "resumed at 6, went on to 9")
+            self.assertEqual((ck2["cfg"]["actor_lr"], ck2["cfg"]["kl_weight"], ck2["cfg"]["batch"]), (0.5, 0.1, 4), "new settings on resume, the rest kept")
+            self.assertEqual(ck2["agent"]["opt_actor"]["param_groups"][0]["lr"], 0.5, "the optimiser's rate too")
             rows = list(csv.DictReader(pathlib.Path(f"{d}/sac/valid_log.csv").read_text().splitlines()))
             self.assertEqual([r["update"] for r in rows].count("0"), 1, "no second validation of the start on resume")
 
