@@ -258,6 +258,12 @@ async fn out_of_range_values_are_refused_and_an_episode_survives_a_bad_request()
         ("time_before_cooldown_sub", json!(vec![-3; obs["time_before_cooldown_sub"].as_array().unwrap().len()])),
         ("time_before_cooldown_line", json!(vec![-1; obs["time_before_cooldown_line"].as_array().unwrap().len()])),
         ("time_next_maintenance", json!(vec![-2; obs["time_next_maintenance"].as_array().unwrap().len()])),
+        // values no grid produces, though finite (issue 36): a voltage of -1e300, a negative
+        // current, a step before the first or after the last, 31 April
+        ("gen_v", json!(vec![-1e300; obs["gen_v"].as_array().unwrap().len()])),
+        ("a_or", json!(vec![-1.0; obs["a_or"].as_array().unwrap().len()])),
+        ("current_step", json!([-1])),
+        ("current_step", json!([obs["max_step"][0].as_i64().unwrap() + 1])),
     ] {
         let mut bad = obs.clone();
         bad[field] = value.clone();
@@ -269,6 +275,13 @@ async fn out_of_range_values_are_refused_and_an_episode_survives_a_bad_request()
         let r = c.post(format!("{base}/act")).json(&json!({ "observation": obs, "episode_id": id })).send().await.unwrap();
         assert_eq!(r.status(), 200, "after {field} = {value}");
     }
+    let mut bad = obs.clone();
+    bad["month"] = json!([4]);
+    bad["day"] = json!([31]);
+    let r = c.post(format!("{base}/act")).json(&json!({ "observation": bad, "episode_id": id })).send().await.unwrap();
+    assert_eq!(r.status(), 422);
+    let e: Value = r.json().await.unwrap();
+    assert!(e["error"].as_str().unwrap().contains("`day`") && e["error"].as_str().unwrap().contains("not a date"), "{e}");
     srv.shutdown().await.unwrap();
 }
 
