@@ -12,6 +12,7 @@ use tonic::{Request, Response, Status, Streaming};
 
 use crate::limits::Gate;
 use crate::service::{Outcome, Service, ServiceError};
+use crate::tenants::{Client, Tenant};
 
 pub struct Grpc {
     pub svc: Arc<Service>,
@@ -50,11 +51,11 @@ fn response(out: Outcome) -> ActResponse {
     }
 }
 
-async fn decide(svc: &Arc<Service>, gate: &Gate, model: Option<String>, episode: Option<String>, obs: proto::v1::Observation) -> Result<ActResponse, Status> {
-    let s = svc.clone();
+async fn decide(svc: &Arc<Service>, gate: &Gate, client: &Client, model: Option<String>, episode: Option<String>, obs: proto::v1::Observation) -> Result<ActResponse, Status> {
+    let (s, client) = (svc.clone(), client.clone());
     let out = gate
         .decide(move || {
-            let route = s.route(model.as_deref(), episode.as_deref())?;
+            let route = s.route(model.as_deref(), episode.as_deref(), &client)?;
             let obs = proto::observation_from_proto(route.network(), &obs)?;
             s.act(route, obs)
         })
@@ -62,22 +63,34 @@ async fn decide(svc: &Arc<Service>, gate: &Gate, model: Option<String>, episode:
     out.map(response).map_err(status)
 }
 
-/// Count a gRPC request of `route` and its latency, whatever it answered.
-fn record(svc: &Service, route: &str, t0: std::time::Instant, r: &Result<ActResponse, Status>) {
-    let code = r.as_ref().err().map_or(0, |s| s.code() as i32);
-    svc.metrics.record_request(route, &code.to_string(), code != 0, t0.elapsed());
+/// Count a gRPC request of `route` and its latency, whatever it answered (and under its
+/// client's name when a named key authenticated it).
+fn record(svc: &Service, client: &Client, route: &str, t0: std::time::Instant, r: &Result<ActResponse, Status>) {
+    let code = r.as_ref().err().map_or(0, |s| s.code() as i32).to_string();
+    svc.metrics.record_request(route, &code, code != "0", t0.elapsed());
+    if let Client::Named(name) = client {
+        svc.metrics.record_client_request(name, &code);
+    }
+}
+
+/// The client of a call: the tenant the key check found, else the peer's address (or a
+/// trusted proxy's `x-forwarded-for`).
+fn client_of<T>(gate: &Gate, req: &Request<T>) -> Client {
+    let forwarded = req.metadata().get("x-forwarded-for").and_then(|v| v.to_str().ok());
+    gate.client(req.extensions().get::<Tenant>(), req.remote_addr(), forwarded)
 }
 
 /// Deletes the stream's episode however the stream ends (client gone included).
 struct EpisodeGuard {
     svc: Arc<Service>,
+    client: Client,
     id: Option<String>,
 }
 
 impl Drop for EpisodeGuard {
     fn drop(&mut self) {
         if let Some(id) = self.id.take() {
-            self.svc.delete_episode(&id);
+            self.svc.delete_episode(&id, &self.client);
         }
     }
 }
@@ -86,23 +99,24 @@ impl Drop for EpisodeGuard {
 impl AgentService for Grpc {
     async fn act(&self, request: Request<ActRequest>) -> Result<Response<ActResponse>, Status> {
         let t0 = std::time::Instant::now();
+        let client = client_of(&self.gate, &request);
         let req = request.into_inner();
         let obs = req.observation.ok_or_else(|| Status::invalid_argument("field `observation`: missing"))?;
-        let r = decide(&self.svc, &self.gate, Some(req.model).filter(|m| !m.is_empty()), Some(req.episode_id).filter(|e| !e.is_empty()), obs).await;
-        record(&self.svc, "grpc Act", t0, &r);
+        let r = decide(&self.svc, &self.gate, &client, Some(req.model).filter(|m| !m.is_empty()), Some(req.episode_id).filter(|e| !e.is_empty()), obs).await;
+        record(&self.svc, &client, "grpc Act", t0, &r);
         r.map(Response::new)
     }
 
     type RunEpisodeStream = Pin<Box<dyn Stream<Item = Result<ActResponse, Status>> + Send + 'static>>;
 
     async fn run_episode(&self, request: Request<Streaming<EpisodeMessage>>) -> Result<Response<Self::RunEpisodeStream>, Status> {
-        let client = request.remote_addr().map(|a| a.ip());
+        let client = client_of(&self.gate, &request);
         let mut inbound = request.into_inner();
         let (tx, rx) = mpsc::channel::<Result<ActResponse, Status>>(4);
         let svc = self.svc.clone();
         let gate = self.gate.clone();
         tokio::spawn(async move {
-            let mut guard = EpisodeGuard { svc: svc.clone(), id: None };
+            let mut guard = EpisodeGuard { svc: svc.clone(), client: client.clone(), id: None };
             while let Some(msg) = inbound.next().await {
                 let msg = match msg {
                     Ok(m) => m,
@@ -113,7 +127,7 @@ impl AgentService for Grpc {
                     }
                 };
                 let reply = match msg.kind {
-                    Some(episode_message::Kind::Start(start)) if guard.id.is_none() => match svc.create_episode(Some(start.model.as_str()).filter(|m| !m.is_empty()), client) {
+                    Some(episode_message::Kind::Start(start)) if guard.id.is_none() => match svc.create_episode(Some(start.model.as_str()).filter(|m| !m.is_empty()), client.clone()) {
                         Ok(id) => {
                             svc.pin_episode(&id);
                             guard.id = Some(id);
@@ -124,7 +138,7 @@ impl AgentService for Grpc {
                     Some(episode_message::Kind::Start(_)) => Err(Status::invalid_argument("the episode already started")),
                     Some(episode_message::Kind::Observation(obs)) => {
                         if guard.id.is_none() {
-                            match svc.create_episode(None, client) {
+                            match svc.create_episode(None, client.clone()) {
                                 Ok(id) => {
                                     svc.pin_episode(&id);
                                     guard.id = Some(id)
@@ -136,8 +150,8 @@ impl AgentService for Grpc {
                             }
                         }
                         let t0 = std::time::Instant::now();
-                        let r = decide(&svc, &gate, None, guard.id.clone(), obs).await;
-                        record(&svc, "grpc RunEpisode", t0, &r);
+                        let r = decide(&svc, &gate, &client, None, guard.id.clone(), obs).await;
+                        record(&svc, &client, "grpc RunEpisode", t0, &r);
                         r
                     }
                     None => Err(Status::invalid_argument("empty message")),
@@ -152,7 +166,8 @@ impl AgentService for Grpc {
     }
 }
 
-/// With an API key, every call needs `authorization: Bearer <key>` metadata.
+/// With an API key, every call needs `authorization: Bearer <key>` metadata; the tenant it
+/// names goes with the call.
 #[derive(Clone)]
 pub struct ApiKeyCheck(Gate);
 
@@ -163,13 +178,11 @@ impl ApiKeyCheck {
 }
 
 impl tonic::service::Interceptor for ApiKeyCheck {
-    fn call(&mut self, req: Request<()>) -> Result<Request<()>, Status> {
+    fn call(&mut self, mut req: Request<()>) -> Result<Request<()>, Status> {
         let header = req.metadata().get("authorization").and_then(|v| v.to_str().ok());
-        if self.0.authorized(header) {
-            Ok(req)
-        } else {
-            Err(Status::unauthenticated("missing or wrong API key (authorization: Bearer <key>)"))
-        }
+        let tenant = self.0.authorize(header).ok_or_else(|| Status::unauthenticated("missing or wrong API key (authorization: Bearer <key>)"))?;
+        req.extensions_mut().insert(tenant);
+        Ok(req)
     }
 }
 

@@ -15,6 +15,7 @@ use serde_json::Value;
 use crate::api::{ActRequest, ActResponse, EpisodeCreated, EpisodeRequest, ErrorBody, Models, Readiness};
 use crate::limits::{Gate, HttpLimits};
 use crate::service::{Service, ServiceError};
+use crate::tenants::{Client, Tenant};
 
 /// The router's state: the service and the limits it is reached through.
 #[derive(Clone)]
@@ -32,6 +33,19 @@ impl FromRef<Http> for Arc<Service> {
 impl FromRef<Http> for Gate {
     fn from_ref(h: &Http) -> Gate {
         h.gate.clone()
+    }
+}
+
+/// The client of a request: the tenant `authenticate` found, else the peer's address (or a
+/// trusted proxy's `X-Forwarded-For`).
+pub(crate) struct Caller(pub(crate) Client);
+
+impl axum::extract::FromRequestParts<Http> for Caller {
+    type Rejection = std::convert::Infallible;
+    async fn from_request_parts(parts: &mut axum::http::request::Parts, state: &Http) -> Result<Caller, Self::Rejection> {
+        let peer = parts.extensions.get::<ConnectInfo<std::net::SocketAddr>>().map(|c| c.0);
+        let forwarded = parts.headers.get("x-forwarded-for").and_then(|v| v.to_str().ok());
+        Ok(Caller(state.gate.client(parts.extensions.get::<Tenant>(), peer, forwarded)))
     }
 }
 
@@ -164,7 +178,7 @@ fn parse_observation(net: &grid::Network, obs: ObservationText, forecast: Option
         (status = 500, description = "agent failure (a generic message; the server logs the cause)", body = ErrorBody),
         (status = 503, description = "the server is shutting down", body = ErrorBody),
     ))]
-pub(crate) async fn act(State(svc): State<Arc<Service>>, State(gate): State<Gate>, body: Bytes) -> Result<Json<ActResponse>, ApiError> {
+pub(crate) async fn act(State(svc): State<Arc<Service>>, State(gate): State<Gate>, Caller(client): Caller, body: Bytes) -> Result<Json<ActResponse>, ApiError> {
     if body.iter().all(u8::is_ascii_whitespace) {
         return Err(ApiError(StatusCode::BAD_REQUEST, "empty body: expected a JSON object {\"observation\": ...}".into(), "bad_request"));
     }
@@ -185,7 +199,7 @@ pub(crate) async fn act(State(svc): State<Arc<Service>>, State(gate): State<Gate
     let s = svc.clone();
     let out = gate
         .decide(move || {
-            let route = s.route(model.as_deref(), episode.as_deref())?;
+            let route = s.route(model.as_deref(), episode.as_deref(), &client)?;
             let obs = parse_observation(route.network(), obs, forecast.as_deref())?;
             s.act(route, obs)
         })
@@ -207,10 +221,10 @@ pub(crate) async fn act(State(svc): State<Arc<Service>>, State(gate): State<Gate
         (status = 429, description = "too many episodes held (in all, or by this client)", body = ErrorBody),
         (status = 503, description = "the server is shutting down", body = ErrorBody),
     ))]
-pub(crate) async fn create_episode(State(svc): State<Arc<Service>>, State(gate): State<Gate>, ConnectInfo(peer): ConnectInfo<std::net::SocketAddr>, body: Bytes) -> Result<(StatusCode, Json<EpisodeCreated>), ApiError> {
+pub(crate) async fn create_episode(State(svc): State<Arc<Service>>, State(gate): State<Gate>, Caller(client): Caller, body: Bytes) -> Result<(StatusCode, Json<EpisodeCreated>), ApiError> {
     let EpisodeRequest { model } = parse_body(&body, "{\"model\"?} (or no body)")?;
     let s = svc.clone();
-    let id = gate.decide(move || s.create_episode(model.as_deref(), Some(peer.ip()))).await?;
+    let id = gate.decide(move || s.create_episode(model.as_deref(), client)).await?;
     Ok((StatusCode::CREATED, Json(EpisodeCreated { episode_id: id, ttl_s: svc.episode_ttl.as_secs() })))
 }
 
@@ -222,8 +236,8 @@ pub(crate) async fn create_episode(State(svc): State<Arc<Service>>, State(gate):
         (status = 401, description = "missing or wrong API key (when the server has one)", body = ErrorBody),
         (status = 404, description = "unknown episode", body = ErrorBody),
     ))]
-pub(crate) async fn delete_episode(State(svc): State<Arc<Service>>, Path(id): Path<String>) -> Result<StatusCode, ApiError> {
-    if svc.delete_episode(&id) {
+pub(crate) async fn delete_episode(State(svc): State<Arc<Service>>, Caller(client): Caller, Path(id): Path<String>) -> Result<StatusCode, ApiError> {
+    if svc.delete_episode(&id, &client) {
         Ok(StatusCode::NO_CONTENT)
     } else {
         Err(ServiceError::UnknownEpisode(crate::service::shown(&id)).into())
@@ -329,16 +343,24 @@ fn too_large(e: &axum::Error) -> bool {
 }
 
 /// With an API key, every route but the probes (`/healthz`, `/readyz`) needs
-/// `Authorization: Bearer <key>`.
-pub(crate) async fn authenticate(State(gate): State<Gate>, req: Request, next: Next) -> Response {
+/// `Authorization: Bearer <key>`; the tenant it names goes with the request ([`Caller`]), and
+/// a named client's requests are counted under its name.
+pub(crate) async fn authenticate(State(http): State<Http>, mut req: Request, next: Next) -> Response {
     let path = req.uri().path();
     let header = req.headers().get(header::AUTHORIZATION).and_then(|v| v.to_str().ok());
-    if path == "/healthz" || path == "/readyz" || gate.authorized(header) {
-        return next.run(req).await;
+    let tenant = if path == "/healthz" || path == "/readyz" { Some(Tenant(None)) } else { http.gate.authorize(header) };
+    let Some(tenant) = tenant else {
+        let mut r = ApiError(StatusCode::UNAUTHORIZED, "missing or wrong API key (Authorization: Bearer <key>)".into(), "unauthorized").into_response();
+        r.headers_mut().insert(header::WWW_AUTHENTICATE, HeaderValue::from_static("Bearer"));
+        return r;
+    };
+    let name = tenant.0.clone();
+    req.extensions_mut().insert(tenant);
+    let resp = next.run(req).await;
+    if let Some(name) = name {
+        http.svc.metrics.record_client_request(&name, resp.status().as_str());
     }
-    let mut r = ApiError(StatusCode::UNAUTHORIZED, "missing or wrong API key (Authorization: Bearer <key>)".into(), "unauthorized").into_response();
-    r.headers_mut().insert(header::WWW_AUTHENTICATE, HeaderValue::from_static("Bearer"));
-    r
+    resp
 }
 
 /// Count requests and their latency by route and status.

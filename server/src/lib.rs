@@ -11,6 +11,7 @@ pub mod metrics;
 pub mod openapi;
 pub mod routes;
 pub mod service;
+pub mod tenants;
 pub mod tls;
 pub mod unique_keys;
 
@@ -26,7 +27,7 @@ pub use service::{ModelEntry, PolicyServing, Service, ServiceError};
 pub use tls::{TlsFiles, TlsIdentity};
 
 /// Where and how to serve.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct ServeConfig {
     pub http: SocketAddr,
     pub grpc: SocketAddr,
@@ -35,8 +36,11 @@ pub struct ServeConfig {
     /// After the stop signal, open requests and streams get this long; then their
     /// connections are closed.
     pub drain_timeout: Duration,
-    /// Required on every call but the probes when set (see [`limits::Gate::authorized`]).
-    pub api_key: Option<String>,
+    /// The API keys: none, one shared, or one per named client (required on every call but
+    /// the probes unless open).
+    pub keys: tenants::Keys,
+    /// Without named keys, count clients by the last hop of `X-Forwarded-For`.
+    pub trust_forwarded_for: bool,
     /// Both transports over TLS when set.
     pub tls: Option<TlsIdentity>,
 }
@@ -45,7 +49,7 @@ impl ServeConfig {
     /// Any free loopback ports, default limits, no key.
     pub fn loopback() -> ServeConfig {
         let any: SocketAddr = "127.0.0.1:0".parse().expect("address");
-        ServeConfig { http: any, grpc: any, limits: HttpLimits::default(), drain_timeout: Duration::from_secs(10), api_key: None, tls: None }
+        ServeConfig { http: any, grpc: any, limits: HttpLimits::default(), drain_timeout: Duration::from_secs(10), keys: tenants::Keys::Open, trust_forwarded_for: false, tls: None }
     }
 }
 
@@ -92,7 +96,7 @@ pub async fn start(service: Arc<Service>, cfg: ServeConfig) -> anyhow::Result<Ru
     let grpc_addr = grpc_listener.local_addr()?;
     let (stop, _) = watch::channel(false);
 
-    let gate = Gate::new(cfg.limits, cfg.api_key.clone());
+    let gate = Gate::new(cfg.limits, cfg.keys, cfg.trust_forwarded_for);
     let app = routes::router(service.clone(), gate.clone());
     let http_tls = cfg.tls.as_ref().map(|t| t.http_config().map(tokio_rustls::TlsAcceptor::from)).transpose()?;
     let http_task = tokio::spawn(listen::serve_http(http_listener, app, cfg.limits, http_tls, stop.subscribe(), cfg.drain_timeout));

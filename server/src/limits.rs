@@ -8,6 +8,7 @@ use std::time::Duration;
 use tokio::sync::Semaphore;
 
 use crate::service::ServiceError;
+use crate::tenants::{client_of, Client, Keys, Tenant};
 
 /// The limits of both front ends.
 #[derive(Debug, Clone, Copy)]
@@ -60,13 +61,16 @@ impl Default for HttpLimits {
 pub struct Gate {
     pub limits: HttpLimits,
     permits: Arc<Semaphore>,
-    /// `Authorization: Bearer <key>` (HTTP) / `authorization` metadata (gRPC) required when set.
-    pub api_key: Option<Arc<str>>,
+    /// `Authorization: Bearer <key>` (HTTP) / `authorization` metadata (gRPC) required unless open.
+    pub keys: Arc<Keys>,
+    /// Without named keys, a client's address is the last hop of `X-Forwarded-For` (a proxy in
+    /// front appends it) rather than the peer's.
+    pub trust_forwarded_for: bool,
 }
 
 impl Gate {
-    pub fn new(limits: HttpLimits, api_key: Option<String>) -> Gate {
-        Gate { limits, permits: Arc::new(Semaphore::new(limits.concurrency.max(1))), api_key: api_key.map(Into::into) }
+    pub fn new(limits: HttpLimits, keys: Keys, trust_forwarded_for: bool) -> Gate {
+        Gate { limits, permits: Arc::new(Semaphore::new(limits.concurrency.max(1))), keys: Arc::new(keys), trust_forwarded_for }
     }
 
     /// Run a CPU-bound decision on the blocking pool once a permit is free, within the
@@ -89,12 +93,14 @@ impl Gate {
         tokio::time::timeout(self.limits.request_timeout, run).await.map_err(|_| ServiceError::Timeout(self.limits.request_timeout))?
     }
 
-    /// Whether `header` (the value of `Authorization`) carries the key; true without a key.
-    pub fn authorized(&self, header: Option<&str>) -> bool {
-        let Some(key) = &self.api_key else { return true };
-        let Some(token) = header.and_then(|h| h.strip_prefix("Bearer ")) else { return false };
-        // constant time in the token's content
-        token.len() == key.len() && token.bytes().zip(key.bytes()).fold(0u8, |acc, (a, b)| acc | (a ^ b)) == 0
+    /// Who `header` (the value of `Authorization`) authenticates; None when it is refused.
+    pub fn authorize(&self, header: Option<&str>) -> Option<Tenant> {
+        self.keys.authorize(header)
+    }
+
+    /// The client of a request that `authorize` let through.
+    pub fn client(&self, tenant: Option<&Tenant>, peer: Option<std::net::SocketAddr>, forwarded_for: Option<&str>) -> Client {
+        client_of(tenant, peer, forwarded_for, self.trust_forwarded_for)
     }
 }
 
@@ -104,18 +110,18 @@ mod tests {
 
     #[test]
     fn the_key_is_checked_exactly() {
-        let open = Gate::new(HttpLimits::default(), None);
-        assert!(open.authorized(None));
-        let g = Gate::new(HttpLimits::default(), Some("s3cret".into()));
-        assert!(g.authorized(Some("Bearer s3cret")));
+        let open = Gate::new(HttpLimits::default(), Keys::Open, false);
+        assert!(open.authorize(None).is_some());
+        let g = Gate::new(HttpLimits::default(), Keys::Shared("s3cret".into()), false);
+        assert!(g.authorize(Some("Bearer s3cret")).is_some());
         for h in [None, Some("s3cret"), Some("Bearer s3cre"), Some("Bearer s3cret "), Some("bearer s3cret"), Some("Bearer S3cret")] {
-            assert!(!g.authorized(h), "{h:?}");
+            assert!(g.authorize(h).is_none(), "{h:?}");
         }
     }
 
     #[tokio::test]
     async fn decisions_wait_for_a_permit_and_time_out() {
-        let g = Gate::new(HttpLimits { concurrency: 1, request_timeout: Duration::from_millis(200), ..HttpLimits::default() }, None);
+        let g = Gate::new(HttpLimits { concurrency: 1, request_timeout: Duration::from_millis(200), ..HttpLimits::default() }, Keys::Open, false);
         let slow = g.clone();
         let first = tokio::spawn(async move { slow.decide(|| { std::thread::sleep(Duration::from_millis(600)); Ok(1) }).await });
         tokio::time::sleep(Duration::from_millis(50)).await;

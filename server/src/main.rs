@@ -81,8 +81,16 @@ struct ServeArgs {
     /// A file holding the API key: every call but /healthz and /readyz then needs
     /// `Authorization: Bearer <key>` (gRPC: `authorization` metadata). GRIDAGENT_API_KEY holds
     /// the key itself.
-    #[arg(long, env = "GRIDAGENT_API_KEY_FILE")]
+    #[arg(long, env = "GRIDAGENT_API_KEY_FILE", conflicts_with = "api_keys")]
     api_key_file: Option<PathBuf>,
+    /// One key per named client, `NAME KEY` per line: each episode belongs to the client that
+    /// created it (another gets 404), quotas and metrics count by name.
+    #[arg(long, env = "GRIDAGENT_API_KEYS_FILE")]
+    api_keys: Option<PathBuf>,
+    /// Without named keys, count a client by the last address of `X-Forwarded-For` (set it
+    /// behind a proxy that appends it, never when clients reach the server directly).
+    #[arg(long, env = "GRIDAGENT_TRUST_FORWARDED_FOR")]
+    trust_forwarded_for: bool,
     /// An HTTP request head, a TLS handshake and the HTTP/2 preface of a gRPC connection must
     /// arrive within this; the connection is closed otherwise.
     #[arg(long, env = "GRIDAGENT_HEADER_TIMEOUT", default_value = "5s", value_parser = humantime::parse_duration)]
@@ -189,20 +197,23 @@ async fn serve(args: ServeArgs) -> Result<()> {
     let mut service = Service::new(entries, args.max_episodes, args.episode_ttl);
     service.max_episodes_per_client = args.max_episodes_per_client;
     let service = Arc::new(service);
-    let api_key = match (&args.api_key_file, std::env::var("GRIDAGENT_API_KEY").ok().filter(|k| !k.is_empty())) {
-        (Some(f), _) => {
+    let shared = std::env::var("GRIDAGENT_API_KEY").ok().filter(|k| !k.is_empty());
+    let keys = match (&args.api_keys, &args.api_key_file, shared) {
+        (Some(f), _, _) => server::tenants::Keys::load(f)?,
+        (None, Some(f), _) => {
             let key = std::fs::read_to_string(f).map_err(|e| anyhow::anyhow!("{}: cannot read the API key: {e}", f.display()))?.trim().to_string();
             anyhow::ensure!(!key.is_empty(), "{}: the API key file is empty", f.display());
-            Some(key)
+            server::tenants::Keys::Shared(key.into())
         }
-        (None, k) => k,
+        (None, None, Some(k)) => server::tenants::Keys::Shared(k.into()),
+        (None, None, None) => server::tenants::Keys::Open,
     };
     let tls = match (args.tls_cert, args.tls_key) {
         (Some(cert), Some(key)) => Some(TlsIdentity::load(&TlsFiles { cert, key })?),
         _ => None,
     };
     for addr in [args.http, args.grpc] {
-        if api_key.is_none() && !addr.ip().is_loopback() {
+        if keys.is_open() && !addr.ip().is_loopback() {
             tracing::warn!(%addr, "serving a non-loopback address without an API key: anyone who reaches it can drive the agent (--api-key-file)");
         }
     }
@@ -223,7 +234,8 @@ async fn serve(args: ServeArgs) -> Result<()> {
             unfinished_total: args.unfinished_total,
         },
         drain_timeout: args.drain_timeout,
-        api_key,
+        keys,
+        trust_forwarded_for: args.trust_forwarded_for,
         tls,
     };
     let tls_on = cfg.tls.is_some();

@@ -1,8 +1,9 @@
 //! Prometheus metrics: requests, latency, active episodes, actions by kind, errors, policy batch sizes.
 //! Recorded here and only here: the transports call [`Metrics::record_request`], the service
-//! [`Metrics::record_decision`] and [`Metrics::set_active_episodes`].
+//! [`Metrics::record_decision`] and [`Metrics::set_active_episodes`]; per named client,
+//! [`Metrics::record_client_request`] and [`Metrics::set_client_episodes`].
 
-use prometheus::{Encoder, Histogram, HistogramOpts, HistogramVec, IntCounterVec, IntGauge, Opts, Registry, TextEncoder};
+use prometheus::{Encoder, Histogram, HistogramOpts, HistogramVec, IntCounterVec, IntGauge, IntGaugeVec, Opts, Registry, TextEncoder};
 
 pub struct Metrics {
     registry: Registry,
@@ -12,6 +13,9 @@ pub struct Metrics {
     active_episodes: IntGauge,
     actions: IntCounterVec,
     errors: IntCounterVec,
+    /// Per named client (`--api-keys`: a bounded set of labels).
+    client_requests: IntCounterVec,
+    client_episodes: IntGaugeVec,
 }
 
 impl Default for Metrics {
@@ -30,10 +34,21 @@ impl Metrics {
         let active_episodes = IntGauge::new("gridagent_active_episodes", "Episodes held by the server").unwrap();
         let actions = IntCounterVec::new(Opts::new("gridagent_actions_total", "Decisions by kind"), &["kind"]).unwrap();
         let errors = IntCounterVec::new(Opts::new("gridagent_errors_total", "Failed requests by status (HTTP status, or gRPC code number)"), &["kind"]).unwrap();
-        for c in [Box::new(requests.clone()) as Box<dyn prometheus::core::Collector>, Box::new(request_seconds.clone()), Box::new(decision_seconds.clone()), Box::new(active_episodes.clone()), Box::new(actions.clone()), Box::new(errors.clone())] {
+        let client_requests = IntCounterVec::new(Opts::new("gridagent_client_requests_total", "Requests by named client (--api-keys) and status"), &["client", "status"]).unwrap();
+        let client_episodes = IntGaugeVec::new(Opts::new("gridagent_client_episodes", "Episodes held by named client (--api-keys)"), &["client"]).unwrap();
+        for c in [
+            Box::new(requests.clone()) as Box<dyn prometheus::core::Collector>,
+            Box::new(request_seconds.clone()),
+            Box::new(decision_seconds.clone()),
+            Box::new(active_episodes.clone()),
+            Box::new(actions.clone()),
+            Box::new(errors.clone()),
+            Box::new(client_requests.clone()),
+            Box::new(client_episodes.clone()),
+        ] {
             registry.register(c).unwrap();
         }
-        Metrics { registry, requests, request_seconds, decision_seconds, active_episodes, actions, errors }
+        Metrics { registry, requests, request_seconds, decision_seconds, active_episodes, actions, errors, client_requests, client_episodes }
     }
 
     /// `gridagent_policy_batch_size` of one model (the model's entry in the service holds it
@@ -65,6 +80,15 @@ impl Metrics {
     pub fn record_decision(&self, kind: &str, elapsed: std::time::Duration) {
         self.decision_seconds.observe(elapsed.as_secs_f64());
         self.actions.with_label_values(&[kind]).inc();
+    }
+
+    /// A request of a named client answered with `status`.
+    pub fn record_client_request(&self, client: &str, status: &str) {
+        self.client_requests.with_label_values(&[client, status]).inc();
+    }
+
+    pub fn set_client_episodes(&self, client: &str, n: usize) {
+        self.client_episodes.with_label_values(&[client]).set(n as i64);
     }
 
     pub fn set_active_episodes(&self, n: usize) {

@@ -46,7 +46,7 @@ pub fn router(svc: Arc<Service>, gate: Gate) -> Router {
                 }))
                 .layer(PropagateRequestIdLayer::x_request_id())
                 .layer(middleware::from_fn(json_errors))
-                .layer(middleware::from_fn_with_state(gate.clone(), authenticate))
+                .layer(middleware::from_fn_with_state(Http { svc: svc.clone(), gate: gate.clone() }, authenticate))
                 // axum's own extractor limit (2 MiB by default) is the same limit
                 .layer(DefaultBodyLimit::max(limits.body_limit))
                 .layer(RequestBodyLimitLayer::new(limits.body_limit)),

@@ -11,6 +11,7 @@ use agent::{make_agent, Agent, AgentError, AgentKind, BatchOptions, BatchingPoli
 use grid::{Action, EnvSpec, Network, ObsError, ObsSchema, Observation};
 
 use crate::metrics::Metrics;
+use crate::tenants::Client;
 
 /// A client's string as an error message shows it: at most 64 characters (an error never
 /// echoes a megabyte back).
@@ -185,8 +186,17 @@ struct EpisodeSlot {
     last_used: Mutex<Instant>,
     /// Held by an open gRPC stream: not reaped by the TTL (the stream's end deletes it).
     pinned: std::sync::atomic::AtomicBool,
-    /// The address that created it (the per-client quota counts by it).
-    client: Option<std::net::IpAddr>,
+    /// The client that created it: the per-client quota counts by it, and with named keys no
+    /// other client reaches it.
+    client: Client,
+}
+
+impl EpisodeSlot {
+    /// Whether `client` may use (or delete) this episode: with named keys only its creator;
+    /// without them the id is the capability (a random UUID).
+    fn reachable_by(&self, client: &Client) -> bool {
+        !matches!(self.client, Client::Named(_)) || self.client == *client
+    }
 }
 
 /// Where one decision goes ([`Service::route`]).
@@ -216,7 +226,8 @@ pub struct Service {
     models: Vec<Arc<ModelEntry>>,
     episodes: Mutex<HashMap<String, Arc<EpisodeSlot>>>,
     pub max_episodes: usize,
-    /// Episodes one client address may hold (default: `max_episodes`, no extra limit).
+    /// Episodes one client (a named key's, or an address without named keys) may hold
+    /// (default: `max_episodes`, no extra limit).
     pub max_episodes_per_client: usize,
     pub episode_ttl: Duration,
     pub metrics: Metrics,
@@ -247,24 +258,32 @@ impl Service {
         self.episodes.lock().unwrap_or_else(PoisonError::into_inner).len()
     }
 
-    /// A new episode for `client` (its address, when the transport knows it).
-    pub fn create_episode(&self, model: Option<&str>, client: Option<std::net::IpAddr>) -> Result<String, ServiceError> {
+    /// A new episode for `client`.
+    pub fn create_episode(&self, model: Option<&str>, client: Client) -> Result<String, ServiceError> {
         let m = self.model(model)?;
         let agent = m.new_agent()?;
         let mut eps = self.episodes.lock().unwrap_or_else(PoisonError::into_inner);
         if eps.len() >= self.max_episodes {
             return Err(ServiceError::TooManyEpisodes(self.max_episodes));
         }
-        if let Some(ip) = client {
-            let held = eps.values().filter(|s| s.client == Some(ip)).count();
+        if client != Client::Unknown {
+            let held = eps.values().filter(|s| s.client == client).count();
             if held >= self.max_episodes_per_client {
-                return Err(ServiceError::ClientQuota(ip.to_string(), held));
+                return Err(ServiceError::ClientQuota(client.to_string(), held));
             }
         }
         let id = uuid::Uuid::new_v4().to_string();
-        eps.insert(id.clone(), Arc::new(EpisodeSlot { model: m, agent: Mutex::new(agent), last_used: Mutex::new(Instant::now()), pinned: false.into(), client }));
-        self.metrics.set_active_episodes(eps.len());
+        eps.insert(id.clone(), Arc::new(EpisodeSlot { model: m, agent: Mutex::new(agent), last_used: Mutex::new(Instant::now()), pinned: false.into(), client: client.clone() }));
+        self.count_episodes(&eps, &client);
         Ok(id)
+    }
+
+    /// The episode gauges, overall and of `client` when it is named.
+    fn count_episodes(&self, eps: &HashMap<String, Arc<EpisodeSlot>>, client: &Client) {
+        self.metrics.set_active_episodes(eps.len());
+        if let Client::Named(name) = client {
+            self.metrics.set_client_episodes(name, eps.values().filter(|s| s.client == *client).count());
+        }
     }
 
     /// Keep episode `id` out of the TTL's reach (an open stream holds it).
@@ -274,11 +293,13 @@ impl Service {
         }
     }
 
-    pub fn delete_episode(&self, id: &str) -> bool {
+    /// Delete episode `id` if `client` may reach it (else it is, for that client, unknown).
+    pub fn delete_episode(&self, id: &str, client: &Client) -> bool {
         let mut eps = self.episodes.lock().unwrap_or_else(PoisonError::into_inner);
-        let found = eps.remove(id).is_some();
-        self.metrics.set_active_episodes(eps.len());
-        found
+        let Some(slot) = eps.get(id).filter(|s| s.reachable_by(client)).cloned() else { return false };
+        eps.remove(id);
+        self.count_episodes(&eps, &slot.client);
+        true
     }
 
     /// Drop the episodes idle for longer than the TTL; returns how many.
@@ -286,17 +307,30 @@ impl Service {
         let mut eps = self.episodes.lock().unwrap_or_else(PoisonError::into_inner);
         let before = eps.len();
         let ttl = self.episode_ttl;
-        eps.retain(|_, s| s.pinned.load(std::sync::atomic::Ordering::Relaxed) || s.last_used.lock().unwrap_or_else(PoisonError::into_inner).elapsed() < ttl);
+        let mut expired = Vec::new();
+        eps.retain(|_, s| {
+            let keep = s.pinned.load(std::sync::atomic::Ordering::Relaxed) || s.last_used.lock().unwrap_or_else(PoisonError::into_inner).elapsed() < ttl;
+            if !keep && !expired.contains(&s.client) {
+                expired.push(s.client.clone());
+            }
+            keep
+        });
         self.metrics.set_active_episodes(eps.len());
+        for c in &expired {
+            self.count_episodes(&eps, c);
+        }
         before - eps.len()
     }
 
-    /// Where a decision goes: the episode's model (`episode`, when the call has one), `model`
+    /// Where a decision goes (for `client`, who must be able to reach the episode): the episode's model (`episode`, when the call has one), `model`
     /// (which must then be the episode's), or the first one loaded. The transports parse the
     /// observation against the route's grid and pass both to [`Service::act`].
-    pub fn route(&self, model: Option<&str>, episode: Option<&str>) -> Result<Route, ServiceError> {
+    pub fn route(&self, model: Option<&str>, episode: Option<&str>, client: &Client) -> Result<Route, ServiceError> {
         let slot = match episode.filter(|e| !e.is_empty()) {
-            Some(id) => Some(self.episodes.lock().unwrap_or_else(PoisonError::into_inner).get(id).cloned().ok_or_else(|| ServiceError::UnknownEpisode(shown(id)))?),
+            Some(id) => {
+                let found = self.episodes.lock().unwrap_or_else(PoisonError::into_inner).get(id).filter(|s| s.reachable_by(client)).cloned();
+                Some(found.ok_or_else(|| ServiceError::UnknownEpisode(shown(id)))?)
+            }
             None => None,
         };
         let entry = match (&slot, model.filter(|m| !m.is_empty())) {
