@@ -4,6 +4,8 @@
 //! A typed observation becomes ours directly and is checked by
 //! [`grid::Observation::validate`]: one validation for HTTP and gRPC alike.
 
+pub mod codec;
+
 pub mod v1 {
     tonic::include_proto!("gridagent.v1");
 

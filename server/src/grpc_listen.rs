@@ -340,8 +340,9 @@ where
             return Box::pin(self.inner.call(req));
         };
         let active = Active::new(conn.clone());
+        let compressed_ok = req.headers().contains_key("grpc-encoding");
         let (parts, body) = req.into_parts();
-        let body = Body::new(Bounded { inner: body, conn, conns: self.conns.clone(), framing: Framing::default(), held: 0, deadline: None });
+        let body = Body::new(Bounded { inner: body, conn, conns: self.conns.clone(), framing: Framing::default(), held: 0, compressed_ok, deadline: None });
         let fut = self.inner.call(http::Request::from_parts(parts, body));
         Box::pin(async move {
             let res = fut.await?;
@@ -381,11 +382,20 @@ struct Framing {
     remaining: usize,
     /// Bytes of the current message so far (header included); 0 between messages.
     current: usize,
+    /// A header's flag byte that is neither 0 nor, with an encoding declared, 1 (compressed).
+    bad_flag: Option<u8>,
 }
 
 impl Framing {
     /// Read `data`; returns the bytes of the message left unfinished at its end.
-    fn feed(&mut self, mut data: &[u8]) -> usize {
+    #[cfg(test)]
+    fn feed(&mut self, data: &[u8]) -> usize {
+        self.feed_with(data, true)
+    }
+
+    /// [`Framing::feed`], with whether the call declared a `grpc-encoding` (compressed
+    /// messages allowed).
+    fn feed_with(&mut self, mut data: &[u8], compressed_ok: bool) -> usize {
         while !data.is_empty() {
             if self.header_len < 5 {
                 let n = (5 - self.header_len).min(data.len());
@@ -395,6 +405,10 @@ impl Framing {
                 data = &data[n..];
                 if self.header_len == 5 {
                     self.remaining = u32::from_be_bytes([self.header[1], self.header[2], self.header[3], self.header[4]]) as usize;
+                    let flag = self.header[0];
+                    if flag > 1 || (flag == 1 && !compressed_ok) {
+                        self.bad_flag = self.bad_flag.or(Some(flag));
+                    }
                 }
             } else {
                 let n = self.remaining.min(data.len());
@@ -403,7 +417,7 @@ impl Framing {
                 data = &data[n..];
             }
             if self.header_len == 5 && self.remaining == 0 {
-                *self = Framing::default();
+                *self = Framing { bad_flag: self.bad_flag, ..Framing::default() };
             }
         }
         self.current
@@ -419,12 +433,18 @@ struct Bounded {
     framing: Framing,
     /// Bytes reserved for the unfinished message.
     held: usize,
+    /// The call declared a `grpc-encoding`.
+    compressed_ok: bool,
     deadline: Option<Pin<Box<tokio::time::Sleep>>>,
 }
 
 impl Bounded {
     fn account(&mut self, data: &Bytes) -> Result<(), Status> {
-        let now = self.framing.feed(data);
+        let now = self.framing.feed_with(data, self.compressed_ok);
+        if let Some(flag) = self.framing.bad_flag {
+            let why = if flag == 1 { "a compressed message, but the call declares no grpc-encoding".to_string() } else { format!("a message flag of {flag} (0: plain, 1: compressed)") };
+            return Err(Status::invalid_argument(why));
+        }
         if now > self.held {
             self.conns.reserve(&self.conn, now - self.held)?;
         } else {
@@ -470,6 +490,13 @@ impl http_body::Body for Bounded {
                 }
                 Poll::Pending
             }
+            // the client ended its side inside a message: its error, not the server's (tonic
+            // would answer INTERNAL, "Unexpected EOF decoding stream")
+            Poll::Ready(None) if self.framing.current > 0 => {
+                let (got, left) = (self.framing.current, self.framing.remaining);
+                self.framing = Framing::default();
+                Poll::Ready(Some(Err(Status::invalid_argument(format!("the request ended inside a message ({got} bytes received, {left} more announced)")))))
+            }
             other => other,
         }
     }
@@ -504,6 +531,14 @@ mod tests {
         assert_eq!(f.feed(&frame(4)[3..]), 0);
         assert_eq!(f.feed(&frame(0)), 0, "an empty message is complete at its header");
         assert_eq!(f, Framing::default());
+        let mut f = Framing::default();
+        assert_eq!(f.feed_with(&[1, 0, 0, 0, 1, 9], false), 0);
+        assert_eq!(f.bad_flag, Some(1), "compressed without an encoding");
+        let mut f = Framing::default();
+        f.feed_with(&[1, 0, 0, 0, 1, 9], true);
+        assert_eq!(f.bad_flag, None);
+        f.feed_with(&[7, 0, 0, 0, 0], true);
+        assert_eq!(f.bad_flag, Some(7));
     }
 
     fn limits(per_conn: usize, total: usize, max_connections: usize) -> HttpLimits {
