@@ -30,6 +30,9 @@ cargo test --workspace --locked
 stage "API fuzzing: schemathesis, every check, against the generated /openapi.json (bounded)"
 ./tools/api/fuzz.sh target/debug/grid-agent 150
 
+stage "soak, short: polite HTTP and gRPC clients beside every fault, memory and descriptors sampled (30 s)"
+./tools/soak/run.sh 30 target/debug/grid-agent
+
 stage "generated scenario sets (data/*_generated) against their plan, and in real Grid2Op"
 .venv/bin/python -m unittest tools/scenarios/test_generated.py
 

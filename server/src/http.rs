@@ -232,9 +232,12 @@ pub(crate) async fn create_episode(State(svc): State<Arc<Service>>, State(gate):
 #[utoipa::path(delete, path = "/episodes/{id}", tag = "decisions", params(("id" = String, Path, description = "the episode id")),
     responses(
         (status = 204, description = "deleted"),
-        (status = 400, description = "an id that is not UTF-8 once percent-decoded", body = ErrorBody),
+        (status = 400, description = "an id that is not UTF-8 once percent-decoded, or a body cut short", body = ErrorBody),
         (status = 401, description = "missing or wrong API key (when the server has one)", body = ErrorBody),
-        (status = 404, description = "unknown episode", body = ErrorBody),
+        (status = 404, description = "unknown episode (or another client's, with --api-keys)", body = ErrorBody),
+        (status = 408, description = "a body that did not arrive within --body-timeout", body = ErrorBody),
+        (status = 413, description = "a body larger than --body-limit", body = ErrorBody),
+        (status = 415, description = "a body whose Content-Type is not application/json", body = ErrorBody),
     ))]
 pub(crate) async fn delete_episode(State(svc): State<Arc<Service>>, Caller(client): Caller, Path(id): Path<String>) -> Result<StatusCode, ApiError> {
     if svc.delete_episode(&id, &client) {
