@@ -356,6 +356,9 @@ class Trainer:
         if not (self.out / "best.pt").exists():
             self.validate()
         self.checkpoint()
+        # what a caller reads (a script, a test): a file, not the last line of a stdout that
+        # Ray's worker logs may still be writing to
+        (self.out / "counters.json").write_text(json.dumps(self.counters, default=str))
         print(f"done: {self.agent.updates} updates, {self.counters['env_steps']} env steps, {self.counters['episodes']} episodes, "
               f"{self.counters['wall_s'] / 60:.1f} min; best validation score {self.counters['best_score']:.2f}")
         return self.out / "best.pt"

@@ -75,7 +75,7 @@ class RayRollouts(unittest.TestCase):
                                  cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
             self.assertEqual(run.returncode, 0, run.stdout[-3000:] + run.stderr[-3000:])
             self.assertIn("2 rollout workers as Ray actors", run.stdout)
-            counters = json.loads(run.stdout.strip().splitlines()[-1])
+            counters = json.loads((pathlib.Path(d) / "run" / "counters.json").read_text())
             self.assertGreater(counters["env_steps"], 0)
             self.assertGreater(counters["episodes"], 0)
             rows = (pathlib.Path(d) / "run" / "train_log.csv").read_text().splitlines()
