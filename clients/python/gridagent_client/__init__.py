@@ -1,4 +1,5 @@
 """A Grid2Op agent backed by a running grid-agent server (POST /act)."""
-from .agent import GridAgentClient, ServerError
+from .agent import GridAgentClient
+from .http import Connection, ServerError
 
-__all__ = ["GridAgentClient", "ServerError"]
+__all__ = ["Connection", "GridAgentClient", "ServerError"]

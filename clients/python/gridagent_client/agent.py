@@ -2,12 +2,11 @@
 server and plays the action it answers (the server's dict goes through env.action_space).
 With forecast=True it also sends the horizon-1 forecast (obs.get_forecasted_inj()), which the
 server's search agents then simulate with, as Grid2Op's own obs.simulate does."""
-import json
 import os
-import urllib.error
-import urllib.request
 
 from grid2op.Agent import BaseAgent
+
+from .http import Connection, ServerError
 
 
 def forecast_json(observation):
@@ -17,47 +16,29 @@ def forecast_json(observation):
             "load_p": [float(x) for x in load_p], "load_q": [float(x) for x in load_q]}
 
 
-class ServerError(RuntimeError):
-    """The server refused a request (the message is the server's)."""
-
-
 class GridAgentClient(BaseAgent):
-    def __init__(self, action_space, url="http://127.0.0.1:8080", model=None, timeout=30.0, forecast=False, api_key=None):
+    """`timeout`: seconds per request; `retries`: how many times a 503 is retried (with
+    back-off) before ServerError; one kept-alive connection for the whole episode."""
+
+    def __init__(self, action_space, url="http://127.0.0.1:8080", model=None, timeout=30.0, forecast=False, api_key=None, retries=4):
         super().__init__(action_space)
         self.forecast = forecast
         # the server's --api-key-file key, if it has one (default: $GRIDAGENT_API_KEY)
-        self.api_key = api_key if api_key is not None else os.environ.get("GRIDAGENT_API_KEY") or None
-        self.url = url.rstrip("/")
+        key = api_key if api_key is not None else os.environ.get("GRIDAGENT_API_KEY") or None
+        self.http = Connection(url, timeout=timeout, retries=retries, api_key=key)
         self.model = model
-        self.timeout = timeout
         self.episode_id = None
         self.last_reason = None
 
-    def _headers(self, h):
-        if self.api_key:
-            h["Authorization"] = f"Bearer {self.api_key}"
-        return h
-
     def _post(self, path, payload):
-        req = urllib.request.Request(self.url + path, data=json.dumps(payload).encode(), method="POST",
-                                     headers=self._headers({"Content-Type": "application/json"}))
-        try:
-            with urllib.request.urlopen(req, timeout=self.timeout) as r:
-                return json.loads(r.read())
-        except urllib.error.HTTPError as e:
-            try:
-                msg = json.loads(e.read()).get("error", str(e))
-            except Exception:
-                msg = str(e)
-            raise ServerError(f"{path}: {e.code}: {msg}") from None
+        return self.http.request("POST", path, payload)
 
     def _end_episode(self):
         if self.episode_id is not None:
-            req = urllib.request.Request(f"{self.url}/episodes/{self.episode_id}", method="DELETE", headers=self._headers({}))
             try:
-                urllib.request.urlopen(req, timeout=self.timeout).close()
-            except urllib.error.URLError:
-                pass
+                self.http.request("DELETE", f"/episodes/{self.episode_id}")
+            except (ServerError, OSError):
+                pass  # expired or unreachable: nothing left to end
             self.episode_id = None
 
     def reset(self, obs):
@@ -80,3 +61,4 @@ class GridAgentClient(BaseAgent):
 
     def close(self):
         self._end_episode()
+        self.http.close()
