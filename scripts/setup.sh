@@ -8,17 +8,18 @@ PY=${PYTHON:-python3}
 if [ ! -x .venv/bin/python ]; then
     "$PY" -m venv .venv
 fi
-pip_install() { .venv/bin/python -m pip install -q --disable-pip-version-check "$@"; }
+# every version pinned (scripts/constraints.txt), so that a fresh machine builds what CI checked
+pip_install() { .venv/bin/python -m pip install -q --disable-pip-version-check -c scripts/constraints.txt "$@"; }
 if ! .venv/bin/python -c "import onnxruntime, grid2op, lightsim2grid" 2>/dev/null; then
     echo "setup: installing onnxruntime, grid2op, lightsim2grid into .venv" >&2
-    pip_install onnxruntime==1.32.0 grid2op==1.12.6 lightsim2grid==1.2.0 numpy
+    pip_install onnxruntime grid2op lightsim2grid numpy
 fi
 if [ "${1:-}" = "--train" ]; then
     if ! .venv/bin/python -c "import torch, onnx, maturin, tqdm, matplotlib, ray" 2>/dev/null; then
         echo "setup: installing torch, onnx, maturin, tqdm, matplotlib, ray into .venv" >&2
         # onnx: torch.onnx.export (TorchScript exporter) imports it to write the file;
         # ray: python -m train.ray_eval and python -m train --ray
-        pip_install torch onnx maturin tqdm matplotlib "ray==2.61.*"
+        pip_install torch onnx maturin tqdm matplotlib ray
     fi
     # one wheel (abi3: any CPython >= 3.11), installed here and reused by scripts/test.sh's
     # clean-venv package check, so the bindings are compiled once

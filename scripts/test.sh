@@ -19,7 +19,7 @@ stage "packages: gridagent-client and the gridagent_py wheel in a clean venv (ta
 PKG=target/pkg-venv
 rm -rf "$PKG"
 "${PYTHON:-python3}" -m venv "$PKG"
-"$PKG/bin/python" -m pip install -q --disable-pip-version-check ./clients/python
+"$PKG/bin/python" -m pip install -q --disable-pip-version-check -c scripts/constraints.txt ./clients/python
 # the wheel `maturin build` made in the set-up above (abi3, so it serves this venv's Python too)
 "$PKG/bin/python" -m pip install -q --disable-pip-version-check target/wheels/gridagent_py-*.whl
 export GRIDAGENT_PKG_PYTHON="$PWD/$PKG/bin/python"
