@@ -7,6 +7,13 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 # every stage says when it starts (seconds since this script began), to see where CI's time goes
 stage() { echo "== $* (at ${SECONDS} s)"; }
+# lint first: it fails in minutes where the tests take half an hour
+stage "lint: cargo fmt --check, cargo clippy --workspace --all-targets -D warnings"
+# the default rustup profile has both; a minimal one gets them here
+rustup component add rustfmt clippy >/dev/null 2>&1 || true
+cargo fmt --all --check
+cargo clippy --workspace --all-targets --locked -- -D warnings
+
 # a plain assignment, so that a failed set-up (pipefail) stops the run; `export X=$(...)` would hide it
 ORT=$(./scripts/setup.sh --train | tail -n 1)
 export ORT_DYLIB_PATH="$PWD/$ORT"

@@ -106,7 +106,13 @@ fn bench(c: &mut Criterion) {
         .collect();
     times.sort_by(f64::total_cmp);
     let q = |p: f64| times[((times.len() - 1) as f64 * p).round() as usize];
-    println!("smaac_wcci/decision_with_policy over {} decisions: p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs", times.len(), q(0.5), q(0.99), q(1.0));
+    println!(
+        "smaac_wcci/decision_with_policy over {} decisions: p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs",
+        times.len(),
+        q(0.5),
+        q(0.99),
+        q(1.0)
+    );
 }
 
 /// A validation scenario of the whole-year WCCI set where the competition agent acts most.
@@ -158,7 +164,14 @@ fn bench_competition(c: &mut Criterion) {
     let report = |name: &str, v: &mut Vec<f64>| {
         v.sort_by(f64::total_cmp);
         let q = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
-        println!("competition_wcci/{name} over {} decisions ({SEARCH_SCENARIO}, {} steps): p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs", v.len(), env.steps_played(), q(0.5), q(0.99), q(1.0));
+        println!(
+            "competition_wcci/{name} over {} decisions ({SEARCH_SCENARIO}, {} steps): p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs",
+            v.len(),
+            env.steps_played(),
+            q(0.5),
+            q(0.99),
+            q(1.0)
+        );
     };
     report("every_decision", &mut all);
     report("searching_decisions", &mut searching);

@@ -120,7 +120,13 @@ mod tests {
     }
 
     fn table(net: &Network, actions: Vec<TableEntry>) -> ActionTable {
-        ActionTable { format: TABLE_FORMAT.into(), grid: GridIdentity::of(net), provenance: TableProvenance::default(), settings: CompetitionConfig::default(), actions }
+        ActionTable {
+            format: TABLE_FORMAT.into(),
+            grid: GridIdentity::of(net),
+            provenance: TableProvenance::default(),
+            settings: CompetitionConfig::default(),
+            actions,
+        }
     }
 
     #[test]

@@ -11,7 +11,17 @@ use crate::reconnection::{first_reconnection, reconnections, LastBuses};
 use crate::{Agent, AgentError, Decision, DecisionKind, GridContext, Reason};
 
 pub(crate) fn plain_reason(kind: DecisionKind, obs: &Observation, hazard: bool) -> Reason {
-    Reason { kind, hazard, max_rho: obs.max_rho(), goal_active: false, new_goal: false, queue_len: 0, simulated_max_rho: None, note: None, forecast: false }
+    Reason {
+        kind,
+        hazard,
+        max_rho: obs.max_rho(),
+        goal_active: false,
+        new_goal: false,
+        queue_len: 0,
+        simulated_max_rho: None,
+        note: None,
+        forecast: false,
+    }
 }
 
 /// Never acts.
@@ -117,10 +127,13 @@ impl GreedyTopology {
     /// to, in the search's order: what an imitation learner is taught from (train/clone.py).
     pub fn split_outcomes(&mut self, obs: &Observation) -> Vec<(Action, Outcome)> {
         let net = self.ctx.network.clone();
-        split_changes(&net, obs, &self.splits).into_iter().map(|a| {
-            let o = self.evaluate(obs, &a);
-            (a, o)
-        }).collect()
+        split_changes(&net, obs, &self.splits)
+            .into_iter()
+            .map(|a| {
+                let o = self.evaluate(obs, &a);
+                (a, o)
+            })
+            .collect()
     }
 
     /// The best candidate if it beats `baseline` (doing nothing, simulated), else do-nothing;

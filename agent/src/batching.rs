@@ -323,13 +323,16 @@ mod tests {
     fn run_concurrently(policy: &BatchingPolicy, xs: &[f32]) -> Vec<Result<Vec<f32>, AgentError>> {
         let start = Barrier::new(xs.len());
         std::thread::scope(|s| {
-            let handles: Vec<_> = xs.iter().map(|&x| {
-                let start = &start;
-                s.spawn(move || {
-                    start.wait();
-                    policy.goal(&input(x))
+            let handles: Vec<_> = xs
+                .iter()
+                .map(|&x| {
+                    let start = &start;
+                    s.spawn(move || {
+                        start.wait();
+                        policy.goal(&input(x))
+                    })
                 })
-            }).collect();
+                .collect();
             handles.into_iter().map(|h| h.join().unwrap()).collect()
         })
     }
@@ -352,7 +355,11 @@ mod tests {
     fn twelve_callers(inner: Arc<Summing>) -> Vec<usize> {
         let sizes = Arc::new(Mutex::new(Vec::new()));
         let seen = sizes.clone();
-        let policy = BatchingPolicy::new(inner, BatchOptions { max_batch: 4, max_wait: Duration::from_millis(5), workers: 1 }, Some(Box::new(move |n| seen.lock().unwrap().push(n))));
+        let policy = BatchingPolicy::new(
+            inner,
+            BatchOptions { max_batch: 4, max_wait: Duration::from_millis(5), workers: 1 },
+            Some(Box::new(move |n| seen.lock().unwrap().push(n))),
+        );
         let xs: Vec<f32> = (0..12).map(|k| k as f32 * 10.0).collect();
         let goals = run_concurrently(&policy, &xs);
         for (x, g) in xs.iter().zip(&goals) {

@@ -30,9 +30,10 @@ impl TableEntry {
 /// each bus (no load or generator left alone), fewest elements on bus 2 first, at most `cap`.
 pub fn substation_splits(net: &Network, sub: usize, cap: usize) -> Vec<Vec<i32>> {
     let n = net.layout.sub_info[sub];
-    let lines = net.layout.line_or_to_subid.iter().filter(|s| **s == sub).count() + net.layout.line_ex_to_subid.iter().filter(|s| **s == sub).count();
+    let lines = net.layout.line_or_to_subid.iter().filter(|s| **s == sub).count()
+        + net.layout.line_ex_to_subid.iter().filter(|s| **s == sub).count();
     let mut out: Vec<Vec<i32>> = vec![vec![1; n]];
-    if n < 2 || n > 24 {
+    if !(2..=24).contains(&n) {
         return out;
     }
     let mut masks: Vec<u32> = (1u32..(1u32 << (n - 1))).collect();
@@ -75,7 +76,9 @@ pub fn split_changes(net: &Network, obs: &Observation, splits: &[(usize, Vec<Vec
 /// Every split of every substation (at most `cap` each, "all on bus 1" included), substations
 /// in order: the mining expert's table.
 pub fn every_split(net: &Network, cap: usize) -> Vec<TableEntry> {
-    (0..net.n_sub()).flat_map(|s| substation_splits(net, s, cap).into_iter().map(move |buses| TableEntry { sub: s, buses, wins: 0 })).collect()
+    (0..net.n_sub())
+        .flat_map(|s| substation_splits(net, s, cap).into_iter().map(move |buses| TableEntry { sub: s, buses, wins: 0 }))
+        .collect()
 }
 
 /// The action that puts substation `sub` on `buses`, leaving disconnected ends alone; `None`

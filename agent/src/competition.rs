@@ -131,7 +131,16 @@ fn is_zero_f64(x: &f64) -> bool {
 
 impl Default for CompetitionConfig {
     fn default() -> Self {
-        CompetitionConfig { table_size: 100, maintenance_lookahead: 24, policy: true, recovery_rho: None, goal_space_splits: 0, min_gain: 0.0, safe_rho: None, redispatch: false }
+        CompetitionConfig {
+            table_size: 100,
+            maintenance_lookahead: 24,
+            policy: true,
+            recovery_rho: None,
+            goal_space_splits: 0,
+            min_gain: 0.0,
+            safe_rho: None,
+            redispatch: false,
+        }
     }
 }
 
@@ -165,14 +174,25 @@ pub struct Competition {
 impl Competition {
     /// `policy`: SMAAC (its rule layer, goal and CAPA) proposes; without it the proposal is
     /// the reconnection rule alone. `features` gives the hazard threshold.
-    pub fn new(ctx: GridContext, features: FeatureSpec, policy: Option<SmaacAgent>, table: Vec<TableEntry>, cfg: CompetitionConfig) -> Competition {
+    pub fn new(
+        ctx: GridContext,
+        features: FeatureSpec,
+        policy: Option<SmaacAgent>,
+        table: Vec<TableEntry>,
+        cfg: CompetitionConfig,
+    ) -> Competition {
         let policy = policy.filter(|_| cfg.policy);
         let net = ctx.network.clone();
         let searched = &table[..cfg.table_size.min(table.len())];
         let goal_splits: Vec<TableEntry> = match (&policy, cfg.goal_space_splits) {
-            (Some(p), cap) if cap > 0 => p.core().goal_space.subs.iter().flat_map(|&sub| {
-                substation_splits(&net, sub, cap).into_iter().map(move |buses| TableEntry { sub, buses, wins: 0 })
-            }).filter(|e| !searched.iter().any(|t| t.sub == e.sub && t.buses == e.buses)).collect(),
+            (Some(p), cap) if cap > 0 => p
+                .core()
+                .goal_space
+                .subs
+                .iter()
+                .flat_map(|&sub| substation_splits(&net, sub, cap).into_iter().map(move |buses| TableEntry { sub, buses, wins: 0 }))
+                .filter(|e| !searched.iter().any(|t| t.sub == e.sub && t.buses == e.buses))
+                .collect(),
             _ => Vec::new(),
         };
         let mut pf = PowerFlow::new(net.clone());
@@ -188,7 +208,16 @@ impl Competition {
     /// substation, fewest elements on bus 2 first) of every substation as the table.
     pub fn expert(ctx: GridContext, features: FeatureSpec, cap: usize, maintenance_lookahead: i32) -> Competition {
         let table = every_split(&ctx.network, cap);
-        let cfg = CompetitionConfig { table_size: table.len(), maintenance_lookahead, policy: false, recovery_rho: None, goal_space_splits: 0, min_gain: 0.0, safe_rho: None, redispatch: false };
+        let cfg = CompetitionConfig {
+            table_size: table.len(),
+            maintenance_lookahead,
+            policy: false,
+            recovery_rho: None,
+            goal_space_splits: 0,
+            min_gain: 0.0,
+            safe_rho: None,
+            redispatch: false,
+        };
         Competition::new(ctx, features, None, table, cfg)
     }
 
@@ -276,7 +305,11 @@ impl Competition {
         }
         self.abandon(&proposal);
         let mut r = plain_reason(DecisionKind::DoNothing, obs, false);
-        r.note = Some(format!("{} refused: simulated {}", proposal.reason.kind.as_str(), if o.max_rho.is_finite() { "hazard" } else { "game over or illegal" }));
+        r.note = Some(format!(
+            "{} refused: simulated {}",
+            proposal.reason.kind.as_str(),
+            if o.max_rho.is_finite() { "hazard" } else { "game over or illegal" }
+        ));
         Decision { action: Action::do_nothing(), reason: r }
     }
 
@@ -322,7 +355,14 @@ impl Competition {
     /// The outcome of `action` if it brings no trouble and keeps the simulated max rho below
     /// `limit` (and below `better_than`, when given) now, and below `limit` with the lines of
     /// the maintenance ahead out; `None` otherwise.
-    fn holds_below(&mut self, obs: &Observation, ahead: Option<&Observation>, action: &Action, limit: f64, better_than: Option<f64>) -> Option<Outcome> {
+    fn holds_below(
+        &mut self,
+        obs: &Observation,
+        ahead: Option<&Observation>,
+        action: &Action,
+        limit: f64,
+        better_than: Option<f64>,
+    ) -> Option<Outcome> {
         let (o, trouble) = self.evaluate(obs, action);
         if trouble || o.max_rho >= limit || better_than.is_some_and(|b| o.max_rho >= b) {
             return None;
@@ -431,7 +471,7 @@ impl Agent for Competition {
         let mut judged = chosen.map(|(_, o)| o);
         // a new goal is judged by where it leads, as long as its first step is not worse than
         // doing nothing
-        if proposal.reason.new_goal && proposal.reason.kind == DecisionKind::GoalStep && !chosen.is_some_and(|(k, _)| k == 0) {
+        if proposal.reason.new_goal && proposal.reason.kind == DecisionKind::GoalStep && chosen.is_none_or(|(k, _)| k != 0) {
             if let Some(goal) = self.goal_topology(&target, &proposal.action) {
                 let r = simulate(&net, &self.goal_params, &target, &goal, &mut self.pf);
                 let whole = Outcome::of(&target, &r);
@@ -443,7 +483,10 @@ impl Agent for Competition {
             }
         }
         // a line put back is never held back by the gain threshold
-        let reconnects = chosen.is_some_and(|(k, _)| candidates[k].1 == Source::Reconnection || (candidates[k].1 == Source::Proposal && proposal.reason.kind == DecisionKind::Reconnect));
+        let reconnects = chosen.is_some_and(|(k, _)| {
+            candidates[k].1 == Source::Reconnection
+                || (candidates[k].1 == Source::Proposal && proposal.reason.kind == DecisionKind::Reconnect)
+        });
         let small_gain = self.cfg.min_gain > 0.0
             && !reconnects
             && judged.is_some_and(|o| baseline.max_rho < 1.0 && o.max_rho > baseline.max_rho - self.cfg.min_gain);
@@ -463,7 +506,11 @@ impl Agent for Competition {
             self.abandon(&proposal);
             let mut r = plain_reason(DecisionKind::DoNothing, obs, hazard_now);
             r.simulated_max_rho = Some(baseline.max_rho);
-            let why = if small_gain { format!("the best of {n} candidates gains less than {} max rho", self.cfg.min_gain) } else { format!("none of {n} candidates beats doing nothing") };
+            let why = if small_gain {
+                format!("the best of {n} candidates gains less than {} max rho", self.cfg.min_gain)
+            } else {
+                format!("none of {n} candidates beats doing nothing")
+            };
             r.note = Some(format!("{why}{}", if preparing { " before the maintenance" } else { "" }));
             return Ok(Decision { action: Action::do_nothing(), reason: r });
         };

@@ -46,7 +46,16 @@ fn is_zero(h: &u32) -> bool {
 impl FeatureSpec {
     /// The SMAAC settings with a given normalisation.
     pub fn smaac(p_mean: Vec<f32>, p_std: Vec<f32>) -> FeatureSpec {
-        FeatureSpec { history: 6, danger_rho: 0.9, danger_rho_small_line: 0.85, small_line_limit_a: 400.0, overflow_scale: 3.0, p_mean, p_std, maintenance_horizon: 0 }
+        FeatureSpec {
+            history: 6,
+            danger_rho: 0.9,
+            danger_rho_small_line: 0.85,
+            small_line_limit_a: 400.0,
+            overflow_scale: 3.0,
+            p_mean,
+            p_std,
+            maintenance_horizon: 0,
+        }
     }
 
     /// No normalisation (mean 0, std 1): what statistics are computed from.
@@ -68,7 +77,11 @@ impl FeatureSpec {
     /// is under way: the maintenance flag says that).
     fn maintenance_soon(&self, obs: &Observation, l: usize) -> f32 {
         let (t, h) = (obs.time_next_maintenance[l], self.maintenance_horizon as i32);
-        if t >= 1 && t <= h { (h - t + 1) as f32 / h as f32 } else { 0.0 }
+        if t >= 1 && t <= h {
+            (h - t + 1) as f32 / h as f32
+        } else {
+            0.0
+        }
     }
 
     /// Whether line `l` is in danger.

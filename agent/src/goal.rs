@@ -138,7 +138,8 @@ pub fn capa(net: &Network, obs: &Observation, pending: &[SubTarget]) -> Vec<SubT
         .collect();
     // Python's sorted(key=(-max, -mean)) is stable
     keyed.sort_by(|a, b| b.0.total_cmp(&a.0).then(b.1.total_cmp(&a.1)));
-    let mut kept: Vec<SubTarget> = keyed.into_iter().map(|(_, _, t)| isolation_guard(net, &t)).filter(|t| !matches_current(net, t, &obs.topo_vect)).collect();
+    let mut kept: Vec<SubTarget> =
+        keyed.into_iter().map(|(_, _, t)| isolation_guard(net, &t)).filter(|t| !matches_current(net, t, &obs.topo_vect)).collect();
     kept.sort_by_key(|t| obs.time_before_cooldown_sub[t.sub]);
     if kept.first().is_some_and(|t| obs.time_before_cooldown_sub[t.sub] > 0) {
         return Vec::new();

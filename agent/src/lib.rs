@@ -36,11 +36,11 @@ use grid::{Action, EnvSpec, Network, Observation, Parameters};
 use serde::Serialize;
 
 pub use actions::ActionTable;
-pub use competition::{Competition, CompetitionConfig};
 pub use baselines::{DoNothing, GreedyTopology, Reconnect};
+pub use batching::{BatchOptions, BatchingPolicy};
+pub use competition::{Competition, CompetitionConfig};
 pub use demonstrator::CheapestChange;
 pub use model::ModelMeta;
-pub use batching::{BatchOptions, BatchingPolicy};
 pub use policy::{OnnxOptions, OnnxPolicy, Policy};
 pub use smaac::{SmaacAgent, SmaacCore, SmaacGuarded};
 
@@ -186,7 +186,8 @@ pub enum AgentKind {
 }
 
 impl AgentKind {
-    pub const ALL: [AgentKind; 6] = [AgentKind::Smaac, AgentKind::SmaacGuarded, AgentKind::Competition, AgentKind::Greedy, AgentKind::Reconnect, AgentKind::DoNothing];
+    pub const ALL: [AgentKind; 6] =
+        [AgentKind::Smaac, AgentKind::SmaacGuarded, AgentKind::Competition, AgentKind::Greedy, AgentKind::Reconnect, AgentKind::DoNothing];
 
     pub fn as_str(&self) -> &'static str {
         match self {
@@ -246,7 +247,10 @@ pub fn make_agent(kind: AgentKind, ctx: &GridContext, model: Option<&LoadedModel
         }
         AgentKind::Competition => {
             let m = model.ok_or_else(|| AgentError::NeedsModel(kind.to_string()))?;
-            let table = m.actions.as_ref().ok_or_else(|| AgentError::Model { path: ActionTable::path(&m.dir), msg: "the competition agent needs the folder's action table (grid-eval mine-actions)".into() })?;
+            let table = m.actions.as_ref().ok_or_else(|| AgentError::Model {
+                path: ActionTable::path(&m.dir),
+                msg: "the competition agent needs the folder's action table (grid-eval mine-actions)".into(),
+            })?;
             // one recovery rule at a time: the agent's own (simulated, with the maintenance
             // lookahead) replaces the proposer's when the table's settings turn it on
             let mut meta = m.meta.clone();

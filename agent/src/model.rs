@@ -26,7 +26,13 @@ pub struct GridIdentity {
 
 impl GridIdentity {
     pub fn of(net: &Network) -> GridIdentity {
-        GridIdentity { env_name: net.name.clone(), fingerprint: net.fingerprint(), dim_topo: net.dim_topo(), n_sub: net.n_sub(), n_line: net.n_line() }
+        GridIdentity {
+            env_name: net.name.clone(),
+            fingerprint: net.fingerprint(),
+            dim_topo: net.dim_topo(),
+            n_sub: net.n_sub(),
+            n_line: net.n_line(),
+        }
     }
 
     /// Refuse a grid that is not this one.
@@ -156,7 +162,8 @@ pub struct ModelMeta {
 fn read_model_json<T: serde::de::DeserializeOwned>(dir: &Path) -> Result<(PathBuf, T), AgentError> {
     let path = dir.join("model.json");
     let text = std::fs::read_to_string(&path).map_err(|e| AgentError::Model { path: path.clone(), msg: e.to_string() })?;
-    let value = serde_path_to_error::deserialize(&mut serde_json::Deserializer::from_str(&text)).map_err(|e| AgentError::Model { path: path.clone(), msg: format!("{}: {}", e.path(), e.inner()) })?;
+    let value = serde_path_to_error::deserialize(&mut serde_json::Deserializer::from_str(&text))
+        .map_err(|e| AgentError::Model { path: path.clone(), msg: format!("{}: {}", e.path(), e.inner()) })?;
     Ok((path, value))
 }
 
@@ -194,7 +201,10 @@ impl ModelMeta {
         }
         let expected = GoalSpace::new(net, self.goal.mask, self.goal.mask_hi, self.goal.bus_threshold);
         if expected.subs != self.goal.subs || expected.dim != self.goal.dim {
-            return Err(bad(format!("goal space does not match the grid for mask {} (expected subs {:?}, dim {})", self.goal.mask, expected.subs, expected.dim)));
+            return Err(bad(format!(
+                "goal space does not match the grid for mask {} (expected subs {:?}, dim {})",
+                self.goal.mask, expected.subs, expected.dim
+            )));
         }
         if self.low_level_rule != "capa" {
             return Err(bad(format!("low_level_rule `{}` is not supported (capa)", self.low_level_rule)));
@@ -229,7 +239,8 @@ impl ModelMeta {
         if own.join("model.json").is_file() {
             return Some(own);
         }
-        let mut dirs: Vec<PathBuf> = std::fs::read_dir(models_root).ok()?.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.is_dir()).collect();
+        let mut dirs: Vec<PathBuf> =
+            std::fs::read_dir(models_root).ok()?.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.is_dir()).collect();
         dirs.sort();
         dirs.into_iter().find(|d| ModelMeta::load(d, net).is_ok())
     }
@@ -249,7 +260,15 @@ impl ModelMeta {
         ModelMeta {
             format: MODEL_FORMAT.into(),
             grid: GridIdentity::of(net),
-            thresholds: Thresholds { hazard_rho: features.danger_rho, bus: goal.bus_threshold, max_low_steps: 19, reconnection: Reconnection::OutsideGoal, recovery_rho: None, recovery_check: RecoveryCheck::Simulate, undo_rho: None },
+            thresholds: Thresholds {
+                hazard_rho: features.danger_rho,
+                bus: goal.bus_threshold,
+                max_low_steps: 19,
+                reconnection: Reconnection::OutsideGoal,
+                recovery_rho: None,
+                recovery_check: RecoveryCheck::Simulate,
+                undo_rho: None,
+            },
             onnx: OnnxSpec {
                 inputs: vec![
                     TensorSpec { name: "features".into(), shape: vec![1, n, f] },

@@ -182,10 +182,17 @@ impl OnnxPolicy {
             return Ok(Vec::new());
         }
         let per = |k: usize| self.shapes[k][1..].iter().product::<usize>();
-        if let Some((i, input)) = inputs.iter().enumerate().find(|(_, i)| i.features.len() != per(0) || i.adjacency.len() != per(1) || i.topology.len() != per(2)) {
+        if let Some((i, input)) =
+            inputs.iter().enumerate().find(|(_, i)| i.features.len() != per(0) || i.adjacency.len() != per(1) || i.topology.len() != per(2))
+        {
             return Err(AgentError::Runtime(format!(
                 "policy input {i} has {} / {} / {} values, the model needs {} / {} / {}",
-                input.features.len(), input.adjacency.len(), input.topology.len(), per(0), per(1), per(2)
+                input.features.len(),
+                input.adjacency.len(),
+                input.topology.len(),
+                per(0),
+                per(1),
+                per(2)
             )));
         }
         let shape = |k: usize| -> Vec<usize> { std::iter::once(b).chain(self.shapes[k][1..].iter().copied()).collect() };
@@ -204,12 +211,15 @@ impl OnnxPolicy {
         let a = TensorRef::from_array_view((shape(1), a)).map_err(rt)?;
         let t = TensorRef::from_array_view((shape(2), t)).map_err(rt)?;
         let mut session = self.session();
-        let outputs = session
-            .run(ort::inputs![self.names[0].as_str() => x, self.names[1].as_str() => a, self.names[2].as_str() => t])
-            .map_err(rt)?;
+        let outputs =
+            session.run(ort::inputs![self.names[0].as_str() => x, self.names[1].as_str() => a, self.names[2].as_str() => t]).map_err(rt)?;
         let (_, goal) = outputs[self.output.as_str()].try_extract_tensor::<f32>().map_err(rt)?;
         if goal.len() != b * self.goal_dim {
-            return Err(AgentError::Runtime(format!("the policy returned {} values for {b} inputs, the goal has {}", goal.len(), self.goal_dim)));
+            return Err(AgentError::Runtime(format!(
+                "the policy returned {} values for {b} inputs, the goal has {}",
+                goal.len(),
+                self.goal_dim
+            )));
         }
         Ok(goal.chunks(self.goal_dim).map(<[f32]>::to_vec).collect())
     }

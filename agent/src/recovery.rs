@@ -26,7 +26,13 @@ pub struct Recovery {
 // A clone gets its own solver: the cache is only an optimisation.
 impl Clone for Recovery {
     fn clone(&self) -> Recovery {
-        Recovery { net: self.net.clone(), params: self.params.clone(), rho: self.rho, check: self.check, pf: PowerFlow::new(self.net.clone()) }
+        Recovery {
+            net: self.net.clone(),
+            params: self.params.clone(),
+            rho: self.rho,
+            check: self.check,
+            pf: PowerFlow::new(self.net.clone()),
+        }
     }
 }
 
@@ -42,7 +48,7 @@ pub fn back_to_bus_1(net: &Network, obs: &Observation) -> Vec<Action> {
     (0..net.n_sub())
         .filter_map(|sub| {
             let topo = &obs.topo_vect[net.layout.sub_range(sub)];
-            if obs.time_before_cooldown_sub[sub] > 0 || !topo.iter().any(|b| *b == 2) {
+            if obs.time_before_cooldown_sub[sub] > 0 || !topo.contains(&2) {
                 return None;
             }
             let buses: Vec<i32> = topo.iter().map(|b| if *b > 0 { 1 } else { 0 }).collect();

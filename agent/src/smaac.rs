@@ -63,7 +63,9 @@ impl SmaacCore {
         let net = ctx.network.clone();
         let goal_space = meta.goal.clone();
         let lay = &net.layout;
-        let lonely_lines = (0..net.n_line()).filter(|&l| !goal_space.is_controllable(lay.line_or_to_subid[l]) && !goal_space.is_controllable(lay.line_ex_to_subid[l])).collect();
+        let lonely_lines = (0..net.n_line())
+            .filter(|&l| !goal_space.is_controllable(lay.line_or_to_subid[l]) && !goal_space.is_controllable(lay.line_ex_to_subid[l]))
+            .collect();
         SmaacCore {
             last: LastBuses::new(&net),
             net,
@@ -152,8 +154,13 @@ impl SmaacCore {
         let any = self.thresholds.reconnection == Reconnection::Any && !self.goal_active();
         let last = self.last.for_obs(obs);
         // lonely lines first, as in the paper; then, with `Any`, the first other eligible line
-        first_reconnection(&self.net, obs, last, self.lonely_lines.iter().copied())
-            .or_else(|| if any { first_reconnection(&self.net, obs, last, 0..self.net.n_line()) } else { None })
+        first_reconnection(&self.net, obs, last, self.lonely_lines.iter().copied()).or_else(|| {
+            if any {
+                first_reconnection(&self.net, obs, last, 0..self.net.n_line())
+            } else {
+                None
+            }
+        })
     }
 
     /// See an observation (every step, the history needs them all).
@@ -210,7 +217,8 @@ impl SmaacCore {
         let net = self.net.clone();
         let before = self.before_goal.as_mut()?;
         let k = before.subs.iter().position(|(sub, buses)| {
-            obs.time_before_cooldown_sub[*sub] == 0 && obs.topo_vect[net.layout.sub_range(*sub)].iter().zip(buses).any(|(c, b)| *c > 0 && *b > 0 && c != b)
+            obs.time_before_cooldown_sub[*sub] == 0
+                && obs.topo_vect[net.layout.sub_range(*sub)].iter().zip(buses).any(|(c, b)| *c > 0 && *b > 0 && c != b)
         })?;
         let (sub, buses) = before.subs.remove(k);
         let current = &obs.topo_vect[net.layout.sub_range(sub)];
@@ -376,7 +384,10 @@ impl Agent for SmaacGuarded {
         self.inner.core.abandon_goal();
         let mut fallback = self.greedy.search(obs, baseline);
         fallback.reason.kind = DecisionKind::Fallback;
-        fallback.reason.note = Some(format!("goal's first action simulated at max rho {:.3}, worse than doing nothing ({:.3})", candidate.max_rho, baseline.max_rho));
+        fallback.reason.note = Some(format!(
+            "goal's first action simulated at max rho {:.3}, worse than doing nothing ({:.3})",
+            candidate.max_rho, baseline.max_rho
+        ));
         Ok(fallback)
     }
 }

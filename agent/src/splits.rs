@@ -135,7 +135,9 @@ mod tests {
     /// the generated sets.
     #[test]
     fn the_committed_splits_read() {
-        for env in ["rte_case5_example", "l2rpn_case14_sandbox", "l2rpn_wcci_2020", "l2rpn_wcci_2020_generated", "l2rpn_case14_sandbox_generated"] {
+        for env in
+            ["rte_case5_example", "l2rpn_case14_sandbox", "l2rpn_wcci_2020", "l2rpn_wcci_2020_generated", "l2rpn_case14_sandbox_generated"]
+        {
             let s = EnvSplit::load(&committed(), env).unwrap();
             assert!(!s.train.scenarios.is_empty() && !s.valid.is_empty() && !s.test.is_empty(), "{env}");
         }
@@ -152,7 +154,11 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("gridagent-splits-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("splits.json");
-        std::fs::write(&path, r#"{"_doc": "x", "g": {"mask": 2, "train": {"scenarios": ["a"]}, "valid": [{"scenario": "b", "seed": "one"}], "test": []}}"#).unwrap();
+        std::fs::write(
+            &path,
+            r#"{"_doc": "x", "g": {"mask": 2, "train": {"scenarios": ["a"]}, "valid": [{"scenario": "b", "seed": "one"}], "test": []}}"#,
+        )
+        .unwrap();
         let e = EnvSplit::load(&path, "g").unwrap_err().to_string();
         assert!(e.contains("g.valid[0].seed") && e.contains("splits.json"), "{e}");
         let e = EnvSplit::load(&path, "h").unwrap_err().to_string();

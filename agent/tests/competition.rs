@@ -10,9 +10,9 @@ use std::sync::Arc;
 use agent::candidates::every_split;
 use agent::features::FeatureSpec;
 use agent::{Agent, Competition, CompetitionConfig, DecisionKind, GreedyTopology, GridContext, LoadedModel, SmaacAgent, GREEDY_CAP};
+use common::*;
 use grid::network::TopoElement;
 use grid::{simulate, Action, Env, Network, Observation, PowerFlow};
-use common::*;
 
 /// A split of some substation whose bus 2 holds exactly one line end (and a load or a
 /// generator): when that line goes, bus 2 is an island. Returns (substation, buses, line).
@@ -21,7 +21,13 @@ fn fragile_split(net: &Network) -> (usize, Vec<i32>, usize) {
         let r = net.layout.sub_range(s);
         for buses in agent::candidates::substation_splits(net, s, 64) {
             let on2: Vec<&TopoElement> = r.clone().zip(&buses).filter(|(_, b)| **b == 2).map(|(p, _)| &net.topo_elements[p]).collect();
-            let lines: Vec<usize> = on2.iter().filter_map(|e| match e { TopoElement::LineOr(l) | TopoElement::LineEx(l) => Some(*l), _ => None }).collect();
+            let lines: Vec<usize> = on2
+                .iter()
+                .filter_map(|e| match e {
+                    TopoElement::LineOr(l) | TopoElement::LineEx(l) => Some(*l),
+                    _ => None,
+                })
+                .collect();
             if lines.len() == 1 && on2.len() >= 2 {
                 return (s, buses, lines[0]);
             }
@@ -50,7 +56,16 @@ fn state(in_steps: i32) -> (GridContext, Observation, usize, usize) {
 fn agent(ctx: &GridContext, lookahead: i32) -> Competition {
     let net: &Arc<Network> = &ctx.network;
     let table = every_split(net, 64);
-    let cfg = CompetitionConfig { table_size: table.len(), maintenance_lookahead: lookahead, policy: false, recovery_rho: None, goal_space_splits: 0, min_gain: 0.0, safe_rho: None, redispatch: false };
+    let cfg = CompetitionConfig {
+        table_size: table.len(),
+        maintenance_lookahead: lookahead,
+        policy: false,
+        recovery_rho: None,
+        goal_space_splits: 0,
+        min_gain: 0.0,
+        safe_rho: None,
+        redispatch: false,
+    };
     Competition::new(ctx.clone(), FeatureSpec::unnormalised(net), None, table, cfg)
 }
 
@@ -67,7 +82,11 @@ fn a_maintenance_at_the_next_step_that_islands_a_load_is_searched_below_the_haza
     let d = agent(&ctx, 1).act(&obs).unwrap();
     assert_eq!(d.reason.kind, DecisionKind::Greedy, "{:?}", d.reason);
     assert!(!ends_the_game(&ctx, &obs, &d.action), "the chosen action keeps the game going: {:?}", d.reason);
-    assert!(d.action.set_bus[ctx.network.layout.sub_range(sub)].iter().any(|b| *b != 0), "it rearranges the split substation: {:?}", d.action);
+    assert!(
+        d.action.set_bus[ctx.network.layout.sub_range(sub)].iter().any(|b| *b != 0),
+        "it rearranges the split substation: {:?}",
+        d.action
+    );
 }
 
 #[test]
@@ -109,7 +128,16 @@ fn with_settings(ctx: &GridContext, table_size: usize, cap: usize, min_gain: f64
     let m = LoadedModel::load(&test_model_dir("l2rpn_case14_sandbox"), &ctx.network).unwrap();
     let policy = SmaacAgent::new(ctx, &m.meta, m.policy.clone());
     let table = every_split(&ctx.network, 64);
-    let cfg = CompetitionConfig { table_size, maintenance_lookahead: 12, policy: true, recovery_rho: None, goal_space_splits: cap, min_gain, safe_rho: None, redispatch: false };
+    let cfg = CompetitionConfig {
+        table_size,
+        maintenance_lookahead: 12,
+        policy: true,
+        recovery_rho: None,
+        goal_space_splits: cap,
+        min_gain,
+        safe_rho: None,
+        redispatch: false,
+    };
     (Competition::new(ctx.clone(), m.meta.features.clone(), Some(policy), table, cfg), m)
 }
 
@@ -123,8 +151,14 @@ fn goal_space_splits_are_the_goal_substations_splits_the_searched_table_lacks() 
     let searched = 5;
     let (a, _) = with_policy(&ctx, searched, GREEDY_CAP);
     let table = &every_split(net, 64)[..searched];
-    let want: Vec<(usize, Vec<i32>)> = m.meta.goal.subs.iter().flat_map(|&s| agent::candidates::substation_splits(net, s, GREEDY_CAP).into_iter().map(move |b| (s, b)))
-        .filter(|(s, b)| !table.iter().any(|t| t.sub == *s && &t.buses == b)).collect();
+    let want: Vec<(usize, Vec<i32>)> = m
+        .meta
+        .goal
+        .subs
+        .iter()
+        .flat_map(|&s| agent::candidates::substation_splits(net, s, GREEDY_CAP).into_iter().map(move |b| (s, b)))
+        .filter(|(s, b)| !table.iter().any(|t| t.sub == *s && &t.buses == b))
+        .collect();
     let got: Vec<(usize, Vec<i32>)> = a.goal_space_candidates().iter().map(|e| (e.sub, e.buses.clone())).collect();
     assert!(!got.is_empty());
     assert_eq!(got, want, "greedy's candidates, in its order, less the searched table's");
@@ -196,7 +230,16 @@ fn with_the_line_about_to_go_the_game_over_baseline_is_searched_whatever_min_gai
     // doing nothing islands a load at the next step: no threshold stops the search
     let (ctx, obs, _, _) = state(1);
     let table = every_split(&ctx.network, 64);
-    let cfg = CompetitionConfig { table_size: table.len(), maintenance_lookahead: 1, policy: false, recovery_rho: None, goal_space_splits: 0, min_gain: 10.0, safe_rho: None, redispatch: false };
+    let cfg = CompetitionConfig {
+        table_size: table.len(),
+        maintenance_lookahead: 1,
+        policy: false,
+        recovery_rho: None,
+        goal_space_splits: 0,
+        min_gain: 10.0,
+        safe_rho: None,
+        redispatch: false,
+    };
     let d = Competition::new(ctx.clone(), FeatureSpec::unnormalised(&ctx.network), None, table, cfg).act(&obs).unwrap();
     assert_eq!(d.reason.kind, DecisionKind::Greedy, "{:?}", d.reason);
     assert!(!ends_the_game(&ctx, &obs, &d.action));
@@ -216,7 +259,16 @@ fn recovery_returns_a_split_unless_the_maintenance_ahead_takes_it_over_the_thres
     let sim = |pf: &mut PowerFlow, obs: &Observation, a: &Action| simulate(&net, &ctx.params, obs, a, pf);
     let with = |recovery_rho: f64| {
         let table = every_split(&net, 64);
-        let cfg = CompetitionConfig { table_size: table.len(), maintenance_lookahead: 24, policy: false, recovery_rho: Some(recovery_rho), goal_space_splits: 0, min_gain: 0.0, safe_rho: None, redispatch: false };
+        let cfg = CompetitionConfig {
+            table_size: table.len(),
+            maintenance_lookahead: 24,
+            policy: false,
+            recovery_rho: Some(recovery_rho),
+            goal_space_splits: 0,
+            min_gain: 0.0,
+            safe_rho: None,
+            redispatch: false,
+        };
         Competition::new(ctx.clone(), features.clone(), None, table, cfg)
     };
     // a split out of trouble, and a line whose maintenance leaves doing nothing out of trouble
@@ -251,12 +303,23 @@ fn recovery_returns_a_split_unless_the_maintenance_ahead_takes_it_over_the_thres
                 let ahead = agent::maintenance::maintenance_ahead(&o, 24).expect("line within the lookahead");
                 let nothing = sim(&mut pf, &ahead, &Action::do_nothing());
                 let returned = sim(&mut pf, &ahead, &back);
-                if nothing.done || features.hazard(&nothing.obs) || returned.done || features.hazard(&returned.obs) || returned.obs.max_rho() < limit_now + 0.02 {
+                if nothing.done
+                    || features.hazard(&nothing.obs)
+                    || returned.done
+                    || features.hazard(&returned.obs)
+                    || returned.obs.max_rho() < limit_now + 0.02
+                {
                     continue;
                 }
                 let between = (limit_now + returned.obs.max_rho()) / 2.0;
                 let d = with(between).act(&o).unwrap();
-                assert_ne!(d.reason.kind, DecisionKind::Recover, "line {l} out takes the return to {:.3}, above {between:.3}: {:?}", returned.obs.max_rho(), d.reason);
+                assert_ne!(
+                    d.reason.kind,
+                    DecisionKind::Recover,
+                    "line {l} out takes the return to {:.3}, above {between:.3}: {:?}",
+                    returned.obs.max_rho(),
+                    d.reason
+                );
                 let d = with(returned.obs.max_rho() + 0.01).act(&o).unwrap();
                 assert_eq!(d.reason.kind, DecisionKind::Recover, "below the threshold with line {l} out as well: {:?}", d.reason);
                 checked += 1;
@@ -274,7 +337,16 @@ fn with_safe_rho(ctx: &GridContext, safe_rho: Option<f64>, lookahead: i32) -> Co
     let m = LoadedModel::load(&test_model_dir("l2rpn_case14_sandbox"), &ctx.network).unwrap();
     let policy = SmaacAgent::new(ctx, &m.meta, m.policy.clone());
     let table = every_split(&ctx.network, 64);
-    let cfg = CompetitionConfig { table_size: table.len(), maintenance_lookahead: lookahead, policy: true, recovery_rho: None, goal_space_splits: 0, min_gain: 0.0, safe_rho, redispatch: false };
+    let cfg = CompetitionConfig {
+        table_size: table.len(),
+        maintenance_lookahead: lookahead,
+        policy: true,
+        recovery_rho: None,
+        goal_space_splits: 0,
+        min_gain: 0.0,
+        safe_rho,
+        redispatch: false,
+    };
     Competition::new(ctx.clone(), m.meta.features.clone(), Some(policy), table, cfg)
 }
 
@@ -296,7 +368,11 @@ fn while_doing_nothing_is_safe_nothing_is_searched_and_no_goal_is_played() {
         let mut plain = with_safe_rho(&ctx, None, 12);
         let d = plain.act(&obs).unwrap();
         searched_without += plain.searches();
-        assert!(plain.searches() == 1 || d.reason.kind == DecisionKind::GoalStep, "scenario {i}: at hazard the agent searches or plays the goal: {:?}", d.reason);
+        assert!(
+            plain.searches() == 1 || d.reason.kind == DecisionKind::GoalStep,
+            "scenario {i}: at hazard the agent searches or plays the goal: {:?}",
+            d.reason
+        );
     }
     assert!(searched_without > 0, "without safe_rho no state was searched: nothing compared");
 }
@@ -339,7 +415,13 @@ fn while_doing_nothing_is_safe_a_line_out_goes_back_at_once() {
         }
         let d = with_safe_rho(&ctx, Some(1.0), 12).act(&obs).unwrap();
         assert_eq!(d.reason.kind, DecisionKind::Reconnect, "line {l}: {:?}", d.reason);
-        assert!(!d.action.set_bus.is_empty() && net.layout.line_ends(l).0 < d.action.set_bus.len() && d.action.set_bus[net.layout.line_ends(l).0] > 0, "line {l} is the one put back: {:?}", d.action);
+        assert!(
+            !d.action.set_bus.is_empty()
+                && net.layout.line_ends(l).0 < d.action.set_bus.len()
+                && d.action.set_bus[net.layout.line_ends(l).0] > 0,
+            "line {l} is the one put back: {:?}",
+            d.action
+        );
         checked += 1;
     }
     assert!(checked > 0, "no line could be taken out and put back safely");

@@ -20,7 +20,10 @@ fn play(spec: &Arc<EnvSpec>, kind: AgentKind, model: Option<&LoadedModel>, scena
     let ctx = GridContext::of(spec);
     let mut agent = make_agent(kind, &ctx, model).unwrap();
     let mut env = Env::new(spec.clone());
-    let mut obs = env.reset(&ResetOptions { scenario: Scenario::Index(scenario), max_steps: Some(max_steps), ..ResetOptions::default() }).unwrap().clone();
+    let mut obs = env
+        .reset(&ResetOptions { scenario: Scenario::Index(scenario), max_steps: Some(max_steps), ..ResetOptions::default() })
+        .unwrap()
+        .clone();
     agent.reset();
     let mut out = Outcome { steps: 0, actions: 0, kinds: Default::default() };
     loop {
@@ -30,7 +33,14 @@ fn play(spec: &Arc<EnvSpec>, kind: AgentKind, model: Option<&LoadedModel>, scena
             out.actions += 1;
         }
         let r = env.step(&d.action);
-        assert!(!r.info.is_illegal && !r.info.is_ambiguous, "{kind} on {} scenario {scenario} step {}: {:?} was refused: {:?}", spec.network.name, out.steps + 1, d.action.to_grid2op_dict(&spec.network), r.info.reason);
+        assert!(
+            !r.info.is_illegal && !r.info.is_ambiguous,
+            "{kind} on {} scenario {scenario} step {}: {:?} was refused: {:?}",
+            spec.network.name,
+            out.steps + 1,
+            d.action.to_grid2op_dict(&spec.network),
+            r.info.reason
+        );
         out.steps += 1;
         if r.done {
             break;
@@ -52,7 +62,10 @@ fn baselines_are_always_legal_and_greedy_outlives_do_nothing_on_case5() {
         let dn = play(&spec, AgentKind::DoNothing, None, scenario, 400);
         let rc = play(&spec, AgentKind::Reconnect, None, scenario, 400);
         let greedy = play(&spec, AgentKind::Greedy, None, scenario, 400);
-        eprintln!("case5 {scenario:02}: do-nothing {} steps, reconnect {}, greedy {} ({} actions, {:?})", dn.steps, rc.steps, greedy.steps, greedy.actions, greedy.kinds);
+        eprintln!(
+            "case5 {scenario:02}: do-nothing {} steps, reconnect {}, greedy {} ({} actions, {:?})",
+            dn.steps, rc.steps, greedy.steps, greedy.actions, greedy.kinds
+        );
         assert!(greedy.steps >= dn.steps, "greedy {} < do-nothing {}", greedy.steps, dn.steps);
         better += (greedy.steps > dn.steps) as usize;
     }
@@ -61,13 +74,17 @@ fn baselines_are_always_legal_and_greedy_outlives_do_nothing_on_case5() {
 
 #[test]
 fn smaac_agents_play_legal_episodes() {
-    for (name, scenario, steps) in [("rte_case5_example", 3usize, 500usize), ("l2rpn_case14_sandbox", 0, 575), ("l2rpn_wcci_2020", 0, 300)] {
+    for (name, scenario, steps) in [("rte_case5_example", 3usize, 500usize), ("l2rpn_case14_sandbox", 0, 575), ("l2rpn_wcci_2020", 0, 300)]
+    {
         let spec = spec(name);
         let m = model(name, &spec);
         for kind in [AgentKind::Smaac, AgentKind::SmaacGuarded] {
             let o = play(&spec, kind, Some(&m), scenario, steps);
             eprintln!("{name}: {kind} {} steps, {} actions {:?}", o.steps, o.actions, o.kinds);
-            assert!(o.kinds.contains_key("goal_step") || o.kinds.contains_key("fallback") || kind == AgentKind::SmaacGuarded, "{kind} never executed a goal on {name}");
+            assert!(
+                o.kinds.contains_key("goal_step") || o.kinds.contains_key("fallback") || kind == AgentKind::SmaacGuarded,
+                "{kind} never executed a goal on {name}"
+            );
         }
     }
 }
@@ -117,7 +134,11 @@ fn recovery_rho_in_model_json_is_read_and_checked() {
     }
     // how it is judged: simulated unless the file says otherwise; a misspelt mode is named
     doc["thresholds"]["recovery_rho"] = serde_json::json!(0.8);
-    for (check, want) in [("observed", Some(agent::model::RecoveryCheck::Observed)), ("simulate", Some(agent::model::RecoveryCheck::Simulate)), ("sometimes", None)] {
+    for (check, want) in [
+        ("observed", Some(agent::model::RecoveryCheck::Observed)),
+        ("simulate", Some(agent::model::RecoveryCheck::Simulate)),
+        ("sometimes", None),
+    ] {
         doc["thresholds"]["recovery_check"] = serde_json::json!(check);
         std::fs::write(dir.join("model.json"), doc.to_string()).unwrap();
         match (agent::ModelMeta::load(&dir, &spec.network), want) {
@@ -134,7 +155,8 @@ fn onnx_runtime_reproduces_the_recorded_outputs() {
     for name in ["rte_case5_example", "l2rpn_case14_sandbox", "l2rpn_wcci_2020"] {
         let spec = spec(name);
         let m = model(name, &spec);
-        let parity: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(test_model_dir(name).join("parity.json")).unwrap()).unwrap();
+        let parity: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(test_model_dir(name).join("parity.json")).unwrap()).unwrap();
         let tol = parity["tolerance"].as_f64().unwrap();
         for case in parity["cases"].as_array().unwrap() {
             let v = |k: &str| -> Vec<f32> { case[k].as_array().unwrap().iter().map(|x| x.as_f64().unwrap() as f32).collect() };

@@ -20,8 +20,13 @@ fn check(dir: &Path) -> usize {
     assert!(tol <= 1e-4);
     let cases = parity["cases"].as_array().unwrap();
     assert!(!cases.is_empty());
-    let v = |case: &serde_json::Value, k: &str| -> Vec<f32> { case[k].as_array().unwrap().iter().map(|x| x.as_f64().unwrap() as f32).collect() };
-    let inputs: Vec<PolicyInput> = cases.iter().map(|c| PolicyInput { features: v(c, "features"), adjacency: v(c, "adjacency"), topology: v(c, "topology") }).collect();
+    let v = |case: &serde_json::Value, k: &str| -> Vec<f32> {
+        case[k].as_array().unwrap().iter().map(|x| x.as_f64().unwrap() as f32).collect()
+    };
+    let inputs: Vec<PolicyInput> = cases
+        .iter()
+        .map(|c| PolicyInput { features: v(c, "features"), adjacency: v(c, "adjacency"), topology: v(c, "topology") })
+        .collect();
     let wanted: Vec<Vec<f32>> = cases.iter().map(|c| v(c, "goal")).collect();
     let two_sessions = OnnxPolicy::load_with(&dir.join("policy.onnx"), &m.meta, OnnxOptions { sessions: 2, intra_threads: 1 }).unwrap();
     assert!(two_sessions.batches(), "{}: policy.onnx has no batch axis (python -m train.export --batch-axis)", dir.display());
@@ -51,7 +56,9 @@ fn check(dir: &Path) -> usize {
 #[test]
 fn committed_models_match_their_pytorch_outputs() {
     let models = common::root().join("models");
-    let mut dirs: Vec<PathBuf> = std::fs::read_dir(&models).map(|d| d.flatten().map(|e| e.path()).filter(|p| p.join("model.json").exists()).collect()).unwrap_or_default();
+    let mut dirs: Vec<PathBuf> = std::fs::read_dir(&models)
+        .map(|d| d.flatten().map(|e| e.path()).filter(|p| p.join("model.json").exists()).collect())
+        .unwrap_or_default();
     if let Some(extra) = std::env::var_os("GRIDAGENT_EXTRA_MODEL") {
         dirs.push(PathBuf::from(extra));
     }

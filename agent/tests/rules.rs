@@ -6,10 +6,10 @@ mod common;
 use std::sync::Arc;
 
 use agent::features::{adjacency, topology_input, FeatureSpec, History};
-use agent::maintenance::maintenance_ahead;
 use agent::goal::{capa, isolation_guard, sub_action, GoalSpace, SubTarget};
-use agent::smaac::{Observed, SmaacCore};
+use agent::maintenance::maintenance_ahead;
 use agent::model::{Reconnection, RecoveryCheck};
+use agent::smaac::{Observed, SmaacCore};
 use agent::{CheapestChange, DecisionKind, GridContext, ModelMeta};
 use common::*;
 
@@ -84,7 +84,8 @@ fn isolation_guard_resets_a_target_that_strands_a_load() {
     let net = &spec.network;
     let sub = 1; // 6 elements: 4 line ends, 1 gen, 1 load
     let n = net.layout.sub_info[sub];
-    let lines = net.layout.line_or_to_subid.iter().filter(|s| **s == sub).count() + net.layout.line_ex_to_subid.iter().filter(|s| **s == sub).count();
+    let lines = net.layout.line_or_to_subid.iter().filter(|s| **s == sub).count()
+        + net.layout.line_ex_to_subid.iter().filter(|s| **s == sub).count();
     assert_eq!((n, lines), (6, 4));
     // all other line ends on bus 1, the generator on bus 2: the generator would be alone
     let t = SubTarget { sub, buses: vec![1, 1, 1, 2, 1] };
@@ -101,7 +102,8 @@ fn capa_orders_by_rho_then_cooldown_and_abandons_in_cooldown() {
     let lay = &net.layout;
     let mut obs = first_obs(&spec, 0);
     obs.rho.iter_mut().for_each(|r| *r = 0.3);
-    let lines_of = |s: usize| -> Vec<usize> { (0..net.n_line()).filter(|&l| lay.line_or_to_subid[l] == s || lay.line_ex_to_subid[l] == s).collect() };
+    let lines_of =
+        |s: usize| -> Vec<usize> { (0..net.n_line()).filter(|&l| lay.line_or_to_subid[l] == s || lay.line_ex_to_subid[l] == s).collect() };
     // substation 3's line at 0.95, substation 5 untouched
     let hot = *lines_of(3).iter().find(|l| !lines_of(5).contains(l) && !lines_of(1).contains(l)).unwrap();
     obs.rho[hot] = 0.95;
@@ -142,7 +144,8 @@ fn reconnection_only_for_lonely_lines_out_of_cooldown_and_maintenance() {
     let mut core = SmaacCore::new(&GridContext::of(&spec), &m);
     let g = &m.goal;
     let lay = &net.layout;
-    let lonely = (0..net.n_line()).find(|&l| !g.is_controllable(lay.line_or_to_subid[l]) && !g.is_controllable(lay.line_ex_to_subid[l])).unwrap();
+    let lonely =
+        (0..net.n_line()).find(|&l| !g.is_controllable(lay.line_or_to_subid[l]) && !g.is_controllable(lay.line_ex_to_subid[l])).unwrap();
     let touching = (0..net.n_line()).find(|&l| g.is_controllable(lay.line_or_to_subid[l])).unwrap();
     let base = first_obs(&spec, 0);
     let cut = |obs: &mut grid::Observation, l: usize| {
@@ -375,7 +378,11 @@ fn recovery_puts_a_split_substation_back_when_safe() {
     assert!(d.reason.simulated_max_rho.unwrap() < 0.99);
     let r = env.step(&d.action);
     assert!(!r.done && !r.info.is_illegal, "{:?}", r.info.reason);
-    assert!(r.obs.topo_vect[lay.sub_range(sub)].iter().all(|b| *b == 1), "substation {sub} back on bus 1: {:?}", &r.obs.topo_vect[lay.sub_range(sub)]);
+    assert!(
+        r.obs.topo_vect[lay.sub_range(sub)].iter().all(|b| *b == 1),
+        "substation {sub} back on bus 1: {:?}",
+        &r.obs.topo_vect[lay.sub_range(sub)]
+    );
     // and nothing is left to recover
     let Observed::Act(d) = core.observe(&r.obs) else { panic!("safe grid") };
     assert_eq!(d.reason.kind, DecisionKind::DoNothing);
@@ -525,7 +532,9 @@ fn a_goal_step_that_islands_part_of_the_grid_is_not_played() {
     let net = spec.network.clone();
     let sub = 1;
     let r = net.layout.sub_range(sub);
-    let (grid::network::TopoElement::LineOr(line) | grid::network::TopoElement::LineEx(line)) = net.topo_elements[r.start + 1] else { panic!("element 1 is a line end") };
+    let (grid::network::TopoElement::LineOr(line) | grid::network::TopoElement::LineEx(line)) = net.topo_elements[r.start + 1] else {
+        panic!("element 1 is a line end")
+    };
     assert!(matches!(net.topo_elements[r.start + 5], grid::network::TopoElement::Load(_)), "element 5 is the load");
     // the line of element 1 is out (in cooldown, so not reconnected), the grid in hazard
     let mut obs = first_obs(&spec, 0);
@@ -580,7 +589,9 @@ fn undo_puts_back_a_goal_that_made_the_overload_worse() {
     let (mut core, mut after) = play(Some(1.0));
     after.time_before_cooldown_sub[sub] = 2;
     match core.observe(&after) {
-        Observed::Act(d) => assert!(d.action.is_do_nothing() && d.reason.kind == DecisionKind::DoNothing, "in cooldown: wait, no new goal: {:?}", d.reason),
+        Observed::Act(d) => {
+            assert!(d.action.is_do_nothing() && d.reason.kind == DecisionKind::DoNothing, "in cooldown: wait, no new goal: {:?}", d.reason)
+        }
         Observed::NeedGoal(_) => panic!("the policy is not asked again in this hazard"),
     }
     after.time_before_cooldown_sub[sub] = 0;

@@ -14,14 +14,15 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use anyhow::{anyhow, Context, Result};
-use grid::episode_data::space::{parameters_dict, space_dict, GRID2OP_VERSION};
 use grid::episode_data::classes::unmodelled_feature;
+use grid::episode_data::space::{parameters_dict, space_dict, GRID2OP_VERSION};
 use grid::episode_data::{vect, SpaceClass, Spaces};
 use grid::{Action, Env, EnvSpec, StepResult};
 use serde_json::{json, Value};
 
 /// The space files of one agent's folder, named as `EpisodeData` names them.
-const SPACE_FILES: [&str; 4] = ["dict_observation_space.json", "dict_action_space.json", "dict_env_modification_space.json", "dict_attack_space.json"];
+const SPACE_FILES: [&str; 4] =
+    ["dict_observation_space.json", "dict_action_space.json", "dict_env_modification_space.json", "dict_attack_space.json"];
 
 /// The classes of an env's logs, or an error naming the `config.py` key whose class has no
 /// layout here (checked before any episode is played).
@@ -144,9 +145,15 @@ impl EpisodeLog {
         let s = &self.spaces;
         self.actions.set(t, vect::action_vect(action, net, s.action).map_err(|e| anyhow!(e))?).with_context(|| at("action"))?;
         let chronic = env.chronic().context("the env is not reset")?;
-        self.env_modifications.set(t, vect::env_modification_vect(chronic, env.row(), net, s.env_modification).map_err(|e| anyhow!(e))?).with_context(|| at("env modification"))?;
-        self.attacks.set(t, vect::attack_vect(r.info.attack.as_ref(), net, s.attack).map_err(|e| anyhow!(e))?).with_context(|| at("attack"))?;
-        self.observations.set(t + 1, vect::observation_vect(obs_json, s.observation).map_err(|e| anyhow!(e))?).with_context(|| at("observation"))?;
+        self.env_modifications
+            .set(t, vect::env_modification_vect(chronic, env.row(), net, s.env_modification).map_err(|e| anyhow!(e))?)
+            .with_context(|| at("env modification"))?;
+        self.attacks
+            .set(t, vect::attack_vect(r.info.attack.as_ref(), net, s.attack).map_err(|e| anyhow!(e))?)
+            .with_context(|| at("attack"))?;
+        self.observations
+            .set(t + 1, vect::observation_vect(obs_json, s.observation).map_err(|e| anyhow!(e))?)
+            .with_context(|| at("observation"))?;
         self.rewards[t] = r.reward as f32;
         self.cumulative_reward += r.reward as f32;
         self.agent_times[t] = agent_s as f32;
@@ -187,7 +194,11 @@ impl EpisodeLog {
         self.attacks.save(&dir.join("opponent_attack.npz"))?;
         write_npz(&dir.join("rewards.npz"), &[self.max_steps], NpyData::F32(&self.rewards))?;
         write_npz(&dir.join("agent_exec_times.npz"), &[self.max_steps], NpyData::F32(&self.agent_times))?;
-        write_npz(&dir.join("disc_lines_cascading_failure.npz"), &[self.max_steps, spec.network.n_line()], NpyData::Bool(&self.disc_lines))?;
+        write_npz(
+            &dir.join("disc_lines_cascading_failure.npz"),
+            &[self.max_steps, spec.network.n_line()],
+            NpyData::Bool(&self.disc_lines),
+        )?;
         // absolute, as Grid2Op's chronics handler gives it
         let absolute = |p: &Path| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf()).display().to_string();
         let mut meta = json!({
@@ -256,7 +267,9 @@ pub fn write_npz(path: &Path, shape: &[usize], data: NpyData<'_>) -> Result<()> 
     let write = || -> Result<()> {
         let file = std::fs::File::create(path)?;
         let mut zip = zip::ZipWriter::new(std::io::BufWriter::new(file));
-        let options = zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Deflated).large_file(bytes.len() > u32::MAX as usize / 2);
+        let options = zip::write::SimpleFileOptions::default()
+            .compression_method(zip::CompressionMethod::Deflated)
+            .large_file(bytes.len() > u32::MAX as usize / 2);
         zip.start_file("data.npy", options)?;
         zip.write_all(b"\x93NUMPY\x01\x00")?;
         zip.write_all(&(header.len() as u16).to_le_bytes())?;

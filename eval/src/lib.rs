@@ -15,7 +15,6 @@ pub mod plot_grid;
 pub mod remote;
 pub mod snapshot;
 
-
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -23,7 +22,6 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use agent::splits::{EnvSplit, SplitName};
-use snapshot::{GridSnapshot, SnapshotAt};
 use agent::{make_agent, Agent, AgentKind, GridContext, LoadedModel};
 use anyhow::{bail, Context, Result};
 use grid::chronics::MaintenanceSource;
@@ -31,6 +29,7 @@ use grid::score::{EpisodeCosts, ScoreReference};
 use grid::{Action, Env, EnvSpec, Observation, ResetOptions, Scenario};
 use serde::Serialize;
 use serde_json::json;
+use snapshot::{GridSnapshot, SnapshotAt};
 
 /// One episode to play.
 #[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
@@ -70,7 +69,15 @@ impl EpisodeSpec {
 
 /// The episodes of a run: every selected scenario in turn, the seed increasing by one at
 /// each pass over them, `n_episodes` in all (default: one per scenario).
-pub fn episode_list(spec: &EnvSpec, scenarios: &[String], n_episodes: Option<usize>, seed: u64, start: usize, max_steps: Option<usize>, stress: f64) -> Vec<EpisodeSpec> {
+pub fn episode_list(
+    spec: &EnvSpec,
+    scenarios: &[String],
+    n_episodes: Option<usize>,
+    seed: u64,
+    start: usize,
+    max_steps: Option<usize>,
+    stress: f64,
+) -> Vec<EpisodeSpec> {
     let n = n_episodes.unwrap_or(scenarios.len());
     let _ = spec;
     (0..n)
@@ -83,7 +90,9 @@ pub fn episode_list(spec: &EnvSpec, scenarios: &[String], n_episodes: Option<usi
 pub fn split_episodes(splits_file: &Path, env_name: &str, split: &str) -> Result<Vec<EpisodeSpec>> {
     let name: SplitName = split.parse().map_err(anyhow::Error::msg)?;
     let s = EnvSplit::load(splits_file, env_name)?;
-    let entries = s.episodes(name).with_context(|| format!("{}: the `{split}` split of {env_name} is training windows, not episodes (use valid or test)", splits_file.display()))?;
+    let entries = s.episodes(name).with_context(|| {
+        format!("{}: the `{split}` split of {env_name} is training windows, not episodes (use valid or test)", splits_file.display())
+    })?;
     Ok(entries.iter().map(|e| EpisodeSpec::new(e.scenario.clone(), e.seed, e.start, e.max_steps, e.stress)).collect())
 }
 
@@ -221,7 +230,14 @@ pub fn episode_name(index: usize, scenario: &str, seed: u64) -> String {
 }
 
 /// Play one episode with `driver`; write its trace (JSON lines) if asked.
-pub fn run_episode(spec: &Arc<EnvSpec>, ep: &EpisodeSpec, driver: &mut dyn Driver, reference: &ScoreReference, outputs: EpisodeOutputs<'_>, on_step: &dyn Fn(usize, usize)) -> Result<EpisodeResult> {
+pub fn run_episode(
+    spec: &Arc<EnvSpec>,
+    ep: &EpisodeSpec,
+    driver: &mut dyn Driver,
+    reference: &ScoreReference,
+    outputs: EpisodeOutputs<'_>,
+    on_step: &dyn Fn(usize, usize),
+) -> Result<EpisodeResult> {
     let trace = outputs.trace;
     let t0 = Instant::now();
     let net = spec.network.clone();
@@ -235,7 +251,10 @@ pub fn run_episode(spec: &Arc<EnvSpec>, ep: &EpisodeSpec, driver: &mut dyn Drive
     // the agent's input, built once per observation (the log's rows are taken from it too)
     let mut obs_json = env.observation().to_grid2op_json(&net, spec.obs_schema);
     let mut log = match outputs.episode_log {
-        Some(to) => Some(episode_logs::EpisodeLog::start(&env, to.spaces, &obs_json).with_context(|| format!("--episode-logs, scenario {}", ep.scenario))?),
+        Some(to) => Some(
+            episode_logs::EpisodeLog::start(&env, to.spaces, &obs_json)
+                .with_context(|| format!("--episode-logs, scenario {}", ep.scenario))?,
+        ),
         None => None,
     };
     driver.begin()?;
@@ -404,7 +423,17 @@ pub fn in_parallel<T: Sync, R: Send>(items: &[T], jobs: usize, work: impl Fn(usi
 /// Score `episodes` with drivers from `factory`, `jobs` at a time. Results are in episode
 /// order and do not depend on `jobs`.
 #[allow(clippy::too_many_arguments)]
-pub fn evaluate(spec: &Arc<EnvSpec>, episodes: &[EpisodeSpec], factory: &dyn DriverFactory, jobs: usize, cache_dir: &Path, outputs: RunOutputs<'_>, progress: &dyn Progress, agent_label: &str, model: Option<String>) -> Result<Report> {
+pub fn evaluate(
+    spec: &Arc<EnvSpec>,
+    episodes: &[EpisodeSpec],
+    factory: &dyn DriverFactory,
+    jobs: usize,
+    cache_dir: &Path,
+    outputs: RunOutputs<'_>,
+    progress: &dyn Progress,
+    agent_label: &str,
+    model: Option<String>,
+) -> Result<Report> {
     let trace_dir = outputs.trace_dir;
     let t0 = Instant::now();
     if let Some(d) = trace_dir {
@@ -416,13 +445,21 @@ pub fn evaluate(spec: &Arc<EnvSpec>, episodes: &[EpisodeSpec], factory: &dyn Dri
     };
     let out = in_parallel(episodes, jobs, |i, ep| {
         progress.started(i, ep);
-        let reference = ScoreReference::cached(cache_dir, spec, &ep.reset_options()).with_context(|| format!("reference runs for scenario {}", ep.scenario))?;
+        let reference = ScoreReference::cached(cache_dir, spec, &ep.reset_options())
+            .with_context(|| format!("reference runs for scenario {}", ep.scenario))?;
         let mut driver = factory.make()?;
         let name = episode_name(i, &ep.scenario, ep.seed);
         let trace = trace_dir.map(|d| d.join(format!("{name}.jsonl")));
         let log_dir = outputs.episode_logs.map(|d| d.join(&name));
         let episode_log = log_dir.as_deref().zip(log_spaces).map(|(dir, spaces)| EpisodeLogTo { dir, spaces });
-        let res = run_episode(spec, ep, driver.as_mut(), &reference, EpisodeOutputs { trace: trace.as_deref(), snapshot: outputs.snapshot, episode_log }, &|s, m| progress.step(i, s, m))?;
+        let res = run_episode(
+            spec,
+            ep,
+            driver.as_mut(),
+            &reference,
+            EpisodeOutputs { trace: trace.as_deref(), snapshot: outputs.snapshot, episode_log },
+            &|s, m| progress.step(i, s, m),
+        )?;
         progress.finished(i, &res);
         Ok(res)
     })?;
@@ -473,20 +510,32 @@ pub fn table(report: &Report) -> String {
             e.game_over.as_deref().unwrap_or("-")
         ));
     }
-    s.push_str(&format!("mean score {:.2} over {} episode(s), mean survival {:.1} %, {:.1} s\n", report.mean_score, report.episodes.len(), 100.0 * report.mean_survival, report.wall_s));
+    s.push_str(&format!(
+        "mean score {:.2} over {} episode(s), mean survival {:.1} %, {:.1} s\n",
+        report.mean_score,
+        report.episodes.len(),
+        100.0 * report.mean_survival,
+        report.wall_s
+    ));
     s
 }
 
 /// Where one agent's traces or logs go in a run of `n_agents`: `dir` itself for one agent,
 /// `dir/<agent>` for several.
 pub fn agent_dir(dir: &Path, agent: &str, n_agents: usize) -> PathBuf {
-    if n_agents > 1 { dir.join(agent) } else { dir.to_path_buf() }
+    if n_agents > 1 {
+        dir.join(agent)
+    } else {
+        dir.to_path_buf()
+    }
 }
 
 /// The model folder the SMAAC agents play with: `explicit`, else the one under `models_root`
 /// for this grid ([`agent::ModelMeta::find_for`]), else `models_root/<env>`.
 pub fn model_dir(explicit: Option<&Path>, models_root: &Path, net: &grid::Network) -> PathBuf {
-    explicit.map(Path::to_path_buf).unwrap_or_else(|| agent::ModelMeta::find_for(models_root, net).unwrap_or_else(|| models_root.join(&net.name)))
+    explicit
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| agent::ModelMeta::find_for(models_root, net).unwrap_or_else(|| models_root.join(&net.name)))
 }
 
 /// Default cache of the reference runs.

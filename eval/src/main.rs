@@ -11,7 +11,9 @@ use agent::{AgentKind, GridContext, LoadedModel};
 use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand};
 use grid::EnvSpec;
-use grid_eval::{episode_list, evaluate, plot, split_episodes, table, DriverFactory, EpisodeResult, EpisodeSpec, InProcessFactory, Progress, Report};
+use grid_eval::{
+    episode_list, evaluate, plot, split_episodes, table, DriverFactory, EpisodeResult, EpisodeSpec, InProcessFactory, Progress, Report,
+};
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 
 #[derive(Parser, Debug)]
@@ -201,7 +203,12 @@ fn factory(kind: AgentKind, ctx: &GridContext, model: &Option<Arc<LoadedModel>>,
     if kind.needs_model() && model.is_none() {
         bail!("agent {kind} needs a model (--model)");
     }
-    Ok(Box::new(InProcessFactory { kind, ctx: ctx.clone(), model: if kind.needs_model() { model.clone() } else { None }, forecast: run.forecast }))
+    Ok(Box::new(InProcessFactory {
+        kind,
+        ctx: ctx.clone(),
+        model: if kind.needs_model() { model.clone() } else { None },
+        forecast: run.forecast,
+    }))
 }
 
 fn run(cli: Cli) -> Result<()> {
@@ -217,7 +224,18 @@ fn run(cli: Cli) -> Result<()> {
     let agents: Vec<String> = match &cli.command {
         Some(Command::Compare { agents }) if !agents.is_empty() => agents.clone(),
         Some(Command::Compare { .. }) => bail!("compare needs --agents a,b,..."),
-        Some(Command::MineActions { out, size, cap, expert_lookahead, table_size, lookahead, recovery_rho, goal_space_splits, min_gain, safe_rho }) => {
+        Some(Command::MineActions {
+            out,
+            size,
+            cap,
+            expert_lookahead,
+            table_size,
+            lookahead,
+            recovery_rho,
+            goal_space_splits,
+            min_gain,
+            safe_rho,
+        }) => {
             let settings = agent::CompetitionConfig {
                 table_size: *table_size,
                 maintenance_lookahead: *lookahead,
@@ -241,7 +259,13 @@ fn run(cli: Cli) -> Result<()> {
             } else {
                 run.scenarios
                     .split(',')
-                    .map(|s| spec.scenarios.iter().find(|n| *n == s.trim()).cloned().with_context(|| format!("unknown scenario `{s}` (known: {})", spec.scenarios.join(", "))))
+                    .map(|s| {
+                        spec.scenarios
+                            .iter()
+                            .find(|n| *n == s.trim())
+                            .cloned()
+                            .with_context(|| format!("unknown scenario `{s}` (known: {})", spec.scenarios.join(", ")))
+                    })
                     .collect::<Result<_>>()?
             };
             episode_list(&spec, &scenarios, run.episodes, run.seed, run.start, run.max_steps, run.stress)
@@ -261,7 +285,11 @@ fn run(cli: Cli) -> Result<()> {
     let remote = run.server.is_some() || run.grpc.is_some();
     let model = if kinds.iter().any(|k| k.needs_model()) && !remote {
         // one session per job: a session runs one call at a time
-        Some(Arc::new(LoadedModel::load_with(&model_dir, &spec.network, agent::OnnxOptions { sessions: run.jobs.max(1), intra_threads: 1 })?))
+        Some(Arc::new(LoadedModel::load_with(
+            &model_dir,
+            &spec.network,
+            agent::OnnxOptions { sessions: run.jobs.max(1), intra_threads: 1 },
+        )?))
     } else {
         None
     };
@@ -284,7 +312,8 @@ fn run(cli: Cli) -> Result<()> {
         let trace_dir = run.trace_dir.as_ref().map(|d| grid_eval::agent_dir(d, kind.as_str(), kinds.len()));
         let model_label = kind.needs_model().then(|| model_dir.display().to_string());
         let episode_logs = run.episode_logs.as_ref().map(|d| grid_eval::agent_dir(d, kind.as_str(), kinds.len()));
-        let outputs = grid_eval::RunOutputs { trace_dir: trace_dir.as_deref(), snapshot: run.plot_grid, episode_logs: episode_logs.as_deref() };
+        let outputs =
+            grid_eval::RunOutputs { trace_dir: trace_dir.as_deref(), snapshot: run.plot_grid, episode_logs: episode_logs.as_deref() };
         let report = evaluate(&spec, &episodes, f.as_ref(), run.jobs, &cache_dir, outputs, &bars, kind.as_str(), model_label)?;
         drop(bars);
         print!("{}", table(&report));
@@ -299,7 +328,8 @@ fn run(cli: Cli) -> Result<()> {
     }
     if let Some(path) = &run.report {
         let doc = grid_eval::reports_document(&name, &reports)?;
-        std::fs::write(path, serde_json::to_string_pretty(&doc)?).with_context(|| format!("{}: cannot write the report", path.display()))?;
+        std::fs::write(path, serde_json::to_string_pretty(&doc)?)
+            .with_context(|| format!("{}: cannot write the report", path.display()))?;
     }
     if let Some(path) = &run.plot {
         // the threshold the agents' hazard rules use: the model's, else the rules' default
@@ -329,11 +359,24 @@ fn draw_grids(spec: &Arc<EnvSpec>, subs: &[(f64, f64)], report: &Report, dir: &s
         written += 1;
     }
     let skipped = report.episodes.len() - written;
-    println!("grid pictures of {}: {written} in {}{}", report.agent, dir.display(), if skipped > 0 { format!(" ({skipped} episode(s) did not reach that moment)") } else { String::new() });
+    println!(
+        "grid pictures of {}: {written} in {}{}",
+        report.agent,
+        dir.display(),
+        if skipped > 0 { format!(" ({skipped} episode(s) did not reach that moment)") } else { String::new() }
+    );
     Ok(())
 }
 
-fn mine_actions(spec: &Arc<EnvSpec>, run: &RunArgs, out: PathBuf, size: usize, cap: usize, expert_lookahead: i32, settings: agent::CompetitionConfig) -> Result<()> {
+fn mine_actions(
+    spec: &Arc<EnvSpec>,
+    run: &RunArgs,
+    out: PathBuf,
+    size: usize,
+    cap: usize,
+    expert_lookahead: i32,
+    settings: agent::CompetitionConfig,
+) -> Result<()> {
     let meta = agent::ModelMeta::load(&out, &spec.network)?;
     let split = run.split.clone().unwrap_or_else(|| "train".into());
     let episodes = grid_eval::split_scenarios(&run.splits_file, &spec.network.name, &split, run.seed)?;

@@ -39,7 +39,13 @@ pub struct MineOptions {
     pub settings: agent::CompetitionConfig,
 }
 
-fn mine_one(spec: &Arc<EnvSpec>, ep: &EpisodeSpec, features: &FeatureSpec, opts: &MineOptions, on_step: &dyn Fn(usize, usize)) -> Result<Mined> {
+fn mine_one(
+    spec: &Arc<EnvSpec>,
+    ep: &EpisodeSpec,
+    features: &FeatureSpec,
+    opts: &MineOptions,
+    on_step: &dyn Fn(usize, usize),
+) -> Result<Mined> {
     let net = spec.network.clone();
     let mut expert = Competition::expert(GridContext::of(spec), features.clone(), opts.cap, opts.maintenance_lookahead);
     let mut env = Env::new(spec.clone());
@@ -60,7 +66,13 @@ fn mine_one(spec: &Arc<EnvSpec>, ep: &EpisodeSpec, features: &FeatureSpec, opts:
 }
 
 /// Mine the table on `episodes` (whole scenarios) with the hazard threshold of `features`.
-pub fn mine(spec: &Arc<EnvSpec>, episodes: &[EpisodeSpec], features: &FeatureSpec, opts: &MineOptions, progress: &dyn Progress) -> Result<ActionTable> {
+pub fn mine(
+    spec: &Arc<EnvSpec>,
+    episodes: &[EpisodeSpec],
+    features: &FeatureSpec,
+    opts: &MineOptions,
+    progress: &dyn Progress,
+) -> Result<ActionTable> {
     let candidates = agent::candidates::every_split(&spec.network, opts.cap);
     let mined = crate::in_parallel(episodes, opts.jobs, |i, ep| {
         progress.started(i, ep);
@@ -84,9 +96,16 @@ pub fn mine(spec: &Arc<EnvSpec>, episodes: &[EpisodeSpec], features: &FeatureSpe
         prov.steps_max += m.max_steps;
     }
     prov.topology_wins = wins.iter().sum();
-    let mut ranked: Vec<(u64, TableEntry)> = candidates.into_iter().zip(wins).filter(|(_, w)| *w > 0).map(|(e, w)| (w, TableEntry { wins: w, ..e })).collect();
+    let mut ranked: Vec<(u64, TableEntry)> =
+        candidates.into_iter().zip(wins).filter(|(_, w)| *w > 0).map(|(e, w)| (w, TableEntry { wins: w, ..e })).collect();
     // most chosen first; the sort is stable, so ties keep the expert's order
-    ranked.sort_by(|a, b| b.0.cmp(&a.0));
+    ranked.sort_by_key(|e| std::cmp::Reverse(e.0));
     ranked.truncate(opts.size);
-    Ok(ActionTable { format: TABLE_FORMAT.into(), grid: GridIdentity::of(&spec.network), provenance: prov, settings: opts.settings, actions: ranked.into_iter().map(|(_, e)| e).collect() })
+    Ok(ActionTable {
+        format: TABLE_FORMAT.into(),
+        grid: GridIdentity::of(&spec.network),
+        provenance: prov,
+        settings: opts.settings,
+        actions: ranked.into_iter().map(|(_, e)| e).collect(),
+    })
 }

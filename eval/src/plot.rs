@@ -46,7 +46,12 @@ pub fn plot(reports: &[Report], path: &Path, hazard: Option<f64>) -> Result<()> 
     root.fill(&WHITE).map_err(|x| e(&x))?;
     let (top, bottom) = root.split_vertically(540);
     let max_steps = reports.iter().flat_map(|r| r.episodes.iter().map(|e| e.max_rho_per_step.len())).max().unwrap_or(1).max(2) - 1;
-    let max_rho = reports.iter().flat_map(|r| r.episodes.iter().flat_map(|e| e.max_rho_per_step.iter().copied())).filter(|v| v.is_finite()).fold(1.0f64, f64::max).min(3.0);
+    let max_rho = reports
+        .iter()
+        .flat_map(|r| r.episodes.iter().flat_map(|e| e.max_rho_per_step.iter().copied()))
+        .filter(|v| v.is_finite())
+        .fold(1.0f64, f64::max)
+        .min(3.0);
     let top_rho = max_rho * 1.05;
     let n_eps = reports.iter().map(|r| r.episodes.len()).max().unwrap_or(0);
     let agents = reports.iter().map(|r| r.agent.as_str()).collect::<Vec<_>>().join(", ");
@@ -68,8 +73,14 @@ pub fn plot(reports: &[Report], path: &Path, hazard: Option<f64>) -> Result<()> 
             // the last value of a lost episode is the empty grid's: the cross marks the step instead
             let lost = ep.game_over.is_some();
             let shown = &ep.max_rho_per_step[..ep.max_rho_per_step.len() - lost as usize];
-            let drawn = chart.draw_series(LineSeries::new(shown.iter().enumerate().map(|(s, v)| (s, clip(*v))), color.mix(0.6))).map_err(|x| e(&x))?;
-            let label = if per_episode { (j < LEGEND_EPISODES).then(|| format!("{} seed {}", ep.scenario, ep.seed)) } else { (j == 0).then(|| r.agent.clone()) };
+            let drawn = chart
+                .draw_series(LineSeries::new(shown.iter().enumerate().map(|(s, v)| (s, clip(*v))), color.mix(0.6)))
+                .map_err(|x| e(&x))?;
+            let label = if per_episode {
+                (j < LEGEND_EPISODES).then(|| format!("{} seed {}", ep.scenario, ep.seed))
+            } else {
+                (j == 0).then(|| r.agent.clone())
+            };
             if let Some(label) = label {
                 drawn.label(label).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
             }
@@ -97,9 +108,24 @@ pub fn plot(reports: &[Report], path: &Path, hazard: Option<f64>) -> Result<()> 
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.mix(0.6)));
     }
     // legend entries only (nothing drawn on the chart)
-    chart.draw_series(std::iter::empty::<Circle<(usize, f64), i32>>()).map_err(|x| e(&x))?.label("the agent acted").legend(|(x, y)| Circle::new((x + 10, y), 3, BLACK.filled()));
-    chart.draw_series(std::iter::empty::<Cross<(usize, f64), i32>>()).map_err(|x| e(&x))?.label("game over").legend(|(x, y)| Cross::new((x + 10, y), 6, BLACK.stroke_width(3)));
-    chart.configure_series_labels().position(SeriesLabelPosition::UpperLeft).background_style(WHITE.mix(0.85)).border_style(BLACK).label_font(("sans-serif", 13)).draw().map_err(|x| e(&x))?;
+    chart
+        .draw_series(std::iter::empty::<Circle<(usize, f64), i32>>())
+        .map_err(|x| e(&x))?
+        .label("the agent acted")
+        .legend(|(x, y)| Circle::new((x + 10, y), 3, BLACK.filled()));
+    chart
+        .draw_series(std::iter::empty::<Cross<(usize, f64), i32>>())
+        .map_err(|x| e(&x))?
+        .label("game over")
+        .legend(|(x, y)| Cross::new((x + 10, y), 6, BLACK.stroke_width(3)));
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 13))
+        .draw()
+        .map_err(|x| e(&x))?;
 
     let n_agents = reports.len().max(1);
     let mut bars = ChartBuilder::on(&bottom)
@@ -111,7 +137,13 @@ pub fn plot(reports: &[Report], path: &Path, hazard: Option<f64>) -> Result<()> 
         .map_err(|x| e(&x))?;
     // one tick per episode (its index in the report) while they fit, whole numbers only
     let whole = |x: &f64| if (x - x.round()).abs() < 1e-6 && *x >= 0.0 { format!("{}", x.round() as i64) } else { String::new() };
-    bars.configure_mesh().x_desc("episode (index in the report)").y_desc("survival").x_labels(n_eps.clamp(1, 25)).x_label_formatter(&whole).draw().map_err(|x| e(&x))?;
+    bars.configure_mesh()
+        .x_desc("episode (index in the report)")
+        .y_desc("survival")
+        .x_labels(n_eps.clamp(1, 25))
+        .x_label_formatter(&whole)
+        .draw()
+        .map_err(|x| e(&x))?;
     let width = 0.8 / n_agents as f64;
     for (k, r) in reports.iter().enumerate() {
         bars.draw_series(r.episodes.iter().enumerate().map(|(j, ep)| {

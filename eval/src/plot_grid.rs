@@ -17,8 +17,12 @@ pub use crate::snapshot::{GridSnapshot, SnapshotAt};
 pub fn read_layout(env_dir: &Path, net: &Network) -> Result<Vec<(f64, f64)>> {
     let path = env_dir.join("grid_layout.json");
     let text = std::fs::read_to_string(&path).with_context(|| format!("{}: cannot read (needed by --plot-grid)", path.display()))?;
-    let doc: std::collections::HashMap<String, (f64, f64)> = serde_json::from_str(&text).with_context(|| format!("{}: expected {{\"sub_0\": [x, y], ...}}", path.display()))?;
-    net.sub_names.iter().map(|n| doc.get(n).copied().with_context(|| format!("{}: no position for substation `{n}`", path.display()))).collect()
+    let doc: std::collections::HashMap<String, (f64, f64)> =
+        serde_json::from_str(&text).with_context(|| format!("{}: expected {{\"sub_0\": [x, y], ...}}", path.display()))?;
+    net.sub_names
+        .iter()
+        .map(|n| doc.get(n).copied().with_context(|| format!("{}: no position for substation `{n}`", path.display())))
+        .collect()
 }
 
 /// Green (idle) to orange (rho 0.9) to red (at its limit), dark red beyond.
@@ -54,7 +58,10 @@ pub fn draw_grid(path: &Path, net: &Network, subs: &[(f64, f64)], snap: &GridSna
     let max_rho = snap.rho.iter().zip(&snap.line_status).filter(|(_, up)| **up).map(|(r, _)| *r).fold(0.0, f64::max);
     let n_out = snap.line_status.iter().filter(|up| !**up).count();
     let mut chart = ChartBuilder::on(&root)
-        .caption(format!("{title} — step {} — max rho {max_rho:.3}, {n_out} line{} out", snap.step, if n_out == 1 { "" } else { "s" }), ("sans-serif", 22))
+        .caption(
+            format!("{title} — step {} — max rho {max_rho:.3}, {n_out} line{} out", snap.step, if n_out == 1 { "" } else { "s" }),
+            ("sans-serif", 22),
+        )
         .margin(20)
         .build_cartesian_2d(span(&xs), span(&ys))
         .map_err(|x| e(&x))?;
@@ -75,15 +82,25 @@ pub fn draw_grid(path: &Path, net: &Network, subs: &[(f64, f64)], snap: &GridSna
         let (a, b) = ((a.0 + nx, a.1 + ny), (b.0 + nx, b.1 + ny));
         if snap.line_status[l] {
             let color = rho_color(snap.rho[l]);
-            chart.draw_series(LineSeries::new(vec![a, b], color.stroke_width(if snap.rho[l] >= 1.0 { 5 } else { 3 }))).map_err(|x| e(&x))?;
+            chart
+                .draw_series(LineSeries::new(vec![a, b], color.stroke_width(if snap.rho[l] >= 1.0 { 5 } else { 3 })))
+                .map_err(|x| e(&x))?;
             // the line's index and its rho, a little off the middle so that parallel labels part
             let t = 0.5 + 0.08 * rank;
             let at = (a.0 + (b.0 - a.0) * t, a.1 + (b.1 - a.1) * t);
-            chart.draw_series(std::iter::once(Text::new(format!("{l}: {:.2}", snap.rho[l]), at, ("sans-serif", 11).into_font().color(&BLACK.mix(0.75))))).map_err(|x| e(&x))?;
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    format!("{l}: {:.2}", snap.rho[l]),
+                    at,
+                    ("sans-serif", 11).into_font().color(&BLACK.mix(0.75)),
+                )))
+                .map_err(|x| e(&x))?;
         } else {
             chart.draw_series(DashedLineSeries::new(vec![a, b], 6, 6, BLACK.mix(0.45).stroke_width(2))).map_err(|x| e(&x))?;
             let at = ((a.0 + b.0) / 2.0, (a.1 + b.1) / 2.0);
-            chart.draw_series(std::iter::once(Text::new(format!("{l}: out"), at, ("sans-serif", 11).into_font().color(&BLACK.mix(0.6))))).map_err(|x| e(&x))?;
+            chart
+                .draw_series(std::iter::once(Text::new(format!("{l}: out"), at, ("sans-serif", 11).into_font().color(&BLACK.mix(0.6)))))
+                .map_err(|x| e(&x))?;
         }
     }
     for (s, &(x, y)) in subs.iter().enumerate() {
@@ -153,7 +170,7 @@ mod tests {
             let _ = std::fs::remove_file(out);
         }
         let none = std::env::temp_dir();
-        let spec = grid::EnvSpec::from_dir(&root.join("data/rte_case5_example")).unwrap();
+        let spec = grid::EnvSpec::from_dir(root.join("data/rte_case5_example")).unwrap();
         assert!(read_layout(&none, &spec.network).unwrap_err().to_string().contains("grid_layout.json"));
     }
 }

@@ -19,14 +19,23 @@ use crate::{Driver, DriverFactory, Played};
 
 /// A driver factory for `--server` or `--grpc`; checks that the server answers and serves
 /// this grid first.
-pub fn factory(kind: AgentKind, ctx: &GridContext, http: Option<&str>, grpc: Option<&str>, forecast: bool) -> Result<Box<dyn DriverFactory>> {
+pub fn factory(
+    kind: AgentKind,
+    ctx: &GridContext,
+    http: Option<&str>,
+    grpc: Option<&str>,
+    forecast: bool,
+) -> Result<Box<dyn DriverFactory>> {
     let net = ctx.network.clone();
     match (http, grpc) {
         (Some(url), _) => {
             let url = url.trim_end_matches('/').to_string();
             let mut headers = reqwest::header::HeaderMap::new();
             if let Some(key) = api_key() {
-                headers.insert(reqwest::header::AUTHORIZATION, format!("Bearer {key}").parse().context("GRIDAGENT_API_KEY is not a valid header value")?);
+                headers.insert(
+                    reqwest::header::AUTHORIZATION,
+                    format!("Bearer {key}").parse().context("GRIDAGENT_API_KEY is not a valid header value")?,
+                );
             }
             let client = reqwest::blocking::Client::builder().timeout(Duration::from_secs(60)).default_headers(headers).build()?;
             let models: Value = client
@@ -63,10 +72,13 @@ fn net_name(ctx: &GridContext) -> String {
 fn serving_model(models: &Value, net: &Network, kind: AgentKind) -> Result<String> {
     let list = models["models"].as_array().ok_or_else(|| anyhow!("/v1/models has no `models` list"))?;
     let fp = net.fingerprint();
-    let m = list
-        .iter()
-        .find(|m| m["fingerprint"].as_str() == Some(fp.as_str()))
-        .ok_or_else(|| anyhow!("serves no model for grid {} (it serves {})", net.name, list.iter().filter_map(|m| m["name"].as_str()).collect::<Vec<_>>().join(", ")))?;
+    let m = list.iter().find(|m| m["fingerprint"].as_str() == Some(fp.as_str())).ok_or_else(|| {
+        anyhow!(
+            "serves no model for grid {} (it serves {})",
+            net.name,
+            list.iter().filter_map(|m| m["name"].as_str()).collect::<Vec<_>>().join(", ")
+        )
+    })?;
     let served = m["agent"].as_str().unwrap_or("");
     if served != kind.as_str() {
         bail!("serves agent `{served}` for {}, not `{kind}`", net.name);
@@ -84,7 +96,14 @@ struct HttpFactory {
 
 impl DriverFactory for HttpFactory {
     fn make(&self) -> Result<Box<dyn Driver>> {
-        Ok(Box::new(HttpDriver { url: self.url.clone(), client: self.client.clone(), net: self.net.clone(), model: self.model.clone(), episode: None, forecast: self.forecast }))
+        Ok(Box::new(HttpDriver {
+            url: self.url.clone(),
+            client: self.client.clone(),
+            net: self.net.clone(),
+            model: self.model.clone(),
+            episode: None,
+            forecast: self.forecast,
+        }))
     }
     fn describe(&self) -> String {
         format!("HTTP {}", self.url)
@@ -111,7 +130,12 @@ fn answer(resp: reqwest::blocking::Response, what: &str) -> Result<Value> {
 
 impl Driver for HttpDriver {
     fn begin(&mut self) -> Result<()> {
-        let resp = self.client.post(format!("{}/episodes", self.url)).json(&json!({ "model": self.model })).send().with_context(|| format!("server {} unreachable", self.url))?;
+        let resp = self
+            .client
+            .post(format!("{}/episodes", self.url))
+            .json(&json!({ "model": self.model }))
+            .send()
+            .with_context(|| format!("server {} unreachable", self.url))?;
         let v = answer(resp, "POST /episodes")?;
         self.episode = Some(v["episode_id"].as_str().ok_or_else(|| anyhow!("POST /episodes: no episode_id"))?.to_string());
         Ok(())
@@ -122,7 +146,8 @@ impl Driver for HttpDriver {
         if let Some(f) = obs.forecast.as_ref().filter(|_| self.forecast) {
             body["forecast"] = grid::forecast_to_json(&self.net, f);
         }
-        let resp = self.client.post(format!("{}/act", self.url)).json(&body).send().with_context(|| format!("server {} unreachable", self.url))?;
+        let resp =
+            self.client.post(format!("{}/act", self.url)).json(&body).send().with_context(|| format!("server {} unreachable", self.url))?;
         let v = answer(resp, "POST /act")?;
         Ok(Played { action: Action::from_grid2op_dict(&self.net, &v["action"])?, reason: v.get("reason").cloned() })
     }
@@ -145,7 +170,14 @@ struct GrpcFactory {
 
 impl DriverFactory for GrpcFactory {
     fn make(&self) -> Result<Box<dyn Driver>> {
-        Ok(Box::new(GrpcDriver { rt: self.rt.clone(), client: self.client.clone(), net: self.net.clone(), model: self.model.clone(), stream: None, forecast: self.forecast }))
+        Ok(Box::new(GrpcDriver {
+            rt: self.rt.clone(),
+            client: self.client.clone(),
+            net: self.net.clone(),
+            model: self.model.clone(),
+            stream: None,
+            forecast: self.forecast,
+        }))
     }
     fn describe(&self) -> String {
         format!("gRPC {}", self.url)
@@ -175,7 +207,10 @@ impl Driver for GrpcDriver {
             tx.send(start).await.map_err(|_| anyhow!("stream closed"))?;
             let mut req = tonic::Request::new(ReceiverStream::new(rx));
             if let Some(key) = api_key() {
-                req.metadata_mut().insert("authorization", format!("Bearer {key}").parse().map_err(|_| anyhow!("GRIDAGENT_API_KEY is not a valid header value"))?);
+                req.metadata_mut().insert(
+                    "authorization",
+                    format!("Bearer {key}").parse().map_err(|_| anyhow!("GRIDAGENT_API_KEY is not a valid header value"))?,
+                );
             }
             let resp = client.run_episode(req).await.map_err(|s| anyhow!("RunEpisode: {}", s.message()))?;
             Ok::<_, anyhow::Error>(Stream { tx, rx: resp.into_inner() })

@@ -22,7 +22,13 @@ fn tmp(name: &str) -> PathBuf {
 }
 
 fn grid_eval(args: &[&str], cache: &Path) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_grid-eval")).args(args).arg("--quiet").env("GRIDAGENT_CACHE", cache).current_dir(root()).output().unwrap()
+    Command::new(env!("CARGO_BIN_EXE_grid-eval"))
+        .args(args)
+        .arg("--quiet")
+        .env("GRIDAGENT_CACHE", cache)
+        .current_dir(root())
+        .output()
+        .unwrap()
 }
 
 fn report(path: &Path) -> Value {
@@ -36,7 +42,31 @@ fn report_traces_plot_and_determinism() {
     let d = tmp("schema");
     let cache = d.join("cache");
     let r1 = d.join("r1.json");
-    let out = grid_eval(&["--env", "data/rte_case5_example", "--agent", "greedy", "--episodes", "4", "--max-steps", "300", "--jobs", "1", "--report", r1.to_str().unwrap(), "--trace-dir", d.join("traces").to_str().unwrap(), "--plot", d.join("plot.png").to_str().unwrap(), "--plot-grid", "150", "--plot-grid-dir", d.join("grids").to_str().unwrap()], &cache);
+    let out = grid_eval(
+        &[
+            "--env",
+            "data/rte_case5_example",
+            "--agent",
+            "greedy",
+            "--episodes",
+            "4",
+            "--max-steps",
+            "300",
+            "--jobs",
+            "1",
+            "--report",
+            r1.to_str().unwrap(),
+            "--trace-dir",
+            d.join("traces").to_str().unwrap(),
+            "--plot",
+            d.join("plot.png").to_str().unwrap(),
+            "--plot-grid",
+            "150",
+            "--plot-grid-dir",
+            d.join("grids").to_str().unwrap(),
+        ],
+        &cache,
+    );
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(stdout.contains("mean score"), "{stdout}");
@@ -49,7 +79,19 @@ fn report_traces_plot_and_determinism() {
     let eps = v["episodes"].as_array().unwrap();
     assert_eq!(eps.len(), 4);
     for e in eps {
-        for k in ["scenario", "seed", "steps_played", "max_steps", "game_over", "score", "n_actions", "n_illegal", "max_rho", "env_step_s", "agent_s"] {
+        for k in [
+            "scenario",
+            "seed",
+            "steps_played",
+            "max_steps",
+            "game_over",
+            "score",
+            "n_actions",
+            "n_illegal",
+            "max_rho",
+            "env_step_s",
+            "agent_s",
+        ] {
             assert!(e.get(k).is_some(), "episode lacks {k}: {e}");
         }
         assert_eq!(e["n_illegal"], 0);
@@ -62,21 +104,48 @@ fn report_traces_plot_and_determinism() {
     for k in ["step", "action", "rho", "line_status", "topo_vect", "reward", "done", "info", "reason"] {
         assert!(first.get(k).is_some(), "trace line lacks {k}");
     }
-    let kinds: Vec<String> = text.lines().map(|l| serde_json::from_str::<Value>(l).unwrap()["reason"]["kind"].as_str().unwrap().to_string()).collect();
-    assert!(kinds.iter().all(|k| ["do_nothing", "reconnect", "greedy"].contains(&k.as_str())), "greedy's decisions are explained: {kinds:?}");
+    let kinds: Vec<String> =
+        text.lines().map(|l| serde_json::from_str::<Value>(l).unwrap()["reason"]["kind"].as_str().unwrap().to_string()).collect();
+    assert!(
+        kinds.iter().all(|k| ["do_nothing", "reconnect", "greedy"].contains(&k.as_str())),
+        "greedy's decisions are explained: {kinds:?}"
+    );
     let png = std::fs::read(d.join("plot.png")).unwrap();
     assert_eq!(&png[1..4], b"PNG");
     // --plot-grid 150: one picture of the grid after step 150 per episode that got there (a
     // game over at step 150 leaves nothing to draw)
-    let reached = eps.iter().filter(|e| { let s = e["steps_played"].as_u64().unwrap(); s > 150 || (s == 150 && e["game_over"].is_null()) }).count();
-    let mut grids: Vec<String> = std::fs::read_dir(d.join("grids")).unwrap().flatten().map(|e| e.file_name().to_string_lossy().to_string()).collect();
+    let reached = eps
+        .iter()
+        .filter(|e| {
+            let s = e["steps_played"].as_u64().unwrap();
+            s > 150 || (s == 150 && e["game_over"].is_null())
+        })
+        .count();
+    let mut grids: Vec<String> =
+        std::fs::read_dir(d.join("grids")).unwrap().flatten().map(|e| e.file_name().to_string_lossy().to_string()).collect();
     grids.sort();
     assert!(reached > 0 && grids.len() == reached, "{grids:?}");
     assert!(grids.iter().all(|g| g.starts_with("grid_greedy_") && g.ends_with("_step150.png")), "{grids:?}");
     assert_eq!(&std::fs::read(d.join("grids").join(&grids[0])).unwrap()[1..4], b"PNG");
     // the same with 3 jobs: the same results
     let r3 = d.join("r3.json");
-    let out = grid_eval(&["--env", "data/rte_case5_example", "--agent", "greedy", "--episodes", "4", "--max-steps", "300", "--jobs", "3", "--report", r3.to_str().unwrap()], &cache);
+    let out = grid_eval(
+        &[
+            "--env",
+            "data/rte_case5_example",
+            "--agent",
+            "greedy",
+            "--episodes",
+            "4",
+            "--max-steps",
+            "300",
+            "--jobs",
+            "3",
+            "--report",
+            r3.to_str().unwrap(),
+        ],
+        &cache,
+    );
     assert!(out.status.success());
     let v3 = report(&r3);
     for (a, b) in eps.iter().zip(v3["episodes"].as_array().unwrap()) {
@@ -86,7 +155,22 @@ fn report_traces_plot_and_determinism() {
     }
     // compare: several agents in one report
     let rc = d.join("rc.json");
-    let out = grid_eval(&["compare", "--agents", "do-nothing,reconnect", "--env", "data/rte_case5_example", "--episodes", "2", "--max-steps", "200", "--report", rc.to_str().unwrap()], &cache);
+    let out = grid_eval(
+        &[
+            "compare",
+            "--agents",
+            "do-nothing,reconnect",
+            "--env",
+            "data/rte_case5_example",
+            "--episodes",
+            "2",
+            "--max-steps",
+            "200",
+            "--report",
+            rc.to_str().unwrap(),
+        ],
+        &cache,
+    );
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let vc = report(&rc);
     assert_eq!(vc["agents"].as_array().unwrap().len(), 2);
@@ -132,7 +216,10 @@ fn agree(kind: AgentKind, agent_args: &[&str], name: &str) {
         reports.push((label, report(&path), traces));
     }
     let (_, base, base_traces) = &reports[0];
-    assert!(base["episodes"].as_array().unwrap().iter().map(|e| e["n_actions"].as_u64().unwrap()).sum::<u64>() > 0, "{name}: the agent never acted");
+    assert!(
+        base["episodes"].as_array().unwrap().iter().map(|e| e["n_actions"].as_u64().unwrap()).sum::<u64>() > 0,
+        "{name}: the agent never acted"
+    );
     for (label, r, traces) in &reports[1..] {
         for (a, b) in base["episodes"].as_array().unwrap().iter().zip(r["episodes"].as_array().unwrap()) {
             for k in ["scenario", "steps_played", "game_over", "score", "n_actions", "n_illegal", "max_rho"] {
@@ -154,7 +241,9 @@ fn agree(kind: AgentKind, agent_args: &[&str], name: &str) {
                 assert_eq!(keys, y.as_object().expect("a reason").keys().collect::<Vec<_>>(), "{label}: reason fields");
                 for k in keys {
                     match (x[k].as_f64(), y[k].as_f64()) {
-                        (Some(u), Some(v)) if x[k].is_f64() || y[k].is_f64() => assert!((u - v).abs() <= 1e-9, "{label}: reason.{k} {u} vs {v}"),
+                        (Some(u), Some(v)) if x[k].is_f64() || y[k].is_f64() => {
+                            assert!((u - v).abs() <= 1e-9, "{label}: reason.{k} {u} vs {v}")
+                        }
                         _ => assert_eq!(x[k], y[k], "{label}: reason.{k} of {:?}", f.file_name()),
                     }
                 }
@@ -207,7 +296,19 @@ fn mined_action_table_is_deterministic_and_served_by_the_competition_agent() {
         for f in ["model.json", "policy.onnx"] {
             std::fs::copy(root().join(MODEL).join(f), model.join(f)).unwrap();
         }
-        let args = ["--env", "data/rte_case5_example", "mine-actions", "--out", model.to_str().unwrap(), "--splits-file", splits_file.to_str().unwrap(), "--size", "40", "--jobs", jobs];
+        let args = [
+            "--env",
+            "data/rte_case5_example",
+            "mine-actions",
+            "--out",
+            model.to_str().unwrap(),
+            "--splits-file",
+            splits_file.to_str().unwrap(),
+            "--size",
+            "40",
+            "--jobs",
+            jobs,
+        ];
         let out = grid_eval(&args, &cache);
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
         assert!(String::from_utf8_lossy(&out.stdout).contains("topologies"), "{}", String::from_utf8_lossy(&out.stdout));
@@ -227,7 +328,23 @@ fn mined_action_table_is_deterministic_and_served_by_the_competition_agent() {
     assert!(p["topology_wins"].as_u64().unwrap() >= wins.iter().sum::<u64>());
 
     let r = d.join("competition.json");
-    let out = grid_eval(&["--env", "data/rte_case5_example", "--agent", "competition", "--model", model.to_str().unwrap(), "--episodes", "2", "--max-steps", "300", "--report", r.to_str().unwrap()], &cache);
+    let out = grid_eval(
+        &[
+            "--env",
+            "data/rte_case5_example",
+            "--agent",
+            "competition",
+            "--model",
+            model.to_str().unwrap(),
+            "--episodes",
+            "2",
+            "--max-steps",
+            "300",
+            "--report",
+            r.to_str().unwrap(),
+        ],
+        &cache,
+    );
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let v = report(&r);
     assert_eq!(v["agent"], "competition");
@@ -241,7 +358,18 @@ fn frozen_maintenance_is_replayed() {
     let d = tmp("maintenance");
     let cache = d.join("cache");
     let name = "maintenance_l2rpn_wcci_2020_generated_Scenario_2012-09-03_s1062_seed0.csv.bz2";
-    let common = ["--env", "data/l2rpn_wcci_2020_generated", "--agent", "do-nothing", "--scenarios", "Scenario_2012-09-03_s1062", "--max-steps", "200", "--maintenance-dir", d.to_str().unwrap()];
+    let common = [
+        "--env",
+        "data/l2rpn_wcci_2020_generated",
+        "--agent",
+        "do-nothing",
+        "--scenarios",
+        "Scenario_2012-09-03_s1062",
+        "--max-steps",
+        "200",
+        "--maintenance-dir",
+        d.to_str().unwrap(),
+    ];
     let out = grid_eval(&common, &cache);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains(name), "{}", String::from_utf8_lossy(&out.stderr));
@@ -263,14 +391,36 @@ fn the_opponent_shows_in_the_trace_as_in_grid2op() {
     let d = tmp("opponent");
     let cache = d.join("cache");
     let (r, traces) = (d.join("r.json"), d.join("traces"));
-    let out = grid_eval(&["--env", "data/l2rpn_neurips_2020_track1", "--agent", "do-nothing", "--scenarios", "Scenario_august_dummy", "--seed", "0",
-                          "--report", r.to_str().unwrap(), "--trace-dir", traces.to_str().unwrap()], &cache);
+    let out = grid_eval(
+        &[
+            "--env",
+            "data/l2rpn_neurips_2020_track1",
+            "--agent",
+            "do-nothing",
+            "--scenarios",
+            "Scenario_august_dummy",
+            "--seed",
+            "0",
+            "--report",
+            r.to_str().unwrap(),
+            "--trace-dir",
+            traces.to_str().unwrap(),
+        ],
+        &cache,
+    );
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert_eq!(report(&r)["episodes"][0]["steps_played"], 432);
     let trace = std::fs::read_dir(&traces).unwrap().flatten().next().unwrap().path();
     let lines: Vec<Value> = std::fs::read_to_string(trace).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
     assert!(lines[16]["opponent_attack_line"].is_null() && lines[16]["opponent_attack_duration"] == 0);
-    let attacked: Vec<usize> = lines[17]["opponent_attack_line"].as_array().unwrap().iter().enumerate().filter(|(_, b)| b.as_bool().unwrap()).map(|(l, _)| l).collect();
+    let attacked: Vec<usize> = lines[17]["opponent_attack_line"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .enumerate()
+        .filter(|(_, b)| b.as_bool().unwrap())
+        .map(|(l, _)| l)
+        .collect();
     assert_eq!((lines[17]["step"].as_u64(), attacked, lines[17]["opponent_attack_duration"].as_i64()), (Some(18), vec![13], Some(48)));
     assert_eq!(lines[18]["opponent_attack_duration"], 47);
     assert_eq!(lines[17]["line_status"][13], false);

@@ -28,12 +28,27 @@ fn tmp(name: &str) -> PathBuf {
 fn play_and_check(env: &str, scenario: &str, max_steps: Option<&str>, agents: &[&str]) -> Vec<serde_json::Value> {
     let d = tmp(&format!("{env}-{scenario}"));
     let (logs, traces) = (d.join("logs"), d.join("traces"));
-    let mut args = vec!["--env".to_string(), format!("data/{env}"), "--scenarios".into(), scenario.into(), "--episode-logs".into(), logs.display().to_string(), "--trace-dir".into(), traces.display().to_string(), "--quiet".into()];
+    let mut args = vec![
+        "--env".to_string(),
+        format!("data/{env}"),
+        "--scenarios".into(),
+        scenario.into(),
+        "--episode-logs".into(),
+        logs.display().to_string(),
+        "--trace-dir".into(),
+        traces.display().to_string(),
+        "--quiet".into(),
+    ];
     if let Some(m) = max_steps {
         args.extend(["--max-steps".into(), m.into()]);
     }
     args.extend(["compare".into(), "--agents".into(), agents.join(",")]);
-    let out = Command::new(env!("CARGO_BIN_EXE_grid-eval")).args(&args).env("GRIDAGENT_CACHE", d.join("cache")).current_dir(root()).output().unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_grid-eval"))
+        .args(&args)
+        .env("GRIDAGENT_CACHE", d.join("cache"))
+        .current_dir(root())
+        .output()
+        .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let name = format!("000_{scenario}_seed0");
     let results = agents
@@ -42,10 +57,18 @@ fn play_and_check(env: &str, scenario: &str, max_steps: Option<&str>, agents: &[
             // one folder per agent when there are several (as traces)
             let per_agent = |d: &PathBuf| if agents.len() > 1 { d.join(a) } else { d.clone() };
             let (episode_logs, trace) = (per_agent(&logs), per_agent(&traces).join(format!("{name}.jsonl")));
-            for f in ["dict_observation_space.json", "dict_action_space.json", "dict_env_modification_space.json", "dict_attack_space.json"] {
+            for f in ["dict_observation_space.json", "dict_action_space.json", "dict_env_modification_space.json", "dict_attack_space.json"]
+            {
                 assert!(episode_logs.join(f).is_file(), "{a}: no {f}");
             }
-            let check = Command::new(python()).arg(root().join("tools/reference/check_episode_data.py")).arg(root().join("data").join(env)).arg(&episode_logs).arg(&name).arg(&trace).output().expect("python (run scripts/test.sh, or set GRIDAGENT_PYTHON)");
+            let check = Command::new(python())
+                .arg(root().join("tools/reference/check_episode_data.py"))
+                .arg(root().join("data").join(env))
+                .arg(&episode_logs)
+                .arg(&name)
+                .arg(&trace)
+                .output()
+                .expect("python (run scripts/test.sh, or set GRIDAGENT_PYTHON)");
             let stdout = String::from_utf8_lossy(&check.stdout);
             assert!(check.status.success(), "{env} {a}: {stdout}\n{}", String::from_utf8_lossy(&check.stderr));
             serde_json::from_str(stdout.lines().last().unwrap()).unwrap()
@@ -101,7 +124,9 @@ fn an_unknown_class_is_refused_up_front() {
     for f in ["grid.json", "prods_charac.csv", "grid_layout.json"] {
         std::fs::copy(src.join(f), env.join(f)).unwrap();
     }
-    let config = std::fs::read_to_string(src.join("config.py")).unwrap().replace("\"action_class\": TopologyAction", "\"action_class\": CurtailAction");
+    let config = std::fs::read_to_string(src.join("config.py"))
+        .unwrap()
+        .replace("\"action_class\": TopologyAction", "\"action_class\": CurtailAction");
     assert!(config.contains("CurtailAction"), "the test's config.py edit did not apply");
     std::fs::write(env.join("config.py"), config).unwrap();
     let chronic = env.join("chronics/00");
@@ -111,7 +136,21 @@ fn an_unknown_class_is_refused_up_front() {
         std::fs::copy(f.path(), chronic.join(f.file_name())).unwrap();
     }
     let logs = d.join("logs");
-    let out = Command::new(env!("CARGO_BIN_EXE_grid-eval")).args(["--env", env.to_str().unwrap(), "--agent", "do-nothing", "--max-steps", "5", "--quiet", "--episode-logs", logs.to_str().unwrap()]).env("GRIDAGENT_CACHE", d.join("cache")).output().unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_grid-eval"))
+        .args([
+            "--env",
+            env.to_str().unwrap(),
+            "--agent",
+            "do-nothing",
+            "--max-steps",
+            "5",
+            "--quiet",
+            "--episode-logs",
+            logs.to_str().unwrap(),
+        ])
+        .env("GRIDAGENT_CACHE", d.join("cache"))
+        .output()
+        .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("config.py") && err.contains("action_class") && err.contains("CurtailAction"), "{err}");
@@ -119,7 +158,21 @@ fn an_unknown_class_is_refused_up_front() {
     // and an env with Grid2Op's alerts, which the simulator does not model
     std::fs::write(env.join("config.py"), std::fs::read_to_string(src.join("config.py")).unwrap()).unwrap();
     std::fs::write(env.join("alerts_info.json"), "{}").unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_grid-eval")).args(["--env", env.to_str().unwrap(), "--agent", "do-nothing", "--max-steps", "5", "--quiet", "--episode-logs", logs.to_str().unwrap()]).env("GRIDAGENT_CACHE", d.join("cache")).output().unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_grid-eval"))
+        .args([
+            "--env",
+            env.to_str().unwrap(),
+            "--agent",
+            "do-nothing",
+            "--max-steps",
+            "5",
+            "--quiet",
+            "--episode-logs",
+            logs.to_str().unwrap(),
+        ])
+        .env("GRIDAGENT_CACHE", d.join("cache"))
+        .output()
+        .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("alerts_info.json"), "{err}");

@@ -20,7 +20,8 @@ fn bench(c: &mut Criterion) {
         let spec = Arc::new(EnvSpec::from_dir(env_dir(name)).expect("bundled env"));
         let net = spec.network.clone();
         // case5 chronic 13 is the one do-nothing survives
-        let opts = ResetOptions { scenario: grid::Scenario::Index(if name == "rte_case5_example" { 13 } else { 0 }), ..ResetOptions::default() };
+        let opts =
+            ResetOptions { scenario: grid::Scenario::Index(if name == "rte_case5_example" { 13 } else { 0 }), ..ResetOptions::default() };
         let mut env = Env::new(spec.clone());
         env.reset(&opts).unwrap();
         let dn = Action::do_nothing();

@@ -22,7 +22,9 @@ fn bench(c: &mut Criterion) {
     g.bench_function("wcci/parse_text", |b| b.iter(|| black_box(serde_json::from_str::<serde_json::Value>(black_box(&text)).unwrap())));
     let value: serde_json::Value = serde_json::from_str(&text).unwrap();
     g.bench_function("wcci/to_observation", |b| b.iter(|| black_box(Observation::from_grid2op_json(&net, black_box(&value)).unwrap())));
-    g.bench_function("wcci/text_to_observation", |b| b.iter(|| black_box(Observation::from_grid2op_json_str(&net, black_box(&text)).unwrap())));
+    g.bench_function("wcci/text_to_observation", |b| {
+        b.iter(|| black_box(Observation::from_grid2op_json_str(&net, black_box(&text)).unwrap()))
+    });
     g.bench_function("wcci/write_text", |b| b.iter(|| black_box(env.observation().to_grid2op_json(&net, spec.obs_schema).to_string())));
     g.finish();
 }

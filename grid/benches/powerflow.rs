@@ -28,8 +28,8 @@ fn split_topology(net: &Network) -> Vec<i32> {
             continue;
         }
         let mut t = topo.clone();
-        for p in r.start + r.len() / 2..r.end {
-            t[p] = 2;
+        for b in &mut t[r.start + r.len() / 2..r.end] {
+            *b = 2;
         }
         if pf.ac(&t, &inj).is_ok() {
             topo = t;

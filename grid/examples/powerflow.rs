@@ -47,7 +47,10 @@ fn main() {
             println!("max rho = {:.4} on line {} ({})", rho[order[0]], order[0], net.lines[order[0]].name);
             println!("losses = {:.3} MW", r.losses_mw());
             for &l in order.iter().take(5) {
-                println!("  line {:>3} {:<12} rho {:.4}  p_or {:>9.3} MW  a_or {:>8.2} A", l, net.lines[l].name, rho[l], r.flows.p_or[l], r.flows.a_or[l]);
+                println!(
+                    "  line {:>3} {:<12} rho {:.4}  p_or {:>9.3} MW  a_or {:>8.2} A",
+                    l, net.lines[l].name, rho[l], r.flows.p_or[l], r.flows.a_or[l]
+                );
             }
         }
         Err(e) => {

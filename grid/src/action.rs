@@ -263,27 +263,18 @@ impl Action {
             out.insert("change_bus".into(), Value::Object(m));
         }
         if self.set_line_status.iter().any(|s| *s != 0) {
-            let items: Vec<Value> = self
-                .set_line_status
-                .iter()
-                .enumerate()
-                .filter(|(_, s)| **s != 0)
-                .map(|(l, s)| json!([net.lines[l].name, s]))
-                .collect();
+            let items: Vec<Value> =
+                self.set_line_status.iter().enumerate().filter(|(_, s)| **s != 0).map(|(l, s)| json!([net.lines[l].name, s])).collect();
             out.insert("set_line_status".into(), Value::Array(items));
         }
         if self.change_line_status.iter().any(|b| *b) {
-            let items: Vec<Value> = self
-                .change_line_status
-                .iter()
-                .enumerate()
-                .filter(|(_, b)| **b)
-                .map(|(l, _)| json!(net.lines[l].name))
-                .collect();
+            let items: Vec<Value> =
+                self.change_line_status.iter().enumerate().filter(|(_, b)| **b).map(|(l, _)| json!(net.lines[l].name)).collect();
             out.insert("change_line_status".into(), Value::Array(items));
         }
         if self.redispatch.iter().any(|r| *r != 0.0) {
-            let items: Vec<Value> = self.redispatch.iter().enumerate().filter(|(_, r)| **r != 0.0).map(|(g, r)| json!([net.gens[g].name, r])).collect();
+            let items: Vec<Value> =
+                self.redispatch.iter().enumerate().filter(|(_, r)| **r != 0.0).map(|(g, r)| json!([net.gens[g].name, r])).collect();
             out.insert("redispatch".into(), Value::Array(items));
         }
         Value::Object(out)
@@ -395,7 +386,10 @@ impl Action {
                 return Some(format!("redispatching generator {g} ({}) by {r} MW, above its ramp up ({} MW)", gen.name, gen.max_ramp_up));
             }
             if -*r > gen.max_ramp_down {
-                return Some(format!("redispatching generator {g} ({}) by {r} MW, below its ramp down (-{} MW)", gen.name, gen.max_ramp_down));
+                return Some(format!(
+                    "redispatching generator {g} ({}) by {r} MW, below its ramp down (-{} MW)",
+                    gen.name, gen.max_ramp_down
+                ));
             }
         }
         None
@@ -412,7 +406,8 @@ impl Action {
         }
         let lay = &net.layout;
         for l in 0..net.n_line() {
-            let reco = self.set_line_status.get(l).is_some_and(|s| *s == 1) || (self.change_line_status.get(l).copied().unwrap_or(false) && !line_status[l]);
+            let reco = self.set_line_status.get(l).is_some_and(|s| *s == 1)
+                || (self.change_line_status.get(l).copied().unwrap_or(false) && !line_status[l]);
             if !reco {
                 continue;
             }
@@ -491,7 +486,10 @@ impl Action {
 fn is_empty_value(v: &Value) -> bool {
     match v {
         Value::Null => true,
-        Value::Array(a) => a.is_empty() || a.iter().all(|x| x.as_f64() == Some(0.0) || (x.as_array().is_some_and(|p| p.len() == 2 && p[1].as_f64() == Some(0.0)))),
+        Value::Array(a) => {
+            a.is_empty()
+                || a.iter().all(|x| x.as_f64() == Some(0.0) || (x.as_array().is_some_and(|p| p.len() == 2 && p[1].as_f64() == Some(0.0))))
+        }
         Value::Object(o) => o.is_empty(),
         _ => false,
     }
@@ -514,7 +512,11 @@ fn element_index(key: &str, v: &Value, names: &[&str]) -> Result<usize, ActionEr
 
 fn as_int(key: &str, v: &Value) -> Result<i32, ActionError> {
     match v {
-        Value::Number(n) => n.as_i64().filter(|x| (-100..=100).contains(x)).map(|x| x as i32).ok_or_else(|| invalid(key, format!("`{n}` is not a small integer"))),
+        Value::Number(n) => n
+            .as_i64()
+            .filter(|x| (-100..=100).contains(x))
+            .map(|x| x as i32)
+            .ok_or_else(|| invalid(key, format!("`{n}` is not a small integer"))),
         Value::Bool(b) => Ok(*b as i32),
         other => Err(invalid(key, format!("`{other}` is not an integer"))),
     }
@@ -644,14 +646,18 @@ fn parse_line_values(net: &Network, key: &str, val: &Value, out: &mut [i32], set
         Value::Null => return Ok(()),
         _ => return Err(invalid(key, "expected a list")),
     };
-    let is_full = list.len() == net.n_line() && list.iter().all(|x| x.is_number() || x.is_boolean()) && (set || list.iter().all(|x| x.is_boolean()));
+    let is_full =
+        list.len() == net.n_line() && list.iter().all(|x| x.is_number() || x.is_boolean()) && (set || list.iter().all(|x| x.is_boolean()));
     if is_full {
         for (l, x) in list.iter().enumerate() {
             out[l] = if set { as_int(key, x)? } else { as_flag(key, x)? as i32 };
         }
     } else if set {
         for item in list {
-            let pair = item.as_array().filter(|p| p.len() == 2).ok_or_else(|| invalid(key, "expected [id or name, status] pairs or a full vector"))?;
+            let pair = item
+                .as_array()
+                .filter(|p| p.len() == 2)
+                .ok_or_else(|| invalid(key, "expected [id or name, status] pairs or a full vector"))?;
             let l = element_index(key, &pair[0], &names)?;
             let s = as_int(key, &pair[1])?;
             if !matches!(s, -1..=1) {
@@ -672,7 +678,9 @@ fn parse_line_values(net: &Network, key: &str, val: &Value, out: &mut [i32], set
 fn parse_redispatch(net: &Network, val: &Value) -> Result<Vec<f64>, ActionError> {
     const KEY: &str = "redispatch";
     let names: Vec<&str> = net.gens.iter().map(|g| g.name.as_str()).collect();
-    let mw = |v: &Value| -> Result<f64, ActionError> { v.as_f64().filter(|x| x.is_finite()).ok_or_else(|| invalid(KEY, format!("`{v}` is not a number of MW"))) };
+    let mw = |v: &Value| -> Result<f64, ActionError> {
+        v.as_f64().filter(|x| x.is_finite()).ok_or_else(|| invalid(KEY, format!("`{v}` is not a number of MW")))
+    };
     let mut out = vec![0.0; net.n_gen()];
     match val {
         Value::Null => return Ok(Vec::new()),
@@ -686,7 +694,10 @@ fn parse_redispatch(net: &Network, val: &Value) -> Result<Vec<f64>, ActionError>
         }
         Value::Array(a) => {
             for item in a {
-                let pair = item.as_array().filter(|p| p.len() == 2).ok_or_else(|| invalid(KEY, "expected [id or name, MW] pairs or a full vector"))?;
+                let pair = item
+                    .as_array()
+                    .filter(|p| p.len() == 2)
+                    .ok_or_else(|| invalid(KEY, "expected [id or name, MW] pairs or a full vector"))?;
                 out[element_index(KEY, &pair[0], &names)?] = mw(&pair[1])?;
             }
         }

@@ -18,11 +18,8 @@ use crate::numpy_random::{grid2op_maintenance_stream, RandomState};
 pub fn list_scenarios(env_dir: &Path) -> Result<Vec<String>, EnvError> {
     let dir = env_dir.join("chronics");
     let entries = std::fs::read_dir(&dir).map_err(|e| EnvError::io(&dir, e))?;
-    let mut names: Vec<String> = entries
-        .filter_map(|e| e.ok())
-        .filter(|e| e.path().is_dir())
-        .map(|e| e.file_name().to_string_lossy().into_owned())
-        .collect();
+    let mut names: Vec<String> =
+        entries.filter_map(|e| e.ok()).filter(|e| e.path().is_dir()).map(|e| e.file_name().to_string_lossy().into_owned()).collect();
     names.sort();
     if names.is_empty() {
         return Err(EnvError::format(&dir, "(folder)", "no scenario sub-folder"));
@@ -150,7 +147,8 @@ impl Chronic {
             None => vec![false; n_rows * n_line],
         };
         let has_hazard_file = path.join("hazards.csv.bz2").exists() || path.join("hazards.csv").exists();
-        let (maintenance_time, maintenance_duration, hazard_duration) = line_counters(&maintenance, &hazards, has_hazard_file, n_rows, n_line);
+        let (maintenance_time, maintenance_duration, hazard_duration) =
+            line_counters(&maintenance, &hazards, has_hazard_file, n_rows, n_line);
         let ScenarioSeries { load_p, load_q, prod_p, prod_v, load_p_forecast, load_q_forecast, prod_p_forecast, prod_v_forecast } = series;
         Ok(Chronic {
             name: name.to_string(),
@@ -228,7 +226,11 @@ impl Calendar {
     }
 
     pub fn datetime(&self) -> Option<NaiveDateTime> {
-        NaiveDate::from_ymd_opt(self.year, self.month as u32, self.day as u32)?.and_hms_opt(self.hour_of_day as u32, self.minute_of_hour as u32, 0)
+        NaiveDate::from_ymd_opt(self.year, self.month as u32, self.day as u32)?.and_hms_opt(
+            self.hour_of_day as u32,
+            self.minute_of_hour as u32,
+            0,
+        )
     }
 }
 
@@ -251,7 +253,9 @@ impl ScenarioSeries {
         let load_names: Vec<&str> = net.loads.iter().map(|l| l.name.as_str()).collect();
         let gen_names: Vec<&str> = net.gens.iter().map(|g| g.name.as_str()).collect();
         let req = |stem: &str, names: &[&str]| -> Result<Series, EnvError> {
-            read_series(path, stem, names)?.ok_or_else(|| EnvError::io(path.join(format!("{stem}.csv.bz2")), std::io::Error::new(std::io::ErrorKind::NotFound, "missing")))
+            read_series(path, stem, names)?.ok_or_else(|| {
+                EnvError::io(path.join(format!("{stem}.csv.bz2")), std::io::Error::new(std::io::ErrorKind::NotFound, "missing"))
+            })
         };
         let mut series = ScenarioSeries {
             load_p: req("load_p", &load_names)?,
@@ -272,7 +276,10 @@ impl ScenarioSeries {
     /// row per step and horizon, time-major: the horizon-1 forecast is every k-th row.
     fn keep_first_horizon(&mut self) {
         let n_rows = self.load_p.n_rows;
-        for s in [&mut self.load_p_forecast, &mut self.load_q_forecast, &mut self.prod_p_forecast, &mut self.prod_v_forecast].into_iter().flatten() {
+        for s in [&mut self.load_p_forecast, &mut self.load_q_forecast, &mut self.prod_p_forecast, &mut self.prod_v_forecast]
+            .into_iter()
+            .flatten()
+        {
             if s.n_rows > n_rows && n_rows > 0 && s.n_rows % n_rows == 0 {
                 s.keep_every(s.n_rows / n_rows);
             }
@@ -321,7 +328,14 @@ impl ScenarioSeries {
 
 /// The maintenance schedule (rows × lines) `opts.maintenance` asks for: a given file, none,
 /// or the scenario's `maintenance.csv.bz2`, else a draw from its `maintenance_meta.json`.
-fn read_maintenance(path: &Path, opts: &ChronicOptions, line_names: &[&str], n_rows: usize, start: NaiveDateTime, interval_minutes: i64) -> Result<Vec<bool>, EnvError> {
+fn read_maintenance(
+    path: &Path,
+    opts: &ChronicOptions,
+    line_names: &[&str],
+    n_rows: usize,
+    start: NaiveDateTime,
+    interval_minutes: i64,
+) -> Result<Vec<bool>, EnvError> {
     let n_line = line_names.len();
     Ok(match &opts.maintenance {
         MaintenanceSource::None => vec![false; n_rows * n_line],
@@ -333,7 +347,8 @@ fn read_maintenance(path: &Path, opts: &ChronicOptions, line_names: &[&str], n_r
             } else if path.join("maintenance_meta.json").exists() {
                 let meta_path = path.join("maintenance_meta.json");
                 let text = std::fs::read_to_string(&meta_path).map_err(|e| EnvError::io(&meta_path, e))?;
-                let meta: MaintenanceMeta = serde_json::from_str(&text).map_err(|e| EnvError::format(&meta_path, "(document)", e.to_string()))?;
+                let meta: MaintenanceMeta =
+                    serde_json::from_str(&text).map_err(|e| EnvError::format(&meta_path, "(document)", e.to_string()))?;
                 // the stream Grid2Op draws from after env.seed(seed) and reset
                 let mut rng = grid2op_maintenance_stream(opts.seed).map_err(|msg| EnvError::format(&meta_path, "(seed)", msg))?;
                 generate_maintenance(&meta, line_names, n_rows, start, interval_minutes, &mut rng)
@@ -347,7 +362,13 @@ fn read_maintenance(path: &Path, opts: &ChronicOptions, line_names: &[&str], n_r
 
 /// Grid2Op's counters per row and line (rows × lines): steps to the next maintenance, its
 /// duration, and the hazards' remaining duration (-1 everywhere without a hazards file).
-fn line_counters(maintenance: &[bool], hazards: &[bool], has_hazard_file: bool, n_rows: usize, n_line: usize) -> (Vec<i32>, Vec<i32>, Vec<i32>) {
+fn line_counters(
+    maintenance: &[bool],
+    hazards: &[bool],
+    has_hazard_file: bool,
+    n_rows: usize,
+    n_line: usize,
+) -> (Vec<i32>, Vec<i32>, Vec<i32>) {
     let mut maintenance_time = vec![0i32; n_rows * n_line];
     let mut maintenance_duration = vec![0i32; n_rows * n_line];
     let mut hazard_duration = vec![if has_hazard_file { 0 } else { -1 }; n_rows * n_line];

@@ -5,8 +5,8 @@
 //! dispatch per generator and moves the *actual* dispatch towards it every step, within
 //! pmin / pmax and the ramps, while the other dispatchable generators compensate so that the
 //! dispatch sums to zero. Grid2Op finds that dispatch with scipy's SLSQP: the weighted least
-//! squares distance to the targets of the generators ever redispatched (weights ∝ 1 / (ramp up
-//! + ramp down)), from a start point that splits the change among the others. Here the same
+//! squares distance to the targets of the generators ever redispatched (weights ∝ 1 / (ramp
+//! up + ramp down)), from a start point that splits the change among the others. Here the same
 //! problem is solved exactly: the optimum nearest to Grid2Op's start point. When the start
 //! point is optimal (the targets are reachable within the bounds: SLSQP stops there at once)
 //! the two agree to rounding; when a bound binds, the generators outside the objective can be
@@ -65,7 +65,13 @@ fn refusal(net: &Network, params: &Parameters, state: &DispatchState, redispatch
 /// Take the agent's redispatch into the target (`_get_already_modified_gen` +
 /// `_prepare_redisp`). `Err(reason)` when Grid2Op refuses it: the amounts are taken back off
 /// the target, and the generators stay marked as redispatched (as in Grid2Op).
-pub fn add_redispatch(net: &Network, params: &Parameters, state: &mut DispatchState, redispatch: &[f64], new_p: &[f64]) -> Result<(), String> {
+pub fn add_redispatch(
+    net: &Network,
+    params: &Parameters,
+    state: &mut DispatchState,
+    redispatch: &[f64],
+    new_p: &[f64],
+) -> Result<(), String> {
     if redispatch.iter().all(|r| r.abs() <= ZERO) {
         return Ok(());
     }
@@ -118,7 +124,10 @@ pub fn solve(net: &Network, params: &Parameters, state: &mut DispatchState, new_
     if let Err(e) = feasible(net, &part, &incr, prev_new_p, &state.actual) {
         // Grid2Op lets every dispatchable generator take part when the rules allow it
         let all: Vec<bool> = net.gens.iter().map(|g| g.redispatchable()).collect();
-        if params.IGNORE_MIN_UP_DOWN_TIME && params.ALLOW_DISPATCH_GEN_SWITCH_OFF && feasible(net, &all, &incr, prev_new_p, &state.actual).is_ok() {
+        if params.IGNORE_MIN_UP_DOWN_TIME
+            && params.ALLOW_DISPATCH_GEN_SWITCH_OFF
+            && feasible(net, &all, &incr, prev_new_p, &state.actual).is_ok()
+        {
             part = all;
         } else {
             return Err(e);
@@ -300,7 +309,9 @@ mod tests {
     fn among_equal_optima_the_nearest_to_the_start_point() {
         // only generator 0 is in the objective and it reaches its target; 1 and 2 are free
         // to share −4 any way: the start point's split is kept
-        let x = nearest_optimum(&[0.5, 0.25, 0.25], &[4.0, 0.0, 0.0], &[true, false, false], &[4.0, -1.0, -3.0], &[-10.0; 3], &[10.0; 3], 0.0).unwrap();
+        let x =
+            nearest_optimum(&[0.5, 0.25, 0.25], &[4.0, 0.0, 0.0], &[true, false, false], &[4.0, -1.0, -3.0], &[-10.0; 3], &[10.0; 3], 0.0)
+                .unwrap();
         assert!((x[1] + 1.0).abs() < 1e-6 && (x[2] + 3.0).abs() < 1e-6, "{x:?}");
     }
 }

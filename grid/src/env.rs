@@ -13,13 +13,13 @@ use crate::episode_data::ConfigClasses;
 use crate::error::{EnvError, PowerFlowError};
 use crate::network::Network;
 use crate::observation::{ObsSchema, Observation};
-use crate::powerflow::ElementFlows;
 use crate::opponent::{Opponent, OpponentSpec};
 use crate::params::Parameters;
+use crate::powerflow::ElementFlows;
 use crate::powerflow::{Injections, PowerFlow};
 use crate::simulate::simulate;
-use crate::transition::{line_status_of, transition, Mode, TransitionInputs};
 pub use crate::step::{GameOver, StepInfo, StepResult};
+use crate::transition::{line_status_of, transition, Mode, TransitionInputs};
 
 /// Everything static about an environment folder.
 #[derive(Debug, Clone)]
@@ -40,7 +40,12 @@ impl EnvSpec {
         let dir = dir.as_ref().to_path_buf();
         if !dir.join("grid.json").exists() {
             let mut mixes: Vec<String> = std::fs::read_dir(&dir)
-                .map(|rd| rd.filter_map(|e| e.ok()).filter(|e| e.path().join("grid.json").is_file()).map(|e| e.file_name().to_string_lossy().into_owned()).collect())
+                .map(|rd| {
+                    rd.filter_map(|e| e.ok())
+                        .filter(|e| e.path().join("grid.json").is_file())
+                        .map(|e| e.file_name().to_string_lossy().into_owned())
+                        .collect()
+                })
                 .unwrap_or_default();
             if !mixes.is_empty() {
                 mixes.sort();
@@ -52,8 +57,10 @@ impl EnvSpec {
         let config = dir.join("config.py");
         let (obs_schema, opponent, classes) = match std::fs::read_to_string(&config) {
             Ok(text) => {
-                let opponent = OpponentSpec::from_config_text(&text, &network).map_err(|(field, msg)| EnvError::format(&config, field, msg))?;
-                params.rules_by_area = crate::rules::areas_from_config(&text, &network).map_err(|msg| EnvError::format(&config, "gamerules_class", msg))?;
+                let opponent =
+                    OpponentSpec::from_config_text(&text, &network).map_err(|(field, msg)| EnvError::format(&config, field, msg))?;
+                params.rules_by_area =
+                    crate::rules::areas_from_config(&text, &network).map_err(|msg| EnvError::format(&config, "gamerules_class", msg))?;
                 let classes = ConfigClasses::from_config_text(&text);
                 (ObsSchema::of_class(classes.observation.as_deref()), opponent, classes)
             }
@@ -93,7 +100,14 @@ pub struct ResetOptions {
 
 impl Default for ResetOptions {
     fn default() -> Self {
-        ResetOptions { scenario: Scenario::Index(0), seed: 0, start: 0, max_steps: None, maintenance: MaintenanceSource::FromScenario, stress: 1.0 }
+        ResetOptions {
+            scenario: Scenario::Index(0),
+            seed: 0,
+            start: 0,
+            max_steps: None,
+            maintenance: MaintenanceSource::FromScenario,
+            stress: 1.0,
+        }
     }
 }
 
@@ -159,7 +173,18 @@ pub enum ResetError {
 impl Env {
     pub fn new(spec: Arc<EnvSpec>) -> Env {
         let net = spec.network.clone();
-        Env { pf: PowerFlow::new(net.clone()), sim_pf: PowerFlow::new(net), spec, chronic: None, obs: None, row: 0, steps: 0, max_steps: 0, done: true, opponent: None }
+        Env {
+            pf: PowerFlow::new(net.clone()),
+            sim_pf: PowerFlow::new(net),
+            spec,
+            chronic: None,
+            obs: None,
+            row: 0,
+            steps: 0,
+            max_steps: 0,
+            done: true,
+            opponent: None,
+        }
     }
 
     pub fn spec(&self) -> &Arc<EnvSpec> {
@@ -224,7 +249,9 @@ impl Env {
     pub fn reset(&mut self, opts: &ResetOptions) -> Result<&Observation, ResetError> {
         let name = match &opts.scenario {
             Scenario::Index(i) => self.spec.scenarios.get(*i).cloned().ok_or_else(|| ResetError::UnknownScenario(i.to_string()))?,
-            Scenario::Name(n) => self.spec.scenarios.iter().find(|s| *s == n).cloned().ok_or_else(|| ResetError::UnknownScenario(n.clone()))?,
+            Scenario::Name(n) => {
+                self.spec.scenarios.iter().find(|s| *s == n).cloned().ok_or_else(|| ResetError::UnknownScenario(n.clone()))?
+            }
         };
         let key = ChronicKey { name: name.clone(), seed: opts.seed, maintenance: opts.maintenance.clone(), stress: opts.stress };
         let chronic = match &self.chronic {
@@ -296,7 +323,12 @@ impl Env {
 /// float32 values of the files, voltage set-points divided by the nominal voltage in float32.
 fn row_injections(net: &Network, c: &Chronic, r: usize, forecast: bool) -> Option<Injections> {
     let (lp, lq, pp, pv) = if forecast {
-        (c.load_p_forecast.as_ref()?, c.load_q_forecast.as_ref(), c.prod_p_forecast.as_ref(), c.prod_v_forecast.as_ref().or(c.prod_v.as_ref()))
+        (
+            c.load_p_forecast.as_ref()?,
+            c.load_q_forecast.as_ref(),
+            c.prod_p_forecast.as_ref(),
+            c.prod_v_forecast.as_ref().or(c.prod_v.as_ref()),
+        )
     } else {
         (&c.load_p, Some(&c.load_q), Some(&c.prod_p), c.prod_v.as_ref())
     };

@@ -16,7 +16,9 @@ fn err(field: &str, msg: impl Into<String>) -> ObsError {
 /// Read Grid2Op's horizon-1 forecast JSON (`{load_p, load_q, prod_p, prod_v}`, prod_v in kV)
 /// and check it ([`forecast_from_parts`]).
 pub fn forecast_from_json(net: &Network, v: &Value) -> Result<Forecast, ObsError> {
-    let obj = v.as_object().ok_or_else(|| ObsError { field: "forecast".into(), msg: "expected an object {load_p, load_q, prod_p, prod_v}".into() })?;
+    let obj = v
+        .as_object()
+        .ok_or_else(|| ObsError { field: "forecast".into(), msg: "expected an object {load_p, load_q, prod_p, prod_v}".into() })?;
     let floats = |k: &str| -> Result<Vec<f64>, ObsError> {
         let a = obj.get(k).ok_or_else(|| err(k, "missing"))?.as_array().ok_or_else(|| err(k, "expected an array of numbers"))?;
         a.iter().enumerate().map(|(i, x)| x.as_f64().ok_or_else(|| err(k, format!("[{i}] = {x} is not a finite number")))).collect()
@@ -32,7 +34,10 @@ pub fn forecast_from_parts(net: &Network, load_p: &[f64], load_q: &[f64], prod_p
         if a.len() != n {
             return Err(err(k, format!("{} values, the grid needs {n}", a.len())));
         }
-        a.iter().enumerate().map(|(i, x)| if x.is_finite() { Ok(*x as f32) } else { Err(err(k, format!("[{i}] = {x} is not a finite number"))) }).collect()
+        a.iter()
+            .enumerate()
+            .map(|(i, x)| if x.is_finite() { Ok(*x as f32) } else { Err(err(k, format!("[{i}] = {x} is not a finite number"))) })
+            .collect()
     };
     let (nl, ng) = (net.n_load(), net.n_gen());
     let load_p = floats("load_p", load_p, nl)?;
@@ -71,7 +76,9 @@ mod tests {
     #[test]
     fn the_environment_forecast_round_trips_within_float32() {
         let net = net();
-        let spec = std::sync::Arc::new(crate::EnvSpec::from_dir(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../data/rte_case5_example")).unwrap());
+        let spec = std::sync::Arc::new(
+            crate::EnvSpec::from_dir(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../data/rte_case5_example")).unwrap(),
+        );
         let mut env = crate::Env::new(spec);
         let obs = env.reset(&crate::ResetOptions::default()).unwrap().clone();
         let f = obs.forecast.clone().expect("case5 has forecasts");
@@ -92,9 +99,15 @@ mod tests {
         let cases = [
             (json!([1, 2]), "forecast"),
             (json!({ "load_q": vec![0.5; nl], "prod_p": vec![2.0; ng], "prod_v": vec![100.0; ng] }), "forecast.load_p"),
-            (json!({ "load_p": vec![1.0; nl + 1], "load_q": vec![0.5; nl], "prod_p": vec![2.0; ng], "prod_v": vec![100.0; ng] }), "forecast.load_p"),
+            (
+                json!({ "load_p": vec![1.0; nl + 1], "load_q": vec![0.5; nl], "prod_p": vec![2.0; ng], "prod_v": vec![100.0; ng] }),
+                "forecast.load_p",
+            ),
             (json!({ "load_p": vec![1.0; nl], "load_q": "x", "prod_p": vec![2.0; ng], "prod_v": vec![100.0; ng] }), "forecast.load_q"),
-            (json!({ "load_p": vec![1.0; nl], "load_q": vec![0.5; nl], "prod_p": vec![2.0; ng], "prod_v": vec![0.0; ng] }), "forecast.prod_v"),
+            (
+                json!({ "load_p": vec![1.0; nl], "load_q": vec![0.5; nl], "prod_p": vec![2.0; ng], "prod_v": vec![0.0; ng] }),
+                "forecast.prod_v",
+            ),
         ];
         for (v, field) in cases {
             let e = forecast_from_json(&net, &v).unwrap_err();

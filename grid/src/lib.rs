@@ -15,6 +15,11 @@
 //!
 //! The crate knows nothing of agents or neural networks.
 
+// index loops walk several per-element arrays at once, as Grid2Op's numpy code does
+#![allow(clippy::needless_range_loop)]
+// `!(x <= limit)` is meant to be true for NaN (a value that is not a number fails the check)
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod action;
 pub mod chronics;
 pub mod cost;
@@ -37,13 +42,13 @@ pub mod step;
 mod transition;
 
 pub use action::{Action, ActionError};
-pub use env::{Env, EnvSpec, ResetError, ResetOptions, Scenario};
-pub use step::{GameOver, StepInfo, StepResult};
-pub use simulate::simulate;
-pub use forecast::{forecast_from_json, forecast_from_parts, forecast_to_json, prod_v_kv};
-pub use error::{ElementKind, EnvError, PowerFlowError};
-pub use network::{BranchKind, Layout, Network, TopoElement};
 pub use chronics::Calendar;
+pub use env::{Env, EnvSpec, ResetError, ResetOptions, Scenario};
+pub use error::{ElementKind, EnvError, PowerFlowError};
+pub use forecast::{forecast_from_json, forecast_from_parts, forecast_to_json, prod_v_kv};
+pub use network::{BranchKind, Layout, Network, TopoElement};
 pub use observation::{ObsError, ObsSchema, Observation, ObservationWire};
 pub use params::Parameters;
 pub use powerflow::{check_connectivity, ElementFlows, Injections, PfOptions, PfResults, PowerFlow};
+pub use simulate::simulate;
+pub use step::{GameOver, StepInfo, StepResult};

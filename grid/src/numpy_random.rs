@@ -81,10 +81,13 @@ impl RandomState {
     /// `choice(len(p), p=p)`: the CDF as numpy builds it (cumsum, divided by its last entry),
     /// searched to the right of one `random_sample()`.
     pub fn choice_p(&mut self, p: &[f64]) -> usize {
-        let mut cdf: Vec<f64> = p.iter().scan(0.0, |acc, x| {
-            *acc += x;
-            Some(*acc)
-        }).collect();
+        let mut cdf: Vec<f64> = p
+            .iter()
+            .scan(0.0, |acc, x| {
+                *acc += x;
+                Some(*acc)
+            })
+            .collect();
         let last = *cdf.last().expect("choice from an empty population");
         cdf.iter_mut().for_each(|c| *c /= last);
         let u = self.random_sample();
@@ -136,7 +139,10 @@ mod tests {
         let mut r = RandomState::new(0);
         assert_eq!([r.randint(MAX_INT32), r.randint(MAX_INT32), r.randint(MAX_INT32)], [209652396, 398764591, 924231285]);
         let mut r = RandomState::new(12345);
-        assert_eq!([r.random_sample(), r.random_sample(), r.random_sample()], [0.9296160928171479, 0.3163755545817859, 0.18391881167709445]);
+        assert_eq!(
+            [r.random_sample(), r.random_sample(), r.random_sample()],
+            [0.9296160928171479, 0.3163755545817859, 0.18391881167709445]
+        );
         assert_eq!(RandomState::new(7).permutation(10), [8, 5, 0, 2, 1, 9, 7, 3, 6, 4]);
         assert_eq!(RandomState::new(7).choice_without_replacement(10, 4), [8, 5, 0, 2]);
         let t = [false, true, false, false, true, true, false, false, false, false, false, false];

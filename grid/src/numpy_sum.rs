@@ -46,6 +46,8 @@ mod tests {
     }
 
     #[test]
+    // numpy's float32 sums as numpy prints them (the nearest f32 is what is compared)
+    #[allow(clippy::excessive_precision)]
     fn float32_sums_are_numpys() {
         // the same values as float32: np.array([...], dtype=np.float32).sum()
         let a = |n: usize| (0..n).map(|k| (0.1 * ((k + 1) as f64).powf(1.5)) as f32).collect::<Vec<f32>>();

@@ -36,7 +36,13 @@ pub enum OpponentKind {
     /// `lines`), each seeded from the opponent's generator; their attacks are played together,
     /// one step at a time (the opponent space sees a one-step attack every step), and an area
     /// is asked again the step after its attack ends.
-    GeometricMultiArea { areas: Vec<Vec<usize>>, attack_every_hours: f64, average_duration_hours: f64, minimum_duration_hours: f64, pmax_pmin_ratio: f64 },
+    GeometricMultiArea {
+        areas: Vec<Vec<usize>>,
+        attack_every_hours: f64,
+        average_duration_hours: f64,
+        minimum_duration_hours: f64,
+        pmax_pmin_ratio: f64,
+    },
 }
 
 /// An env's opponent, as its `config.py` declares it.
@@ -58,7 +64,9 @@ impl OpponentSpec {
     pub fn from_config_text(text: &str, net: &Network) -> Result<Option<OpponentSpec>, (String, String)> {
         let text = strip_comments(text);
         let raw = |key: &str| dict_entry(&text, key).map(|v| resolve(&text, v));
-        let num = |key: &str, default: f64| -> Result<f64, (String, String)> { raw(key).map_or(Ok(default), |v| number(v).map_err(|e| (key.to_string(), e))) };
+        let num = |key: &str, default: f64| -> Result<f64, (String, String)> {
+            raw(key).map_or(Ok(default), |v| number(v).map_err(|e| (key.to_string(), e)))
+        };
         let Some(class) = raw("opponent_class") else { return Ok(None) };
         if matches!(raw("opponent_action_class"), None | Some("DontAct")) || raw("opponent_budget_class") == Some("NeverAttackBudget") {
             return Ok(None);
@@ -86,7 +94,8 @@ impl OpponentSpec {
 }
 
 /// The opponent classes this simulator plays.
-const SUPPORTED_OPPONENTS: [&str; 5] = ["BaseOpponent", "RandomLineOpponent", "WeightedRandomOpponent", "GeometricOpponent", "GeometricOpponentMultiArea"];
+const SUPPORTED_OPPONENTS: [&str; 5] =
+    ["BaseOpponent", "RandomLineOpponent", "WeightedRandomOpponent", "GeometricOpponent", "GeometricOpponentMultiArea"];
 
 /// An error naming `key`.
 fn bad(key: &str, msg: String) -> (String, String) {
@@ -94,7 +103,12 @@ fn bad(key: &str, msg: String) -> (String, String) {
 }
 
 fn unsupported_opponent(class: &str) -> (String, String) {
-    bad("opponent_class", format!("`{class}` is not supported (RandomLineOpponent, WeightedRandomOpponent, GeometricOpponent, GeometricOpponentMultiArea are)"))
+    bad(
+        "opponent_class",
+        format!(
+            "`{class}` is not supported (RandomLineOpponent, WeightedRandomOpponent, GeometricOpponent, GeometricOpponentMultiArea are)"
+        ),
+    )
 }
 
 /// `kwargs_opponent` of a `config.py` (`text`, comments stripped), its values resolved
@@ -103,6 +117,9 @@ struct Kwargs<'a> {
     text: &'a str,
     kwargs: &'a str,
 }
+
+/// The attacked lines, and each area's indices into them.
+type AttackedLines = (Vec<usize>, Vec<Vec<usize>>);
 
 impl<'a> Kwargs<'a> {
     fn get(&self, key: &str) -> Option<&'a str> {
@@ -121,14 +138,17 @@ impl<'a> Kwargs<'a> {
             .into_iter()
             .map(|item| {
                 let name = string(resolve(self.text, item)).map_err(|e| bad("kwargs_opponent.lines_attacked", e))?;
-                net.lines.iter().position(|l| l.name == name).ok_or_else(|| bad("kwargs_opponent.lines_attacked", format!("unknown line `{name}`")))
+                net.lines
+                    .iter()
+                    .position(|l| l.name == name)
+                    .ok_or_else(|| bad("kwargs_opponent.lines_attacked", format!("unknown line `{name}`")))
             })
             .collect()
     }
 
     /// `lines_attacked`: one list of line names, or (multi-area) one list per area; the
     /// lines, and each area's indices into them.
-    fn attacked_lines(&self, class: &str, net: &Network) -> Result<(Vec<usize>, Vec<Vec<usize>>), (String, String)> {
+    fn attacked_lines(&self, class: &str, net: &Network) -> Result<AttackedLines, (String, String)> {
         let mut areas: Vec<Vec<usize>> = Vec::new();
         let lines: Vec<usize> = match self.get("lines_attacked") {
             Some(v) if class == "GeometricOpponentMultiArea" => {
@@ -154,7 +174,11 @@ impl<'a> Kwargs<'a> {
             "RandomLineOpponent" => OpponentKind::RandomLine,
             "WeightedRandomOpponent" => {
                 let rho_normalization = match self.get("rho_normalization") {
-                    Some(v) => list_items(v).map_err(|e| bad("kwargs_opponent.rho_normalization", e))?.into_iter().map(|x| number(x).map_err(|e| bad("kwargs_opponent.rho_normalization", e))).collect::<Result<Vec<_>, _>>()?,
+                    Some(v) => list_items(v)
+                        .map_err(|e| bad("kwargs_opponent.rho_normalization", e))?
+                        .into_iter()
+                        .map(|x| number(x).map_err(|e| bad("kwargs_opponent.rho_normalization", e)))
+                        .collect::<Result<Vec<_>, _>>()?,
                     None => Vec::new(),
                 };
                 // Grid2Op normalises by 1 when the list is empty or of the wrong length (it warns)
@@ -167,14 +191,25 @@ impl<'a> Kwargs<'a> {
             }
             "GeometricOpponent" => {
                 let (every, average, minimum) = self.geometric_hours(class)?;
-                OpponentKind::Geometric { attack_every_hours: every, average_duration_hours: average, minimum_duration_hours: minimum, pmax_pmin_ratio: self.num("pmax_pmin_ratio", 4.0)? }
+                OpponentKind::Geometric {
+                    attack_every_hours: every,
+                    average_duration_hours: average,
+                    minimum_duration_hours: minimum,
+                    pmax_pmin_ratio: self.num("pmax_pmin_ratio", 4.0)?,
+                }
             }
             "GeometricOpponentMultiArea" => {
                 let (every, average, minimum) = self.geometric_hours(class)?;
                 if areas.iter().any(Vec::is_empty) {
                     return Err(bad("kwargs_opponent.lines_attacked", "every area needs lines to attack".into()));
                 }
-                OpponentKind::GeometricMultiArea { areas, attack_every_hours: every, average_duration_hours: average, minimum_duration_hours: minimum, pmax_pmin_ratio: self.num("pmax_pmin_ratio", 4.0)? }
+                OpponentKind::GeometricMultiArea {
+                    areas,
+                    attack_every_hours: every,
+                    average_duration_hours: average,
+                    minimum_duration_hours: minimum,
+                    pmax_pmin_ratio: self.num("pmax_pmin_ratio", 4.0)?,
+                }
             }
             other => return Err(unsupported_opponent(other)),
         }))
@@ -183,9 +218,16 @@ impl<'a> Kwargs<'a> {
     /// A geometric opponent's timing (hours): attack every, average and minimum duration,
     /// which must grow from minimum to every.
     fn geometric_hours(&self, class: &str) -> Result<(f64, f64, f64), (String, String)> {
-        let (every, average, minimum) = (self.num("attack_every_xxx_hour", 24.0)?, self.num("average_attack_duration_hour", 4.0)?, self.num("minimum_attack_duration_hour", 2.0)?);
+        let (every, average, minimum) = (
+            self.num("attack_every_xxx_hour", 24.0)?,
+            self.num("average_attack_duration_hour", 4.0)?,
+            self.num("minimum_attack_duration_hour", 2.0)?,
+        );
         if average <= minimum || every <= average {
-            return Err(bad("kwargs_opponent", format!("{class} needs minimum < average attack duration < attack_every_xxx_hour (got {minimum}, {average}, {every})")));
+            return Err(bad(
+                "kwargs_opponent",
+                format!("{class} needs minimum < average attack duration < attack_every_xxx_hour (got {minimum}, {average}, {every})"),
+            ));
         }
         Ok((every, average, minimum))
     }
@@ -306,7 +348,13 @@ impl Opponent {
                 let rng = o.rng.clone();
                 o.geometric = vec![Geometric::new(spec.lines.clone(), rng, timing, *pmax_pmin_ratio, episode, minutes_per_step)];
             }
-            OpponentKind::GeometricMultiArea { areas, attack_every_hours, average_duration_hours, minimum_duration_hours, pmax_pmin_ratio } => {
+            OpponentKind::GeometricMultiArea {
+                areas,
+                attack_every_hours,
+                average_duration_hours,
+                minimum_duration_hours,
+                pmax_pmin_ratio,
+            } => {
                 // GeometricOpponentMultiArea.seed: each area's seed drawn from the opponent's
                 // generator (`randint(np.iinfo(int32).max)`), in area order; then each draws its
                 // schedule at reset
@@ -359,7 +407,9 @@ impl Opponent {
             match self.spec.kind {
                 OpponentKind::RandomLine => {}
                 OpponentKind::WeightedRandom { .. } => self.next_attack_time = None,
-                OpponentKind::Geometric { .. } | OpponentKind::GeometricMultiArea { .. } => self.geometric.iter_mut().for_each(|g| g.next_attack_time = None),
+                OpponentKind::Geometric { .. } | OpponentKind::GeometricMultiArea { .. } => {
+                    self.geometric.iter_mut().for_each(|g| g.next_attack_time = None)
+                }
             }
             self.previous_fails = false;
         }
@@ -367,7 +417,7 @@ impl Opponent {
             self.budget.pay(attack.len());
         }
         self.last_attack = attack.clone();
-        (!attack.is_empty()).then(|| Attack { lines: attack, remaining: self.current_duration })
+        (!attack.is_empty()).then_some(Attack { lines: attack, remaining: self.current_duration })
     }
 
     /// The opponent's own `attack`: its lines (none: no attack) and, when it chooses one, a
@@ -401,7 +451,14 @@ impl Opponent {
         }
         // one combined action: a line two areas share is attacked (and paid for) once
         let mut seen = Vec::with_capacity(lines.len());
-        lines.retain(|l| if seen.contains(l) { false } else { seen.push(*l); true });
+        lines.retain(|l| {
+            if seen.contains(l) {
+                false
+            } else {
+                seen.push(*l);
+                true
+            }
+        });
         lines
     }
 
@@ -424,7 +481,8 @@ impl Opponent {
                 if t > 0 || connected.is_empty() {
                     return (None, None);
                 }
-                let w: Vec<f64> = lines.iter().zip(rho_normalization).filter(|(l, _)| obs.line_status[**l]).map(|(&l, n)| rho(l) / n).collect();
+                let w: Vec<f64> =
+                    lines.iter().zip(rho_normalization).filter(|(l, _)| obs.line_status[**l]).map(|(&l, n)| rho(l) / n).collect();
                 let total = numpy_sum(&w);
                 if total <= 0.0 {
                     return (None, None);
@@ -443,7 +501,14 @@ impl Opponent {
 
 impl Geometric {
     /// `GeometricOpponent.init` + `reset`: rates per step from the hours, and the schedule.
-    fn new(lines: Vec<usize>, rng: RandomState, (every, average, minimum): (f64, f64, f64), pmax_pmin_ratio: f64, episode: i64, minutes_per_step: f64) -> Geometric {
+    fn new(
+        lines: Vec<usize>,
+        rng: RandomState,
+        (every, average, minimum): (f64, f64, f64),
+        pmax_pmin_ratio: f64,
+        episode: i64,
+        minutes_per_step: f64,
+    ) -> Geometric {
         let per_hour = 60.0 / minutes_per_step;
         let hazard = 1.0 / (per_hour * (every - average));
         let recovery = 1.0 / (per_hour * (average - minimum));

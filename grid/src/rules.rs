@@ -94,7 +94,8 @@ mod tests {
         assert!(legality(&net, &p, &impact(&[], &[1, 12], nl, ns), &cd_l, &cd_s).is_none(), "one substation per area");
         assert!(legality(&net, &p, &impact(&[], &[1, 2], nl, ns), &cd_l, &cd_s).unwrap().contains("area 0"));
         // a line belongs to its origin's area
-        let in_area = |a: usize| (0..nl).filter(|&l| p.rules_by_area.as_ref().unwrap()[a].contains(&net.lines[l].or_sub)).collect::<Vec<_>>();
+        let in_area =
+            |a: usize| (0..nl).filter(|&l| p.rules_by_area.as_ref().unwrap()[a].contains(&net.lines[l].or_sub)).collect::<Vec<_>>();
         let (a0, a1) = (in_area(0), in_area(1));
         assert!(legality(&net, &p, &impact(&[a0[0], a1[0]], &[], nl, ns), &cd_l, &cd_s).is_none());
         assert!(legality(&net, &p, &impact(&[a0[0], a0[1]], &[], nl, ns), &cd_l, &cd_s).unwrap().contains("line status"));

@@ -14,8 +14,8 @@ use std::sync::Arc;
 use serde::{Deserialize, Serialize};
 
 use crate::action::Action;
-use crate::env::{Env, EnvSpec, ResetError, ResetOptions};
 use crate::cost::{as_f32, marginal_cost};
+use crate::env::{Env, EnvSpec, ResetError, ResetOptions};
 use crate::numpy_sum::numpy_sum;
 
 /// numpy's `interp` (piecewise linear, clamped at both ends, `xp` increasing).
@@ -189,7 +189,14 @@ impl ScoreReference {
 fn cache_key(spec: &EnvSpec, opts: &ResetOptions) -> String {
     // the maintenance draw is part of what a seed means: references drawn otherwise are not reused
     // (and how the costs are computed: float32 as Grid2Op since the float32 score)
-    let mut text = format!("{:?}|{:?}|{:?}|{}|{}|costs-f32", spec.network.fingerprint(), spec.params, opts, env!("CARGO_PKG_VERSION"), crate::chronics::MAINTENANCE_DRAW);
+    let mut text = format!(
+        "{:?}|{:?}|{:?}|{}|{}|costs-f32",
+        spec.network.fingerprint(),
+        spec.params,
+        opts,
+        env!("CARGO_PKG_VERSION"),
+        crate::chronics::MAINTENANCE_DRAW
+    );
     // ...and so is the opponent's (envs without one keep their keys)
     if let Some(o) = &spec.opponent {
         text.push_str(&format!("|{o:?}"));
@@ -230,7 +237,14 @@ mod tests {
     fn score_of_the_do_nothing_agent_is_zero() {
         let dn = EpisodeCosts { steps_played: 3, costs: vec![1.0, 1.0, 1.0], load_sums: vec![10.0; 3] };
         let rp = EpisodeCosts { steps_played: 5, costs: vec![0.5; 5], load_sums: vec![10.0; 5] };
-        let r = ScoreReference { scenario: "s".into(), total_steps: 5, do_nothing: dn.clone(), reconnect_no_overflow: rp.clone(), max_marginal_cost: 2.0, min_losses_ratio: 0.8 };
+        let r = ScoreReference {
+            scenario: "s".into(),
+            total_steps: 5,
+            do_nothing: dn.clone(),
+            reconnect_no_overflow: rp.clone(),
+            max_marginal_cost: 2.0,
+            min_losses_ratio: 0.8,
+        };
         assert_eq!(r.score(&dn), 0.0);
         // the reconnect run itself scores 80
         assert!((r.score(&rp) - 80.0).abs() < 1e-12);

@@ -5,11 +5,11 @@ use std::borrow::Cow;
 
 use crate::action::Action;
 use crate::chronics::Calendar;
-use crate::step::StepResult;
 use crate::network::Network;
 use crate::observation::Observation;
 use crate::params::Parameters;
 use crate::powerflow::PowerFlow;
+use crate::step::StepResult;
 use crate::transition::{transition, Mode, TransitionInputs};
 
 /// A one-step lookahead from an observation, as Grid2Op's `obs.simulate(action)`: the
@@ -56,7 +56,8 @@ pub fn simulate(net: &Network, params: &Parameters, obs: &Observation, action: &
         }
     };
     // checked: a hand-made observation must not make the time arithmetic panic
-    let next_time = obs.calendar.datetime().and_then(|t| chrono::Duration::try_minutes(obs.delta_time as i64).and_then(|d| t.checked_add_signed(d)));
+    let next_time =
+        obs.calendar.datetime().and_then(|t| chrono::Duration::try_minutes(obs.delta_time as i64).and_then(|d| t.checked_add_signed(d)));
     let inputs = TransitionInputs {
         injections,
         forced_out,

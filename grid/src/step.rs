@@ -91,7 +91,10 @@ mod tests {
     #[test]
     fn a_game_over_serialises_with_its_message() {
         let g = GameOver::PowerFlow(PowerFlowError::SlackDisconnected);
-        assert_eq!(serde_json::to_value(&g).unwrap(), serde_json::json!({"kind": "power_flow", "detail": "the slack generator is disconnected"}));
+        assert_eq!(
+            serde_json::to_value(&g).unwrap(),
+            serde_json::json!({"kind": "power_flow", "detail": "the slack generator is disconnected"})
+        );
         assert_eq!(g.to_string(), "power flow: the slack generator is disconnected");
         assert!(g.is_failure() && !GameOver::EndOfData.is_failure());
     }

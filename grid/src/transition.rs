@@ -10,13 +10,13 @@ use std::borrow::Cow;
 use crate::action::{Action, Impact};
 use crate::chronics::Calendar;
 use crate::dispatch::{self, DispatchState};
-use crate::step::{GameOver, StepInfo, StepResult};
 use crate::error::PowerFlowError;
 use crate::network::Network;
 use crate::observation::Observation;
 use crate::opponent::Attack;
 use crate::params::Parameters;
 use crate::powerflow::{Injections, PfResults, PowerFlow};
+use crate::step::{GameOver, StepInfo, StepResult};
 
 /// How the rules are applied: at reset (no legality, no overflow protection, counters
 /// zeroed after), for a real step, or for a lookahead (the environment's forced
@@ -51,10 +51,20 @@ pub(crate) fn line_status_of(net: &Network, topo: &[i32]) -> Vec<bool> {
     net.layout.line_or_pos_topo_vect.iter().zip(&net.layout.line_ex_pos_topo_vect).map(|(&o, &e)| topo[o] > 0 && topo[e] > 0).collect()
 }
 
-
 /// The transition shared by reset, step and simulate, in Grid2Op's order: screen the action,
 /// the redispatch, the topology, the power flow and its cascade, the counters, the observation.
-pub(crate) fn transition(net: &Network, params: &Parameters, prev: &Observation, last_topo: &[i32], action: &Action, mut inputs: TransitionInputs<'_>, pf: &mut PowerFlow, mode: Mode) -> StepResult {
+// the phases' context struct is issue 37's; until then one argument per input of a transition
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn transition(
+    net: &Network,
+    params: &Parameters,
+    prev: &Observation,
+    last_topo: &[i32],
+    action: &Action,
+    mut inputs: TransitionInputs<'_>,
+    pf: &mut PowerFlow,
+    mode: Mode,
+) -> StepResult {
     let mut info = StepInfo { disc_lines: vec![-1; net.n_line()], ..StepInfo::default() };
     let do_nothing = Action::do_nothing();
     let (act, mut impact) = screen(net, params, prev, last_topo, action, &do_nothing, mode, &mut info);
@@ -92,7 +102,16 @@ pub(crate) fn transition(net: &Network, params: &Parameters, prev: &Observation,
 /// no known bus, or one the rules forbid becomes do-nothing, flagged in `info`. Returns the
 /// action played and what it touches.
 #[allow(clippy::too_many_arguments)]
-fn screen<'a>(net: &Network, params: &Parameters, prev: &Observation, last_topo: &[i32], action: &'a Action, do_nothing: &'a Action, mode: Mode, info: &mut StepInfo) -> (&'a Action, Impact) {
+fn screen<'a>(
+    net: &Network,
+    params: &Parameters,
+    prev: &Observation,
+    last_topo: &[i32],
+    action: &'a Action,
+    do_nothing: &'a Action,
+    mode: Mode,
+    info: &mut StepInfo,
+) -> (&'a Action, Impact) {
     let mut act = action;
     if let Some(reason) = act.ambiguity(net) {
         act = do_nothing;
@@ -106,7 +125,8 @@ fn screen<'a>(net: &Network, params: &Parameters, prev: &Observation, last_topo:
     }
     let mut impact = act.impact(net, &prev.line_status);
     if mode != Mode::Reset {
-        if let Some(reason) = crate::rules::legality(net, params, &impact, &prev.time_before_cooldown_line, &prev.time_before_cooldown_sub) {
+        if let Some(reason) = crate::rules::legality(net, params, &impact, &prev.time_before_cooldown_line, &prev.time_before_cooldown_sub)
+        {
             act = do_nothing;
             impact = act.impact(net, &prev.line_status);
             info.is_illegal = true;
@@ -120,7 +140,15 @@ fn screen<'a>(net: &Network, params: &Parameters, prev: &Observation, last_topo:
 /// (`info.failed_redispatching` when refused: the caller counts no cooldown), the dispatch of
 /// this step is solved and added to the time series' production. `Err` is a game over, set in
 /// `info`.
-fn redispatch(net: &Network, params: &Parameters, prev: &Observation, act: &Action, inputs: &mut TransitionInputs<'_>, dispatch: &mut DispatchState, info: &mut StepInfo) -> Result<(), ()> {
+fn redispatch(
+    net: &Network,
+    params: &Parameters,
+    prev: &Observation,
+    act: &Action,
+    inputs: &mut TransitionInputs<'_>,
+    dispatch: &mut DispatchState,
+    info: &mut StepInfo,
+) -> Result<(), ()> {
     let new_p = inputs.injections.gen_p.clone();
     if let Err(reason) = dispatch::add_redispatch(net, params, dispatch, &act.redispatch, &new_p) {
         info.failed_redispatching = true;
@@ -144,7 +172,15 @@ fn redispatch(net: &Network, params: &Parameters, prev: &Observation, act: &Acti
 /// The topology after the agent's action and the environment's forced disconnections
 /// (maintenance, hazards, the opponent's attack): the agent first in a step, the environment
 /// first in a lookahead (Grid2Op's `_ObsEnv`).
-fn apply_topology(net: &Network, prev: &Observation, last_topo: &[i32], act: &Action, inputs: &mut TransitionInputs<'_>, mode: Mode, info: &mut StepInfo) -> Vec<i32> {
+fn apply_topology(
+    net: &Network,
+    prev: &Observation,
+    last_topo: &[i32],
+    act: &Action,
+    inputs: &mut TransitionInputs<'_>,
+    mode: Mode,
+    info: &mut StepInfo,
+) -> Vec<i32> {
     let mut env_act = Action::do_nothing();
     if let Some(a) = &inputs.attack {
         for &l in &a.lines {
@@ -171,7 +207,16 @@ fn apply_topology(net: &Network, prev: &Observation, last_topo: &[i32], act: &Ac
 /// steps; the flow is run again until no new line trips. Tripped lines are cut in `topo` and
 /// recorded in `info.disc_lines` (the iteration they tripped at).
 #[allow(clippy::too_many_arguments)]
-fn power_flow_and_cascade(net: &Network, params: &Parameters, prev: &Observation, inputs: &TransitionInputs<'_>, topo: &mut [i32], pf: &mut PowerFlow, mode: Mode, info: &mut StepInfo) -> Result<PfResults, PowerFlowError> {
+fn power_flow_and_cascade(
+    net: &Network,
+    params: &Parameters,
+    prev: &Observation,
+    inputs: &TransitionInputs<'_>,
+    topo: &mut [i32],
+    pf: &mut PowerFlow,
+    mode: Mode,
+    info: &mut StepInfo,
+) -> Result<PfResults, PowerFlowError> {
     let n_line = net.n_line();
     let thermal = &prev.thermal_limit;
     let run = |pf: &mut PowerFlow, topo: &[i32]| -> Result<PfResults, PowerFlowError> {
@@ -234,7 +279,18 @@ struct Counters {
 /// bus of every connected element, line cooldowns (a trip, a maintenance, a hazard, an attack,
 /// an action on the line), substation cooldowns, overflow counters; all zeroed at reset.
 #[allow(clippy::too_many_arguments)]
-fn advance_counters(net: &Network, params: &Parameters, prev: &Observation, last_topo: &[i32], topo: &[i32], res: &PfResults, inputs: &TransitionInputs<'_>, impact: &Impact, mode: Mode, info: &StepInfo) -> Counters {
+fn advance_counters(
+    net: &Network,
+    params: &Parameters,
+    prev: &Observation,
+    last_topo: &[i32],
+    topo: &[i32],
+    res: &PfResults,
+    inputs: &TransitionInputs<'_>,
+    impact: &Impact,
+    mode: Mode,
+    info: &StepInfo,
+) -> Counters {
     let n_line = net.n_line();
     let thermal = &prev.thermal_limit;
     let mut new_last = last_topo.to_vec();
@@ -311,7 +367,17 @@ fn advance_counters(net: &Network, params: &Parameters, prev: &Observation, last
 
 /// The observation of the step.
 #[allow(clippy::too_many_arguments)]
-fn observation(net: &Network, params: &Parameters, prev: &Observation, topo: Vec<i32>, res: PfResults, c: Counters, dispatch: DispatchState, inputs: TransitionInputs<'_>, mode: Mode) -> Observation {
+fn observation(
+    net: &Network,
+    params: &Parameters,
+    prev: &Observation,
+    topo: Vec<i32>,
+    res: PfResults,
+    c: Counters,
+    dispatch: DispatchState,
+    inputs: TransitionInputs<'_>,
+    mode: Mode,
+) -> Observation {
     let thermal = prev.thermal_limit.clone();
     Observation {
         calendar: inputs.calendar,
@@ -385,18 +451,50 @@ pub(crate) fn game_over_obs(prev: &Observation, inputs: &TransitionInputs<'_>) -
     o.calendar = inputs.calendar;
     o.current_step = inputs.current_step;
     for v in [
-        &mut o.flows.gen_p, &mut o.flows.gen_q, &mut o.flows.gen_v, &mut o.flows.gen_theta, &mut o.flows.load_p, &mut o.flows.load_q, &mut o.flows.load_v, &mut o.flows.load_theta, &mut o.flows.p_or, &mut o.flows.q_or, &mut o.flows.v_or, &mut o.flows.a_or,
-        &mut o.flows.theta_or, &mut o.flows.p_ex, &mut o.flows.q_ex, &mut o.flows.v_ex, &mut o.flows.a_ex, &mut o.flows.theta_ex, &mut o.rho, &mut o.storage_theta,
+        &mut o.flows.gen_p,
+        &mut o.flows.gen_q,
+        &mut o.flows.gen_v,
+        &mut o.flows.gen_theta,
+        &mut o.flows.load_p,
+        &mut o.flows.load_q,
+        &mut o.flows.load_v,
+        &mut o.flows.load_theta,
+        &mut o.flows.p_or,
+        &mut o.flows.q_or,
+        &mut o.flows.v_or,
+        &mut o.flows.a_or,
+        &mut o.flows.theta_or,
+        &mut o.flows.p_ex,
+        &mut o.flows.q_ex,
+        &mut o.flows.v_ex,
+        &mut o.flows.a_ex,
+        &mut o.flows.theta_ex,
+        &mut o.rho,
+        &mut o.storage_theta,
     ] {
         v.iter_mut().for_each(|x| *x = 0.0);
     }
     o.line_status.iter_mut().for_each(|x| *x = false);
     o.topo_vect.iter_mut().for_each(|x| *x = -1);
     // and the env's counters and dispatch, as Grid2Op's `set_game_over` leaves them
-    for v in [&mut o.target_dispatch, &mut o.actual_dispatch, &mut o.storage_charge, &mut o.gen_p_target, &mut o.flows.shunt_p, &mut o.flows.shunt_q, &mut o.flows.shunt_v] {
+    for v in [
+        &mut o.target_dispatch,
+        &mut o.actual_dispatch,
+        &mut o.storage_charge,
+        &mut o.gen_p_target,
+        &mut o.flows.shunt_p,
+        &mut o.flows.shunt_q,
+        &mut o.flows.shunt_v,
+    ] {
         v.iter_mut().for_each(|x| *x = 0.0);
     }
-    for v in [&mut o.time_before_cooldown_line, &mut o.time_before_cooldown_sub, &mut o.duration_next_maintenance, &mut o.timestep_overflow, &mut o.timestep_protection_engaged] {
+    for v in [
+        &mut o.time_before_cooldown_line,
+        &mut o.time_before_cooldown_sub,
+        &mut o.duration_next_maintenance,
+        &mut o.timestep_overflow,
+        &mut o.timestep_protection_engaged,
+    ] {
         v.iter_mut().for_each(|x| *x = 0);
     }
     o.time_next_maintenance.iter_mut().for_each(|x| *x = -1);
@@ -404,4 +502,3 @@ pub(crate) fn game_over_obs(prev: &Observation, inputs: &TransitionInputs<'_>) -
     o.forecast = None;
     o
 }
-

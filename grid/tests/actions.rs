@@ -16,7 +16,11 @@ fn dict_forms_grid2op_accepts() {
     let n = net("l2rpn_case14_sandbox");
     let lay = &n.layout;
     // per element type, by id and by name
-    let a = Action::from_grid2op_dict(&n, &json!({"set_bus": {"lines_or_id": [[0, 2], ["1_2_2", 1]], "loads_id": [["load_1_0", 2]], "generators_id": [[0, -1]]}})).unwrap();
+    let a = Action::from_grid2op_dict(
+        &n,
+        &json!({"set_bus": {"lines_or_id": [[0, 2], ["1_2_2", 1]], "loads_id": [["load_1_0", 2]], "generators_id": [[0, -1]]}}),
+    )
+    .unwrap();
     assert_eq!(a.set_bus[lay.line_or_pos_topo_vect[0]], 2);
     assert_eq!(a.set_bus[lay.line_or_pos_topo_vect[2]], 1);
     assert_eq!(a.set_bus[lay.load_pos_topo_vect[0]], 2);
@@ -29,11 +33,16 @@ fn dict_forms_grid2op_accepts() {
     v[3] = 2;
     let a = Action::from_grid2op_dict(&n, &json!({ "set_bus": v })).unwrap();
     assert_eq!(a.set_bus[3], 2);
-    let a = Action::from_grid2op_dict(&n, &json!({"set_line_status": [[3, -1], ["0_1_0", 1]], "change_line_status": [5, "1_3_3"]})).unwrap();
+    let a =
+        Action::from_grid2op_dict(&n, &json!({"set_line_status": [[3, -1], ["0_1_0", 1]], "change_line_status": [5, "1_3_3"]})).unwrap();
     assert_eq!(a.set_line_status[3], -1);
     assert_eq!(a.set_line_status[0], 1);
     assert!(a.change_line_status[5] && a.change_line_status[3]);
-    let a = Action::from_grid2op_dict(&n, &json!({"change_bus": {"lines_ex_id": ["0_1_0"], "substations_id": [[2, [true, false, false, true]]]}})).unwrap();
+    let a = Action::from_grid2op_dict(
+        &n,
+        &json!({"change_bus": {"lines_ex_id": ["0_1_0"], "substations_id": [[2, [true, false, false, true]]]}}),
+    )
+    .unwrap();
     assert!(a.change_bus[lay.line_ex_pos_topo_vect[0]]);
     assert!(a.change_bus[lay.sub_range(2).start] && a.change_bus[lay.sub_range(2).start + 3]);
     assert_eq!(Action::from_grid2op_dict(&n, &json!({})).unwrap(), Action::do_nothing());
@@ -110,7 +119,8 @@ fn bad_dicts_name_the_key() {
 fn serialisation_is_grid2op_s_as_serializable_dict() {
     let n = net("l2rpn_wcci_2020");
     // the reference output of act.as_serializable_dict() for this action (grid2op 1.12.6)
-    let a = Action::from_grid2op_dict(&n, &json!({"set_bus": {"substations_id": [[4, [1, 2, 1, 2, 1, 1]]]}, "set_line_status": [[3, -1]]})).unwrap();
+    let a = Action::from_grid2op_dict(&n, &json!({"set_bus": {"substations_id": [[4, [1, 2, 1, 2, 1, 1]]]}, "set_line_status": [[3, -1]]}))
+        .unwrap();
     let expected = json!({"set_bus": {"lines_or_id": [["4_6_5", 2], ["4_7_6", 1]], "lines_ex_id": [["2_4_1", 1], ["0_4_2", 2], ["1_4_4", 1], ["4_5_55", 1]]}, "set_line_status": [["1_3_3", -1]]});
     assert_eq!(a.to_grid2op_dict(&n), expected);
     let a = Action::from_grid2op_dict(&n, &json!({"change_bus": {"lines_or_id": [2]}, "change_line_status": [5]})).unwrap();
@@ -213,7 +223,9 @@ fn arb_action(dim: usize, n_line: usize) -> impl Strategy<Value = Action> {
         proptest::collection::vec(prop_oneof![6 => Just(0i32), 1 => Just(1), 1 => Just(-1)], n_line),
         proptest::collection::vec(prop_oneof![6 => Just(false), 1 => Just(true)], n_line),
     )
-        .prop_map(|(set_bus, change_bus, set_line_status, change_line_status)| Action { set_bus, change_bus, set_line_status, change_line_status, redispatch: Vec::new() }.normalized())
+        .prop_map(|(set_bus, change_bus, set_line_status, change_line_status)| {
+            Action { set_bus, change_bus, set_line_status, change_line_status, redispatch: Vec::new() }.normalized()
+        })
 }
 
 proptest! {

@@ -122,12 +122,12 @@ fn a_multi_mix_folder_names_its_mixes() {
     std::fs::create_dir_all(&root).unwrap();
     std::fs::rename(x1.path(), root.join("x1")).unwrap();
     std::fs::rename(x2.path(), root.join("x2.5")).unwrap();
-    let e = grid::EnvSpec::from_dir(&root).err().expect("a multi-mix folder is not one env");
+    let e = grid::EnvSpec::from_dir(&root).expect_err("a multi-mix folder is not one env");
     let msg = e.to_string();
     assert!(matches!(e, EnvError::MultiMix { ref mixes, .. } if mixes == &["x1".to_string(), "x2.5".to_string()]), "{msg}");
     assert!(msg.contains("multi-mix") && msg.contains(&root.join("x2.5").display().to_string()), "{msg}");
     // a mix is an env folder of its own
-    let mix = Network::from_env_dir(&root.join("x1")).unwrap();
+    let mix = Network::from_env_dir(root.join("x1")).unwrap();
     assert!(mix.n_line() > 0);
     std::fs::remove_dir_all(&root).unwrap();
 }

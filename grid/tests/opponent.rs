@@ -32,7 +32,8 @@ fn track1_attacks_and_episode_lengths_equal_grid2ops() {
         spec.params.NO_OVERFLOW_DISCONNECTION = no_overflow;
         let net = spec.network.clone();
         let mut env = Env::new(Arc::new(spec));
-        let mut obs = env.reset(&ResetOptions { scenario: Scenario::Name(scenario.into()), seed, ..ResetOptions::default() }).unwrap().clone();
+        let mut obs =
+            env.reset(&ResetOptions { scenario: Scenario::Name(scenario.into()), seed, ..ResetOptions::default() }).unwrap().clone();
         let (mut steps, mut attacks, mut refused) = (0usize, Vec::new(), Vec::new());
         loop {
             let action = if agent == "reconnect" { reconnecting_action(&net, &obs) } else { Action::do_nothing() };
@@ -57,7 +58,13 @@ fn track1_attacks_and_episode_lengths_equal_grid2ops() {
             }
         }
         let want = |k: &str| ep[k].as_array().unwrap().clone();
-        let want_attacks: Vec<[usize; 3]> = want("attacks").iter().map(|a| { let v = usizes(a); [v[0], v[1], v[2]] }).collect();
+        let want_attacks: Vec<[usize; 3]> = want("attacks")
+            .iter()
+            .map(|a| {
+                let v = usizes(a);
+                [v[0], v[1], v[2]]
+            })
+            .collect();
         assert_eq!(attacks, want_attacks, "{label}: attacked steps [step, line, remaining]");
         assert_eq!(refused, usizes(&ep["refused"]), "{label}: refused actions");
         assert_eq!(steps, ep["steps"].as_u64().unwrap() as usize, "{label}: steps played");
@@ -118,7 +125,11 @@ fn idf_2023_multi_area_attacks_equal_grid2ops() {
                     // series carry the same current, so the same float32 rho; accepted there only,
                     // and the episode is not compared after it
                     let theirs = usizes(&expected[1]);
-                    assert_eq!((expected[0].as_u64(), expected[2].as_i64()), (Some(steps as u64), Some(a.remaining as i64)), "{label}: attacked step {got} vs Grid2Op {expected}");
+                    assert_eq!(
+                        (expected[0].as_u64(), expected[2].as_i64()),
+                        (Some(steps as u64), Some(a.remaining as i64)),
+                        "{label}: attacked step {got} vs Grid2Op {expected}"
+                    );
                     let tied = lines.iter().zip(&theirs).all(|(&x, &y)| x == y || (prev_rho[x] as f32) == (prev_rho[y] as f32));
                     assert!(tied, "{label}: attacked step {got} vs Grid2Op {expected}");
                     tie = Some(steps);
@@ -172,4 +183,3 @@ fn idf_2023_rules_count_per_area() {
     }
     assert_eq!(acted, 4);
 }
-

@@ -35,11 +35,17 @@ fn check_kirchhoff(net: &Network, topo: &[i32], inj: &Injections, r: &grid::PfRe
         }
     }
     for l in 0..net.n_line() {
-        if let (Some(f), Some(t)) = (bus(lay.line_or_to_subid[l], lay.line_or_pos_topo_vect[l]), bus(lay.line_ex_to_subid[l], lay.line_ex_pos_topo_vect[l])) {
+        if let (Some(f), Some(t)) =
+            (bus(lay.line_or_to_subid[l], lay.line_or_pos_topo_vect[l]), bus(lay.line_ex_to_subid[l], lay.line_ex_pos_topo_vect[l]))
+        {
             p[f] -= r.flows.p_or[l];
             p[t] -= r.flows.p_ex[l];
         } else {
-            assert_eq!((r.flows.p_or[l], r.flows.q_or[l], r.flows.a_or[l], r.flows.p_ex[l], r.flows.a_ex[l]), (0.0, 0.0, 0.0, 0.0, 0.0), "disconnected line {l} carries power");
+            assert_eq!(
+                (r.flows.p_or[l], r.flows.q_or[l], r.flows.a_or[l], r.flows.p_ex[l], r.flows.a_ex[l]),
+                (0.0, 0.0, 0.0, 0.0, 0.0),
+                "disconnected line {l} carries power"
+            );
         }
     }
     let scale = inj.load_p.iter().map(|x| x.abs()).sum::<f64>().max(1.0);
@@ -52,7 +58,21 @@ fn check_kirchhoff(net: &Network, topo: &[i32], inj: &Injections, r: &grid::PfRe
 }
 
 fn all_finite(r: &grid::PfResults) -> bool {
-    [&r.flows.gen_p, &r.flows.gen_q, &r.flows.gen_v, &r.flows.load_v, &r.flows.p_or, &r.flows.q_or, &r.flows.v_or, &r.flows.a_or, &r.flows.p_ex, &r.flows.a_ex, &r.flows.theta_or].iter().all(|v| v.iter().all(|x| x.is_finite()))
+    [
+        &r.flows.gen_p,
+        &r.flows.gen_q,
+        &r.flows.gen_v,
+        &r.flows.load_v,
+        &r.flows.p_or,
+        &r.flows.q_or,
+        &r.flows.v_or,
+        &r.flows.a_or,
+        &r.flows.p_ex,
+        &r.flows.a_ex,
+        &r.flows.theta_or,
+    ]
+    .iter()
+    .all(|v| v.iter().all(|x| x.is_finite()))
 }
 
 proptest! {

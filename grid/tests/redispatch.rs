@@ -50,7 +50,12 @@ fn redispatch_traces_match_grid2op() {
                 let r = env.simulate(&act);
                 assert_eq!(r.done, sim["done"].as_bool().unwrap(), "{label}: simulate done ({:?})", r.info.game_over);
                 let (d, g) = max_abs_diff(&r.obs.actual_dispatch, &f64s(&sim["actual_dispatch"]));
-                assert!(d <= DISPATCH_TOL_MW, "{label}: simulated actual_dispatch[{g}] = {} vs Grid2Op {} ", r.obs.actual_dispatch[g], f64s(&sim["actual_dispatch"])[g]);
+                assert!(
+                    d <= DISPATCH_TOL_MW,
+                    "{label}: simulated actual_dispatch[{g}] = {} vs Grid2Op {} ",
+                    r.obs.actual_dispatch[g],
+                    f64s(&sim["actual_dispatch"])[g]
+                );
                 let (dt, _) = max_abs_diff(&r.obs.target_dispatch, &f64s(&sim["target_dispatch"]));
                 assert!(dt <= 1e-4, "{label}: simulated target_dispatch differs by {dt:.2e}");
                 let (dr, l) = max_abs_diff(&r.obs.rho, &f64s(&sim["rho"]));
@@ -66,22 +71,50 @@ fn redispatch_traces_match_grid2op() {
                 let mut pf = PowerFlow::new(net.clone());
                 let from_json = grid::simulate(&net, env.params(), &sent, &act, &mut pf);
                 let (dj, g) = max_abs_diff(&from_json.obs.actual_dispatch, &r.obs.actual_dispatch);
-                assert!(dj <= 1e-6, "{label}: simulate from the JSON observation: actual_dispatch[{g}] {} vs {}", from_json.obs.actual_dispatch[g], r.obs.actual_dispatch[g]);
+                assert!(
+                    dj <= 1e-6,
+                    "{label}: simulate from the JSON observation: actual_dispatch[{g}] {} vs {}",
+                    from_json.obs.actual_dispatch[g],
+                    r.obs.actual_dispatch[g]
+                );
                 assert!(max_abs_diff(&from_json.obs.rho, &r.obs.rho).0 <= 1e-6, "{label}: simulate from the JSON observation: rho");
             }
             let act = Action::from_grid2op_dict(&net, &s["action"]).unwrap_or_else(|e| panic!("{label}: {e}"));
             let r = env.step(&act);
-            assert_eq!(r.info.is_ambiguous, s["is_ambiguous"].as_bool().unwrap(), "{label}: ambiguous ({:?}; Grid2Op {:?})", r.info.reason, s["exception"]);
+            assert_eq!(
+                r.info.is_ambiguous,
+                s["is_ambiguous"].as_bool().unwrap(),
+                "{label}: ambiguous ({:?}; Grid2Op {:?})",
+                r.info.reason,
+                s["exception"]
+            );
             assert_eq!(r.info.is_illegal, s["is_illegal"].as_bool().unwrap(), "{label}: illegal ({:?})", r.info.reason);
-            assert_eq!(r.info.failed_redispatching, s["failed_redispatching"].as_bool().unwrap(), "{label}: failed redispatching ({:?}; Grid2Op {:?})", r.info.reason, s["exception"]);
+            assert_eq!(
+                r.info.failed_redispatching,
+                s["failed_redispatching"].as_bool().unwrap(),
+                "{label}: failed redispatching ({:?}; Grid2Op {:?})",
+                r.info.reason,
+                s["exception"]
+            );
             assert_eq!(r.done, s["done"].as_bool().unwrap(), "{label}: done ({:?}; Grid2Op {:?})", r.info.game_over, s["exception"]);
             if r.done {
                 break;
             }
             let (dt, g) = max_abs_diff(&r.obs.target_dispatch, &f64s(&s["target_dispatch"]));
-            assert!(dt <= 1e-4, "{label}: target_dispatch[{g}] = {} vs Grid2Op {}", r.obs.target_dispatch[g], f64s(&s["target_dispatch"])[g]);
+            assert!(
+                dt <= 1e-4,
+                "{label}: target_dispatch[{g}] = {} vs Grid2Op {}",
+                r.obs.target_dispatch[g],
+                f64s(&s["target_dispatch"])[g]
+            );
             let (d, g) = max_abs_diff(&r.obs.actual_dispatch, &f64s(&s["actual_dispatch"]));
-            assert!(d <= DISPATCH_TOL_MW, "{label}: actual_dispatch[{g}] = {} vs Grid2Op {} (ours {:?})", r.obs.actual_dispatch[g], f64s(&s["actual_dispatch"])[g], r.obs.actual_dispatch);
+            assert!(
+                d <= DISPATCH_TOL_MW,
+                "{label}: actual_dispatch[{g}] = {} vs Grid2Op {} (ours {:?})",
+                r.obs.actual_dispatch[g],
+                f64s(&s["actual_dispatch"])[g],
+                r.obs.actual_dispatch
+            );
             let (dr, l) = max_abs_diff(&r.obs.rho, &f64s(&s["rho"]));
             assert!(dr <= RHO_TOL, "{label}: rho[{l}] = {} vs Grid2Op {}", r.obs.rho[l], f64s(&s["rho"])[l]);
             // a refused redispatch still plays the action's topology, with no cooldown
@@ -93,7 +126,8 @@ fn redispatch_traces_match_grid2op() {
             // the step's cost: the redispatched energy counts; what the dispatch differs by
             // may move it by that energy at the highest marginal cost
             let g2op_actual = f64s(&s["actual_dispatch"]);
-            let energy_diff: f64 = r.obs.actual_dispatch.iter().zip(&g2op_actual).map(|(a, b)| (a - b).abs()).sum::<f64>() * r.obs.delta_time / 60.0;
+            let energy_diff: f64 =
+                r.obs.actual_dispatch.iter().zip(&g2op_actual).map(|(a, b)| (a - b).abs()).sum::<f64>() * r.obs.delta_time / 60.0;
             let max_cost = net.gens.iter().map(|g| g.marginal_cost).fold(0.0, f64::max);
             let cost = s["cost"].as_f64().unwrap();
             let dc = (r.score_cost - cost).abs();
@@ -105,6 +139,9 @@ fn redispatch_traces_match_grid2op() {
             worst_rho = worst_rho.max(dr);
             worst_target = worst_target.max(dt);
         }
-        eprintln!("{name}: dispatch within {worst_disp:.2e} MW of Grid2Op's, target {worst_target:.1e}, rho {worst_rho:.1e}, cost {:.2} %", 100.0 * worst_cost);
+        eprintln!(
+            "{name}: dispatch within {worst_disp:.2e} MW of Grid2Op's, target {worst_target:.1e}, rho {worst_rho:.1e}, cost {:.2} %",
+            100.0 * worst_cost
+        );
     }
 }

@@ -50,7 +50,7 @@ fn check_reference_runs(name: &str) {
         let obs = env.reset(&opts).unwrap();
         let rhos = run["rho"].as_array().unwrap();
         let cmp = |step: usize, obs: &Observation, worst: &mut f64| {
-            if step % every != 0 {
+            if !step.is_multiple_of(every) {
                 return;
             }
             let expected = f64s(&rhos[step / every]);
@@ -67,7 +67,13 @@ fn check_reference_runs(name: &str) {
             steps += 1;
             if r.done {
                 let failed = r.info.game_over.as_ref().unwrap().is_failure();
-                assert_eq!(failed, !run["game_over"].is_null(), "{label}: game over at step {steps}: {:?} (Grid2Op: {})", r.info.game_over, run["game_over"]);
+                assert_eq!(
+                    failed,
+                    !run["game_over"].is_null(),
+                    "{label}: game over at step {steps}: {:?} (Grid2Op: {})",
+                    r.info.game_over,
+                    run["game_over"]
+                );
                 if !failed {
                     cmp(steps, &r.obs, &mut worst_rho);
                 }
@@ -229,8 +235,12 @@ fn our_observation_matches_grid2op_at_reset() {
         let spec = spec(name);
         let mut env = Env::new(spec.clone());
         // Grid2Op's random maintenance for seed 0, as exported by the reference script
-        let maint = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("tests/fixtures/maintenance_{name}_Scenario_april_000_seed0.csv.bz2"));
-        let opts = ResetOptions { maintenance: if maint.exists() { MaintenanceSource::File(maint) } else { MaintenanceSource::FromScenario }, ..ResetOptions::default() };
+        let maint = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join(format!("tests/fixtures/maintenance_{name}_Scenario_april_000_seed0.csv.bz2"));
+        let opts = ResetOptions {
+            maintenance: if maint.exists() { MaintenanceSource::File(maint) } else { MaintenanceSource::FromScenario },
+            ..ResetOptions::default()
+        };
         let obs = env.reset(&opts).unwrap().clone();
         let ours = obs.to_grid2op_json(&spec.network, schema);
         for (k, a) in g2op.as_object().unwrap() {
@@ -249,8 +259,14 @@ fn our_observation_matches_grid2op_at_reset() {
 fn l2rpn_2020_score_on_wcci_april_000() {
     let fx = fixture("score_l2rpn_wcci_2020.json.bz2");
     let spec = spec("l2rpn_wcci_2020");
-    let maint = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/maintenance_l2rpn_wcci_2020_Scenario_april_000_seed0.csv.bz2");
-    let opts = ResetOptions { scenario: Scenario::Name("Scenario_april_000".into()), seed: 0, maintenance: MaintenanceSource::File(maint), ..ResetOptions::default() };
+    let maint = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures/maintenance_l2rpn_wcci_2020_Scenario_april_000_seed0.csv.bz2");
+    let opts = ResetOptions {
+        scenario: Scenario::Name("Scenario_april_000".into()),
+        seed: 0,
+        maintenance: MaintenanceSource::File(maint),
+        ..ResetOptions::default()
+    };
     let reference = ScoreReference::compute(&spec, &opts).unwrap();
     assert_eq!(reference.total_steps, fx["total_steps"].as_u64().unwrap() as usize);
     // the reference runs themselves, step by step
@@ -273,7 +289,10 @@ fn l2rpn_2020_score_on_wcci_april_000() {
     assert_eq!(rp.steps_played, fx["reconnect"]["steps_played"].as_u64().unwrap() as usize);
     let s_dn = reference.score(&dn);
     let s_rp = reference.score(&rp);
-    eprintln!("L2RPN 2020 score, wcci april_000 seed 0: do-nothing {s_dn:.4} ({} steps), reconnect {s_rp:.4} ({} steps)", dn.steps_played, rp.steps_played);
+    eprintln!(
+        "L2RPN 2020 score, wcci april_000 seed 0: do-nothing {s_dn:.4} ({} steps), reconnect {s_rp:.4} ({} steps)",
+        dn.steps_played, rp.steps_played
+    );
     assert!((s_dn - fx["do_nothing"]["score"].as_f64().unwrap()).abs() < 1e-3);
     assert!((s_rp - fx["reconnect"]["score"].as_f64().unwrap()).abs() < 1e-3, "reconnect score {s_rp}");
 }

@@ -136,7 +136,12 @@ fn compare_case(name: &str, net: &Network, pf: &mut PowerFlow, case: &Value, wor
     ] {
         cmp(field, ours, 1e-3, &mut worst.power);
     }
-    for (field, ours) in [("theta_or", &r.flows.theta_or), ("theta_ex", &r.flows.theta_ex), ("theta_gen", &r.flows.gen_theta), ("theta_load", &r.flows.load_theta)] {
+    for (field, ours) in [
+        ("theta_or", &r.flows.theta_or),
+        ("theta_ex", &r.flows.theta_ex),
+        ("theta_gen", &r.flows.gen_theta),
+        ("theta_load", &r.flows.load_theta),
+    ] {
         cmp(field, ours, 1e-4, &mut worst.theta);
     }
 }

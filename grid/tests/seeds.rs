@@ -43,7 +43,10 @@ fn seeds_draw_grid2ops_maintenance_and_do_nothing_lives_as_long() {
                 }
                 out
             };
-            let want: Vec<[usize; 2]> = expected.get(line.as_str()).map(|v| v.as_array().unwrap().iter().map(|r| [r[0].as_u64().unwrap() as usize, r[1].as_u64().unwrap() as usize]).collect()).unwrap_or_default();
+            let want: Vec<[usize; 2]> = expected
+                .get(line.as_str())
+                .map(|v| v.as_array().unwrap().iter().map(|r| [r[0].as_u64().unwrap() as usize, r[1].as_u64().unwrap() as usize]).collect())
+                .unwrap_or_default();
             assert_eq!(runs, want, "{label}: maintenance of line {line}");
         }
         if let Some(steps) = ep["do_nothing_steps"].as_u64() {
@@ -93,7 +96,10 @@ fn the_l2rpn_2020_score_of_a_seed_is_grid2ops() {
         let opts = ResetOptions { scenario: Scenario::Name(fx["scenario"].as_str().unwrap().into()), seed, ..ResetOptions::default() };
         let reference = ScoreReference::compute(&spec, &opts).unwrap();
         assert_eq!(reference.total_steps, run["total_steps"].as_u64().unwrap() as usize, "seed {seed}: steps of the scenario");
-        for (agent, ours) in [("do_nothing", play(&mut env, &opts, |_| Action::do_nothing()).unwrap()), ("reconnect", play(&mut env, &opts, reconnect_reference_action).unwrap())] {
+        for (agent, ours) in [
+            ("do_nothing", play(&mut env, &opts, |_| Action::do_nothing()).unwrap()),
+            ("reconnect", play(&mut env, &opts, reconnect_reference_action).unwrap()),
+        ] {
             let theirs = &run[agent];
             assert_eq!(ours.steps_played, theirs["steps_played"].as_u64().unwrap() as usize, "seed {seed} {agent}: steps played");
             let (s, want) = (reference.score(&ours), theirs["score"].as_f64().unwrap());

@@ -39,7 +39,11 @@ fn every_wheel_env_plays_do_nothing_as_in_grid2op_or_names_what_it_lacks() {
                 let net = env.network().clone();
                 let storage = e.get("storage").filter(|s| !s.is_null());
                 if let Some(st) = storage {
-                    assert_eq!(net.storages.iter().map(|s| s.name.clone()).collect::<Vec<_>>(), strings(&st["names"]), "{name}: storage names");
+                    assert_eq!(
+                        net.storages.iter().map(|s| s.name.clone()).collect::<Vec<_>>(),
+                        strings(&st["names"]),
+                        "{name}: storage names"
+                    );
                     assert_eq!(net.layout.storage_pos_topo_vect, usizes(&st["pos_topo_vect"]), "{name}: storage positions");
                 } else {
                     assert_eq!(net.n_storage(), 0, "{name}: storage units Grid2Op does not have");

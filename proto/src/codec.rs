@@ -42,7 +42,13 @@ impl<U: prost::Message + Default> TonicDecoder for Decoder<U> {
     type Error = Status;
 
     fn decode(&mut self, buf: &mut DecodeBuf<'_>) -> Result<Option<U>, Status> {
-        self.0.decode(buf).map_err(|s| if s.code() == Code::Internal { Status::invalid_argument(format!("the message does not decode as protobuf: {}", s.message())) } else { s })
+        self.0.decode(buf).map_err(|s| {
+            if s.code() == Code::Internal {
+                Status::invalid_argument(format!("the message does not decode as protobuf: {}", s.message()))
+            } else {
+                s
+            }
+        })
     }
 
     fn buffer_settings(&self) -> BufferSettings {

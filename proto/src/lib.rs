@@ -84,7 +84,14 @@ pub fn observation_from_proto(net: &Network, p: &v1::Observation) -> Result<Obse
     let (ng, nl, nline, ns) = (net.n_gen(), net.n_load(), net.n_line(), net.n_storage());
     let gen_p_target = grid::observation::set_points(net, &p.gen_p, Some(&p.gen_p_delta[..]).filter(|d| !d.is_empty()))?;
     let mut obs = Observation {
-        calendar: Calendar { year: p.year, month: p.month, day: p.day, hour_of_day: p.hour_of_day, minute_of_hour: p.minute_of_hour, day_of_week: p.day_of_week },
+        calendar: Calendar {
+            year: p.year,
+            month: p.month,
+            day: p.day,
+            hour_of_day: p.hour_of_day,
+            minute_of_hour: p.minute_of_hour,
+            day_of_week: p.day_of_week,
+        },
         flows: ElementFlows {
             gen_p: p.gen_p.clone(),
             gen_q: p.gen_q.clone(),
@@ -113,7 +120,11 @@ pub fn observation_from_proto(net: &Network, p: &v1::Observation) -> Result<Obse
         line_status: p.line_status.clone(),
         timestep_overflow: p.timestep_overflow.clone(),
         // the protection counter equals the overflow counter when the soft threshold is 1
-        timestep_protection_engaged: if p.timestep_protection_engaged.is_empty() { p.timestep_overflow.clone() } else { p.timestep_protection_engaged.clone() },
+        timestep_protection_engaged: if p.timestep_protection_engaged.is_empty() {
+            p.timestep_overflow.clone()
+        } else {
+            p.timestep_protection_engaged.clone()
+        },
         topo_vect: p.topo_vect.clone(),
         time_before_cooldown_line: p.time_before_cooldown_line.clone(),
         time_before_cooldown_sub: p.time_before_cooldown_sub.clone(),
@@ -161,7 +172,8 @@ pub fn action_from_proto(p: &v1::Action, net: &Network) -> Result<Action, Action
         redispatch: p.redispatch.clone(),
     };
     if vectors == Action::default() && !p.grid2op_json.is_empty() {
-        let v: Value = serde_json::from_str(&p.grid2op_json).map_err(|e| ActionError::Invalid { key: "grid2op_json".into(), msg: e.to_string() })?;
+        let v: Value =
+            serde_json::from_str(&p.grid2op_json).map_err(|e| ActionError::Invalid { key: "grid2op_json".into(), msg: e.to_string() })?;
         return Action::from_grid2op_dict(net, &v);
     }
     vectors.validate_shape(net)?;

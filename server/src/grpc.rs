@@ -21,7 +21,9 @@ pub struct Grpc {
 
 fn status(e: ServiceError) -> Status {
     match &e {
-        ServiceError::BadRequest(_) | ServiceError::InvalidObservation { .. } | ServiceError::UnknownModel(..) => Status::invalid_argument(e.to_string()),
+        ServiceError::BadRequest(_) | ServiceError::InvalidObservation { .. } | ServiceError::UnknownModel(..) => {
+            Status::invalid_argument(e.to_string())
+        }
         ServiceError::UnknownEpisode(_) => Status::not_found(e.to_string()),
         ServiceError::TooManyEpisodes(_) | ServiceError::ClientQuota(..) => Status::resource_exhausted(e.to_string()),
         ServiceError::Timeout(_) => Status::deadline_exceeded(e.to_string()),
@@ -51,7 +53,14 @@ fn response(out: Outcome) -> ActResponse {
     }
 }
 
-async fn decide(svc: &Arc<Service>, gate: &Gate, client: &Client, model: Option<String>, episode: Option<String>, obs: proto::v1::Observation) -> Result<ActResponse, Status> {
+async fn decide(
+    svc: &Arc<Service>,
+    gate: &Gate,
+    client: &Client,
+    model: Option<String>,
+    episode: Option<String>,
+    obs: proto::v1::Observation,
+) -> Result<ActResponse, Status> {
     let (s, client) = (svc.clone(), client.clone());
     let out = gate
         .decide(move || {
@@ -102,7 +111,15 @@ impl AgentService for Grpc {
         let client = client_of(&self.gate, &request);
         let req = request.into_inner();
         let obs = req.observation.ok_or_else(|| Status::invalid_argument("field `observation`: missing"))?;
-        let r = decide(&self.svc, &self.gate, &client, Some(req.model).filter(|m| !m.is_empty()), Some(req.episode_id).filter(|e| !e.is_empty()), obs).await;
+        let r = decide(
+            &self.svc,
+            &self.gate,
+            &client,
+            Some(req.model).filter(|m| !m.is_empty()),
+            Some(req.episode_id).filter(|e| !e.is_empty()),
+            obs,
+        )
+        .await;
         record(&self.svc, &client, "grpc Act", t0, &r);
         r.map(Response::new)
     }
@@ -127,14 +144,16 @@ impl AgentService for Grpc {
                     }
                 };
                 let reply = match msg.kind {
-                    Some(episode_message::Kind::Start(start)) if guard.id.is_none() => match svc.create_episode(Some(start.model.as_str()).filter(|m| !m.is_empty()), client.clone()) {
-                        Ok(id) => {
-                            svc.pin_episode(&id);
-                            guard.id = Some(id);
-                            continue;
+                    Some(episode_message::Kind::Start(start)) if guard.id.is_none() => {
+                        match svc.create_episode(Some(start.model.as_str()).filter(|m| !m.is_empty()), client.clone()) {
+                            Ok(id) => {
+                                svc.pin_episode(&id);
+                                guard.id = Some(id);
+                                continue;
+                            }
+                            Err(e) => Err(status(e)),
                         }
-                        Err(e) => Err(status(e)),
-                    },
+                    }
                     Some(episode_message::Kind::Start(_)) => Err(Status::invalid_argument("the episode already started")),
                     Some(episode_message::Kind::Observation(obs)) => {
                         if guard.id.is_none() {
@@ -180,7 +199,8 @@ impl ApiKeyCheck {
 impl tonic::service::Interceptor for ApiKeyCheck {
     fn call(&mut self, mut req: Request<()>) -> Result<Request<()>, Status> {
         let header = req.metadata().get("authorization").and_then(|v| v.to_str().ok());
-        let tenant = self.0.authorize(header).ok_or_else(|| Status::unauthenticated("missing or wrong API key (authorization: Bearer <key>)"))?;
+        let tenant =
+            self.0.authorize(header).ok_or_else(|| Status::unauthenticated("missing or wrong API key (authorization: Bearer <key>)"))?;
         req.extensions_mut().insert(tenant);
         Ok(req)
     }

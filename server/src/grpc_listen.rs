@@ -123,7 +123,10 @@ impl Connections {
         let l = &self.limits;
         if conn.unfinished.fetch_add(n, Ordering::AcqRel) + n > l.unfinished_per_connection {
             conn.unfinished.fetch_sub(n, Ordering::AcqRel);
-            return Err(Status::resource_exhausted(format!("more than {} bytes of unfinished messages on this connection", l.unfinished_per_connection)));
+            return Err(Status::resource_exhausted(format!(
+                "more than {} bytes of unfinished messages on this connection",
+                l.unfinished_per_connection
+            )));
         }
         if self.unfinished.fetch_add(n, Ordering::AcqRel) + n > l.unfinished_total {
             self.unfinished.fetch_sub(n, Ordering::AcqRel);
@@ -141,7 +144,11 @@ impl Connections {
 
 /// TLS (when configured) and the HTTP/2 preface, both before the header deadline; the preface
 /// read here is given back to tonic first.
-async fn handshake(tcp: TcpStream, tls: Option<TlsAcceptor>, deadline: tokio::time::Instant) -> Result<(Box<dyn Io>, [u8; 24]), &'static str> {
+async fn handshake(
+    tcp: TcpStream,
+    tls: Option<TlsAcceptor>,
+    deadline: tokio::time::Instant,
+) -> Result<(Box<dyn Io>, [u8; 24]), &'static str> {
     let mut io: Box<dyn Io> = match tls {
         None => Box::new(tcp),
         Some(acceptor) => match tokio::time::timeout_at(deadline, acceptor.accept(tcp)).await {
@@ -161,7 +168,11 @@ async fn handshake(tcp: TcpStream, tls: Option<TlsAcceptor>, deadline: tokio::ti
 
 /// The gRPC port's connections, as tonic's `serve_with_incoming` takes them, and their registry
 /// (for [`Tracking`]). The accept loop ends when the server drops the stream.
-pub fn incoming(listener: TcpListener, limits: HttpLimits, tls: Option<TlsAcceptor>) -> (impl tokio_stream::Stream<Item = std::io::Result<GrpcIo>>, Arc<Connections>) {
+pub fn incoming(
+    listener: TcpListener,
+    limits: HttpLimits,
+    tls: Option<TlsAcceptor>,
+) -> (impl tokio_stream::Stream<Item = std::io::Result<GrpcIo>>, Arc<Connections>) {
     let conns = Connections::new(limits);
     let (tx, rx) = tokio::sync::mpsc::channel::<std::io::Result<GrpcIo>>(16);
     let registry = conns.clone();
@@ -342,7 +353,15 @@ where
         let active = Active::new(conn.clone());
         let compressed_ok = req.headers().contains_key("grpc-encoding");
         let (parts, body) = req.into_parts();
-        let body = Body::new(Bounded { inner: body, conn, conns: self.conns.clone(), framing: Framing::default(), held: 0, compressed_ok, deadline: None });
+        let body = Body::new(Bounded {
+            inner: body,
+            conn,
+            conns: self.conns.clone(),
+            framing: Framing::default(),
+            held: 0,
+            compressed_ok,
+            deadline: None,
+        });
         let fut = self.inner.call(http::Request::from_parts(parts, body));
         Box::pin(async move {
             let res = fut.await?;
@@ -442,7 +461,11 @@ impl Bounded {
     fn account(&mut self, data: &Bytes) -> Result<(), Status> {
         let now = self.framing.feed_with(data, self.compressed_ok);
         if let Some(flag) = self.framing.bad_flag {
-            let why = if flag == 1 { "a compressed message, but the call declares no grpc-encoding".to_string() } else { format!("a message flag of {flag} (0: plain, 1: compressed)") };
+            let why = if flag == 1 {
+                "a compressed message, but the call declares no grpc-encoding".to_string()
+            } else {
+                format!("a message flag of {flag} (0: plain, 1: compressed)")
+            };
             return Err(Status::invalid_argument(why));
         }
         if now > self.held {
@@ -495,7 +518,9 @@ impl http_body::Body for Bounded {
             Poll::Ready(None) if self.framing.current > 0 => {
                 let (got, left) = (self.framing.current, self.framing.remaining);
                 self.framing = Framing::default();
-                Poll::Ready(Some(Err(Status::invalid_argument(format!("the request ended inside a message ({got} bytes received, {left} more announced)")))))
+                Poll::Ready(Some(Err(Status::invalid_argument(format!(
+                    "the request ended inside a message ({got} bytes received, {left} more announced)"
+                )))))
             }
             other => other,
         }

@@ -178,7 +178,12 @@ fn parse_observation(net: &grid::Network, obs: ObservationText, forecast: Option
         (status = 500, description = "agent failure (a generic message; the server logs the cause)", body = ErrorBody),
         (status = 503, description = "the server is shutting down", body = ErrorBody),
     ))]
-pub(crate) async fn act(State(svc): State<Arc<Service>>, State(gate): State<Gate>, Caller(client): Caller, body: Bytes) -> Result<Json<ActResponse>, ApiError> {
+pub(crate) async fn act(
+    State(svc): State<Arc<Service>>,
+    State(gate): State<Gate>,
+    Caller(client): Caller,
+    body: Bytes,
+) -> Result<Json<ActResponse>, ApiError> {
     if body.iter().all(u8::is_ascii_whitespace) {
         return Err(ApiError(StatusCode::BAD_REQUEST, "empty body: expected a JSON object {\"observation\": ...}".into(), "bad_request"));
     }
@@ -186,7 +191,8 @@ pub(crate) async fn act(State(svc): State<Arc<Service>>, State(gate): State<Gate
         // the plain form refuses a duplicated key of its own fields; the forecast is raw text
         Some(r) => {
             if let Some(f) = &r.forecast {
-                crate::unique_keys::check_at(f.get().as_bytes(), "forecast").map_err(|e| ApiError(StatusCode::BAD_REQUEST, e, "bad_request"))?;
+                crate::unique_keys::check_at(f.get().as_bytes(), "forecast")
+                    .map_err(|e| ApiError(StatusCode::BAD_REQUEST, e, "bad_request"))?;
             }
             (r.observation.map(|o| ObservationText::Plain(Box::new(o))), r.forecast, r.episode_id, r.model)
         }
@@ -195,7 +201,8 @@ pub(crate) async fn act(State(svc): State<Arc<Service>>, State(gate): State<Gate
             (r.observation.map(ObservationText::Raw), r.forecast, r.episode_id, r.model)
         }
     };
-    let obs = observation.ok_or_else(|| ApiError(StatusCode::UNPROCESSABLE_ENTITY, "field `observation`: missing".into(), "invalid_observation"))?;
+    let obs = observation
+        .ok_or_else(|| ApiError(StatusCode::UNPROCESSABLE_ENTITY, "field `observation`: missing".into(), "invalid_observation"))?;
     let s = svc.clone();
     let out = gate
         .decide(move || {
@@ -205,7 +212,13 @@ pub(crate) async fn act(State(svc): State<Arc<Service>>, State(gate): State<Gate
         })
         .await?;
     let net = out.model.network().clone();
-    Ok(Json(ActResponse { action: out.action.to_grid2op_dict(&net), episode_id: out.episode_id, model: out.model.name.clone(), reason: out.reason, latency_us: out.latency_us }))
+    Ok(Json(ActResponse {
+        action: out.action.to_grid2op_dict(&net),
+        episode_id: out.episode_id,
+        model: out.model.name.clone(),
+        reason: out.reason,
+        latency_us: out.latency_us,
+    }))
 }
 
 /// Start an episode
@@ -221,7 +234,12 @@ pub(crate) async fn act(State(svc): State<Arc<Service>>, State(gate): State<Gate
         (status = 429, description = "too many episodes held (in all, or by this client)", body = ErrorBody),
         (status = 503, description = "the server is shutting down", body = ErrorBody),
     ))]
-pub(crate) async fn create_episode(State(svc): State<Arc<Service>>, State(gate): State<Gate>, Caller(client): Caller, body: Bytes) -> Result<(StatusCode, Json<EpisodeCreated>), ApiError> {
+pub(crate) async fn create_episode(
+    State(svc): State<Arc<Service>>,
+    State(gate): State<Gate>,
+    Caller(client): Caller,
+    body: Bytes,
+) -> Result<(StatusCode, Json<EpisodeCreated>), ApiError> {
     let EpisodeRequest { model } = parse_body(&body, "{\"model\"?} (or no body)")?;
     let s = svc.clone();
     let id = gate.decide(move || s.create_episode(model.as_deref(), client)).await?;
@@ -239,7 +257,11 @@ pub(crate) async fn create_episode(State(svc): State<Arc<Service>>, State(gate):
         (status = 413, description = "a body larger than --body-limit", body = ErrorBody),
         (status = 415, description = "a body whose Content-Type is not application/json", body = ErrorBody),
     ))]
-pub(crate) async fn delete_episode(State(svc): State<Arc<Service>>, Caller(client): Caller, Path(id): Path<String>) -> Result<StatusCode, ApiError> {
+pub(crate) async fn delete_episode(
+    State(svc): State<Arc<Service>>,
+    Caller(client): Caller,
+    Path(id): Path<String>,
+) -> Result<StatusCode, ApiError> {
     if svc.delete_episode(&id, &client) {
         Ok(StatusCode::NO_CONTENT)
     } else {
@@ -300,7 +322,8 @@ pub(crate) async fn json_errors(req: Request, next: Next) -> Response {
         s if s.is_server_error() => "internal",
         _ => "bad_request",
     };
-    let text = axum::body::to_bytes(resp.into_body(), 4096).await.map(|b| String::from_utf8_lossy(&b).trim().to_string()).unwrap_or_default();
+    let text =
+        axum::body::to_bytes(resp.into_body(), 4096).await.map(|b| String::from_utf8_lossy(&b).trim().to_string()).unwrap_or_default();
     let msg = if text.is_empty() { status.canonical_reason().unwrap_or("error").to_lowercase() } else { text };
     ApiError(status, msg, kind).into_response()
 }
@@ -309,13 +332,19 @@ pub(crate) async fn json_errors(req: Request, next: Next) -> Response {
 /// text/plain, which a browser page can send without a CORS preflight) is refused with 415. An
 /// empty body (`POST /episodes` with no model) needs none.
 pub(crate) async fn require_json(req: Request, next: Next) -> Response {
-    let has_body = req.headers().get(header::CONTENT_LENGTH).map_or(req.headers().contains_key(header::TRANSFER_ENCODING), |v| v.as_bytes() != b"0");
+    let has_body =
+        req.headers().get(header::CONTENT_LENGTH).map_or(req.headers().contains_key(header::TRANSFER_ENCODING), |v| v.as_bytes() != b"0");
     if req.method() == axum::http::Method::POST && has_body {
         let ct = req.headers().get(header::CONTENT_TYPE).and_then(|v| v.to_str().ok()).unwrap_or("");
         let essence = ct.split(';').next().unwrap_or("").trim();
         if !essence.eq_ignore_ascii_case("application/json") {
             let shown: String = ct.chars().take(64).collect();
-            return ApiError(StatusCode::UNSUPPORTED_MEDIA_TYPE, format!("Content-Type must be application/json (got `{shown}`)"), "unsupported_media_type").into_response();
+            return ApiError(
+                StatusCode::UNSUPPORTED_MEDIA_TYPE,
+                format!("Content-Type must be application/json (got `{shown}`)"),
+                "unsupported_media_type",
+            )
+            .into_response();
         }
     }
     next.run(req).await
@@ -326,8 +355,12 @@ pub(crate) async fn require_json(req: Request, next: Next) -> Response {
 pub(crate) async fn read_body(State(limits): State<HttpLimits>, req: Request, next: Next) -> Response {
     let (parts, body) = req.into_parts();
     match tokio::time::timeout(limits.body_timeout, axum::body::to_bytes(body, limits.body_limit)).await {
-        Err(_) => ApiError(StatusCode::REQUEST_TIMEOUT, format!("the body did not arrive within {:?}", limits.body_timeout), "timeout").into_response(),
-        Ok(Err(e)) if too_large(&e) => ApiError(StatusCode::PAYLOAD_TOO_LARGE, format!("body larger than {} bytes", limits.body_limit), "body_too_large").into_response(),
+        Err(_) => ApiError(StatusCode::REQUEST_TIMEOUT, format!("the body did not arrive within {:?}", limits.body_timeout), "timeout")
+            .into_response(),
+        Ok(Err(e)) if too_large(&e) => {
+            ApiError(StatusCode::PAYLOAD_TOO_LARGE, format!("body larger than {} bytes", limits.body_limit), "body_too_large")
+                .into_response()
+        }
         Ok(Err(_)) => ApiError(StatusCode::BAD_REQUEST, "the body was cut short or badly chunked".into(), "bad_request").into_response(),
         Ok(Ok(bytes)) => next.run(Request::from_parts(parts, Body::from(bytes))).await,
     }
@@ -353,7 +386,8 @@ pub(crate) async fn authenticate(State(http): State<Http>, mut req: Request, nex
     let header = req.headers().get(header::AUTHORIZATION).and_then(|v| v.to_str().ok());
     let tenant = if path == "/healthz" || path == "/readyz" { Some(Tenant(None)) } else { http.gate.authorize(header) };
     let Some(tenant) = tenant else {
-        let mut r = ApiError(StatusCode::UNAUTHORIZED, "missing or wrong API key (Authorization: Bearer <key>)".into(), "unauthorized").into_response();
+        let mut r = ApiError(StatusCode::UNAUTHORIZED, "missing or wrong API key (Authorization: Bearer <key>)".into(), "unauthorized")
+            .into_response();
         r.headers_mut().insert(header::WWW_AUTHENTICATE, HeaderValue::from_static("Bearer"));
         return r;
     };

@@ -49,7 +49,15 @@ impl ServeConfig {
     /// Any free loopback ports, default limits, no key.
     pub fn loopback() -> ServeConfig {
         let any: SocketAddr = "127.0.0.1:0".parse().expect("address");
-        ServeConfig { http: any, grpc: any, limits: HttpLimits::default(), drain_timeout: Duration::from_secs(10), keys: tenants::Keys::Open, trust_forwarded_for: false, tls: None }
+        ServeConfig {
+            http: any,
+            grpc: any,
+            limits: HttpLimits::default(),
+            drain_timeout: Duration::from_secs(10),
+            keys: tenants::Keys::Open,
+            trust_forwarded_for: false,
+            tls: None,
+        }
     }
 }
 

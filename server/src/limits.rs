@@ -76,7 +76,10 @@ impl Gate {
     /// Run a CPU-bound decision on the blocking pool once a permit is free, within the
     /// request timeout. The permit goes with the work: a decision that outlives its
     /// request still counts until it ends.
-    pub async fn decide<T: Send + 'static>(&self, work: impl FnOnce() -> Result<T, ServiceError> + Send + 'static) -> Result<T, ServiceError> {
+    pub async fn decide<T: Send + 'static>(
+        &self,
+        work: impl FnOnce() -> Result<T, ServiceError> + Send + 'static,
+    ) -> Result<T, ServiceError> {
         let permits = self.permits.clone();
         let run = async move {
             let permit = permits.acquire_owned().await.map_err(|_| ServiceError::ShuttingDown)?;
@@ -121,9 +124,19 @@ mod tests {
 
     #[tokio::test]
     async fn decisions_wait_for_a_permit_and_time_out() {
-        let g = Gate::new(HttpLimits { concurrency: 1, request_timeout: Duration::from_millis(200), ..HttpLimits::default() }, Keys::Open, false);
+        let g = Gate::new(
+            HttpLimits { concurrency: 1, request_timeout: Duration::from_millis(200), ..HttpLimits::default() },
+            Keys::Open,
+            false,
+        );
         let slow = g.clone();
-        let first = tokio::spawn(async move { slow.decide(|| { std::thread::sleep(Duration::from_millis(600)); Ok(1) }).await });
+        let first = tokio::spawn(async move {
+            slow.decide(|| {
+                std::thread::sleep(Duration::from_millis(600));
+                Ok(1)
+            })
+            .await
+        });
         tokio::time::sleep(Duration::from_millis(50)).await;
         // the only permit is taken: this one waits, then times out
         let second = g.decide(|| Ok(2)).await;

@@ -59,7 +59,14 @@ pub(crate) async fn accept(listener: &TcpListener) -> (TcpStream, SocketAddr) {
 }
 
 /// Serve `app` on `listener` until `stop`, then give open requests `drain` to finish.
-pub async fn serve_http(listener: TcpListener, app: Router, limits: HttpLimits, tls: Option<TlsAcceptor>, stop: watch::Receiver<bool>, drain: Duration) -> anyhow::Result<()> {
+pub async fn serve_http(
+    listener: TcpListener,
+    app: Router,
+    limits: HttpLimits,
+    tls: Option<TlsAcceptor>,
+    stop: watch::Receiver<bool>,
+    drain: Duration,
+) -> anyhow::Result<()> {
     let cap = ConnectionCap::new(limits.max_connections);
     let graceful = GracefulShutdown::new();
     let mut builder = hyper::server::conn::http1::Builder::new();

@@ -6,9 +6,9 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use agent::AgentKind;
+use agent::BatchOptions;
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand};
-use agent::BatchOptions;
 use server::{HttpLimits, ModelEntry, PolicyServing, ServeConfig, Service, TlsFiles, TlsIdentity};
 
 #[derive(Parser, Debug)]
@@ -18,6 +18,8 @@ struct Cli {
     command: Command,
 }
 
+// parsed once at start: the size of the serve arguments does not matter
+#[allow(clippy::large_enum_variant)]
 #[derive(Subcommand, Debug)]
 enum Command {
     /// Serve POST /act (HTTP) and AgentService (gRPC).
@@ -155,7 +157,11 @@ impl ServeArgs {
     fn policy_serving(&self) -> PolicyServing {
         let mut serving = PolicyServing::with_workers(self.policy_workers.map_or_else(PolicyServing::default_workers, usize::from));
         serving.onnx.intra_threads = self.policy_threads.into();
-        serving.batch = serving.batch.filter(|_| self.max_batch > 0).map(|b| BatchOptions { max_batch: self.max_batch.into(), max_wait: self.batch_wait, ..b });
+        serving.batch = serving.batch.filter(|_| self.max_batch > 0).map(|b| BatchOptions {
+            max_batch: self.max_batch.into(),
+            max_wait: self.batch_wait,
+            ..b
+        });
         serving
     }
 }
@@ -201,7 +207,10 @@ async fn serve(args: ServeArgs) -> Result<()> {
     let keys = match (&args.api_keys, &args.api_key_file, shared) {
         (Some(f), _, _) => server::tenants::Keys::load(f)?,
         (None, Some(f), _) => {
-            let key = std::fs::read_to_string(f).map_err(|e| anyhow::anyhow!("{}: cannot read the API key: {e}", f.display()))?.trim().to_string();
+            let key = std::fs::read_to_string(f)
+                .map_err(|e| anyhow::anyhow!("{}: cannot read the API key: {e}", f.display()))?
+                .trim()
+                .to_string();
             anyhow::ensure!(!key.is_empty(), "{}: the API key file is empty", f.display());
             server::tenants::Keys::Shared(key.into())
         }
@@ -270,12 +279,14 @@ async fn healthcheck(addr: SocketAddr, tls: Option<(PathBuf, String)>) -> Result
             None => get(tcp, target).await,
             Some((cert, name)) => {
                 let connector = server::tls::client_connector(cert)?;
-                let name = tokio_rustls::rustls::pki_types::ServerName::try_from(name.clone()).map_err(|e| anyhow::anyhow!("--tls-name {name}: {e}"))?;
+                let name = tokio_rustls::rustls::pki_types::ServerName::try_from(name.clone())
+                    .map_err(|e| anyhow::anyhow!("--tls-name {name}: {e}"))?;
                 get(connector.connect(name, tcp).await?, target).await
             }
         }
     };
-    let answer = tokio::time::timeout(Duration::from_secs(3), probe).await.map_err(|_| anyhow::anyhow!("{target}: no answer within 3 s"))??;
+    let answer =
+        tokio::time::timeout(Duration::from_secs(3), probe).await.map_err(|_| anyhow::anyhow!("{target}: no answer within 3 s"))??;
     let status = answer.lines().next().unwrap_or_default();
     anyhow::ensure!(status.split_whitespace().nth(1) == Some("200"), "{target}: /healthz answered `{status}`");
     println!("ok");
@@ -283,7 +294,11 @@ async fn healthcheck(addr: SocketAddr, tls: Option<(PathBuf, String)>) -> Result
 }
 
 fn main() {
-    tracing_subscriber::fmt().with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into())).with_target(false).with_writer(std::io::stderr).init();
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
+        .with_target(false)
+        .with_writer(std::io::stderr)
+        .init();
     let cli = Cli::parse();
     let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build().expect("tokio runtime");
     let r = rt.block_on(async {

@@ -28,14 +28,30 @@ impl Metrics {
     pub fn new() -> Metrics {
         let registry = Registry::new();
         let buckets = vec![0.0001, 0.00025, 0.0005, 0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 1.0];
-        let requests = IntCounterVec::new(Opts::new("gridagent_requests_total", "Requests by route and status"), &["route", "status"]).unwrap();
-        let request_seconds = HistogramVec::new(HistogramOpts::new("gridagent_request_duration_seconds", "Request latency by route").buckets(buckets.clone()), &["route"]).unwrap();
-        let decision_seconds = Histogram::with_opts(HistogramOpts::new("gridagent_decision_duration_seconds", "Time of one agent decision").buckets(buckets)).unwrap();
+        let requests =
+            IntCounterVec::new(Opts::new("gridagent_requests_total", "Requests by route and status"), &["route", "status"]).unwrap();
+        let request_seconds = HistogramVec::new(
+            HistogramOpts::new("gridagent_request_duration_seconds", "Request latency by route").buckets(buckets.clone()),
+            &["route"],
+        )
+        .unwrap();
+        let decision_seconds =
+            Histogram::with_opts(HistogramOpts::new("gridagent_decision_duration_seconds", "Time of one agent decision").buckets(buckets))
+                .unwrap();
         let active_episodes = IntGauge::new("gridagent_active_episodes", "Episodes held by the server").unwrap();
         let actions = IntCounterVec::new(Opts::new("gridagent_actions_total", "Decisions by kind"), &["kind"]).unwrap();
-        let errors = IntCounterVec::new(Opts::new("gridagent_errors_total", "Failed requests by status (HTTP status, or gRPC code number)"), &["kind"]).unwrap();
-        let client_requests = IntCounterVec::new(Opts::new("gridagent_client_requests_total", "Requests by named client (--api-keys) and status"), &["client", "status"]).unwrap();
-        let client_episodes = IntGaugeVec::new(Opts::new("gridagent_client_episodes", "Episodes held by named client (--api-keys)"), &["client"]).unwrap();
+        let errors = IntCounterVec::new(
+            Opts::new("gridagent_errors_total", "Failed requests by status (HTTP status, or gRPC code number)"),
+            &["kind"],
+        )
+        .unwrap();
+        let client_requests = IntCounterVec::new(
+            Opts::new("gridagent_client_requests_total", "Requests by named client (--api-keys) and status"),
+            &["client", "status"],
+        )
+        .unwrap();
+        let client_episodes =
+            IntGaugeVec::new(Opts::new("gridagent_client_episodes", "Episodes held by named client (--api-keys)"), &["client"]).unwrap();
         for c in [
             Box::new(requests.clone()) as Box<dyn prometheus::core::Collector>,
             Box::new(request_seconds.clone()),
@@ -48,7 +64,17 @@ impl Metrics {
         ] {
             registry.register(c).unwrap();
         }
-        Metrics { registry, requests, request_seconds, decision_seconds, active_episodes, actions, errors, client_requests, client_episodes }
+        Metrics {
+            registry,
+            requests,
+            request_seconds,
+            decision_seconds,
+            active_episodes,
+            actions,
+            errors,
+            client_requests,
+            client_episodes,
+        }
     }
 
     /// `gridagent_policy_batch_size` of one model (the model's entry in the service holds it

@@ -36,7 +36,8 @@ impl Modify for BearerKey {
                 if !OPEN.contains(&path.as_str()) {
                     op.security = Some(vec![SecurityRequirement::new("api_key", Vec::<String>::new())]);
                 }
-                let not_allowed = ResponseBuilder::new().description("another method on this path").content("application/json", error()).build();
+                let not_allowed =
+                    ResponseBuilder::new().description("another method on this path").content("application/json", error()).build();
                 op.responses.responses.entry("405".into()).or_insert(RefOr::T(not_allowed));
             }
         }
@@ -63,7 +64,16 @@ mod tests {
     fn every_route_and_its_error_statuses_are_described() {
         let doc = serde_json::to_value(document()).unwrap();
         let paths = &doc["paths"];
-        for (path, method) in [("/act", "post"), ("/episodes", "post"), ("/episodes/{id}", "delete"), ("/healthz", "get"), ("/readyz", "get"), ("/metrics", "get"), ("/v1/models", "get"), ("/openapi.json", "get")] {
+        for (path, method) in [
+            ("/act", "post"),
+            ("/episodes", "post"),
+            ("/episodes/{id}", "delete"),
+            ("/healthz", "get"),
+            ("/readyz", "get"),
+            ("/metrics", "get"),
+            ("/v1/models", "get"),
+            ("/openapi.json", "get"),
+        ] {
             assert!(paths[path][method].is_object(), "{method} {path}");
         }
         for status in ["200", "400", "401", "404", "408", "413", "415", "422", "500"] {
@@ -80,7 +90,8 @@ mod tests {
         assert_eq!(doc["components"]["schemas"]["ActRequest"]["properties"]["model"]["maxLength"], 256);
         assert_eq!(doc["components"]["schemas"]["EpisodeRequest"]["properties"]["model"]["maxLength"], 256);
         let schemas = &doc["components"]["schemas"];
-        let obs_required: Vec<&str> = schemas["Grid2OpObservation"]["required"].as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
+        let obs_required: Vec<&str> =
+            schemas["Grid2OpObservation"]["required"].as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
         for f in ["rho", "topo_vect", "month", "line_status", "time_next_maintenance"] {
             assert!(obs_required.contains(&f), "{f} required");
         }

@@ -13,7 +13,10 @@ use tower_http::limit::RequestBodyLimitLayer;
 use tower_http::request_id::{MakeRequestUuid, PropagateRequestIdLayer, SetRequestIdLayer};
 use tower_http::trace::TraceLayer;
 
-use crate::http::{act, authenticate, create_episode, delete_episode, healthz, json_errors, metrics, models, not_found, observe, read_body, readyz, require_json, tag_route, Http};
+use crate::http::{
+    act, authenticate, create_episode, delete_episode, healthz, json_errors, metrics, models, not_found, observe, read_body, readyz,
+    require_json, tag_route, Http,
+};
 use crate::limits::Gate;
 use crate::service::Service;
 
@@ -26,7 +29,9 @@ pub fn router(svc: Arc<Service>, gate: Gate) -> Router {
         .route("/act", post(act))
         .route("/episodes", post(create_episode))
         .route("/episodes/{id}", delete(delete_episode))
-        .route_layer(ServiceBuilder::new().layer(middleware::from_fn(require_json)).layer(middleware::from_fn_with_state(limits, read_body)));
+        .route_layer(
+            ServiceBuilder::new().layer(middleware::from_fn(require_json)).layer(middleware::from_fn_with_state(limits, read_body)),
+        );
     Router::new()
         .merge(decisions)
         .route("/healthz", get(healthz))

@@ -2,12 +2,14 @@
 //! registry (per-episode agent state), and one `act`.
 
 use std::collections::HashMap;
-use std::path::{Path, PathBuf};
 use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex, PoisonError};
 use std::time::{Duration, Instant};
 
-use agent::{make_agent, Agent, AgentError, AgentKind, BatchOptions, BatchingPolicy, GridContext, LoadedModel, ModelMeta, OnnxOptions, Reason};
+use agent::{
+    make_agent, Agent, AgentError, AgentKind, BatchOptions, BatchingPolicy, GridContext, LoadedModel, ModelMeta, OnnxOptions, Reason,
+};
 use grid::{Action, EnvSpec, Network, ObsError, ObsSchema, Observation};
 
 use crate::metrics::Metrics;
@@ -79,7 +81,10 @@ impl PolicyServing {
     /// `workers` batches at once, each on its own session of one intra-op thread, the queue's
     /// other sizes as [`BatchOptions::default`] (batches of up to 4, no added wait).
     pub fn with_workers(workers: usize) -> PolicyServing {
-        PolicyServing { onnx: OnnxOptions { sessions: workers, intra_threads: 1 }, batch: Some(BatchOptions { workers, ..BatchOptions::default() }) }
+        PolicyServing {
+            onnx: OnnxOptions { sessions: workers, intra_threads: 1 },
+            batch: Some(BatchOptions { workers, ..BatchOptions::default() }),
+        }
     }
 
     /// The workers `grid-agent serve` starts with: one core fewer than the machine has, at
@@ -122,12 +127,25 @@ pub struct ModelEntry {
 impl ModelEntry {
     /// Load a model folder (its `model.json` names the environment, looked for in `data_dir`),
     /// or, for agents without a model, an environment folder.
-    pub fn load(kind: AgentKind, model_dir: Option<&Path>, env_dir: Option<&Path>, data_dir: &Path, params: &[String]) -> anyhow::Result<ModelEntry> {
+    pub fn load(
+        kind: AgentKind,
+        model_dir: Option<&Path>,
+        env_dir: Option<&Path>,
+        data_dir: &Path,
+        params: &[String],
+    ) -> anyhow::Result<ModelEntry> {
         ModelEntry::load_with(kind, model_dir, env_dir, data_dir, params, PolicyServing::default())
     }
 
     /// [`ModelEntry::load`] with the policy run as `serving` says.
-    pub fn load_with(kind: AgentKind, model_dir: Option<&Path>, env_dir: Option<&Path>, data_dir: &Path, params: &[String], serving: PolicyServing) -> anyhow::Result<ModelEntry> {
+    pub fn load_with(
+        kind: AgentKind,
+        model_dir: Option<&Path>,
+        env_dir: Option<&Path>,
+        data_dir: &Path,
+        params: &[String],
+        serving: PolicyServing,
+    ) -> anyhow::Result<ModelEntry> {
         let env_dir = match (env_dir, model_dir) {
             (Some(e), _) => e.to_path_buf(),
             (None, Some(m)) => data_dir.join(ModelMeta::env_name(m)?),
@@ -143,7 +161,8 @@ impl ModelEntry {
                 let mut loaded = LoadedModel::load_with(m, &spec.network, serving.onnx)?;
                 if let Some(batch) = serving.batch {
                     let observed = batch_sizes.clone();
-                    loaded.policy = Arc::new(BatchingPolicy::new(loaded.policy, batch, Some(Box::new(move |n| observed.observe(n as f64)))));
+                    loaded.policy =
+                        Arc::new(BatchingPolicy::new(loaded.policy, batch, Some(Box::new(move |n| observed.observe(n as f64)))));
                 }
                 Some(Arc::new(loaded))
             }
@@ -239,7 +258,14 @@ impl Service {
         for m in &models {
             metrics.register_model(&m.name, &m.batch_sizes);
         }
-        Service { models: models.into_iter().map(Arc::new).collect(), episodes: Mutex::new(HashMap::new()), max_episodes, max_episodes_per_client: max_episodes, episode_ttl, metrics }
+        Service {
+            models: models.into_iter().map(Arc::new).collect(),
+            episodes: Mutex::new(HashMap::new()),
+            max_episodes,
+            max_episodes_per_client: max_episodes,
+            episode_ttl,
+            metrics,
+        }
     }
 
     pub fn models(&self) -> &[Arc<ModelEntry>] {
@@ -250,7 +276,9 @@ impl Service {
     pub fn model(&self, name: Option<&str>) -> Result<Arc<ModelEntry>, ServiceError> {
         match name.filter(|n| !n.is_empty()) {
             None => self.models.first().cloned().ok_or_else(|| ServiceError::UnknownModel(String::new(), String::new())),
-            Some(n) => self.models.iter().find(|m| m.name == n).cloned().ok_or_else(|| ServiceError::UnknownModel(shown(n), self.models.iter().map(|m| m.name.as_str()).collect::<Vec<_>>().join(", "))),
+            Some(n) => self.models.iter().find(|m| m.name == n).cloned().ok_or_else(|| {
+                ServiceError::UnknownModel(shown(n), self.models.iter().map(|m| m.name.as_str()).collect::<Vec<_>>().join(", "))
+            }),
         }
     }
 
@@ -273,7 +301,16 @@ impl Service {
             }
         }
         let id = uuid::Uuid::new_v4().to_string();
-        eps.insert(id.clone(), Arc::new(EpisodeSlot { model: m, agent: Mutex::new(agent), last_used: Mutex::new(Instant::now()), pinned: false.into(), client: client.clone() }));
+        eps.insert(
+            id.clone(),
+            Arc::new(EpisodeSlot {
+                model: m,
+                agent: Mutex::new(agent),
+                last_used: Mutex::new(Instant::now()),
+                pinned: false.into(),
+                client: client.clone(),
+            }),
+        );
         self.count_episodes(&eps, &client);
         Ok(id)
     }
@@ -309,7 +346,8 @@ impl Service {
         let ttl = self.episode_ttl;
         let mut expired = Vec::new();
         eps.retain(|_, s| {
-            let keep = s.pinned.load(std::sync::atomic::Ordering::Relaxed) || s.last_used.lock().unwrap_or_else(PoisonError::into_inner).elapsed() < ttl;
+            let keep = s.pinned.load(std::sync::atomic::Ordering::Relaxed)
+                || s.last_used.lock().unwrap_or_else(PoisonError::into_inner).elapsed() < ttl;
             if !keep && !expired.contains(&s.client) {
                 expired.push(s.client.clone());
             }
@@ -328,7 +366,8 @@ impl Service {
     pub fn route(&self, model: Option<&str>, episode: Option<&str>, client: &Client) -> Result<Route, ServiceError> {
         let slot = match episode.filter(|e| !e.is_empty()) {
             Some(id) => {
-                let found = self.episodes.lock().unwrap_or_else(PoisonError::into_inner).get(id).filter(|s| s.reachable_by(client)).cloned();
+                let found =
+                    self.episodes.lock().unwrap_or_else(PoisonError::into_inner).get(id).filter(|s| s.reachable_by(client)).cloned();
                 Some(found.ok_or_else(|| ServiceError::UnknownEpisode(shown(id)))?)
             }
             None => None,
@@ -337,7 +376,12 @@ impl Service {
             (Some(s), None) => s.model.clone(),
             (Some(s), Some(m)) if s.model.name == m => s.model.clone(),
             (Some(s), Some(m)) => {
-                return Err(ServiceError::BadRequest(format!("episode `{}` plays model `{}`, not `{}`", shown(episode.unwrap_or("")), s.model.name, shown(m))));
+                return Err(ServiceError::BadRequest(format!(
+                    "episode `{}` plays model `{}`, not `{}`",
+                    shown(episode.unwrap_or("")),
+                    s.model.name,
+                    shown(m)
+                )));
             }
             (None, m) => self.model(m)?,
         };
@@ -355,7 +399,11 @@ impl Service {
         let guarded = |agent: &mut Box<dyn Agent>| match catch_unwind(AssertUnwindSafe(|| agent.act(&obs))) {
             Ok(d) => d.map_err(ServiceError::from),
             Err(panic) => {
-                let msg = panic.downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| panic.downcast_ref::<String>().cloned()).unwrap_or_default();
+                let msg = panic
+                    .downcast_ref::<&str>()
+                    .map(|s| s.to_string())
+                    .or_else(|| panic.downcast_ref::<String>().cloned())
+                    .unwrap_or_default();
                 tracing::error!(model = %entry.name, episode = episode_id.as_deref().unwrap_or("-"), "decision panicked: {msg}");
                 Err(ServiceError::Internal)
             }
@@ -382,7 +430,13 @@ impl Service {
         }?;
         decision.mark_forecast(entry.kind, &obs);
         self.metrics.record_decision(decision.reason.kind.as_str(), t0.elapsed());
-        Ok(Outcome { action: decision.action, reason: decision.reason, episode_id, model: entry, latency_us: t0.elapsed().as_micros() as u64 })
+        Ok(Outcome {
+            action: decision.action,
+            reason: decision.reason,
+            episode_id,
+            model: entry,
+            latency_us: t0.elapsed().as_micros() as u64,
+        })
     }
 }
 

@@ -142,7 +142,8 @@ mod tests {
         let keys = Keys::parse(FILE).unwrap();
         assert_eq!(keys.authorize(Some("Bearer aaaaaaaaaaaaaaaa1")), Some(Tenant(Some("alice".into()))));
         assert_eq!(keys.authorize(Some("Bearer bbbbbbbbbbbbbbbb2")), Some(Tenant(Some("bob".into()))));
-        for h in [None, Some("aaaaaaaaaaaaaaaa1"), Some("Bearer aaaaaaaaaaaaaaaa"), Some("Bearer alice"), Some("bearer bbbbbbbbbbbbbbbb2")] {
+        for h in [None, Some("aaaaaaaaaaaaaaaa1"), Some("Bearer aaaaaaaaaaaaaaaa"), Some("Bearer alice"), Some("bearer bbbbbbbbbbbbbbbb2")]
+        {
             assert_eq!(keys.authorize(h), None, "{h:?}");
         }
         assert_eq!(keys.names().len(), 2);
@@ -174,7 +175,11 @@ mod tests {
         assert_eq!(client_of(Some(&named), Some(peer), Some("1.2.3.4"), true), Client::Named("alice".into()));
         let anon = Tenant(None);
         assert_eq!(client_of(Some(&anon), Some(peer), Some("6.6.6.6, 1.2.3.4"), false), Client::Address(peer.ip()), "untrusted: the peer");
-        assert_eq!(client_of(Some(&anon), Some(peer), Some("6.6.6.6, 1.2.3.4"), true), Client::Address("1.2.3.4".parse().unwrap()), "the proxy's hop");
+        assert_eq!(
+            client_of(Some(&anon), Some(peer), Some("6.6.6.6, 1.2.3.4"), true),
+            Client::Address("1.2.3.4".parse().unwrap()),
+            "the proxy's hop"
+        );
         assert_eq!(client_of(Some(&anon), Some(peer), Some("garbage"), true), Client::Address(peer.ip()));
         assert_eq!(client_of(None, None, None, true), Client::Unknown);
     }

@@ -48,7 +48,8 @@ impl TlsIdentity {
             .collect::<Result<Vec<_>, _>>()
             .with_context(|| format!("{}: not a PEM certificate chain", files.cert.display()))?;
         anyhow::ensure!(!certs.is_empty(), "{}: no certificate in the file", files.cert.display());
-        PrivateKeyDer::from_pem_slice(&key_pem).with_context(|| format!("{}: no PEM private key (PKCS#8, PKCS#1 or SEC1) in the file", files.key.display()))?;
+        PrivateKeyDer::from_pem_slice(&key_pem)
+            .with_context(|| format!("{}: no PEM private key (PKCS#8, PKCS#1 or SEC1) in the file", files.key.display()))?;
         let id = TlsIdentity { key_pem, certs };
         id.http_config().with_context(|| format!("{} and {} do not make a TLS identity", files.cert.display(), files.key.display()))?;
         Ok(id)
@@ -57,7 +58,10 @@ impl TlsIdentity {
     /// The HTTP front end's configuration (HTTP/1.1 over ALPN).
     pub fn http_config(&self) -> Result<Arc<ServerConfig>> {
         let key = PrivateKeyDer::from_pem_slice(&self.key_pem)?;
-        let mut cfg = ServerConfig::builder_with_provider(provider()).with_safe_default_protocol_versions()?.with_no_client_auth().with_single_cert(self.certs.clone(), key)?;
+        let mut cfg = ServerConfig::builder_with_provider(provider())
+            .with_safe_default_protocol_versions()?
+            .with_no_client_auth()
+            .with_single_cert(self.certs.clone(), key)?;
         cfg.alpn_protocols = vec![b"http/1.1".to_vec()];
         Ok(Arc::new(cfg))
     }
@@ -65,7 +69,10 @@ impl TlsIdentity {
     /// The gRPC front end's configuration (HTTP/2 over ALPN).
     pub fn grpc_config(&self) -> Result<Arc<ServerConfig>> {
         let key = PrivateKeyDer::from_pem_slice(&self.key_pem)?;
-        let mut cfg = ServerConfig::builder_with_provider(provider()).with_safe_default_protocol_versions()?.with_no_client_auth().with_single_cert(self.certs.clone(), key)?;
+        let mut cfg = ServerConfig::builder_with_provider(provider())
+            .with_safe_default_protocol_versions()?
+            .with_no_client_auth()
+            .with_single_cert(self.certs.clone(), key)?;
         cfg.alpn_protocols = vec![b"h2".to_vec()];
         Ok(Arc::new(cfg))
     }
@@ -78,7 +85,10 @@ pub fn client_connector(ca: &Path) -> Result<tokio_rustls::TlsConnector> {
     for c in CertificateDer::pem_slice_iter(&pem) {
         roots.add(c.with_context(|| format!("{}: not a PEM certificate", ca.display()))?)?;
     }
-    let cfg = tokio_rustls::rustls::ClientConfig::builder_with_provider(provider()).with_safe_default_protocol_versions()?.with_root_certificates(roots).with_no_client_auth();
+    let cfg = tokio_rustls::rustls::ClientConfig::builder_with_provider(provider())
+        .with_safe_default_protocol_versions()?
+        .with_root_certificates(roots)
+        .with_no_client_auth();
     Ok(tokio_rustls::TlsConnector::from(Arc::new(cfg)))
 }
 

@@ -102,7 +102,12 @@ mod tests {
 
     #[test]
     fn distinct_keys_and_non_json_pass() {
-        for ok in [&br#"{"a": {"a": 1}, "b": [{"a": 1}, {"a": 2}], "c": null, "d": "x", "e": -1.5e3, "g": true}"#[..], b"[]", b"not json", b"{\"a\": 1"] {
+        for ok in [
+            &br#"{"a": {"a": 1}, "b": [{"a": 1}, {"a": 2}], "c": null, "d": "x", "e": -1.5e3, "g": true}"#[..],
+            b"[]",
+            b"not json",
+            b"{\"a\": 1",
+        ] {
             assert_eq!(check(ok), Ok(()), "{}", String::from_utf8_lossy(ok));
         }
     }

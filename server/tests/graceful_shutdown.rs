@@ -99,7 +99,10 @@ fn the_healthcheck_speaks_tls_to_a_tls_server() {
     let tls = root().join("tests/fixtures/tls");
     let (mut child, line) = serve(&["--tls-cert".into(), arg(tls.join("cert.pem")), "--tls-key".into(), arg(tls.join("key.pem"))]);
     let http = line.split("HTTP on https://").nth(1).unwrap_or_else(|| panic!("{line}")).split(',').next().unwrap().to_string();
-    let tls_check = Command::new(env!("CARGO_BIN_EXE_grid-agent")).args(["healthcheck", "--http", &http, "--tls-cert", &arg(tls.join("ca.pem"))]).output().unwrap();
+    let tls_check = Command::new(env!("CARGO_BIN_EXE_grid-agent"))
+        .args(["healthcheck", "--http", &http, "--tls-cert", &arg(tls.join("ca.pem"))])
+        .output()
+        .unwrap();
     let plain_check = Command::new(env!("CARGO_BIN_EXE_grid-agent")).args(["healthcheck", "--http", &http]).output().unwrap();
     let _ = child.kill();
     let _ = child.wait();

@@ -69,7 +69,14 @@ async fn main() -> anyhow::Result<()> {
     let spec = grid::EnvSpec::from_dir(&dir)?;
     let observations = gridagent_e2e::observations(&args.env, 0, args.steps);
     let per_client = args.requests.div_ceil(args.clients);
-    eprintln!("load: {} observations of {}, {} clients × {} requests, mode {:?}", observations.len(), args.env, args.clients, per_client, args.mode);
+    eprintln!(
+        "load: {} observations of {}, {} clients × {} requests, mode {:?}",
+        observations.len(),
+        args.env,
+        args.clients,
+        per_client,
+        args.mode
+    );
 
     let started = Instant::now();
     let mut tasks = Vec::new();
@@ -77,10 +84,12 @@ async fn main() -> anyhow::Result<()> {
         Mode::Http | Mode::HttpEpisode => {
             // serialised once: the generator shares the server's two cores, and building and
             // serialising a WCCI observation per request took a third of them
-            let bodies: Arc<Vec<String>> = Arc::new(observations.iter().map(|o| o.to_grid2op_json(&spec.network, spec.obs_schema).to_string()).collect());
+            let bodies: Arc<Vec<String>> =
+                Arc::new(observations.iter().map(|o| o.to_grid2op_json(&spec.network, spec.obs_schema).to_string()).collect());
             let client = reqwest::Client::builder().tcp_nodelay(true).build()?;
             for c in 0..args.clients {
-                let (client, bodies, base, model, mode) = (client.clone(), bodies.clone(), format!("http://{}", args.http), args.model.clone(), args.mode);
+                let (client, bodies, base, model, mode) =
+                    (client.clone(), bodies.clone(), format!("http://{}", args.http), args.model.clone(), args.mode);
                 let warmup = args.warmup;
                 tasks.push(tokio::spawn(async move { http_client(client, &base, &model, mode, &bodies, c, warmup, per_client).await }));
             }
@@ -120,9 +129,19 @@ struct Answer {
 }
 
 #[allow(clippy::too_many_arguments)]
-async fn http_client(client: reqwest::Client, base: &str, model: &str, mode: Mode, bodies: &[String], offset: usize, warmup: usize, n: usize) -> ClientResult {
+async fn http_client(
+    client: reqwest::Client,
+    base: &str,
+    model: &str,
+    mode: Mode,
+    bodies: &[String],
+    offset: usize,
+    warmup: usize,
+    n: usize,
+) -> ClientResult {
     let episode_id = if mode == Mode::HttpEpisode {
-        let v: Value = client.post(format!("{base}/episodes")).json(&json!({ "model": model })).send().await?.error_for_status()?.json().await?;
+        let v: Value =
+            client.post(format!("{base}/episodes")).json(&json!({ "model": model })).send().await?.error_for_status()?.json().await?;
         Some(v["episode_id"].as_str().unwrap_or_default().to_string())
     } else {
         None
@@ -158,7 +177,8 @@ async fn http_client(client: reqwest::Client, base: &str, model: &str, mode: Mod
         }
         if i >= warmup {
             out.push(t.elapsed());
-            let answer: Answer = serde_json::from_slice(&bytes).map_err(|e| anyhow::anyhow!("POST /act answered 200 without a readable `latency_us`: {e}"))?;
+            let answer: Answer = serde_json::from_slice(&bytes)
+                .map_err(|e| anyhow::anyhow!("POST /act answered 200 without a readable `latency_us`: {e}"))?;
             decided.push(Duration::from_micros(answer.latency_us));
         }
     }

@@ -59,7 +59,12 @@ struct Counts {
 
 fn rss_mb(pid: u32) -> f64 {
     let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
-    let kb: f64 = status.lines().find(|l| l.starts_with("VmRSS:")).and_then(|l| l.split_whitespace().nth(1)).and_then(|v| v.parse().ok()).unwrap_or(f64::NAN);
+    let kb: f64 = status
+        .lines()
+        .find(|l| l.starts_with("VmRSS:"))
+        .and_then(|l| l.split_whitespace().nth(1))
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(f64::NAN);
     kb / 1024.0
 }
 
@@ -83,7 +88,12 @@ async fn polite_http(addr: SocketAddr, obs: Arc<Vec<Value>>, counts: Arc<Counts>
         record(id.is_some());
         let Some(id) = id else { continue };
         for o in obs.iter().take(10) {
-            let ok = c.post(format!("{base}/act")).json(&json!({ "observation": o, "episode_id": id })).send().await.is_ok_and(|r| r.status() == 200);
+            let ok = c
+                .post(format!("{base}/act"))
+                .json(&json!({ "observation": o, "episode_id": id }))
+                .send()
+                .await
+                .is_ok_and(|r| r.status() == 200);
             record(ok);
         }
         record(c.delete(format!("{base}/episodes/{id}")).send().await.is_ok_and(|r| r.status() == 204));
@@ -104,7 +114,8 @@ async fn polite_grpc(addr: SocketAddr, obs: Arc<Vec<proto::v1::Observation>>, co
         for o in obs.iter().take(5) {
             record(c.act(ActRequest { observation: Some(o.clone()), ..Default::default() }).await.is_ok());
         }
-        let msgs: Vec<EpisodeMessage> = obs.iter().take(10).map(|o| EpisodeMessage { kind: Some(episode_message::Kind::Observation(o.clone())) }).collect();
+        let msgs: Vec<EpisodeMessage> =
+            obs.iter().take(10).map(|o| EpisodeMessage { kind: Some(episode_message::Kind::Observation(o.clone())) }).collect();
         match c.run_episode(tokio_stream::iter(msgs)).await {
             Ok(r) => {
                 let mut replies = r.into_inner();
@@ -139,7 +150,11 @@ async fn raw_grpc(addr: SocketAddr, body: Vec<u8>, finish: bool, wait: Duration)
         let _ = conn.await;
     });
     let mut send = send.ready().await.ok()?;
-    let req = http::Request::post("http://x/gridagent.v1.AgentService/Act").header("content-type", "application/grpc").header("te", "trailers").body(()).unwrap();
+    let req = http::Request::post("http://x/gridagent.v1.AgentService/Act")
+        .header("content-type", "application/grpc")
+        .header("te", "trailers")
+        .body(())
+        .unwrap();
     let (resp, mut stream) = send.send_request(req, false).ok()?;
     stream.send_data(Bytes::from(body), finish).ok()?;
     let resp = tokio::time::timeout(wait, resp).await.ok()?.ok()?;
@@ -154,7 +169,10 @@ async fn raw_grpc(addr: SocketAddr, body: Vec<u8>, finish: bool, wait: Duration)
 /// One fault after the other, each a few hundred milliseconds to a few seconds long.
 async fn faults(http: SocketAddr, grpc: SocketAddr, obs: Arc<Vec<Value>>, counts: Arc<Counts>, until: Instant) {
     let text = serde_json::to_string(&json!({ "observation": obs[0] })).unwrap();
-    let post = |body: &str| format!("POST /act HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nContent-Length: {}\r\n\r\n{body}", body.len()).into_bytes();
+    let post = |body: &str| {
+        format!("POST /act HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nContent-Length: {}\r\n\r\n{body}", body.len())
+            .into_bytes()
+    };
     let rho = serde_json::to_string(&obs[0]["rho"]).unwrap();
     let twice = text.replacen("\"rho\":", &format!("\"rho\":{rho},\"rho\":"), 1);
     let mut k = 0usize;
@@ -169,7 +187,13 @@ async fn faults(http: SocketAddr, grpc: SocketAddr, obs: Arc<Vec<Value>>, counts
                 false
             }
             // a slow body
-            1 => bad(&raw_http(http, b"POST /act HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nContent-Length: 9000\r\n\r\n{\"observation\": ", false, Duration::from_secs(3)).await),
+            1 => bad(&raw_http(
+                http,
+                b"POST /act HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nContent-Length: 9000\r\n\r\n{\"observation\": ",
+                false,
+                Duration::from_secs(3),
+            )
+            .await),
             // half an HTTP/2 preface
             2 => bad(&raw_http(grpc, &b"PRI * HTTP/2.0\r\n"[..], false, Duration::from_secs(3)).await),
             // an unfinished gRPC message of 300 KB, then one cut short
@@ -185,7 +209,14 @@ async fn faults(http: SocketAddr, grpc: SocketAddr, obs: Arc<Vec<Value>>, counts
             // a complete request, then a half-close
             5 => bad(&raw_http(http, &post(&text), true, Duration::from_secs(3)).await),
             // an oversized body, announced
-            6 => bad(&raw_http(http, format!("POST /act HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nContent-Length: {}\r\n\r\n", 64 << 20).as_bytes(), false, Duration::from_secs(3)).await),
+            6 => bad(&raw_http(
+                http,
+                format!("POST /act HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nContent-Length: {}\r\n\r\n", 64 << 20)
+                    .as_bytes(),
+                false,
+                Duration::from_secs(3),
+            )
+            .await),
             // garbage protobuf
             7 => {
                 let mut m = vec![0u8, 0, 0, 0, 64];
@@ -249,7 +280,12 @@ async fn main() {
         tokio::time::sleep(Duration::from_secs(a.sample_every)).await;
         let (t, rss, fds) = (t0.elapsed().as_secs_f64(), rss_mb(a.pid), open_fds(a.pid));
         samples.push((t, rss, fds));
-        println!("{t:>6.0} {rss:>9.1} {fds:>5} {:>10} {:>8} {:>7}", counts.polite_ok.load(Ordering::Relaxed), counts.polite_failed.load(Ordering::Relaxed), counts.faults.load(Ordering::Relaxed));
+        println!(
+            "{t:>6.0} {rss:>9.1} {fds:>5} {:>10} {:>8} {:>7}",
+            counts.polite_ok.load(Ordering::Relaxed),
+            counts.polite_failed.load(Ordering::Relaxed),
+            counts.faults.load(Ordering::Relaxed)
+        );
     }
     for t in tasks {
         let _ = t.await;
@@ -260,7 +296,12 @@ async fn main() {
     let warm = samples.iter().find(|(t, ..)| *t >= a.warmup * a.seconds as f64).map_or(rss0, |s| s.1);
     let peak = samples.iter().filter(|(t, ..)| *t >= a.warmup * a.seconds as f64).map(|s| s.1).fold(warm, f64::max);
     let growth = peak - warm;
-    let (ok, failed, faults, errors) = (counts.polite_ok.load(Ordering::Relaxed), counts.polite_failed.load(Ordering::Relaxed), counts.faults.load(Ordering::Relaxed), counts.server_errors.load(Ordering::Relaxed));
+    let (ok, failed, faults, errors) = (
+        counts.polite_ok.load(Ordering::Relaxed),
+        counts.polite_failed.load(Ordering::Relaxed),
+        counts.faults.load(Ordering::Relaxed),
+        counts.server_errors.load(Ordering::Relaxed),
+    );
     println!(
         "soak {} s: {ok} polite calls answered, {failed} failed; {faults} faults, {errors} server errors; RSS {rss0:.1} MB at start, {warm:.1} after the warm-up, peak {peak:.1} after it (+{growth:.1}), {rss_end:.1} at the end; descriptors {fds0} at start, {fds_end} at the end",
         a.seconds

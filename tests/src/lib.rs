@@ -75,7 +75,29 @@ pub fn tls_fixture() -> server::TlsFiles {
 
 impl Default for Options {
     fn default() -> Self {
-        Options { kind: AgentKind::Smaac, models: vec!["rte_case5_example"], max_episodes: 128, ttl: Duration::from_secs(600), body_limit: 4 << 20, model_dir: None, api_key: None, api_keys: Vec::new(), trust_forwarded_for: false, drain_timeout: Duration::from_secs(10), concurrency: 128, body_timeout: Duration::from_secs(5), client_quota: None, header_timeout: Duration::from_secs(5), max_connections: 1024, tls: false, max_streams: 100, idle_timeout: Duration::from_secs(120), keepalive: Duration::from_secs(30), unfinished_per_connection: 8 << 20, unfinished_total: 64 << 20 }
+        Options {
+            kind: AgentKind::Smaac,
+            models: vec!["rte_case5_example"],
+            max_episodes: 128,
+            ttl: Duration::from_secs(600),
+            body_limit: 4 << 20,
+            model_dir: None,
+            api_key: None,
+            api_keys: Vec::new(),
+            trust_forwarded_for: false,
+            drain_timeout: Duration::from_secs(10),
+            concurrency: 128,
+            body_timeout: Duration::from_secs(5),
+            client_quota: None,
+            header_timeout: Duration::from_secs(5),
+            max_connections: 1024,
+            tls: false,
+            max_streams: 100,
+            idle_timeout: Duration::from_secs(120),
+            keepalive: Duration::from_secs(30),
+            unfinished_per_connection: 8 << 20,
+            unfinished_total: 64 << 20,
+        }
     }
 }
 
@@ -86,7 +108,14 @@ pub async fn start(opts: Options) -> RunningServer {
         .iter()
         .map(|m| {
             if opts.kind.needs_model() {
-                ModelEntry::load(opts.kind, Some(&opts.model_dir.clone().unwrap_or_else(|| test_model(m))), Some(&data(m)), &root().join("data"), &[]).unwrap()
+                ModelEntry::load(
+                    opts.kind,
+                    Some(&opts.model_dir.clone().unwrap_or_else(|| test_model(m))),
+                    Some(&data(m)),
+                    &root().join("data"),
+                    &[],
+                )
+                .unwrap()
             } else {
                 ModelEntry::load(opts.kind, None, Some(&data(m)), &root().join("data"), &[]).unwrap()
             }
@@ -98,8 +127,19 @@ pub async fn start(opts: Options) -> RunningServer {
     }
     let svc = Arc::new(svc);
     let mut cfg = ServeConfig::loopback();
-    cfg.limits = HttpLimits { request_timeout: Duration::from_secs(30), body_limit: opts.body_limit, concurrency: opts.concurrency, body_timeout: opts.body_timeout, header_timeout: opts.header_timeout, max_connections: opts.max_connections,
-        max_streams: opts.max_streams, idle_timeout: opts.idle_timeout, keepalive: opts.keepalive, unfinished_per_connection: opts.unfinished_per_connection, unfinished_total: opts.unfinished_total };
+    cfg.limits = HttpLimits {
+        request_timeout: Duration::from_secs(30),
+        body_limit: opts.body_limit,
+        concurrency: opts.concurrency,
+        body_timeout: opts.body_timeout,
+        header_timeout: opts.header_timeout,
+        max_connections: opts.max_connections,
+        max_streams: opts.max_streams,
+        idle_timeout: opts.idle_timeout,
+        keepalive: opts.keepalive,
+        unfinished_per_connection: opts.unfinished_per_connection,
+        unfinished_total: opts.unfinished_total,
+    };
     cfg.keys = match (&opts.api_key, opts.api_keys.is_empty()) {
         (Some(k), _) => server::tenants::Keys::Shared(k.as_str().into()),
         (None, false) => server::tenants::Keys::Named(opts.api_keys.iter().map(|(n, k)| ((*n).into(), (*k).into())).collect()),

@@ -40,7 +40,8 @@ fn expected(seqs: &[Vec<grid::Observation>]) -> Vec<Vec<grid::Action>> {
             a.reset();
             seq.iter()
                 .map(|o| {
-                    let seen = grid::Observation::from_grid2op_json(&spec.network, &o.to_grid2op_json(&spec.network, spec.obs_schema)).unwrap();
+                    let seen =
+                        grid::Observation::from_grid2op_json(&spec.network, &o.to_grid2op_json(&spec.network, spec.obs_schema)).unwrap();
                     a.act(&seen).unwrap().action
                 })
                 .collect()
@@ -63,10 +64,21 @@ async fn sixty_four_interleaved_episodes_match_the_in_process_agent() {
         tasks.push(tokio::spawn(async move {
             let mut got = Vec::new();
             if k % 2 == 0 {
-                let id = c.post(format!("{base}/episodes")).send().await.unwrap().json::<Value>().await.unwrap()["episode_id"].as_str().unwrap().to_string();
+                let id = c.post(format!("{base}/episodes")).send().await.unwrap().json::<Value>().await.unwrap()["episode_id"]
+                    .as_str()
+                    .unwrap()
+                    .to_string();
                 for o in &seqs[k] {
                     let obs = o.to_grid2op_json(&spec.network, spec.obs_schema);
-                    let v: Value = c.post(format!("{base}/act")).json(&json!({ "observation": obs, "episode_id": id })).send().await.unwrap().json().await.unwrap();
+                    let v: Value = c
+                        .post(format!("{base}/act"))
+                        .json(&json!({ "observation": obs, "episode_id": id }))
+                        .send()
+                        .await
+                        .unwrap()
+                        .json()
+                        .await
+                        .unwrap();
                     got.push(grid::Action::from_grid2op_dict(&spec.network, &v["action"]).unwrap());
                     tokio::task::yield_now().await;
                 }
@@ -76,7 +88,9 @@ async fn sixty_four_interleaved_episodes_match_the_in_process_agent() {
                 let (tx, rx) = mpsc::channel(2);
                 let mut answers = client.run_episode(ReceiverStream::new(rx)).await.unwrap().into_inner();
                 for o in &seqs[k] {
-                    tx.send(EpisodeMessage { kind: Some(episode_message::Kind::Observation(proto::observation_to_proto(o))) }).await.unwrap();
+                    tx.send(EpisodeMessage { kind: Some(episode_message::Kind::Observation(proto::observation_to_proto(o))) })
+                        .await
+                        .unwrap();
                     let a = answers.next().await.unwrap().unwrap();
                     got.push(proto::action_from_proto(&a.action.unwrap(), &spec.network).unwrap());
                     tokio::task::yield_now().await;

@@ -21,7 +21,11 @@ fn python() -> String {
 /// clients/python/play_episode.py with these arguments: its JSON summary (the last line).
 async fn play_in_grid2op(py: &str, args: &[&str]) -> serde_json::Value {
     let (py, args): (String, Vec<String>) = (py.to_string(), args.iter().map(|a| a.to_string()).collect());
-    let out = tokio::task::spawn_blocking(move || Command::new(py).arg(root().join("clients/python/play_episode.py")).args(&args).output().unwrap()).await.unwrap();
+    let out = tokio::task::spawn_blocking(move || {
+        Command::new(py).arg(root().join("clients/python/play_episode.py")).args(&args).output().unwrap()
+    })
+    .await
+    .unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "play_episode.py failed:\n{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
     serde_json::from_str(stdout.lines().last().unwrap()).unwrap()
@@ -34,7 +38,8 @@ async fn grid2op_plays_legally_and_as_long_as_our_simulator() {
     let url = format!("http://{}", srv.http_addr);
     let steps = 300;
     let env = data("rte_case5_example");
-    let g2op = play_in_grid2op(&py, &["--env", env.to_str().unwrap(), "--chronic", "0", "--max-steps", &steps.to_string(), "--url", &url]).await;
+    let g2op =
+        play_in_grid2op(&py, &["--env", env.to_str().unwrap(), "--chronic", "0", "--max-steps", &steps.to_string(), "--url", &url]).await;
     assert_eq!(g2op["illegal"], 0);
     assert_eq!(g2op["ambiguous"], 0);
     let played = g2op["steps_played"].as_u64().unwrap() as usize;
@@ -44,7 +49,12 @@ async fn grid2op_plays_legally_and_as_long_as_our_simulator() {
     // the same agent and chronic in our simulator
     let spec = Arc::new(grid::EnvSpec::from_dir(data("rte_case5_example")).unwrap());
     let ctx = GridContext::of(&spec);
-    let mut driver = InProcess { agent: make_agent(AgentKind::Greedy, &ctx, None).unwrap(), kind: AgentKind::Greedy, net: spec.network.clone(), forecast: false };
+    let mut driver = InProcess {
+        agent: make_agent(AgentKind::Greedy, &ctx, None).unwrap(),
+        kind: AgentKind::Greedy,
+        net: spec.network.clone(),
+        forecast: false,
+    };
     let ep = EpisodeSpec::new("00".into(), 0, 0, Some(steps), 1.0);
     let reference = grid::score::ScoreReference::compute(&spec, &ep.reset_options()).unwrap();
     let ours = run_episode(&spec, &ep, &mut driver, &reference, Default::default(), &|_, _| {}).unwrap();
@@ -78,10 +88,21 @@ async fn served_greedy_plays_the_in_process_episode_in_grid2op() {
 async fn served_competition_agent_plays_the_in_process_episode_in_grid2op() {
     // (3: with `safe_rho` the agent acts only where doing nothing is not safe: 4 times in the
     // first scenario's 2500 steps)
-    served_agent_plays_the_in_process_episode_in_grid2op(AgentKind::Competition, Some(root().join("models/l2rpn_wcci_2020")), &COMPETITION_SCENARIOS, 3).await;
+    served_agent_plays_the_in_process_episode_in_grid2op(
+        AgentKind::Competition,
+        Some(root().join("models/l2rpn_wcci_2020")),
+        &COMPETITION_SCENARIOS,
+        3,
+    )
+    .await;
 }
 
-async fn served_agent_plays_the_in_process_episode_in_grid2op(kind: AgentKind, model_dir: Option<std::path::PathBuf>, scenarios: &[(&str, usize)], min_actions: usize) {
+async fn served_agent_plays_the_in_process_episode_in_grid2op(
+    kind: AgentKind,
+    model_dir: Option<std::path::PathBuf>,
+    scenarios: &[(&str, usize)],
+    min_actions: usize,
+) {
     use grid::chronics::MaintenanceSource;
     use grid::{Env, EnvSpec, ResetOptions, Scenario};
     use grid_eval::Driver;
@@ -96,12 +117,30 @@ async fn served_agent_plays_the_in_process_episode_in_grid2op(kind: AgentKind, m
     let model = model_dir.map(|d| agent::LoadedModel::load(&d, &net).unwrap());
     for &(scenario, steps) in scenarios {
         let env = data(env_name);
-        let args = ["--env", env.to_str().unwrap(), "--chronic", scenario, "--seed", "0", "--stop-after", &steps.to_string(), "--url", &url, "--trace"];
+        let args = [
+            "--env",
+            env.to_str().unwrap(),
+            "--chronic",
+            scenario,
+            "--seed",
+            "0",
+            "--stop-after",
+            &steps.to_string(),
+            "--url",
+            &url,
+            "--trace",
+        ];
         let g2op = play_in_grid2op(&py, &args).await;
         let theirs = g2op["trace"].as_array().unwrap();
 
         let maint = root().join(format!("grid/tests/fixtures/maintenance_{env_name}_{scenario}_seed0.csv.bz2"));
-        let opts = ResetOptions { scenario: Scenario::Name(scenario.into()), seed: 0, max_steps: Some(steps), maintenance: MaintenanceSource::File(maint), ..ResetOptions::default() };
+        let opts = ResetOptions {
+            scenario: Scenario::Name(scenario.into()),
+            seed: 0,
+            max_steps: Some(steps),
+            maintenance: MaintenanceSource::File(maint),
+            ..ResetOptions::default()
+        };
         let mut env = Env::new(spec.clone());
         env.reset(&opts).unwrap();
         let mut driver = InProcess { agent: make_agent(kind, &ctx, model.as_ref()).unwrap(), kind, net: net.clone(), forecast: false };
@@ -113,7 +152,7 @@ async fn served_agent_plays_the_in_process_episode_in_grid2op(kind: AgentKind, m
             let action = driver.act(&obs, &obs.to_grid2op_json(&net, spec.obs_schema)).unwrap().action;
             let r = env.step(&action);
             played += 1;
-            if !action.is_do_nothing() && !(r.done && r.info.game_over.as_ref().is_some_and(|g| g.is_failure())) {
+            if !action.is_do_nothing() && (!r.done || !r.info.game_over.as_ref().is_some_and(|g| g.is_failure())) {
                 ours.push((played, r.obs.topo_vect.clone(), r.obs.line_status.clone()));
             }
             if r.done {
@@ -131,7 +170,12 @@ async fn served_agent_plays_the_in_process_episode_in_grid2op(kind: AgentKind, m
             assert_eq!(topo, &t_topo, "{label} step {step}: topology after the action");
             assert_eq!(status, &t_status, "{label} step {step}: line status after the action");
         }
-        assert_eq!(ours.len(), theirs.len(), "{label}: number of actions, ours vs Grid2Op (our last at step {:?}, played {played})", ours.last().map(|o| o.0));
+        assert_eq!(
+            ours.len(),
+            theirs.len(),
+            "{label}: number of actions, ours vs Grid2Op (our last at step {:?}, played {played})",
+            ours.last().map(|o| o.0)
+        );
         eprintln!("{label}: {played} steps, {} actions, the same in Grid2Op", ours.len());
     }
     srv.shutdown().await.unwrap();

@@ -10,7 +10,11 @@ use gridagent_e2e::*;
 
 fn pkg_python() -> String {
     let py = std::env::var("GRIDAGENT_PKG_PYTHON").unwrap_or_else(|_| root().join("target/pkg-venv/bin/python").display().to_string());
-    let ok = Command::new(&py).args(["-c", "import gridagent_client, gridagent_py, grid2op"]).output().map(|o| o.status.success()).unwrap_or(false);
+    let ok = Command::new(&py)
+        .args(["-c", "import gridagent_client, gridagent_py, grid2op"])
+        .output()
+        .map(|o| o.status.success())
+        .unwrap_or(false);
     assert!(ok, "{py} cannot import the installed packages: run scripts/test.sh, which builds that venv (or set GRIDAGENT_PKG_PYTHON)");
     py
 }
@@ -24,8 +28,18 @@ async fn installed_client_plays_in_grid2ops_runner_and_the_wheel_imports() {
     // run from a folder outside the source tree, so that nothing but the venv can be imported
     let cwd = std::env::temp_dir();
     let script = root().join("tests/python/packages_check.py");
-    let args = vec![script.display().to_string(), "--url".into(), url, "--env".into(), env.display().to_string(), "--max-steps".into(), "100".into()];
-    let out = tokio::task::spawn_blocking(move || Command::new(py).args(&args).current_dir(cwd).env_remove("PYTHONPATH").output().unwrap()).await.unwrap();
+    let args = vec![
+        script.display().to_string(),
+        "--url".into(),
+        url,
+        "--env".into(),
+        env.display().to_string(),
+        "--max-steps".into(),
+        "100".into(),
+    ];
+    let out = tokio::task::spawn_blocking(move || Command::new(py).args(&args).current_dir(cwd).env_remove("PYTHONPATH").output().unwrap())
+        .await
+        .unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "packages_check.py failed:\n{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
     let r: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();

@@ -16,7 +16,11 @@ async fn act_run_episode_and_errors() {
     let mut client = AgentServiceClient::connect(format!("http://{}", srv.grpc_addr)).await.unwrap();
     let obs = observations("rte_case5_example", 0, 5);
     // unary
-    let r = client.act(ActRequest { observation: Some(proto::observation_to_proto(&obs[0])), ..Default::default() }).await.unwrap().into_inner();
+    let r = client
+        .act(ActRequest { observation: Some(proto::observation_to_proto(&obs[0])), ..Default::default() })
+        .await
+        .unwrap()
+        .into_inner();
     assert!(r.action.is_some() && r.reason.is_some());
     // invalid: wrong sizes, NaN, topology, unknown model
     let mut bad = proto::observation_to_proto(&obs[0]);
@@ -31,11 +35,24 @@ async fn act_run_episode_and_errors() {
     assert!(e.message().contains("`p_or`"), "{}", e.message());
     let mut bad = proto::observation_to_proto(&obs[0]);
     bad.topo_vect[0] = 7;
-    assert_eq!(client.act(ActRequest { observation: Some(bad), ..Default::default() }).await.unwrap_err().code(), tonic::Code::InvalidArgument);
-    let e = client.act(ActRequest { observation: Some(proto::observation_to_proto(&obs[0])), model: "nope".into(), ..Default::default() }).await.unwrap_err();
+    assert_eq!(
+        client.act(ActRequest { observation: Some(bad), ..Default::default() }).await.unwrap_err().code(),
+        tonic::Code::InvalidArgument
+    );
+    let e = client
+        .act(ActRequest { observation: Some(proto::observation_to_proto(&obs[0])), model: "nope".into(), ..Default::default() })
+        .await
+        .unwrap_err();
     assert_eq!(e.code(), tonic::Code::InvalidArgument);
     assert_eq!(client.act(ActRequest { observation: None, ..Default::default() }).await.unwrap_err().code(), tonic::Code::InvalidArgument);
-    assert_eq!(client.act(ActRequest { observation: Some(proto::observation_to_proto(&obs[0])), episode_id: "nope".into(), ..Default::default() }).await.unwrap_err().code(), tonic::Code::NotFound);
+    assert_eq!(
+        client
+            .act(ActRequest { observation: Some(proto::observation_to_proto(&obs[0])), episode_id: "nope".into(), ..Default::default() })
+            .await
+            .unwrap_err()
+            .code(),
+        tonic::Code::NotFound
+    );
 
     // a streamed episode
     let (tx, rx) = mpsc::channel(4);

@@ -21,7 +21,12 @@ use tonic_health::pb::health_client::HealthClient;
 use tonic_health::pb::HealthCheckRequest;
 
 async fn channel(addr: SocketAddr) -> tonic::transport::Channel {
-    tonic::transport::Channel::from_shared(format!("http://{addr}")).unwrap().connect_timeout(Duration::from_secs(3)).connect().await.unwrap()
+    tonic::transport::Channel::from_shared(format!("http://{addr}"))
+        .unwrap()
+        .connect_timeout(Duration::from_secs(3))
+        .connect()
+        .await
+        .unwrap()
 }
 
 /// A health check on a fresh connection, within 3 s.
@@ -88,8 +93,15 @@ async fn a_half_tls_handshake_is_closed_at_the_header_deadline() {
         held.push(s);
     }
     let pem = std::fs::read(root().join("tests/fixtures/tls/ca.pem")).unwrap();
-    let tls = tonic::transport::ClientTlsConfig::new().ca_certificate(tonic::transport::Certificate::from_pem(&pem)).domain_name("localhost");
-    let ch = tonic::transport::Channel::from_shared(format!("https://localhost:{}", srv.grpc_addr.port())).unwrap().tls_config(tls).unwrap().connect().await.unwrap();
+    let tls =
+        tonic::transport::ClientTlsConfig::new().ca_certificate(tonic::transport::Certificate::from_pem(&pem)).domain_name("localhost");
+    let ch = tonic::transport::Channel::from_shared(format!("https://localhost:{}", srv.grpc_addr.port()))
+        .unwrap()
+        .tls_config(tls)
+        .unwrap()
+        .connect()
+        .await
+        .unwrap();
     let answer = AgentServiceClient::new(ch).act(act_request()).await.unwrap().into_inner();
     assert!(answer.action.is_some(), "a TLS client is served while half handshakes are open");
     for s in &mut held {
@@ -179,7 +191,11 @@ async fn h2_client(addr: SocketAddr) -> h2::client::SendRequest<Bytes> {
 }
 
 fn act_call() -> http::Request<()> {
-    http::Request::post("http://localhost/gridagent.v1.AgentService/Act").header("content-type", "application/grpc").header("te", "trailers").body(()).unwrap()
+    http::Request::post("http://localhost/gridagent.v1.AgentService/Act")
+        .header("content-type", "application/grpc")
+        .header("te", "trailers")
+        .body(())
+        .unwrap()
 }
 
 /// The grpc-status of a response (trailers-only or trailers).
@@ -197,7 +213,11 @@ async fn grpc_status(resp: h2::client::ResponseFuture) -> Option<i32> {
 }
 
 /// Open a call and send `sent` bytes of a message announced as `announced` bytes long.
-fn unfinished(client: &mut h2::client::SendRequest<Bytes>, announced: u32, sent: usize) -> (h2::client::ResponseFuture, h2::SendStream<Bytes>) {
+fn unfinished(
+    client: &mut h2::client::SendRequest<Bytes>,
+    announced: u32,
+    sent: usize,
+) -> (h2::client::ResponseFuture, h2::SendStream<Bytes>) {
     let (resp, mut stream) = client.send_request(act_call(), false).unwrap();
     let mut data = vec![0u8];
     data.extend_from_slice(&announced.to_be_bytes());
@@ -222,7 +242,13 @@ async fn max_concurrent_streams_is_advertised() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn unfinished_messages_are_bounded_per_connection_and_in_total_and_time_out() {
     const MB: usize = 1 << 20;
-    let srv = start(Options { unfinished_per_connection: MB, unfinished_total: 3 * MB / 2, body_timeout: Duration::from_millis(1500), ..Options::default() }).await;
+    let srv = start(Options {
+        unfinished_per_connection: MB,
+        unfinished_total: 3 * MB / 2,
+        body_timeout: Duration::from_millis(1500),
+        ..Options::default()
+    })
+    .await;
     let conns = srv.grpc_connections.clone();
     // connection A: 700 KB of a 3.9 MB message is held; 400 KB more on a second stream is over A's bound
     let mut a = h2_client(srv.grpc_addr).await;

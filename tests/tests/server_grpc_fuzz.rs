@@ -82,9 +82,31 @@ fn mutate_ints(rng: &mut Rng, v: &mut Vec<i32>) {
 /// One field of `o` changed.
 fn mutate(rng: &mut Rng, o: &mut Observation) {
     let floats: [&mut Vec<f64>; 25] = [
-        &mut o.gen_p, &mut o.gen_q, &mut o.gen_v, &mut o.load_p, &mut o.load_q, &mut o.load_v, &mut o.p_or, &mut o.q_or, &mut o.v_or, &mut o.a_or, &mut o.p_ex, &mut o.q_ex,
-        &mut o.v_ex, &mut o.a_ex, &mut o.rho, &mut o.target_dispatch, &mut o.actual_dispatch, &mut o.thermal_limit, &mut o.theta_or, &mut o.theta_ex, &mut o.gen_theta,
-        &mut o.load_theta, &mut o.gen_p_delta, &mut o.storage_charge, &mut o.storage_theta,
+        &mut o.gen_p,
+        &mut o.gen_q,
+        &mut o.gen_v,
+        &mut o.load_p,
+        &mut o.load_q,
+        &mut o.load_v,
+        &mut o.p_or,
+        &mut o.q_or,
+        &mut o.v_or,
+        &mut o.a_or,
+        &mut o.p_ex,
+        &mut o.q_ex,
+        &mut o.v_ex,
+        &mut o.a_ex,
+        &mut o.rho,
+        &mut o.target_dispatch,
+        &mut o.actual_dispatch,
+        &mut o.thermal_limit,
+        &mut o.theta_or,
+        &mut o.theta_ex,
+        &mut o.gen_theta,
+        &mut o.load_theta,
+        &mut o.gen_p_delta,
+        &mut o.storage_charge,
+        &mut o.storage_theta,
     ];
     let k = rng.below(floats.len() + 16);
     if k < floats.len() {
@@ -154,7 +176,11 @@ async fn mutated_messages_never_get_a_server_error() {
         assert_not_a_server_error(&format!("Act case {i}"), Ok(code));
         // every tenth case also as a stream: a start (perhaps of a bad model), then two observations
         if i % 10 == 0 {
-            let start = EpisodeMessage { kind: Some(episode_message::Kind::Start(EpisodeStart { model: if rng.below(2) == 0 { rng.string() } else { String::new() } })) };
+            let start = EpisodeMessage {
+                kind: Some(episode_message::Kind::Start(EpisodeStart {
+                    model: if rng.below(2) == 0 { rng.string() } else { String::new() },
+                })),
+            };
             let o = EpisodeMessage { kind: Some(episode_message::Kind::Observation(obs)) };
             let empty = EpisodeMessage { kind: None };
             let msgs = match rng.below(3) {
@@ -179,10 +205,17 @@ async fn mutated_messages_never_get_a_server_error() {
 
 /// The grpc-status of a raw call (trailers-only or trailers), or how the transport failed.
 async fn raw_call(send: &mut h2::client::SendRequest<Bytes>, path: &str, body: Vec<u8>) -> Result<tonic::Code, String> {
-    let req = http::Request::post(format!("http://localhost{path}")).header("content-type", "application/grpc").header("te", "trailers").body(()).unwrap();
+    let req = http::Request::post(format!("http://localhost{path}"))
+        .header("content-type", "application/grpc")
+        .header("te", "trailers")
+        .body(())
+        .unwrap();
     let (resp, mut stream) = send.send_request(req, false).map_err(|e| e.to_string())?;
     stream.send_data(Bytes::from(body), true).map_err(|e| e.to_string())?;
-    let resp = tokio::time::timeout(Duration::from_secs(10), resp).await.map_err(|_| "no answer in 10 s".to_string())?.map_err(|e| e.to_string())?;
+    let resp = tokio::time::timeout(Duration::from_secs(10), resp)
+        .await
+        .map_err(|_| "no answer in 10 s".to_string())?
+        .map_err(|e| e.to_string())?;
     let code = |v: &http::HeaderValue| tonic::Code::from_i32(v.to_str().ok().and_then(|s| s.parse().ok()).unwrap_or(2));
     if let Some(s) = resp.headers().get("grpc-status") {
         if std::env::var_os("GRIDAGENT_FUZZ_DEBUG").is_some() {
@@ -204,8 +237,15 @@ async fn raw_call(send: &mut h2::client::SendRequest<Bytes>, path: &str, body: V
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn mutated_bytes_never_get_a_server_error() {
     let srv = start(Options::default()).await;
-    let valid = ActRequest { observation: Some(proto::observation_to_proto(&observations("rte_case5_example", 0, 0).remove(0))), ..Default::default() }.encode_to_vec();
-    let stream_valid = EpisodeMessage { kind: Some(episode_message::Kind::Observation(proto::observation_to_proto(&observations("rte_case5_example", 0, 0).remove(0)))) }.encode_to_vec();
+    let valid = ActRequest {
+        observation: Some(proto::observation_to_proto(&observations("rte_case5_example", 0, 0).remove(0))),
+        ..Default::default()
+    }
+    .encode_to_vec();
+    let stream_valid = EpisodeMessage {
+        kind: Some(episode_message::Kind::Observation(proto::observation_to_proto(&observations("rte_case5_example", 0, 0).remove(0)))),
+    }
+    .encode_to_vec();
     let mut rng = Rng(0x0123_4567_89ab_cdef);
     let tcp = TcpStream::connect(srv.grpc_addr).await.unwrap();
     let (mut send, conn) = h2::client::handshake(tcp).await.unwrap();
@@ -214,7 +254,8 @@ async fn mutated_bytes_never_get_a_server_error() {
     });
     let mut codes = std::collections::BTreeMap::<String, usize>::new();
     for i in 0..cases() {
-        let (path, base) = if i % 4 == 0 { ("/gridagent.v1.AgentService/RunEpisode", &stream_valid) } else { ("/gridagent.v1.AgentService/Act", &valid) };
+        let (path, base) =
+            if i % 4 == 0 { ("/gridagent.v1.AgentService/RunEpisode", &stream_valid) } else { ("/gridagent.v1.AgentService/Act", &valid) };
         let mut msg = base.clone();
         match rng.below(5) {
             0 => {

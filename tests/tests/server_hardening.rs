@@ -30,7 +30,9 @@ async fn slow_bodies(addr: std::net::SocketAddr, n: usize) -> Vec<TcpStream> {
     let mut out = Vec::new();
     for _ in 0..n {
         let mut s = TcpStream::connect(addr).await.unwrap();
-        s.write_all(b"POST /act HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nContent-Length: 100000\r\n\r\n{\"observation\": ").await.unwrap();
+        s.write_all(b"POST /act HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nContent-Length: 100000\r\n\r\n{\"observation\": ")
+            .await
+            .unwrap();
         out.push(s);
     }
     out
@@ -56,7 +58,8 @@ async fn slow_bodies_hold_no_decision_permit_and_time_out() {
     // and the slow ones are answered 408 once their deadline passes
     let mut s = slow_bodies(srv.http_addr, 1).await.pop().unwrap();
     let mut answer = vec![0u8; 256];
-    let n = tokio::time::timeout(Duration::from_secs(5), tokio::io::AsyncReadExt::read(&mut s, &mut answer)).await.expect("an answer").unwrap();
+    let n =
+        tokio::time::timeout(Duration::from_secs(5), tokio::io::AsyncReadExt::read(&mut s, &mut answer)).await.expect("an answer").unwrap();
     let text = String::from_utf8_lossy(&answer[..n]);
     assert!(text.starts_with("HTTP/1.1 408"), "{text}");
     srv.shutdown().await.unwrap();
@@ -258,11 +261,19 @@ async fn tls_serves_http_and_grpc_and_refuses_plain_text() {
     // an untrusting client fails the handshake
     assert!(reqwest::Client::new().get(format!("{base}/healthz")).send().await.is_err());
 
-    let tls = tonic::transport::ClientTlsConfig::new().ca_certificate(tonic::transport::Certificate::from_pem(&pem)).domain_name("localhost");
-    let channel = tonic::transport::Channel::from_shared(format!("https://localhost:{}", srv.grpc_addr.port())).unwrap().tls_config(tls).unwrap().connect().await.unwrap();
+    let tls =
+        tonic::transport::ClientTlsConfig::new().ca_certificate(tonic::transport::Certificate::from_pem(&pem)).domain_name("localhost");
+    let channel = tonic::transport::Channel::from_shared(format!("https://localhost:{}", srv.grpc_addr.port()))
+        .unwrap()
+        .tls_config(tls)
+        .unwrap()
+        .connect()
+        .await
+        .unwrap();
     let mut client = AgentServiceClient::new(channel);
     let obs: grid::Observation = observations("rte_case5_example", 0, 0).remove(0);
-    let answer = client.act(ActRequest { observation: Some(proto::observation_to_proto(&obs)), ..Default::default() }).await.unwrap().into_inner();
+    let answer =
+        client.act(ActRequest { observation: Some(proto::observation_to_proto(&obs)), ..Default::default() }).await.unwrap().into_inner();
     assert!(answer.action.is_some());
     let plain = AgentServiceClient::connect(format!("http://{}", srv.grpc_addr)).await;
     let refused = match plain {
@@ -276,21 +287,30 @@ async fn tls_serves_http_and_grpc_and_refuses_plain_text() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn grpc_reflection_lists_the_services() {
     use tonic_reflection::pb::v1::server_reflection_client::ServerReflectionClient;
-    use tonic_reflection::pb::v1::{server_reflection_request::MessageRequest, server_reflection_response::MessageResponse, ServerReflectionRequest};
+    use tonic_reflection::pb::v1::{
+        server_reflection_request::MessageRequest, server_reflection_response::MessageResponse, ServerReflectionRequest,
+    };
     let srv = start(Options::default()).await;
     let channel = grpc_channel(srv.grpc_addr).await.unwrap();
     let mut c = ServerReflectionClient::new(channel);
     let req = ServerReflectionRequest { host: String::new(), message_request: Some(MessageRequest::ListServices(String::new())) };
     let mut answers = c.server_reflection_info(tokio_stream::iter([req])).await.unwrap().into_inner();
-    let Some(MessageResponse::ListServicesResponse(list)) = answers.next().await.unwrap().unwrap().message_response else { panic!("no service list") };
+    let Some(MessageResponse::ListServicesResponse(list)) = answers.next().await.unwrap().unwrap().message_response else {
+        panic!("no service list")
+    };
     let names: Vec<String> = list.service.into_iter().map(|s| s.name).collect();
     for want in ["gridagent.v1.AgentService", "grpc.health.v1.Health", "grpc.reflection.v1.ServerReflection"] {
         assert!(names.iter().any(|n| n == want), "{want} missing from {names:?}");
     }
     // and the descriptor of the service (what grpcurl describes)
-    let req = ServerReflectionRequest { host: String::new(), message_request: Some(MessageRequest::FileContainingSymbol("gridagent.v1.AgentService".into())) };
+    let req = ServerReflectionRequest {
+        host: String::new(),
+        message_request: Some(MessageRequest::FileContainingSymbol("gridagent.v1.AgentService".into())),
+    };
     let mut answers = c.server_reflection_info(tokio_stream::iter([req])).await.unwrap().into_inner();
-    let Some(MessageResponse::FileDescriptorResponse(fd)) = answers.next().await.unwrap().unwrap().message_response else { panic!("no descriptor") };
+    let Some(MessageResponse::FileDescriptorResponse(fd)) = answers.next().await.unwrap().unwrap().message_response else {
+        panic!("no descriptor")
+    };
     assert!(!fd.file_descriptor_proto.is_empty());
     srv.shutdown().await.unwrap();
 }

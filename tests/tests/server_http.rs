@@ -55,7 +55,13 @@ async fn routes_and_errors() {
         assert!(r.json::<Value>().await.unwrap()["error"].as_str().unwrap().contains("malformed JSON"));
     }
     // a number out of f64's range passes the syntax check of the raw observation: still 400
-    let r = c.post(format!("{base}/act")).header("content-type", "application/json").body(text.replacen("\"rho\":[", "\"rho\":[1e400,", 1)).send().await.unwrap();
+    let r = c
+        .post(format!("{base}/act"))
+        .header("content-type", "application/json")
+        .body(text.replacen("\"rho\":[", "\"rho\":[1e400,", 1))
+        .send()
+        .await
+        .unwrap();
     assert_eq!(r.status(), 400);
     assert!(r.json::<Value>().await.unwrap()["error"].as_str().unwrap().contains("malformed JSON"));
     // the fields of an observation as a JSON array: not an object (422), as before
@@ -65,7 +71,10 @@ async fn routes_and_errors() {
     // a key given twice is a 400, whichever reader takes the body (the plain observation is read
     // in the body's pass; a duplicate sends the body to the reader that names the error)
     let o = obs.to_string();
-    for body in [format!("{{\"observation\": {o}, \"observation\": {o}}}"), format!("{{\"model\": \"rte_case5_example\", \"observation\": {o}, \"model\": \"rte_case5_example\"}}")] {
+    for body in [
+        format!("{{\"observation\": {o}, \"observation\": {o}}}"),
+        format!("{{\"model\": \"rte_case5_example\", \"observation\": {o}, \"model\": \"rte_case5_example\"}}"),
+    ] {
         let r = c.post(format!("{base}/act")).header("content-type", "application/json").body(body).send().await.unwrap();
         assert_eq!(r.status(), 400);
         assert!(r.json::<Value>().await.unwrap()["error"].as_str().unwrap().contains("duplicated key `"));
@@ -118,7 +127,10 @@ async fn routes_and_errors() {
     assert_eq!(r.status(), 422);
     assert!(r.json::<Value>().await.unwrap()["error"].as_str().unwrap().contains("`model`"));
     // unknown episode: 404
-    assert_eq!(c.post(format!("{base}/act")).json(&json!({ "observation": obs, "episode_id": "nope" })).send().await.unwrap().status(), 404);
+    assert_eq!(
+        c.post(format!("{base}/act")).json(&json!({ "observation": obs, "episode_id": "nope" })).send().await.unwrap().status(),
+        404
+    );
     assert_eq!(c.delete(format!("{base}/episodes/nope")).send().await.unwrap().status(), 404);
     assert_eq!(c.get(format!("{base}/nope")).send().await.unwrap().status(), 404);
 
@@ -132,10 +144,26 @@ async fn routes_and_errors() {
     let r = c.post(format!("{base}/episodes")).send().await.unwrap();
     assert_eq!(r.status(), 429);
     assert_eq!(r.json::<Value>().await.unwrap()["kind"], "too_many_episodes");
-    let v: Value = c.post(format!("{base}/act")).json(&json!({ "observation": obs, "episode_id": ids[0] })).send().await.unwrap().json().await.unwrap();
+    let v: Value = c
+        .post(format!("{base}/act"))
+        .json(&json!({ "observation": obs, "episode_id": ids[0] }))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
     assert_eq!(v["episode_id"], ids[0].as_str());
     // an episode of one model cannot take another model's name
-    assert_eq!(c.post(format!("{base}/act")).json(&json!({ "observation": obs, "episode_id": ids[0], "model": "l2rpn_case14_sandbox" })).send().await.unwrap().status(), 400);
+    assert_eq!(
+        c.post(format!("{base}/act"))
+            .json(&json!({ "observation": obs, "episode_id": ids[0], "model": "l2rpn_case14_sandbox" }))
+            .send()
+            .await
+            .unwrap()
+            .status(),
+        400
+    );
     for id in &ids {
         assert_eq!(c.delete(format!("{base}/episodes/{id}")).send().await.unwrap().status(), 204);
     }
@@ -145,7 +173,17 @@ async fn routes_and_errors() {
     // metrics count all of this, unrouted requests too
     let _ = c.get(format!("{base}/no/such/route")).send().await.unwrap();
     let m = c.get(format!("{base}/metrics")).send().await.unwrap().text().await.unwrap();
-    for needle in ["gridagent_requests_total", "gridagent_request_duration_seconds_bucket", "gridagent_active_episodes 0", "gridagent_actions_total", "gridagent_errors_total", "status=\"422\"", "status=\"429\"", "route=\"/act\",status=\"200\"", "route=\"unrouted\",status=\"404\""] {
+    for needle in [
+        "gridagent_requests_total",
+        "gridagent_request_duration_seconds_bucket",
+        "gridagent_active_episodes 0",
+        "gridagent_actions_total",
+        "gridagent_errors_total",
+        "status=\"422\"",
+        "status=\"429\"",
+        "route=\"/act\",status=\"200\"",
+        "route=\"unrouted\",status=\"404\"",
+    ] {
         assert!(m.contains(needle), "metrics lack {needle}:\n{m}");
     }
     // the server still serves after all these errors
@@ -158,7 +196,8 @@ async fn idle_episodes_expire() {
     let srv = start(Options { ttl: Duration::from_millis(300), ..Options::default() }).await;
     let base = format!("http://{}", srv.http_addr);
     let c = reqwest::Client::new();
-    let id = c.post(format!("{base}/episodes")).send().await.unwrap().json::<Value>().await.unwrap()["episode_id"].as_str().unwrap().to_string();
+    let id =
+        c.post(format!("{base}/episodes")).send().await.unwrap().json::<Value>().await.unwrap()["episode_id"].as_str().unwrap().to_string();
     assert_eq!(srv.service.active_episodes(), 1);
     tokio::time::sleep(Duration::from_millis(1200)).await;
     assert_eq!(srv.service.active_episodes(), 0);
@@ -207,13 +246,20 @@ async fn errors_are_json_and_inputs_are_bounded() {
     assert_eq!(r.json::<Value>().await.unwrap()["kind"], "method_not_allowed");
     // 415: a text/plain or form body (what a web page can send without a CORS preflight)
     for ct in ["text/plain", "application/x-www-form-urlencoded"] {
-        let r = c.post(format!("{base}/act")).header("content-type", ct).body(json!({ "observation": obs }).to_string()).send().await.unwrap();
+        let r =
+            c.post(format!("{base}/act")).header("content-type", ct).body(json!({ "observation": obs }).to_string()).send().await.unwrap();
         assert_eq!(r.status(), 415, "{ct}");
         assert_eq!(r.json::<Value>().await.unwrap()["kind"], "unsupported_media_type");
     }
     let r = c.post(format!("{base}/act")).body(json!({ "observation": obs }).to_string()).send().await.unwrap();
     assert_eq!(r.status(), 415, "no content type");
-    let r = c.post(format!("{base}/act")).header("content-type", "application/json; charset=utf-8").body(json!({ "observation": obs }).to_string()).send().await.unwrap();
+    let r = c
+        .post(format!("{base}/act"))
+        .header("content-type", "application/json; charset=utf-8")
+        .body(json!({ "observation": obs }).to_string())
+        .send()
+        .await
+        .unwrap();
     assert_eq!(r.status(), 200, "a charset parameter is fine");
     // POST /episodes takes an object or nothing
     for body in ["[null, null]", "42", "\"abc\""] {
@@ -244,7 +290,10 @@ async fn out_of_range_values_are_refused_and_an_episode_survives_a_bad_request()
     let base = format!("http://{}", srv.http_addr);
     let c = reqwest::Client::new();
     let obs = obs_json("rte_case5_example");
-    let id = c.post(format!("{base}/episodes")).json(&json!({})).send().await.unwrap().json::<Value>().await.unwrap()["episode_id"].as_str().unwrap().to_string();
+    let id = c.post(format!("{base}/episodes")).json(&json!({})).send().await.unwrap().json::<Value>().await.unwrap()["episode_id"]
+        .as_str()
+        .unwrap()
+        .to_string();
     for (field, value) in [
         ("delta_time", json!([1e15])),
         ("delta_time", json!([-1e15])),
@@ -313,7 +362,15 @@ async fn forecast_is_validated_and_simulated_with() {
 
     let plain: Value = c.post(format!("{base}/act")).json(&json!({ "observation": obs_json })).send().await.unwrap().json().await.unwrap();
     assert_eq!(plain["reason"]["forecast"], false, "{plain}");
-    let with: Value = c.post(format!("{base}/act")).json(&json!({ "observation": obs_json, "forecast": forecast })).send().await.unwrap().json().await.unwrap();
+    let with: Value = c
+        .post(format!("{base}/act"))
+        .json(&json!({ "observation": obs_json, "forecast": forecast }))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
     assert_eq!(with["reason"]["forecast"], true, "{with}");
     let (a, b) = (plain["reason"]["simulated_max_rho"].as_f64().unwrap(), with["reason"]["simulated_max_rho"].as_f64().unwrap());
     assert_ne!(a, b, "the forecast changes what is simulated");
@@ -336,7 +393,15 @@ async fn forecast_is_validated_and_simulated_with() {
     let r = c.post(format!("{base}/act")).json(&json!({ "observation": obs_json, "forecast": [1, 2] })).send().await.unwrap();
     assert_eq!(r.status(), 422);
     // null is "no forecast"
-    let r: Value = c.post(format!("{base}/act")).json(&json!({ "observation": obs_json, "forecast": null })).send().await.unwrap().json().await.unwrap();
+    let r: Value = c
+        .post(format!("{base}/act"))
+        .json(&json!({ "observation": obs_json, "forecast": null }))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
     assert_eq!(r["reason"]["forecast"], false);
     srv.shutdown().await.unwrap();
 }
@@ -390,9 +455,15 @@ async fn the_request_reader_refuses_duplicated_keys_empty_and_cut_short_bodies_a
     let e: Value = r.json().await.unwrap();
     assert!(e["error"].as_str().unwrap().contains("duplicated key `observation.rho`"), "{e}");
     // at the top level, and inside the forecast
-    let r = send(format!("{{\"observation\": {}, \"model\": \"a\", \"model\": \"b\"}}", serde_json::to_string(&obs).unwrap())).await.unwrap();
+    let r =
+        send(format!("{{\"observation\": {}, \"model\": \"a\", \"model\": \"b\"}}", serde_json::to_string(&obs).unwrap())).await.unwrap();
     assert_eq!(r.status(), 400);
-    let r = send(format!("{{\"observation\": {}, \"forecast\": {{\"load_p\": [[1]], \"load_p\": [[2]]}}}}", serde_json::to_string(&obs).unwrap())).await.unwrap();
+    let r = send(format!(
+        "{{\"observation\": {}, \"forecast\": {{\"load_p\": [[1]], \"load_p\": [[2]]}}}}",
+        serde_json::to_string(&obs).unwrap()
+    ))
+    .await
+    .unwrap();
     assert_eq!(r.status(), 400);
     let e: Value = r.json().await.unwrap();
     assert!(e["error"].as_str().unwrap().contains("duplicated key `forecast.load_p`"), "{e}");
@@ -407,7 +478,8 @@ async fn the_request_reader_refuses_duplicated_keys_empty_and_cut_short_bodies_a
     let answer = raw(srv.http_addr, cut, true).await;
     assert!(answer.starts_with("HTTP/1.1 400"), "{answer}");
     assert!(answer.contains("cut short"), "{answer}");
-    let chunked = b"POST /act HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nTransfer-Encoding: chunked\r\n\r\nzz\r\n{}\r\n0\r\n\r\n";
+    let chunked =
+        b"POST /act HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nTransfer-Encoding: chunked\r\n\r\nzz\r\n{}\r\n0\r\n\r\n";
     let answer = raw(srv.http_addr, chunked, false).await;
     assert!(answer.starts_with("HTTP/1.1 400"), "{answer}");
     // a complete request, then a half-close: answered

@@ -29,7 +29,9 @@ async fn an_episode_is_its_creators_and_quotas_and_metrics_count_by_name() {
     let c = reqwest::Client::new();
     let create = |key: &'static str| c.post(format!("{base}/episodes")).bearer_auth(key).send();
     let mine = create(ALICE).await.unwrap().json::<Value>().await.unwrap()["episode_id"].as_str().unwrap().to_string();
-    let act = |key: &'static str, id: String| c.post(format!("{base}/act")).bearer_auth(key).json(&json!({ "observation": obs_json(), "episode_id": id })).send();
+    let act = |key: &'static str, id: String| {
+        c.post(format!("{base}/act")).bearer_auth(key).json(&json!({ "observation": obs_json(), "episode_id": id })).send()
+    };
     assert_eq!(act(ALICE, mine.clone()).await.unwrap().status(), 200);
     // another client neither reaches nor deletes it: for bob it does not exist
     let r = act(BOB, mine.clone()).await.unwrap();
@@ -45,7 +47,12 @@ async fn an_episode_is_its_creators_and_quotas_and_metrics_count_by_name() {
     assert_eq!(create(BOB).await.unwrap().status(), 201);
     // metrics by name
     let m = c.get(format!("{base}/metrics")).bearer_auth(BOB).send().await.unwrap().text().await.unwrap();
-    for needle in ["gridagent_client_episodes{client=\"alice\"} 2", "gridagent_client_episodes{client=\"bob\"} 1", "gridagent_client_requests_total{client=\"alice\",status=\"429\"} 1", "gridagent_client_requests_total{client=\"bob\",status=\"404\"} 2"] {
+    for needle in [
+        "gridagent_client_episodes{client=\"alice\"} 2",
+        "gridagent_client_episodes{client=\"bob\"} 1",
+        "gridagent_client_requests_total{client=\"alice\",status=\"429\"} 1",
+        "gridagent_client_requests_total{client=\"bob\",status=\"404\"} 2",
+    ] {
         assert!(m.contains(needle), "{needle} missing from\n{m}");
     }
     assert_eq!(c.delete(format!("{base}/episodes/{mine}")).bearer_auth(ALICE).send().await.unwrap().status(), 204);
@@ -70,8 +77,13 @@ async fn another_client_cannot_end_a_live_stream() {
     assert!(!id.is_empty());
     let c = reqwest::Client::new();
     let base = format!("http://{}", srv.http_addr);
-    assert_eq!(c.delete(format!("{base}/episodes/{id}")).bearer_auth(BOB).send().await.unwrap().status(), 404, "bob cannot end alice's stream");
-    let r = c.post(format!("{base}/act")).bearer_auth(BOB).json(&json!({ "observation": obs_json(), "episode_id": id })).send().await.unwrap();
+    assert_eq!(
+        c.delete(format!("{base}/episodes/{id}")).bearer_auth(BOB).send().await.unwrap().status(),
+        404,
+        "bob cannot end alice's stream"
+    );
+    let r =
+        c.post(format!("{base}/act")).bearer_auth(BOB).json(&json!({ "observation": obs_json(), "episode_id": id })).send().await.unwrap();
     assert_eq!(r.status(), 404);
     tx.send(send(&obs[1])).await.unwrap();
     assert!(replies.next().await.unwrap().unwrap().action.is_some(), "the stream goes on");

@@ -21,24 +21,138 @@ impl SpaceClass {
 }
 
 const COMPLETE_OBSERVATION_ATTRS: &[&str] = &[
-    "year", "month", "day", "hour_of_day", "minute_of_hour", "day_of_week", "gen_p", "gen_q", "gen_v", "load_p", "load_q", "load_v", "p_or", "q_or", "v_or", "a_or", "p_ex", "q_ex", "v_ex", "a_ex", "rho",
-    "line_status", "timestep_overflow", "topo_vect", "time_before_cooldown_line", "time_before_cooldown_sub", "time_next_maintenance", "duration_next_maintenance", "target_dispatch", "actual_dispatch",
-    "storage_charge", "storage_power_target", "storage_power", "gen_p_before_curtail", "curtailment", "curtailment_limit", "curtailment_limit_effective", "is_alarm_illegal", "time_since_last_alarm",
-    "last_alarm", "attention_budget", "was_alarm_used_after_game_over", "_shunt_p", "_shunt_q", "_shunt_v", "_shunt_bus", "current_step", "max_step", "delta_time", "gen_margin_up", "gen_margin_down",
-    "active_alert", "attack_under_alert", "time_since_last_alert", "alert_duration", "total_number_of_alert", "time_since_last_attack", "was_alert_used_after_attack", "gen_p_delta",
-    "timestep_protection_engaged", "theta_or", "theta_ex", "load_theta", "gen_theta", "storage_theta",
+    "year",
+    "month",
+    "day",
+    "hour_of_day",
+    "minute_of_hour",
+    "day_of_week",
+    "gen_p",
+    "gen_q",
+    "gen_v",
+    "load_p",
+    "load_q",
+    "load_v",
+    "p_or",
+    "q_or",
+    "v_or",
+    "a_or",
+    "p_ex",
+    "q_ex",
+    "v_ex",
+    "a_ex",
+    "rho",
+    "line_status",
+    "timestep_overflow",
+    "topo_vect",
+    "time_before_cooldown_line",
+    "time_before_cooldown_sub",
+    "time_next_maintenance",
+    "duration_next_maintenance",
+    "target_dispatch",
+    "actual_dispatch",
+    "storage_charge",
+    "storage_power_target",
+    "storage_power",
+    "gen_p_before_curtail",
+    "curtailment",
+    "curtailment_limit",
+    "curtailment_limit_effective",
+    "is_alarm_illegal",
+    "time_since_last_alarm",
+    "last_alarm",
+    "attention_budget",
+    "was_alarm_used_after_game_over",
+    "_shunt_p",
+    "_shunt_q",
+    "_shunt_v",
+    "_shunt_bus",
+    "current_step",
+    "max_step",
+    "delta_time",
+    "gen_margin_up",
+    "gen_margin_down",
+    "active_alert",
+    "attack_under_alert",
+    "time_since_last_alert",
+    "alert_duration",
+    "total_number_of_alert",
+    "time_since_last_attack",
+    "was_alert_used_after_attack",
+    "gen_p_delta",
+    "timestep_protection_engaged",
+    "theta_or",
+    "theta_ex",
+    "load_theta",
+    "gen_theta",
+    "storage_theta",
 ];
 /// `ObservationWCCI2020` and `ObservationNeurips2020`: the competitions' first 30.
 const COMPETITION_OBSERVATION_ATTRS: &[&str] = &[
-    "year", "month", "day", "hour_of_day", "minute_of_hour", "day_of_week", "gen_p", "gen_q", "gen_v", "load_p", "load_q", "load_v", "p_or", "q_or", "v_or", "a_or", "p_ex", "q_ex", "v_ex", "a_ex", "rho",
-    "line_status", "timestep_overflow", "topo_vect", "time_before_cooldown_line", "time_before_cooldown_sub", "time_next_maintenance", "duration_next_maintenance", "target_dispatch", "actual_dispatch",
+    "year",
+    "month",
+    "day",
+    "hour_of_day",
+    "minute_of_hour",
+    "day_of_week",
+    "gen_p",
+    "gen_q",
+    "gen_v",
+    "load_p",
+    "load_q",
+    "load_v",
+    "p_or",
+    "q_or",
+    "v_or",
+    "a_or",
+    "p_ex",
+    "q_ex",
+    "v_ex",
+    "a_ex",
+    "rho",
+    "line_status",
+    "timestep_overflow",
+    "topo_vect",
+    "time_before_cooldown_line",
+    "time_before_cooldown_sub",
+    "time_next_maintenance",
+    "duration_next_maintenance",
+    "target_dispatch",
+    "actual_dispatch",
 ];
-const PLAYABLE_ACTION_ATTRS: &[&str] = &["_set_line_status", "_switch_line_status", "_set_topo_vect", "_change_bus_vect", "_redispatch", "_storage_power", "_curtail", "_raise_alarm", "_raise_alert"];
+const PLAYABLE_ACTION_ATTRS: &[&str] = &[
+    "_set_line_status",
+    "_switch_line_status",
+    "_set_topo_vect",
+    "_change_bus_vect",
+    "_redispatch",
+    "_storage_power",
+    "_curtail",
+    "_raise_alarm",
+    "_raise_alert",
+];
 const TOPOLOGY_ACTION_ATTRS: &[&str] = &["_set_line_status", "_switch_line_status", "_set_topo_vect", "_change_bus_vect"];
-const TOPOLOGY_DISPATCH_ACTION_ATTRS: &[&str] = &["_set_line_status", "_set_topo_vect", "_change_bus_vect", "_switch_line_status", "_redispatch"];
+const TOPOLOGY_DISPATCH_ACTION_ATTRS: &[&str] =
+    &["_set_line_status", "_set_topo_vect", "_change_bus_vect", "_switch_line_status", "_redispatch"];
 const COMPLETE_ACTION_ATTRS: &[&str] = &[
-    "prod_p", "prod_v", "load_p", "load_q", "_redispatch", "_set_line_status", "_switch_line_status", "_set_topo_vect", "_change_bus_vect", "_hazards", "_maintenance", "_storage_power", "_curtail",
-    "_raise_alarm", "_raise_alert", "_shunt_p", "_shunt_q", "_shunt_bus",
+    "prod_p",
+    "prod_v",
+    "load_p",
+    "load_q",
+    "_redispatch",
+    "_set_line_status",
+    "_switch_line_status",
+    "_set_topo_vect",
+    "_change_bus_vect",
+    "_hazards",
+    "_maintenance",
+    "_storage_power",
+    "_curtail",
+    "_raise_alarm",
+    "_raise_alert",
+    "_shunt_p",
+    "_shunt_q",
+    "_shunt_bus",
 ];
 
 const OBSERVATIONS: &[SpaceClass] = &[
@@ -100,7 +214,8 @@ pub fn unmodelled_feature(env_dir: &std::path::Path) -> Option<String> {
         return Some("its alerts (alerts_info.json) are not modelled here".into());
     }
     let config = std::fs::read_to_string(env_dir.join("config.py")).unwrap_or_default();
-    let budget = crate::network::config_py::dict_entry(&crate::network::config_py::strip_comments(&config), "has_attention_budget").map(str::to_string);
+    let budget = crate::network::config_py::dict_entry(&crate::network::config_py::strip_comments(&config), "has_attention_budget")
+        .map(str::to_string);
     (budget.as_deref() == Some("True")).then(|| "its alarms (config.py's `has_attention_budget`) are not modelled here".into())
 }
 
@@ -112,7 +227,10 @@ mod tests {
     fn reads_the_names_as_written_and_knows_their_layouts() {
         let text = "try:\n    from grid2op.l2rpn_utils import ActionWCCI2020\nexcept ImportError:\n    ActionWCCI2020 = TopologyAndDispatchAction\nconfig = {\n  \"action_class\": ActionWCCI2020,  # the competition's\n  \"observation_class\": None,\n  'opponent_action_class': grid2op.Action.PowerlineSetAction,\n}";
         let c = ConfigClasses::from_config_text(text);
-        assert_eq!(c, ConfigClasses { action: Some("ActionWCCI2020".into()), observation: None, opponent_action: Some("PowerlineSetAction".into()) });
+        assert_eq!(
+            c,
+            ConfigClasses { action: Some("ActionWCCI2020".into()), observation: None, opponent_action: Some("PowerlineSetAction".into()) }
+        );
         let s = Spaces::of(&c).unwrap();
         assert_eq!(s.action.path, "grid2op.l2rpn_utils.wcci_2020.ActionWCCI2020");
         assert_eq!(s.observation.name(), "CompleteObservation");

@@ -61,7 +61,16 @@ pub fn space_dict(net: &Network, class: SpaceClass, grid_layout: Option<&Value>)
     put_storage(net, &mut m);
     m.insert("grid_layout".into(), grid_layout.cloned().unwrap_or(Value::Null));
     // no alarm or alert feature on the grids this simulator plays
-    for (k, v) in [("assistant_warning_type", Value::Null), ("dim_alarms", json!(0)), ("alarms_area_names", json!([])), ("alarms_lines_area", json!({})), ("alarms_area_lines", json!([])), ("dim_alerts", json!(0)), ("alertable_line_names", json!([])), ("alertable_line_ids", json!([]))] {
+    for (k, v) in [
+        ("assistant_warning_type", Value::Null),
+        ("dim_alarms", json!(0)),
+        ("alarms_area_names", json!([])),
+        ("alarms_lines_area", json!({})),
+        ("alarms_area_lines", json!([])),
+        ("dim_alerts", json!(0)),
+        ("alertable_line_names", json!([])),
+        ("alertable_line_ids", json!([])),
+    ] {
         m.insert(k.into(), v);
     }
     Value::Object(m)
@@ -94,7 +103,8 @@ fn put_storage(net: &Network, m: &mut Map<String, Value>) {
     let s = &net.storages;
     // Grid2Op keeps the type in a numpy array of 10-character strings: longer names are cut
     m.insert("storage_type".into(), json!(s.iter().map(|x| x.storage_type.chars().take(10).collect::<String>()).collect::<Vec<_>>()));
-    let fields: [(&str, fn(&crate::network::Storage) -> f64); 8] = [
+    type Field = (&'static str, fn(&crate::network::Storage) -> f64);
+    let fields: [Field; 8] = [
         ("storage_Emax", |x| x.emax),
         ("storage_Emin", |x| x.emin),
         ("storage_max_p_prod", |x| x.max_p_prod),
@@ -117,7 +127,8 @@ pub fn parameters_dict(params: &Parameters, env_dir: &Path) -> Value {
         _ => Map::new(),
     };
     m.remove("rules_by_area");
-    let from_file: Map<String, Value> = std::fs::read_to_string(env_dir.join("parameters.json")).ok().and_then(|t| serde_json::from_str(&t).ok()).unwrap_or_default();
+    let from_file: Map<String, Value> =
+        std::fs::read_to_string(env_dir.join("parameters.json")).ok().and_then(|t| serde_json::from_str(&t).ok()).unwrap_or_default();
     for (k, default) in [
         ("ALARM_BEST_TIME", json!(12)),
         ("ALARM_WINDOW_SIZE", json!(12)),

@@ -32,11 +32,19 @@ pub fn observation_vect(json: &Value, class: SpaceClass) -> Result<Vec<f32>, Str
 }
 
 fn ints(v: &[i32], n: usize) -> Vec<f32> {
-    if v.is_empty() { vec![0.0; n] } else { v.iter().map(|x| *x as f32).collect() }
+    if v.is_empty() {
+        vec![0.0; n]
+    } else {
+        v.iter().map(|x| *x as f32).collect()
+    }
 }
 
 fn bools(v: &[bool], n: usize) -> Vec<f32> {
-    if v.is_empty() { vec![0.0; n] } else { v.iter().map(|x| *x as u8 as f32).collect() }
+    if v.is_empty() {
+        vec![0.0; n]
+    } else {
+        v.iter().map(|x| *x as u8 as f32).collect()
+    }
 }
 
 fn unknown(class: SpaceClass, attr: &str) -> String {
@@ -62,7 +70,13 @@ fn untouched(attr: &str, net: &Network) -> Option<Vec<f32>> {
 /// The agent's action in `class`'s layout. A field the class has no attribute for, used by
 /// the action, is an error (the env would have refused it as ambiguous).
 pub fn action_vect(a: &Action, net: &Network, class: SpaceClass) -> Result<Vec<f32>, String> {
-    let used = [("_set_topo_vect", !a.set_bus.is_empty()), ("_change_bus_vect", !a.change_bus.is_empty()), ("_set_line_status", !a.set_line_status.is_empty()), ("_switch_line_status", !a.change_line_status.is_empty()), ("_redispatch", a.redispatch.iter().any(|r| *r != 0.0))];
+    let used = [
+        ("_set_topo_vect", !a.set_bus.is_empty()),
+        ("_change_bus_vect", !a.change_bus.is_empty()),
+        ("_set_line_status", !a.set_line_status.is_empty()),
+        ("_switch_line_status", !a.change_line_status.is_empty()),
+        ("_redispatch", a.redispatch.iter().any(|r| *r != 0.0)),
+    ];
     if let Some((attr, _)) = used.iter().find(|(attr, u)| *u && !class.attrs.contains(attr)) {
         return Err(format!("{} has no `{attr}`, which the action uses", class.name()));
     }
@@ -97,7 +111,9 @@ pub fn env_modification_vect(chronic: &Chronic, row: usize, net: &Network, class
             "load_q" => chronic.load_q.row(row).to_vec(),
             "_maintenance" => flags(chronic.maintenance_row(row)),
             // and the lines it takes out
-            "_set_line_status" => chronic.maintenance_row(row).iter().zip(chronic.hazards_row(row)).map(|(m, h)| if *m || *h { -1.0 } else { 0.0 }).collect(),
+            "_set_line_status" => {
+                chronic.maintenance_row(row).iter().zip(chronic.hazards_row(row)).map(|(m, h)| if *m || *h { -1.0 } else { 0.0 }).collect()
+            }
             "_hazards" => flags(chronic.hazards_row(row)),
             "_shunt_p" | "_shunt_q" => vec![f32::NAN; nsh],
             "_shunt_bus" => vec![0.0; nsh],

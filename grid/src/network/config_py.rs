@@ -171,7 +171,11 @@ impl Expr<'_> {
 
 /// The items of a list or tuple literal, raw.
 pub fn list_items(raw: &str) -> Result<Vec<&str>, String> {
-    let inner = raw.strip_prefix('[').and_then(|r| r.strip_suffix(']')).or_else(|| raw.strip_prefix('(').and_then(|r| r.strip_suffix(')'))).ok_or_else(|| format!("`{raw}` is not a list"))?;
+    let inner = raw
+        .strip_prefix('[')
+        .and_then(|r| r.strip_suffix(']'))
+        .or_else(|| raw.strip_prefix('(').and_then(|r| r.strip_suffix(')')))
+        .ok_or_else(|| format!("`{raw}` is not a list"))?;
     let mut items = Vec::new();
     let mut rest = inner.trim();
     while !rest.is_empty() {
@@ -187,7 +191,10 @@ pub fn list_items(raw: &str) -> Result<Vec<&str>, String> {
 
 /// A string literal's content.
 pub fn string(raw: &str) -> Result<&str, String> {
-    raw.strip_prefix('"').and_then(|r| r.strip_suffix('"')).or_else(|| raw.strip_prefix('\'').and_then(|r| r.strip_suffix('\''))).ok_or_else(|| format!("`{raw}` is not a string"))
+    raw.strip_prefix('"')
+        .and_then(|r| r.strip_suffix('"'))
+        .or_else(|| raw.strip_prefix('\'').and_then(|r| r.strip_suffix('\'')))
+        .ok_or_else(|| format!("`{raw}` is not a string"))
 }
 
 /// The Grid2Op class names a `config.py` gives (`None`: the key is absent, or `None`): what
@@ -204,8 +211,14 @@ impl ConfigClasses {
     /// Grid2Op versions, `ActionWCCI2020 = TopologyAndDispatchAction`, is not what 1.12 uses).
     pub fn from_config_text(text: &str) -> ConfigClasses {
         let text = strip_comments(text);
-        let name = |key: &str| dict_entry(&text, key).map(|v| v.rsplit('.').next().unwrap_or(v).trim().to_string()).filter(|v| !v.is_empty() && v != "None");
-        ConfigClasses { action: name("action_class"), observation: name("observation_class"), opponent_action: name("opponent_action_class") }
+        let name = |key: &str| {
+            dict_entry(&text, key).map(|v| v.rsplit('.').next().unwrap_or(v).trim().to_string()).filter(|v| !v.is_empty() && v != "None")
+        };
+        ConfigClasses {
+            action: name("action_class"),
+            observation: name("observation_class"),
+            opponent_action: name("opponent_action_class"),
+        }
     }
 }
 
@@ -245,7 +258,11 @@ config = {
         assert_eq!(number(get("opponent_budget_per_ts")).unwrap(), 0.16667);
         assert_eq!(get("opponent_class"), "WeightedRandomOpponent");
         let kwargs = get("kwargs_opponent");
-        let lines: Vec<&str> = list_items(resolve(&text, dict_entry(kwargs, "lines_attacked").unwrap())).unwrap().into_iter().map(|s| string(s).unwrap()).collect();
+        let lines: Vec<&str> = list_items(resolve(&text, dict_entry(kwargs, "lines_attacked").unwrap()))
+            .unwrap()
+            .into_iter()
+            .map(|s| string(s).unwrap())
+            .collect();
         assert_eq!(lines, ["62_58_180", "62_63_160"]);
         assert_eq!(number(dict_entry(kwargs, "attack_period").unwrap()).unwrap(), 12.0);
         assert!(dict_entry(&text, "opponent_init_budget").is_none());

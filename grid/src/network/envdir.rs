@@ -3,8 +3,8 @@
 
 use std::path::Path;
 
-use super::pandapower::read_grid_json;
 use super::config_py::ConfigClasses;
+use super::pandapower::read_grid_json;
 use super::{Layout, Network};
 use crate::error::EnvError;
 
@@ -68,7 +68,8 @@ impl Network {
             if let Some(limits) = parse_thermal_limits(&text, &net).map_err(|msg| EnvError::format(&config, "thermal_limits", msg))? {
                 net.thermal_limit_a = limits;
             }
-            net.redispatching = all_columns && ConfigClasses::from_config_text(&text).action.as_deref().is_some_and(action_class_redispatches);
+            net.redispatching =
+                all_columns && ConfigClasses::from_config_text(&text).action.as_deref().is_some_and(action_class_redispatches);
         }
         if let Some((l, v)) = net.thermal_limit_a.iter().enumerate().find(|(_, v)| !(**v > 0.0)) {
             return Err(EnvError::format(dir.join("config.py"), "thermal_limits", format!("line {l}: limit {v} must be positive")));
@@ -121,13 +122,23 @@ fn column(path: &Path, headers: &csv::StringRecord, name: &str) -> Result<usize,
 /// `CompleteAction`; not `TopologyAction` and the other topology-only classes.
 fn action_class_redispatches(class: &str) -> bool {
     class.contains("Dispatch")
-        || matches!(class, "PlayableAction" | "CompleteAction" | "ActionWCCI2020" | "ActionNeurips2020" | "ActionICAPS2021" | "ActionIDF2023" | "ActionWCCI2022")
+        || matches!(
+            class,
+            "PlayableAction"
+                | "CompleteAction"
+                | "ActionWCCI2020"
+                | "ActionNeurips2020"
+                | "ActionICAPS2021"
+                | "ActionIDF2023"
+                | "ActionWCCI2022"
+        )
 }
 
 /// Reads the generator characteristics; returns whether every column Grid2Op needs for
 /// redispatching is there.
 fn read_prods_charac(path: &Path, net: &mut Network) -> Result<bool, EnvError> {
-    const OPTIONAL: [&str; 7] = ["max_ramp_up", "max_ramp_down", "min_up_time", "min_down_time", "marginal_cost", "start_cost", "shut_down_cost"];
+    const OPTIONAL: [&str; 7] =
+        ["max_ramp_up", "max_ramp_down", "min_up_time", "min_down_time", "marginal_cost", "start_cost", "shut_down_cost"];
     let names: Vec<String> = net.gens.iter().map(|g| g.name.clone()).collect();
     let names: Vec<&str> = names.iter().map(String::as_str).collect();
     let columns = |h: &csv::StringRecord| -> Result<_, EnvError> {
@@ -201,7 +212,8 @@ fn read_storage_charac(path: &Path, net: &mut Network) -> Result<(), EnvError> {
         st.emin = num(c_emin, "Emin")?;
         st.storage_type = rec.get(*c_type).unwrap_or("").to_string();
         let m: Vec<f64> = c_mandatory.iter().zip(MANDATORY).map(|(c, n)| num(*c, n)).collect::<Result<_, _>>()?;
-        let o: Vec<f64> = c_optional.iter().zip(OPTIONAL).map(|(c, (n, default))| c.map_or(Ok(default), |c| num(c, n))).collect::<Result<_, _>>()?;
+        let o: Vec<f64> =
+            c_optional.iter().zip(OPTIONAL).map(|(c, (n, default))| c.map_or(Ok(default), |c| num(c, n))).collect::<Result<_, _>>()?;
         (st.max_p_prod, st.max_p_absorb, st.marginal_cost) = (m[0], m[1], m[2]);
         (st.loss_mw, st.charging_efficiency, st.discharging_efficiency) = (o[0], o[1], o[2]);
         Ok(())

@@ -195,9 +195,7 @@ impl Layout {
         for s in 1..n_sub {
             sub_start[s] = sub_start[s - 1] + sub_info[s - 1];
         }
-        let pos = |subs: &[usize], in_sub: &[usize]| -> Vec<usize> {
-            subs.iter().zip(in_sub).map(|(&s, &p)| sub_start[s] + p).collect()
-        };
+        let pos = |subs: &[usize], in_sub: &[usize]| -> Vec<usize> { subs.iter().zip(in_sub).map(|(&s, &p)| sub_start[s] + p).collect() };
         let line_or_to_subid: Vec<usize> = lines.iter().map(|l| l.0).collect();
         let line_ex_to_subid: Vec<usize> = lines.iter().map(|l| l.1).collect();
         Layout {

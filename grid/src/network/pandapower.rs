@@ -98,11 +98,9 @@ impl<'a> Table<'a> {
                 Value::Number(n) => Ok(n.as_f64().unwrap_or(f64::NAN)),
                 Value::Bool(b) => Ok(if *b { 1.0 } else { 0.0 }),
                 Value::String(s) if s == "NaN" || s.is_empty() => Ok(f64::NAN),
-                other => Err(EnvError::format(
-                    self.path,
-                    self.field(col),
-                    format!("row {}: expected a number, found {other}", self.index[r]),
-                )),
+                other => {
+                    Err(EnvError::format(self.path, self.field(col), format!("row {}: expected a number, found {other}", self.index[r])))
+                }
             })
             .collect()
     }
@@ -141,11 +139,9 @@ impl<'a> Table<'a> {
                 Value::Bool(b) => Ok(*b),
                 Value::Null => Ok(default),
                 Value::Number(n) => Ok(n.as_f64().map(|x| x != 0.0).unwrap_or(default)),
-                other => Err(EnvError::format(
-                    self.path,
-                    self.field(col),
-                    format!("row {}: expected a boolean, found {other}", self.index[r]),
-                )),
+                other => {
+                    Err(EnvError::format(self.path, self.field(col), format!("row {}: expected a boolean, found {other}", self.index[r])))
+                }
             })
             .collect()
     }
@@ -319,11 +315,7 @@ fn read_lines(grid: &GridDoc) -> Result<(Vec<Line>, Vec<f64>), EnvError> {
         let b = 2.0 * PI * f_hz * c_km[i] * 1e-9 * length[i] * par * base_z;
         let g = g_km[i] * 1e-6 * length[i] * par * base_z;
         lines.push(Line {
-            name: if all_named {
-                names[i].clone().unwrap()
-            } else {
-                format!("{}_{}_{}", from_bus[i], to_bus[i], i)
-            },
+            name: if all_named { names[i].clone().unwrap() } else { format!("{}_{}_{}", from_bus[i], to_bus[i], i) },
             kind: BranchKind::Line,
             or_sub: from_bus[i],
             ex_sub: to_bus[i],
@@ -415,7 +407,17 @@ fn trafo_admittance(r: f64, x: f64, y: Complex64, ratio: f64, shift: f64) -> Bra
     // pandapower makeYbus: Ytt = Ys + j Bc / 2 with Bc the (complex) magnetising term
     let ytt = ys + Complex64::i() * y * 0.5;
     let bdc = 1.0 / (x * ratio);
-    BranchAdmittance { yff: ytt / (ratio * ratio), yft: -ys / tap.conj(), ytf: -ys / tap, ytt, bff: bdc, bft: -bdc, btf: -bdc, btt: bdc, shift_rad: shift }
+    BranchAdmittance {
+        yff: ytt / (ratio * ratio),
+        yft: -ys / tap.conj(),
+        ytf: -ys / tap,
+        ytt,
+        bff: bdc,
+        bft: -bdc,
+        btf: -bdc,
+        btt: bdc,
+        shift_rad: shift,
+    }
 }
 
 /// The `gen` table; the costs and ramps come from prods_charac.csv later.
@@ -469,7 +471,13 @@ fn read_loads(grid: &GridDoc) -> Result<Vec<Load>, EnvError> {
     Ok(names
         .into_iter()
         .enumerate()
-        .map(|(i, name)| Load { name, sub: load_bus[i], p_mw: load_p[i] * scaling[i], q_mvar: load_q[i] * scaling[i], in_service: load_in[i] })
+        .map(|(i, name)| Load {
+            name,
+            sub: load_bus[i],
+            p_mw: load_p[i] * scaling[i],
+            q_mvar: load_q[i] * scaling[i],
+            in_service: load_in[i],
+        })
         .collect())
 }
 
@@ -514,12 +522,29 @@ fn read_storages(grid: &GridDoc) -> Result<Vec<Storage>, EnvError> {
             // played at rest: a set-point in grid.json would be a power this model never injects
             for col in ["p_mw", "q_mvar"] {
                 if let Some((r, v)) = storage.f64s_or(col, 0.0)?.iter().enumerate().find(|(_, v)| **v != 0.0) {
-                    return Err(EnvError::format(grid.path, format!("storage.{col}"), format!("row {r}: {v} (storage units are played at rest: 0 expected)")));
+                    return Err(EnvError::format(
+                        grid.path,
+                        format!("storage.{col}"),
+                        format!("row {r}: {v} (storage units are played at rest: 0 expected)"),
+                    ));
                 }
             }
             let names = names_or(storage.opt_strings("name"), |i| format!("storage_{}_{}", st_bus[i], i));
             for (i, name) in names.into_iter().enumerate() {
-                storages.push(Storage { name, sub: st_bus[i], in_service: st_in[i], emax: f64::NAN, emin: f64::NAN, loss_mw: f64::NAN, storage_type: String::new(), max_p_prod: f64::NAN, max_p_absorb: f64::NAN, marginal_cost: f64::NAN, charging_efficiency: f64::NAN, discharging_efficiency: f64::NAN });
+                storages.push(Storage {
+                    name,
+                    sub: st_bus[i],
+                    in_service: st_in[i],
+                    emax: f64::NAN,
+                    emin: f64::NAN,
+                    loss_mw: f64::NAN,
+                    storage_type: String::new(),
+                    max_p_prod: f64::NAN,
+                    max_p_absorb: f64::NAN,
+                    marginal_cost: f64::NAN,
+                    charging_efficiency: f64::NAN,
+                    discharging_efficiency: f64::NAN,
+                });
             }
         }
     }
@@ -561,9 +586,7 @@ fn trafo_rxy(
     let vnl_sq = vn_trafo_lv * vn_trafo_lv;
     let b_real = pfe / vnl_sq * base_r;
     let b_img = ((i0_percent / 100.0 * sn_trafo).powi(2) - pfe * pfe).max(0.0).sqrt() * base_r / vnl_sq;
-    let mut y = (Complex64::new(0.0, -b_real) - b_img * i0_percent.signum())
-        / (vn_trafo_lv / vn_lv_bus).powi(2)
-        * parallel;
+    let mut y = (Complex64::new(0.0, -b_real) - b_img * i0_percent.signum()) / (vn_trafo_lv / vn_lv_bus).powi(2) * parallel;
     if y != Complex64::new(0.0, 0.0) {
         let za_star = Complex64::new(r, x) * 0.5;
         let zc_star = Complex64::new(0.0, -1.0) / y;

@@ -5,16 +5,23 @@
 use serde_json::{json, Map, Value};
 
 use super::{obs_err, set_points, ObsError, ObsSchema, Observation};
-use crate::powerflow::ElementFlows;
 use crate::chronics::Calendar;
 use crate::network::Network;
+use crate::powerflow::ElementFlows;
 
 impl Observation {
     /// The JSON `obs.to_json()` writes for this environment's observation class.
     pub fn to_grid2op_json(&self, net: &Network, schema: ObsSchema) -> Value {
         let mut m = Map::new();
         let c = &self.calendar;
-        for (k, v) in [("year", c.year), ("month", c.month), ("day", c.day), ("hour_of_day", c.hour_of_day), ("minute_of_hour", c.minute_of_hour), ("day_of_week", c.day_of_week)] {
+        for (k, v) in [
+            ("year", c.year),
+            ("month", c.month),
+            ("day", c.day),
+            ("hour_of_day", c.hour_of_day),
+            ("minute_of_hour", c.minute_of_hour),
+            ("day_of_week", c.day_of_week),
+        ] {
             m.insert(k.into(), json!([v]));
         }
         for (k, v) in [
@@ -53,7 +60,12 @@ impl Observation {
         if schema == ObsSchema::Complete {
             put_alarms(&mut m);
         }
-        for (k, v) in [("_shunt_p", json!(self.flows.shunt_p)), ("_shunt_q", json!(self.flows.shunt_q)), ("_shunt_v", json!(self.flows.shunt_v)), ("_shunt_bus", json!(self.shunt_bus))] {
+        for (k, v) in [
+            ("_shunt_p", json!(self.flows.shunt_p)),
+            ("_shunt_q", json!(self.flows.shunt_q)),
+            ("_shunt_v", json!(self.flows.shunt_v)),
+            ("_shunt_bus", json!(self.shunt_bus)),
+        ] {
             m.insert(k.into(), v);
         }
         m.insert("current_step".into(), json!([self.current_step]));
@@ -67,7 +79,13 @@ impl Observation {
         }
         m.insert("_thermal_limit".into(), json!(self.thermal_limit));
         m.insert("support_theta".into(), json!([true]));
-        for (k, v) in [("theta_or", &self.flows.theta_or), ("theta_ex", &self.flows.theta_ex), ("load_theta", &self.flows.load_theta), ("gen_theta", &self.flows.gen_theta), ("storage_theta", &self.storage_theta)] {
+        for (k, v) in [
+            ("theta_or", &self.flows.theta_or),
+            ("theta_ex", &self.flows.theta_ex),
+            ("load_theta", &self.flows.load_theta),
+            ("gen_theta", &self.flows.gen_theta),
+            ("storage_theta", &self.storage_theta),
+        ] {
             m.insert(k.into(), json!(v));
         }
         Value::Object(m)
@@ -79,7 +97,8 @@ impl Observation {
         m.insert("storage_charge".into(), json!(self.storage_charge));
         m.insert("storage_power_target".into(), json!(vec![0.0; ns]));
         m.insert("storage_power".into(), json!(vec![0.0; ns]));
-        let before_curtail: Vec<f64> = net.gens.iter().enumerate().map(|(g, gen)| if gen.redispatchable() { 0.0 } else { self.flows.gen_p[g] }).collect();
+        let before_curtail: Vec<f64> =
+            net.gens.iter().enumerate().map(|(g, gen)| if gen.redispatchable() { 0.0 } else { self.flows.gen_p[g] }).collect();
         m.insert("gen_p_before_curtail".into(), json!(before_curtail));
         m.insert("curtailment".into(), json!(vec![0.0; ng]));
         m.insert("curtailment_limit".into(), json!(vec![1.0; ng]));
@@ -88,7 +107,15 @@ impl Observation {
 
     /// `CompleteObservation`'s alert fields (none raised) and its protection counters.
     fn put_alerts_and_protection(&self, m: &mut Map<String, Value>) {
-        for k in ["active_alert", "attack_under_alert", "time_since_last_alert", "alert_duration", "total_number_of_alert", "time_since_last_attack", "was_alert_used_after_attack"] {
+        for k in [
+            "active_alert",
+            "attack_under_alert",
+            "time_since_last_alert",
+            "alert_duration",
+            "total_number_of_alert",
+            "time_since_last_attack",
+            "was_alert_used_after_attack",
+        ] {
             m.insert(k.into(), json!([]));
         }
         let delta: Vec<f64> = self.flows.gen_p.iter().zip(&self.gen_p_target).map(|(p, t)| p - t).collect();
@@ -254,7 +281,14 @@ impl Fields for Reader<'_> {
     }
 
     fn opt_ints(&mut self, k: &str) -> Result<Option<Vec<i32>>, ObsError> {
-        self.0.contains_key(k).then(|| self.each(k, "an integer", |x| x.as_f64().filter(|f| f.is_finite() && f.fract() == 0.0 && f.abs() < INT_LIMIT).map(|f| f as i32))).transpose()
+        self.0
+            .contains_key(k)
+            .then(|| {
+                self.each(k, "an integer", |x| {
+                    x.as_f64().filter(|f| f.is_finite() && f.fract() == 0.0 && f.abs() < INT_LIMIT).map(|f| f as i32)
+                })
+            })
+            .transpose()
     }
 
     fn bools(&mut self, k: &str) -> Result<Vec<bool>, ObsError> {
@@ -271,7 +305,13 @@ pub(super) const INT_LIMIT: f64 = 1e9;
 
 /// `CompleteObservation`'s alarm fields (no alarm raised).
 fn put_alarms(m: &mut Map<String, Value>) {
-    for (k, v) in [("is_alarm_illegal", json!([false])), ("time_since_last_alarm", json!([-1])), ("last_alarm", json!([])), ("attention_budget", json!([0.0])), ("was_alarm_used_after_game_over", json!([false]))] {
+    for (k, v) in [
+        ("is_alarm_illegal", json!([false])),
+        ("time_since_last_alarm", json!([-1])),
+        ("last_alarm", json!([])),
+        ("attention_budget", json!([0.0])),
+        ("was_alarm_used_after_game_over", json!([false])),
+    ] {
         m.insert(k.into(), v);
     }
 }

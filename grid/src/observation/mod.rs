@@ -133,7 +133,13 @@ impl Observation {
             load_p: self.flows.load_p.clone(),
             load_q: self.flows.load_q.clone(),
             gen_p: self.gen_p_target.clone(),
-            gen_v_pu: self.flows.gen_v.iter().enumerate().map(|(g, v)| if *v > 0.0 { v / net.gen_vn_kv(g) } else { net.gens[g].vm_pu }).collect(),
+            gen_v_pu: self
+                .flows
+                .gen_v
+                .iter()
+                .enumerate()
+                .map(|(g, v)| if *v > 0.0 { v / net.gen_vn_kv(g) } else { net.gens[g].vm_pu })
+                .collect(),
         }
     }
 

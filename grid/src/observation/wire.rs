@@ -172,8 +172,16 @@ mod tests {
 
     /// Both readers on one text: the same observation, or errors naming the same field.
     fn same(net: &Network, text: &str) {
-        let tree = serde_json::from_str::<Value>(text).map_err(|e| e.to_string()).and_then(|v| Observation::from_grid2op_json(net, &v).map_err(|e| e.to_string()));
-        let fast = Observation::from_grid2op_json_str(net, text).map_err(|e| if e.is_malformed_json() { "(observation)".to_string() } else { e.to_string() });
+        let tree = serde_json::from_str::<Value>(text)
+            .map_err(|e| e.to_string())
+            .and_then(|v| Observation::from_grid2op_json(net, &v).map_err(|e| e.to_string()));
+        let fast = Observation::from_grid2op_json_str(net, text).map_err(|e| {
+            if e.is_malformed_json() {
+                "(observation)".to_string()
+            } else {
+                e.to_string()
+            }
+        });
         match (tree, fast) {
             (Ok(a), Ok(b)) => assert_eq!(a, b),
             (Err(a), Err(b)) if serde_json::from_str::<Value>(text).is_ok() => assert_eq!(a, b, "{text}"),
@@ -233,13 +241,13 @@ mod tests {
         let base = obs.to_grid2op_json(&net, ObsSchema::Complete);
         let n_line = net.n_line();
         let edits: Vec<(&str, Value)> = vec![
-            ("line_status", json!(vec![1; n_line])),          // booleans as 0 / 1
+            ("line_status", json!(vec![1; n_line])), // booleans as 0 / 1
             ("topo_vect", json!(obs.topo_vect.iter().map(|&b| b as f64).collect::<Vec<_>>())), // integers as 3.0
-            ("rho", Value::Null),                                // null
-            ("gen_theta", Value::Null),                          // null on an optional key
+            ("rho", Value::Null),                    // null
+            ("gen_theta", Value::Null),              // null on an optional key
             ("time_next_maintenance", json!(vec![2_000_000_000i64; n_line])), // above the bound
-            ("year", json!([2019, 2020])),                       // a scalar of two values
-            ("rho", json!("high")),                              // a string
+            ("year", json!([2019, 2020])),           // a scalar of two values
+            ("rho", json!("high")),                  // a string
             ("delta_time", json!([5.0, 5.0])),
         ];
         for (k, v) in edits {

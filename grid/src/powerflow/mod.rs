@@ -194,7 +194,15 @@ pub struct PowerFlow {
 
 impl PowerFlow {
     pub fn new(net: Arc<Network>) -> PowerFlow {
-        PowerFlow { net, options: PfOptions::default(), cache: Vec::new(), v: Vec::new(), sbus: Vec::new(), rhs: Vec::new(), symbolic_analyses: 0 }
+        PowerFlow {
+            net,
+            options: PfOptions::default(),
+            cache: Vec::new(),
+            v: Vec::new(),
+            sbus: Vec::new(),
+            rhs: Vec::new(),
+            symbolic_analyses: 0,
+        }
     }
 
     pub fn network(&self) -> &Arc<Network> {

@@ -11,7 +11,6 @@ use faer::perm::PermRef;
 use faer::sparse::linalg::lu::simplicial::{self, SimplicialLu};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 
-
 /// Column-compressed pattern plus values.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct CscMatrix {

@@ -18,7 +18,16 @@ use crate::{err, load_spec};
 #[pyfunction]
 #[pyo3(signature = (env_dir, split=None, splits_file="train/splits.json", scenarios=None, episodes=None, seed=0, start=0, max_steps=None))]
 #[allow(clippy::too_many_arguments)]
-pub fn eval_episodes(env_dir: &str, split: Option<&str>, splits_file: &str, scenarios: Option<Vec<String>>, episodes: Option<usize>, seed: u64, start: usize, max_steps: Option<usize>) -> PyResult<String> {
+pub fn eval_episodes(
+    env_dir: &str,
+    split: Option<&str>,
+    splits_file: &str,
+    scenarios: Option<Vec<String>>,
+    episodes: Option<usize>,
+    seed: u64,
+    start: usize,
+    max_steps: Option<usize>,
+) -> PyResult<String> {
     let spec = load_spec(env_dir, None)?;
     let list = match split {
         Some(s) => grid_eval::split_episodes(Path::new(splits_file), &spec.network.name, s).map_err(|e| err(format!("{e:#}")))?,
@@ -47,12 +56,22 @@ fn model_for(kind: AgentKind, model_dir: Option<&str>, spec: &grid::EnvSpec) -> 
 /// in `cache_dir`); its result as grid-eval's report has it (JSON).
 #[pyfunction]
 #[pyo3(signature = (env_dir, agent, episode_json, model_dir=None, cache_dir=None, params=None))]
-pub fn play_episode(py: Python<'_>, env_dir: &str, agent: &str, episode_json: &str, model_dir: Option<&str>, cache_dir: Option<String>, params: Option<Vec<String>>) -> PyResult<String> {
+pub fn play_episode(
+    py: Python<'_>,
+    env_dir: &str,
+    agent: &str,
+    episode_json: &str,
+    model_dir: Option<&str>,
+    cache_dir: Option<String>,
+    params: Option<Vec<String>>,
+) -> PyResult<String> {
     let spec = load_spec(env_dir, params)?;
     let kind: AgentKind = agent.parse().map_err(err)?;
     let ep: EpisodeSpec = serde_json::from_str(episode_json).map_err(err)?;
     let model = match model_for(kind, model_dir, &spec) {
-        Some(dir) => Some(Arc::new(LoadedModel::load_with(&dir, &spec.network, OnnxOptions { sessions: 1, intra_threads: 1 }).map_err(err)?)),
+        Some(dir) => {
+            Some(Arc::new(LoadedModel::load_with(&dir, &spec.network, OnnxOptions { sessions: 1, intra_threads: 1 }).map_err(err)?))
+        }
         None => None,
     };
     let cache = cache_dir.map(PathBuf::from).unwrap_or_else(grid::score::default_cache_dir);
@@ -70,7 +89,14 @@ pub fn play_episode(py: Python<'_>, env_dir: &str, agent: &str, episode_json: &s
 /// writes it; `mode` says where they were played.
 #[pyfunction]
 #[pyo3(signature = (env_dir, agent, mode, results_json, wall_s, model_dir=None))]
-pub fn eval_report(env_dir: &str, agent: &str, mode: &str, results_json: Vec<String>, wall_s: f64, model_dir: Option<&str>) -> PyResult<String> {
+pub fn eval_report(
+    env_dir: &str,
+    agent: &str,
+    mode: &str,
+    results_json: Vec<String>,
+    wall_s: f64,
+    model_dir: Option<&str>,
+) -> PyResult<String> {
     let spec = load_spec(env_dir, None)?;
     let kind: AgentKind = agent.parse().map_err(err)?;
     let model = model_for(kind, model_dir, &spec).map(|d| d.display().to_string());

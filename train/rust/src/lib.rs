@@ -41,11 +41,21 @@ fn load_spec(env_dir: &str, params: Option<Vec<String>>) -> PyResult<Arc<EnvSpec
 }
 
 fn scenario_of(spec: &EnvSpec, s: &str) -> PyResult<Scenario> {
-    spec.scenario_index(s).map(Scenario::Index).ok_or_else(|| PyValueError::new_err(format!("unknown scenario `{s}` (known: {:?})", spec.scenarios)))
+    spec.scenario_index(s)
+        .map(Scenario::Index)
+        .ok_or_else(|| PyValueError::new_err(format!("unknown scenario `{s}` (known: {:?})", spec.scenarios)))
 }
 
 #[allow(clippy::too_many_arguments)]
-fn reset_options(spec: &EnvSpec, scenario: &str, seed: u64, start: usize, max_steps: Option<usize>, stress: f64, maintenance_file: Option<String>) -> PyResult<ResetOptions> {
+fn reset_options(
+    spec: &EnvSpec,
+    scenario: &str,
+    seed: u64,
+    start: usize,
+    max_steps: Option<usize>,
+    stress: f64,
+    maintenance_file: Option<String>,
+) -> PyResult<ResetOptions> {
     Ok(ResetOptions {
         scenario: scenario_of(spec, scenario)?,
         seed,
@@ -88,7 +98,15 @@ impl Env {
     }
 
     #[pyo3(signature = (scenario, seed=0, start=0, max_steps=None, stress=1.0, maintenance_file=None))]
-    fn reset(&mut self, scenario: &str, seed: u64, start: usize, max_steps: Option<usize>, stress: f64, maintenance_file: Option<String>) -> PyResult<()> {
+    fn reset(
+        &mut self,
+        scenario: &str,
+        seed: u64,
+        start: usize,
+        max_steps: Option<usize>,
+        stress: f64,
+        maintenance_file: Option<String>,
+    ) -> PyResult<()> {
         let opts = reset_options(self.inner.spec(), scenario, seed, start, max_steps, stress, maintenance_file)?;
         self.inner.reset(&opts).map_err(err)?;
         self.costs = EpisodeCosts::default();
@@ -181,7 +199,12 @@ struct SmaacSim {
 }
 
 /// The demonstrator for `cap` splits per substation, built on first use (and again when the cap changes).
-fn demonstrator<'a>(slot: &'a mut Option<(usize, CheapestChange)>, env: &grid::Env, core: &SmaacCore, cap: usize) -> &'a mut CheapestChange {
+fn demonstrator<'a>(
+    slot: &'a mut Option<(usize, CheapestChange)>,
+    env: &grid::Env,
+    core: &SmaacCore,
+    cap: usize,
+) -> &'a mut CheapestChange {
     if slot.as_ref().is_none_or(|(c, _)| *c != cap) {
         *slot = Some((cap, CheapestChange::new(GridContext::of(env.spec()), &core.goal_space, cap)));
     }
@@ -244,7 +267,18 @@ impl SmaacSim {
     /// Start an episode; returns the first state the policy must answer (features,
     /// adjacency, topology as float32 bytes).
     #[pyo3(signature = (scenario, seed=0, start=0, max_steps=None, stress=1.0, maintenance_file=None))]
-    fn reset<'py>(&mut self, py: Python<'py>, scenario: &str, seed: u64, start: usize, max_steps: Option<usize>, stress: f64, maintenance_file: Option<String>) -> PyResult<State<'py>> {
+    // Python's keyword arguments, one Rust argument each
+    #[allow(clippy::too_many_arguments)]
+    fn reset<'py>(
+        &mut self,
+        py: Python<'py>,
+        scenario: &str,
+        seed: u64,
+        start: usize,
+        max_steps: Option<usize>,
+        stress: f64,
+        maintenance_file: Option<String>,
+    ) -> PyResult<State<'py>> {
         let opts = reset_options(self.env.spec(), scenario, seed, start, max_steps, stress, maintenance_file)?;
         let (env, core, costs) = (&mut self.env, &mut self.core, &mut self.costs);
         let first = py.detach(|| -> Result<PolicyInput, String> {
@@ -314,7 +348,16 @@ impl SmaacSim {
     /// with `keep` the goal of the current topology (relative cost 0).
     #[pyo3(signature = (safe_rho=0.9, cap=90, value=0.8, horizon=0, top=8, keep=false))]
     #[allow(clippy::too_many_arguments)]
-    fn demonstrator_goal(&mut self, py: Python<'_>, safe_rho: f64, cap: usize, value: f32, horizon: usize, top: usize, keep: bool) -> Option<(Vec<f32>, f64)> {
+    fn demonstrator_goal(
+        &mut self,
+        py: Python<'_>,
+        safe_rho: f64,
+        cap: usize,
+        value: f32,
+        horizon: usize,
+        top: usize,
+        keep: bool,
+    ) -> Option<(Vec<f32>, f64)> {
         let (env, core, slot) = (&self.env, &self.core, &mut self.demonstrator);
         py.detach(|| {
             let demo = demonstrator(slot, env, core, cap);
@@ -375,7 +418,11 @@ impl SmaacSim {
             if !core.features.hazard(&seen) {
                 return (baseline, Vec::new());
             }
-            let found = greedy.split_outcomes(&seen).into_iter().map(|(a, o)| (goal_after(env, core, &a, value), judge(greedy, &a, o.max_rho))).collect();
+            let found = greedy
+                .split_outcomes(&seen)
+                .into_iter()
+                .map(|(a, o)| (goal_after(env, core, &a, value), judge(greedy, &a, o.max_rho)))
+                .collect();
             (baseline, found)
         })
     }
@@ -483,7 +530,11 @@ impl FeatureExtractor {
 impl FeatureExtractor {
     fn push(&mut self, obs: &grid::Observation) -> PolicyInput {
         self.history.push(&self.spec, self.spec.frame(&self.net, obs));
-        PolicyInput { features: self.history.stacked(self.net.dim_topo()), adjacency: adjacency(&self.net, obs), topology: topology_input(obs) }
+        PolicyInput {
+            features: self.history.stacked(self.net.dim_topo()),
+            adjacency: adjacency(&self.net, obs),
+            topology: topology_input(obs),
+        }
     }
 }
 
@@ -491,7 +542,15 @@ impl FeatureExtractor {
 #[pyfunction]
 #[pyo3(signature = (env_dir, p_mean, p_std, mask=5, maintenance_horizon=0, reconnection="outside_goal", recovery_rho=None))]
 #[allow(clippy::too_many_arguments)]
-fn default_meta(env_dir: &str, p_mean: Vec<f32>, p_std: Vec<f32>, mask: usize, maintenance_horizon: u32, reconnection: &str, recovery_rho: Option<f64>) -> PyResult<String> {
+fn default_meta(
+    env_dir: &str,
+    p_mean: Vec<f32>,
+    p_std: Vec<f32>,
+    mask: usize,
+    maintenance_horizon: u32,
+    reconnection: &str,
+    recovery_rho: Option<f64>,
+) -> PyResult<String> {
     let spec = EnvSpec::from_dir(env_dir).map_err(err)?;
     let n = spec.network.dim_topo();
     if p_mean.len() != n || p_std.len() != n {
@@ -502,7 +561,8 @@ fn default_meta(env_dir: &str, p_mean: Vec<f32>, p_std: Vec<f32>, mask: usize, m
     }
     let features = FeatureSpec { maintenance_horizon, ..FeatureSpec::smaac(p_mean, p_std) };
     let mut meta = ModelMeta::smaac_defaults(&spec.network, features, mask);
-    meta.thresholds.reconnection = serde_json::from_value(serde_json::Value::from(reconnection)).map_err(|e| PyValueError::new_err(format!("reconnection `{reconnection}`: {e}")))?;
+    meta.thresholds.reconnection = serde_json::from_value(serde_json::Value::from(reconnection))
+        .map_err(|e| PyValueError::new_err(format!("reconnection `{reconnection}`: {e}")))?;
     meta.thresholds.recovery_rho = recovery_rho;
     Ok(serde_json::to_string_pretty(&meta).unwrap_or_default())
 }
@@ -519,7 +579,16 @@ fn split(splits_file: &str, env_name: &str) -> PyResult<String> {
 #[pyfunction]
 #[pyo3(signature = (env_dir, scenario, seed=0, start=0, max_steps=None, stress=1.0, cache_dir=None, params=None))]
 #[allow(clippy::too_many_arguments)]
-fn score_reference(env_dir: &str, scenario: &str, seed: u64, start: usize, max_steps: Option<usize>, stress: f64, cache_dir: Option<String>, params: Option<Vec<String>>) -> PyResult<String> {
+fn score_reference(
+    env_dir: &str,
+    scenario: &str,
+    seed: u64,
+    start: usize,
+    max_steps: Option<usize>,
+    stress: f64,
+    cache_dir: Option<String>,
+    params: Option<Vec<String>>,
+) -> PyResult<String> {
     let spec = load_spec(env_dir, params)?;
     let opts = reset_options(&spec, scenario, seed, start, max_steps, stress, None)?;
     let dir = cache_dir.map(PathBuf::from).unwrap_or_else(grid::score::default_cache_dir);
