@@ -235,6 +235,8 @@ def config_policy_of(source):
         policy, ck = load_policy(source)
         meta, cfg = ck["meta"], ck["cfg"]
         origin = {"checkpoint": str(source), "env_steps": int(ck.get("env_steps", 0)), "round": ck.get("round"), "margin": ck.get("margin"), "valid_score": ck.get("valid_score")}
+        if "sac_updates" in ck:  # python -m train.finetune's best.pt: SAC on top of the imitation
+            origin |= {"sac_updates": ck["sac_updates"], "finetuned_from": ck["finetune"]["init"]}
     if not isinstance(policy, ConfigPolicy):
         raise SystemExit(f"{source}: not a configuration policy (python -m train.clone); only those can vote")
     return policy, meta, cfg, origin
@@ -267,7 +269,10 @@ def export_ensemble(sources, margin, env_dir, out_dir):
                 raise SystemExit(f"{current}: `{key}` differs from the members'; this folder's rules are not theirs (export elsewhere)")
         meta["thresholds"] = folder["thresholds"]
     policy = ConfigEnsemble([p for p, *_ in loaded], margin)
-    provenance = {"trainer": "train/clone.py (DAgger of the search expert), an ensemble of its rounds (python -m train.export --ensemble)",
+    finetuned = any("sac_updates" in o for *_, o in loaded)
+    trainer = ("train/finetune.py (SAC with the afterstate critic, fine-tuning train/clone.py's DAgger policy)" if finetuned
+               else "train/clone.py (DAgger of the search expert), an ensemble of its rounds")
+    provenance = {"trainer": trainer + " (python -m train.export --ensemble)",
                   # the run's env steps up to its latest member
                   "updates": 0, "env_steps": max(o["env_steps"] for *_, o in loaded), "seed": 0,
                   "notes": json.dumps({"cfg": cfg, "margin": margin, "configs": len(policy.table), "members": [o for *_, o in loaded]})}
