@@ -49,27 +49,94 @@ impl axum::extract::FromRequestParts<Http> for Caller {
     }
 }
 
-pub struct ApiError(pub StatusCode, pub String, pub &'static str);
+/// Every error the HTTP front end answers, typed: its status and its `kind` are mapped here,
+/// once (the service's own errors as `Service`; gRPC maps those in `grpc::status`).
+#[derive(Debug, thiserror::Error)]
+pub enum ApiError {
+    #[error(transparent)]
+    Service(#[from] ServiceError),
+    /// Malformed JSON, an empty or cut-short body, a duplicated key, a field of the wrong type.
+    #[error("{0}")]
+    BadRequest(String),
+    #[error("field `observation`: missing")]
+    MissingObservation,
+    #[error("no such route (see /openapi.json)")]
+    NoRoute,
+    #[error("the body did not arrive within {0:?}")]
+    BodyTimeout(std::time::Duration),
+    #[error("body larger than {0} bytes")]
+    BodyTooLarge(usize),
+    #[error("Content-Type must be application/json (got `{0}`)")]
+    UnsupportedMediaType(String),
+    #[error("missing or wrong API key (Authorization: Bearer <key>)")]
+    Unauthorized,
+    /// What a layer answered with a text body (`json_errors` gives it the JSON shape).
+    #[error("{1}")]
+    Layer(StatusCode, String),
+}
 
-impl From<ServiceError> for ApiError {
-    fn from(e: ServiceError) -> Self {
-        let (status, kind) = match &e {
-            ServiceError::BadRequest(_) => (StatusCode::BAD_REQUEST, "bad_request"),
-            ServiceError::InvalidObservation { .. } => (StatusCode::UNPROCESSABLE_ENTITY, "invalid_observation"),
-            ServiceError::UnknownModel(..) => (StatusCode::UNPROCESSABLE_ENTITY, "unknown_model"),
-            ServiceError::UnknownEpisode(_) => (StatusCode::NOT_FOUND, "unknown_episode"),
-            ServiceError::TooManyEpisodes(_) | ServiceError::ClientQuota(..) => (StatusCode::TOO_MANY_REQUESTS, "too_many_episodes"),
-            ServiceError::Timeout(_) => (StatusCode::REQUEST_TIMEOUT, "timeout"),
-            ServiceError::Agent(_) | ServiceError::Internal => (StatusCode::INTERNAL_SERVER_ERROR, "agent_failure"),
-            ServiceError::ShuttingDown => (StatusCode::SERVICE_UNAVAILABLE, "unavailable"),
-        };
-        ApiError(status, e.to_string(), kind)
+impl ApiError {
+    pub fn status(&self) -> StatusCode {
+        match self {
+            ApiError::Service(e) => match e {
+                ServiceError::BadRequest(_) => StatusCode::BAD_REQUEST,
+                ServiceError::InvalidObservation { .. } | ServiceError::UnknownModel(..) => StatusCode::UNPROCESSABLE_ENTITY,
+                ServiceError::UnknownEpisode(_) => StatusCode::NOT_FOUND,
+                ServiceError::TooManyEpisodes(_) | ServiceError::ClientQuota(..) => StatusCode::TOO_MANY_REQUESTS,
+                ServiceError::Timeout(_) => StatusCode::REQUEST_TIMEOUT,
+                ServiceError::Agent(_) | ServiceError::Internal => StatusCode::INTERNAL_SERVER_ERROR,
+                ServiceError::ShuttingDown => StatusCode::SERVICE_UNAVAILABLE,
+            },
+            ApiError::BadRequest(_) => StatusCode::BAD_REQUEST,
+            ApiError::MissingObservation => StatusCode::UNPROCESSABLE_ENTITY,
+            ApiError::NoRoute => StatusCode::NOT_FOUND,
+            ApiError::BodyTimeout(_) => StatusCode::REQUEST_TIMEOUT,
+            ApiError::BodyTooLarge(_) => StatusCode::PAYLOAD_TOO_LARGE,
+            ApiError::UnsupportedMediaType(_) => StatusCode::UNSUPPORTED_MEDIA_TYPE,
+            ApiError::Unauthorized => StatusCode::UNAUTHORIZED,
+            ApiError::Layer(status, _) => *status,
+        }
+    }
+
+    /// The `kind` of the JSON body: a stable name a client can match on.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            ApiError::Service(e) => match e {
+                ServiceError::BadRequest(_) => "bad_request",
+                ServiceError::InvalidObservation { .. } => "invalid_observation",
+                ServiceError::UnknownModel(..) => "unknown_model",
+                ServiceError::UnknownEpisode(_) => "unknown_episode",
+                ServiceError::TooManyEpisodes(_) | ServiceError::ClientQuota(..) => "too_many_episodes",
+                ServiceError::Timeout(_) => "timeout",
+                ServiceError::Agent(_) | ServiceError::Internal => "agent_failure",
+                ServiceError::ShuttingDown => "unavailable",
+            },
+            ApiError::BadRequest(_) => "bad_request",
+            ApiError::MissingObservation => "invalid_observation",
+            ApiError::NoRoute => "not_found",
+            ApiError::BodyTimeout(_) => "timeout",
+            ApiError::BodyTooLarge(_) => "body_too_large",
+            ApiError::UnsupportedMediaType(_) => "unsupported_media_type",
+            ApiError::Unauthorized => "unauthorized",
+            ApiError::Layer(status, _) => match *status {
+                StatusCode::PAYLOAD_TOO_LARGE => "body_too_large",
+                StatusCode::METHOD_NOT_ALLOWED => "method_not_allowed",
+                StatusCode::REQUEST_TIMEOUT => "timeout",
+                StatusCode::UNSUPPORTED_MEDIA_TYPE => "unsupported_media_type",
+                s if s.is_server_error() => "internal",
+                _ => "bad_request",
+            },
+        }
     }
 }
 
 impl IntoResponse for ApiError {
     fn into_response(self) -> Response {
-        (self.0, Json(ErrorBody { error: self.1, kind: self.2.to_string() })).into_response()
+        let mut r = (self.status(), Json(ErrorBody { error: self.to_string(), kind: self.kind().to_string() })).into_response();
+        if matches!(self, ApiError::Unauthorized) {
+            r.headers_mut().insert(header::WWW_AUTHENTICATE, HeaderValue::from_static("Bearer"));
+        }
+        r
     }
 }
 
@@ -84,7 +151,7 @@ fn opens_an_object(text: &[u8]) -> bool {
 /// path) are 400s. Read straight from the bytes: the observation inside stays raw text until
 /// the model's grid is known (`parse_observation`), so it is parsed once.
 fn parse_body<T: serde::de::DeserializeOwned>(body: &Bytes, shape: &str) -> Result<T, ApiError> {
-    let bad = |msg: String| ApiError(StatusCode::BAD_REQUEST, msg, "bad_request");
+    let bad = ApiError::BadRequest;
     let text: &[u8] = if body.is_empty() { b"{}" } else { body };
     // checked before the type: serde would also read a struct from a JSON array
     if !opens_an_object(text) {
@@ -185,14 +252,13 @@ pub(crate) async fn act(
     body: Bytes,
 ) -> Result<Json<ActResponse>, ApiError> {
     if body.iter().all(u8::is_ascii_whitespace) {
-        return Err(ApiError(StatusCode::BAD_REQUEST, "empty body: expected a JSON object {\"observation\": ...}".into(), "bad_request"));
+        return Err(ApiError::BadRequest("empty body: expected a JSON object {\"observation\": ...}".into()));
     }
     let (observation, forecast, episode, model) = match PlainActRequest::parse(&body) {
         // the plain form refuses a duplicated key of its own fields; the forecast is raw text
         Some(r) => {
             if let Some(f) = &r.forecast {
-                crate::unique_keys::check_at(f.get().as_bytes(), "forecast")
-                    .map_err(|e| ApiError(StatusCode::BAD_REQUEST, e, "bad_request"))?;
+                crate::unique_keys::check_at(f.get().as_bytes(), "forecast").map_err(ApiError::BadRequest)?;
             }
             (r.observation.map(|o| ObservationText::Plain(Box::new(o))), r.forecast, r.episode_id, r.model)
         }
@@ -201,8 +267,7 @@ pub(crate) async fn act(
             (r.observation.map(ObservationText::Raw), r.forecast, r.episode_id, r.model)
         }
     };
-    let obs = observation
-        .ok_or_else(|| ApiError(StatusCode::UNPROCESSABLE_ENTITY, "field `observation`: missing".into(), "invalid_observation"))?;
+    let obs = observation.ok_or(ApiError::MissingObservation)?;
     let s = svc.clone();
     let out = gate
         .decide(move || {
@@ -302,7 +367,7 @@ pub(crate) async fn models(State(svc): State<Arc<Service>>) -> Json<Models> {
 }
 
 pub(crate) async fn not_found() -> ApiError {
-    ApiError(StatusCode::NOT_FOUND, "no such route (see /openapi.json)".into(), "not_found")
+    ApiError::NoRoute
 }
 
 /// Every error leaves as `{"error", "kind"}` JSON, also those the layers answer themselves
@@ -314,18 +379,10 @@ pub(crate) async fn json_errors(req: Request, next: Next) -> Response {
     if !(status.is_client_error() || status.is_server_error()) || is_json {
         return resp;
     }
-    let kind = match status {
-        StatusCode::PAYLOAD_TOO_LARGE => "body_too_large",
-        StatusCode::METHOD_NOT_ALLOWED => "method_not_allowed",
-        StatusCode::REQUEST_TIMEOUT => "timeout",
-        StatusCode::UNSUPPORTED_MEDIA_TYPE => "unsupported_media_type",
-        s if s.is_server_error() => "internal",
-        _ => "bad_request",
-    };
     let text =
         axum::body::to_bytes(resp.into_body(), 4096).await.map(|b| String::from_utf8_lossy(&b).trim().to_string()).unwrap_or_default();
     let msg = if text.is_empty() { status.canonical_reason().unwrap_or("error").to_lowercase() } else { text };
-    ApiError(status, msg, kind).into_response()
+    ApiError::Layer(status, msg).into_response()
 }
 
 /// POST bodies are JSON: a request with a body of another content type (a web form,
@@ -339,12 +396,7 @@ pub(crate) async fn require_json(req: Request, next: Next) -> Response {
         let essence = ct.split(';').next().unwrap_or("").trim();
         if !essence.eq_ignore_ascii_case("application/json") {
             let shown: String = ct.chars().take(64).collect();
-            return ApiError(
-                StatusCode::UNSUPPORTED_MEDIA_TYPE,
-                format!("Content-Type must be application/json (got `{shown}`)"),
-                "unsupported_media_type",
-            )
-            .into_response();
+            return ApiError::UnsupportedMediaType(shown).into_response();
         }
     }
     next.run(req).await
@@ -355,13 +407,9 @@ pub(crate) async fn require_json(req: Request, next: Next) -> Response {
 pub(crate) async fn read_body(State(limits): State<HttpLimits>, req: Request, next: Next) -> Response {
     let (parts, body) = req.into_parts();
     match tokio::time::timeout(limits.body_timeout, axum::body::to_bytes(body, limits.body_limit)).await {
-        Err(_) => ApiError(StatusCode::REQUEST_TIMEOUT, format!("the body did not arrive within {:?}", limits.body_timeout), "timeout")
-            .into_response(),
-        Ok(Err(e)) if too_large(&e) => {
-            ApiError(StatusCode::PAYLOAD_TOO_LARGE, format!("body larger than {} bytes", limits.body_limit), "body_too_large")
-                .into_response()
-        }
-        Ok(Err(_)) => ApiError(StatusCode::BAD_REQUEST, "the body was cut short or badly chunked".into(), "bad_request").into_response(),
+        Err(_) => ApiError::BodyTimeout(limits.body_timeout).into_response(),
+        Ok(Err(e)) if too_large(&e) => ApiError::BodyTooLarge(limits.body_limit).into_response(),
+        Ok(Err(_)) => ApiError::BadRequest("the body was cut short or badly chunked".into()).into_response(),
         Ok(Ok(bytes)) => next.run(Request::from_parts(parts, Body::from(bytes))).await,
     }
 }
@@ -386,10 +434,7 @@ pub(crate) async fn authenticate(State(http): State<Http>, mut req: Request, nex
     let header = req.headers().get(header::AUTHORIZATION).and_then(|v| v.to_str().ok());
     let tenant = if path == "/healthz" || path == "/readyz" { Some(Tenant(None)) } else { http.gate.authorize(header) };
     let Some(tenant) = tenant else {
-        let mut r = ApiError(StatusCode::UNAUTHORIZED, "missing or wrong API key (Authorization: Bearer <key>)".into(), "unauthorized")
-            .into_response();
-        r.headers_mut().insert(header::WWW_AUTHENTICATE, HeaderValue::from_static("Bearer"));
-        return r;
+        return ApiError::Unauthorized.into_response();
     };
     let name = tenant.0.clone();
     req.extensions_mut().insert(tenant);
