@@ -486,8 +486,10 @@ async fn the_request_reader_refuses_duplicated_keys_empty_and_cut_short_bodies_a
     let answer = raw(srv.http_addr, &post(&text), true).await;
     assert!(answer.starts_with("HTTP/1.1 200"), "{answer}");
     assert!(answer.contains("\"action\""), "{answer}");
-    // and a body over the limit is still a 413
-    let big = format!("{{\"observation\": \"{}\"}}", "x".repeat(5 << 20));
-    assert_eq!(send(big).await.unwrap().status(), 413);
+    // and a body announced over the limit is still a 413 (answered before the body is sent:
+    // a client still writing it could meet a closed socket, so none is written)
+    let head = format!("POST /act HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nContent-Length: {}\r\n\r\n", 5 << 20);
+    let answer = raw(srv.http_addr, head.as_bytes(), false).await;
+    assert!(answer.starts_with("HTTP/1.1 413"), "{answer}");
     srv.shutdown().await.unwrap();
 }

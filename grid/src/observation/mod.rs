@@ -1,6 +1,7 @@
 //! Observations with Grid2Op's `CompleteObservation` fields; their JSON both ways
 //! ([`json`]) and the checks every observation from outside passes ([`validate`]).
 
+mod fields;
 mod json;
 mod validate;
 mod wire;

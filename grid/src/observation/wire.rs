@@ -13,7 +13,7 @@ use serde::de::value::MapAccessDeserializer;
 use serde::de::{MapAccess, Visitor};
 use serde::{Deserialize, Deserializer};
 
-use super::json::{Fields, INT_LIMIT};
+use super::fields::{Fields, INT_LIMIT};
 use super::{obs_err, ObsError};
 
 /// A key of the object: absent, or a list (`null` is not a list, so it sends the text to the
@@ -195,7 +195,7 @@ mod tests {
     fn fast_path_reads(net: &Network, text: &str) {
         let tree = Observation::from_grid2op_json(net, &serde_json::from_str(text).unwrap()).unwrap();
         let mut wire = super::Wire::parse(text).expect("Grid2Op's plain form is the typed reader's");
-        assert_eq!(crate::observation::json::read_observation(net, &mut wire).unwrap(), tree);
+        assert_eq!(crate::observation::fields::read_observation(net, &mut wire).unwrap(), tree);
         assert_eq!(Observation::from_grid2op_json_str(net, text).unwrap(), tree);
     }
 
