@@ -184,7 +184,7 @@ def policy_from_folder(model_dir):
     """The exported module of a model folder, rebuilt from model.json's configuration and the
     ONNX file's weights: SMAAC's goal policy, or the imitation learner's configuration policy
     (its table, nodes and margin are buffers in the file), or an ensemble of those."""
-    from .clone import ConfigEnsemble, ConfigHead, ConfigPolicy
+    from .config_policy import ConfigEnsemble, ConfigHead, ConfigPolicy
 
     model_dir = pathlib.Path(model_dir)
     meta = json.loads((model_dir / "model.json").read_text())
@@ -222,7 +222,7 @@ def policy_from_folder(model_dir):
 def config_policy_of(source):
     """A configuration policy and its (meta, cfg, provenance notes) from a `python -m
     train.clone` checkpoint (.pt) or a model folder it was exported to."""
-    from .clone import ConfigPolicy, load_policy
+    from .config_policy import ConfigPolicy, load_policy
 
     source = pathlib.Path(source)
     if source.is_dir():
@@ -248,7 +248,7 @@ def export_ensemble(sources, margin, env_dir, out_dir):
     goal space. The rule settings (`thresholds`) are those of `out_dir`'s model.json when it
     has one (a re-export keeps the folder's chosen rules), else the first member's. Every source
     is read before anything is written, so a folder can be a member of its own ensemble."""
-    from .clone import ConfigEnsemble
+    from .config_policy import ConfigEnsemble
 
     if len({pathlib.Path(s).resolve() for s in sources}) < len(sources):
         raise SystemExit(f"--ensemble: a source given twice ({', '.join(map(str, sources))}); each network votes once")

@@ -30,10 +30,10 @@ import types
 import torch
 import torch.nn.functional as F
 
-from .clone import VALUE, load_policy
+from .config_policy import VALUE, load_policy
 from .export import with_settings
 from .loop import COMMON, Trainer
-from .model import Encoder, TwinQ, graph_of, node_rows
+from .model import TwinQ, graph_of, node_rows
 
 # the fine-tune's own settings; the network's come from the imitation checkpoint
 FINETUNE = dict(replay=20000, candidates=8, alpha=0.01, kl_weight=1.0, actor_lr=1e-5, critic_lr=3e-4, critic_warmup=500, explore_temperature=1.0)
