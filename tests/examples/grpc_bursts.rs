@@ -27,23 +27,12 @@ struct Args {
     calls: usize,
 }
 
-fn rss_mb(pid: u32) -> f64 {
-    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
-    let kb: f64 = status
-        .lines()
-        .find(|l| l.starts_with("VmRSS:"))
-        .and_then(|l| l.split_whitespace().nth(1))
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(f64::NAN);
-    kb / 1024.0
-}
-
 #[tokio::main]
 async fn main() {
     let a = Args::parse();
     let obs = gridagent_e2e::observations(&a.env, 0, 0).remove(0);
     let msg = proto::observation_to_proto(&obs);
-    println!("before: RSS {:.1} MB", rss_mb(a.pid));
+    println!("before: RSS {:.1} MB", gridagent_e2e::rss_mb(a.pid));
     for b in 1..=a.bursts {
         let t = std::time::Instant::now();
         let calls = (0..a.calls).map(|_| {
@@ -56,7 +45,7 @@ async fn main() {
         let results = futures_join(calls.collect()).await;
         let ok = results.iter().filter(|r| r.is_some()).count();
         tokio::time::sleep(std::time::Duration::from_millis(500)).await;
-        println!("burst {b}: {ok}/{} ok in {:.2} s, RSS {:.1} MB", a.calls, t.elapsed().as_secs_f64(), rss_mb(a.pid));
+        println!("burst {b}: {ok}/{} ok in {:.2} s, RSS {:.1} MB", a.calls, t.elapsed().as_secs_f64(), gridagent_e2e::rss_mb(a.pid));
     }
 }
 

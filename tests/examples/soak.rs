@@ -57,17 +57,6 @@ struct Counts {
     server_errors: AtomicUsize,
 }
 
-fn rss_mb(pid: u32) -> f64 {
-    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
-    let kb: f64 = status
-        .lines()
-        .find(|l| l.starts_with("VmRSS:"))
-        .and_then(|l| l.split_whitespace().nth(1))
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(f64::NAN);
-    kb / 1024.0
-}
-
 fn open_fds(pid: u32) -> usize {
     std::fs::read_dir(format!("/proc/{pid}/fd")).map(|d| d.count()).unwrap_or(0)
 }
@@ -274,11 +263,11 @@ async fn main() {
     ];
     println!("{:>6} {:>9} {:>5} {:>10} {:>8} {:>7}", "t (s)", "RSS (MB)", "fds", "polite ok", "failed", "faults");
     let mut samples = Vec::new();
-    let (fds0, rss0) = (open_fds(a.pid), rss_mb(a.pid));
+    let (fds0, rss0) = (open_fds(a.pid), gridagent_e2e::rss_mb(a.pid));
     println!("{:>6} {:>9.1} {:>5} {:>10} {:>8} {:>7}", 0, rss0, fds0, 0, 0, 0);
     while Instant::now() < until {
         tokio::time::sleep(Duration::from_secs(a.sample_every)).await;
-        let (t, rss, fds) = (t0.elapsed().as_secs_f64(), rss_mb(a.pid), open_fds(a.pid));
+        let (t, rss, fds) = (t0.elapsed().as_secs_f64(), gridagent_e2e::rss_mb(a.pid), open_fds(a.pid));
         samples.push((t, rss, fds));
         println!(
             "{t:>6.0} {rss:>9.1} {fds:>5} {:>10} {:>8} {:>7}",
@@ -292,7 +281,7 @@ async fn main() {
     }
     // the faults' sockets close within the server's deadlines
     tokio::time::sleep(Duration::from_secs(3)).await;
-    let (rss_end, fds_end) = (rss_mb(a.pid), open_fds(a.pid));
+    let (rss_end, fds_end) = (gridagent_e2e::rss_mb(a.pid), open_fds(a.pid));
     let warm = samples.iter().find(|(t, ..)| *t >= a.warmup * a.seconds as f64).map_or(rss0, |s| s.1);
     let peak = samples.iter().filter(|(t, ..)| *t >= a.warmup * a.seconds as f64).map(|s| s.1).fold(warm, f64::max);
     let growth = peak - warm;

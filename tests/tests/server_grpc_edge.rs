@@ -12,7 +12,7 @@ use bytes::Bytes;
 use gridagent_e2e::*;
 use proto::v1::agent_service_client::AgentServiceClient;
 use proto::v1::{episode_message, ActRequest, EpisodeMessage};
-use tokio::io::{AsyncReadExt, AsyncWriteExt};
+use tokio::io::AsyncWriteExt;
 use tokio::net::TcpStream;
 use tokio::sync::mpsc;
 use tokio_stream::wrappers::ReceiverStream;
@@ -43,21 +43,6 @@ fn act_request() -> ActRequest {
     ActRequest { observation: Some(proto::observation_to_proto(&obs)), ..Default::default() }
 }
 
-/// Whether the server closes `s` within `limit` (reads until EOF or an error).
-async fn closed_within(s: &mut TcpStream, limit: Duration) -> bool {
-    let mut buf = [0u8; 4096];
-    tokio::time::timeout(limit, async {
-        loop {
-            match s.read(&mut buf).await {
-                Ok(0) | Err(_) => break,
-                Ok(_) => {}
-            }
-        }
-    })
-    .await
-    .is_ok()
-}
-
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn silent_sockets_and_half_prefaces_are_closed_at_the_header_deadline_and_lock_no_one_out() {
     let srv = start(Options { header_timeout: Duration::from_millis(600), max_connections: 20, ..Options::default() }).await;
@@ -73,7 +58,7 @@ async fn silent_sockets_and_half_prefaces_are_closed_at_the_header_deadline_and_
     assert!(served(srv.grpc_addr).await, "a health check while the silent sockets are open");
     let t = Instant::now();
     for s in &mut held {
-        assert!(closed_within(s, Duration::from_secs(5)).await, "a silent socket is closed");
+        assert!(until_closed(s, Duration::from_secs(5)).await.is_some(), "a silent socket is closed");
     }
     eprintln!("120 silent / half-preface gRPC sockets all closed {:?} after opening (deadline 600 ms)", t.elapsed());
     assert!(t.elapsed() < Duration::from_secs(4));
@@ -105,7 +90,7 @@ async fn a_half_tls_handshake_is_closed_at_the_header_deadline() {
     let answer = AgentServiceClient::new(ch).act(act_request()).await.unwrap().into_inner();
     assert!(answer.action.is_some(), "a TLS client is served while half handshakes are open");
     for s in &mut held {
-        assert!(closed_within(s, Duration::from_secs(4)).await, "a half handshake is closed");
+        assert!(until_closed(s, Duration::from_secs(4)).await.is_some(), "a half handshake is closed");
     }
     srv.shutdown().await.unwrap();
 }
@@ -175,7 +160,7 @@ async fn a_peer_that_does_not_answer_pings_is_closed() {
     s.write_all(b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n").await.unwrap();
     s.write_all(&[0, 0, 0, 4, 0, 0, 0, 0, 0]).await.unwrap();
     let t = Instant::now();
-    assert!(closed_within(&mut s, Duration::from_secs(5)).await, "closed after an unanswered keep-alive ping");
+    assert!(until_closed(&mut s, Duration::from_secs(5)).await.is_some(), "closed after an unanswered keep-alive ping");
     eprintln!("a peer that ignores pings closed after {:?} (keep-alive 300 ms, its timeout 300 ms)", t.elapsed());
     srv.shutdown().await.unwrap();
 }

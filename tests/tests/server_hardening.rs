@@ -181,22 +181,6 @@ async fn a_client_gets_its_quota_of_episodes() {
 }
 
 /// Read until the peer closes (EOF or reset); returns what arrived, or None past `limit`.
-async fn until_closed(s: &mut TcpStream, limit: Duration) -> Option<Vec<u8>> {
-    let mut got = Vec::new();
-    let mut buf = [0u8; 1024];
-    tokio::time::timeout(limit, async {
-        loop {
-            match tokio::io::AsyncReadExt::read(s, &mut buf).await {
-                Ok(0) | Err(_) => break,
-                Ok(n) => got.extend_from_slice(&buf[..n]),
-            }
-        }
-    })
-    .await
-    .ok()?;
-    Some(got)
-}
-
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn partial_and_silent_request_heads_are_closed_at_the_header_deadline() {
     let srv = start(Options { header_timeout: Duration::from_millis(500), ..Options::default() }).await;
