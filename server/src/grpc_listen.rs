@@ -403,6 +403,8 @@ struct Framing {
     current: usize,
     /// A header's flag byte that is neither 0 nor, with an encoding declared, 1 (compressed).
     bad_flag: Option<u8>,
+    /// Messages completed so far.
+    completed: u64,
 }
 
 impl Framing {
@@ -436,7 +438,7 @@ impl Framing {
                 data = &data[n..];
             }
             if self.header_len == 5 && self.remaining == 0 {
-                *self = Framing { bad_flag: self.bad_flag, ..Framing::default() };
+                *self = Framing { bad_flag: self.bad_flag, completed: self.completed + 1, ..Framing::default() };
             }
         }
         self.current
@@ -459,6 +461,7 @@ struct Bounded {
 
 impl Bounded {
     fn account(&mut self, data: &Bytes) -> Result<(), Status> {
+        let completed = self.framing.completed;
         let now = self.framing.feed_with(data, self.compressed_ok);
         if let Some(flag) = self.framing.bad_flag {
             let why = if flag == 1 {
@@ -475,7 +478,8 @@ impl Bounded {
         }
         if now == 0 {
             self.deadline = None;
-        } else if self.held == 0 || self.deadline.is_none() {
+        } else if self.held == 0 || self.framing.completed != completed || self.deadline.is_none() {
+            // a message began in this frame (perhaps after the end of another): its own deadline
             self.deadline = Some(Box::pin(tokio::time::sleep(self.conns.limits.body_timeout)));
         }
         self.held = now;
@@ -555,7 +559,7 @@ mod tests {
         assert_eq!(f.feed(&[&big[50..], &frame(4)[..3]].concat()), 3, "the end of one and the start of the next");
         assert_eq!(f.feed(&frame(4)[3..]), 0);
         assert_eq!(f.feed(&frame(0)), 0, "an empty message is complete at its header");
-        assert_eq!(f, Framing::default());
+        assert_eq!(f, Framing { completed: 5, ..Framing::default() }, "between messages, five of them complete");
         let mut f = Framing::default();
         assert_eq!(f.feed_with(&[1, 0, 0, 0, 1, 9], false), 0);
         assert_eq!(f.bad_flag, Some(1), "compressed without an encoding");
