@@ -24,6 +24,9 @@ done
 HTTP=$(sed -n 's/.*HTTP on http:\/\/\([^,]*\),.*/\1/p' "$DIR/out")
 GRPC=$(sed -n 's/.*gRPC on http:\/\/\(.*\)$/\1/p' "$DIR/out")
 [ -n "$HTTP" ] && [ -n "$GRPC" ] || { echo "soak: the server did not start"; cat "$DIR/log"; exit 1; }
-cargo run -q --example soak -p gridagent-e2e -- --http "$HTTP" --grpc "$GRPC" --pid "$PID" --env "$ENV" \
+# built for the whole workspace, as `cargo test --workspace` builds it: with `-p gridagent-e2e`
+# alone the features resolve differently and the server and its dependencies build a second time
+cargo build -q --workspace --examples --locked
+target/debug/examples/soak --http "$HTTP" --grpc "$GRPC" --pid "$PID" --env "$ENV" \
     --seconds "$SECONDS_" --sample-every $(( SECONDS_ / 12 > 0 ? SECONDS_ / 12 : 1 ))
 kill -0 "$PID" || { echo "soak: the server died"; cat "$DIR/log"; exit 1; }
