@@ -19,7 +19,7 @@ use crate::powerflow::ElementFlows;
 use crate::powerflow::{Injections, PowerFlow};
 use crate::simulate::simulate;
 pub use crate::step::{GameOver, StepInfo, StepResult};
-use crate::transition::{line_status_of, transition, Mode, TransitionInputs};
+use crate::transition::{line_status_of, Mode, Transition, TransitionInputs};
 
 /// Everything static about an environment folder.
 #[derive(Debug, Clone)]
@@ -281,7 +281,11 @@ impl Env {
         // the state before the first row: grid.json, nothing in cooldown
         let blank = blank_observation(&net, &init_topo);
         let inputs = self.inputs_for_row(&chronic, self.row);
-        let r = transition(&net, &self.spec.params, &blank, &init_topo, &Action::do_nothing(), inputs, &mut self.pf, Mode::Reset);
+        let r = Transition { net: &net, params: &self.spec.params, prev: &blank, last_topo: &init_topo, mode: Mode::Reset }.run(
+            &Action::do_nothing(),
+            inputs,
+            &mut self.pf,
+        );
         self.chronic = Some((key, chronic));
         if let Some(GameOver::PowerFlow(e)) = &r.info.game_over {
             self.done = true;
@@ -302,7 +306,8 @@ impl Env {
         // the opponent sees the observation the agent acted on
         inputs.attack = self.opponent.as_mut().and_then(|o| o.step(&prev));
         let last_topo = prev.last_topo.clone().unwrap_or_else(|| self.spec.network.initial_topo_vect());
-        let mut r = transition(&self.spec.network, &self.spec.params, &prev, &last_topo, action, inputs, &mut self.pf, Mode::Step);
+        let mut r = Transition { net: &self.spec.network, params: &self.spec.params, prev: &prev, last_topo: &last_topo, mode: Mode::Step }
+            .run(action, inputs, &mut self.pf);
         if r.info.game_over.is_none() && self.steps >= self.max_steps {
             r.info.game_over = Some(GameOver::EndOfData);
         }

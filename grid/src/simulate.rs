@@ -10,7 +10,7 @@ use crate::observation::Observation;
 use crate::params::Parameters;
 use crate::powerflow::PowerFlow;
 use crate::step::StepResult;
-use crate::transition::{transition, Mode, TransitionInputs};
+use crate::transition::{Mode, Transition, TransitionInputs};
 
 /// A one-step lookahead from an observation, as Grid2Op's `obs.simulate(action)`: the
 /// forecast injections when the observation carries them, else the current ones; lines
@@ -81,7 +81,7 @@ pub fn simulate(net: &Network, params: &Parameters, obs: &Observation, action: &
             &fallback_last
         }
     };
-    let mut r = transition(net, params, obs, last_topo, action, inputs, pf, Mode::Simulate);
+    let mut r = Transition { net, params, prev: obs, last_topo, mode: Mode::Simulate }.run(action, inputs, pf);
     r.done = r.info.game_over.is_some();
     r
 }
