@@ -10,11 +10,10 @@ Needs `onnx`, `onnxruntime` and the gridagent_py bindings (for model.json).
 import json
 import pathlib
 
+import gridagent_py
 import numpy as np
 import onnx
 from onnx import TensorProto, helper, numpy_helper
-
-import gridagent_py
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 ENVS = {"rte_case5_example": 2, "l2rpn_case14_sandbox": 4, "l2rpn_wcci_2020": 5}

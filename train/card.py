@@ -21,9 +21,10 @@ def read_csv(path):
 
 def cpu_model():
     try:
-        for line in open("/proc/cpuinfo"):
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
     except OSError:
         pass
     return platform.processor() or "unknown CPU"
@@ -123,7 +124,7 @@ def main(argv=None):
         "",
         "## Held-out evaluation",
         "",
-        f"Test split of `train/splits.json` (never trained on). Steps survived and L2RPN 2020 score per episode.",
+        "Test split of `train/splits.json` (never trained on). Steps survived and L2RPN 2020 score per episode.",
         "",
         episode_table(report),
         "",
@@ -141,7 +142,7 @@ def main(argv=None):
     lines += [
         "## Training",
         "",
-        f"![training curve](training_curve.png)",
+        "![training curve](training_curve.png)",
         "",
         "```bash",
         f"python -m train --env data/{env} --updates {a['updates']} --threads {a['threads']} --seed {a['seed']} "

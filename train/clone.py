@@ -31,17 +31,17 @@ import pathlib
 import time
 from concurrent.futures import ThreadPoolExecutor
 
+import gridagent_py
 import numpy as np
 import torch
 import torch.nn.functional as F
 
-import gridagent_py
-
-from .data import References, env_name, fitted_meta, split_of, to_state
 # the policy's own classes live in config_policy; ConfigEnsemble is re-exported for callers of this module
 from .config_policy import VALUE, ConfigEnsemble, ConfigHead, ConfigPolicy, load_policy  # noqa: F401
+from .data import References, env_name, fitted_meta, split_of, to_state
 from .loop import DEFAULTS, FALLBACK
 from .model import Encoder, mask_bias
+
 
 class Configs:
     """The configuration table: row 0 keeps the topology; the others are (substation, buses)
@@ -136,8 +136,8 @@ class Samples:
         s.x = list(z["x"])
         s.a = [z["adjacency"][i] for i in z["a_index"]]
         s.t = list(z["t"])
-        s.k = [z["k"][b:e] for b, e in zip(starts, ends)]
-        s.rho = [z["rho"][b:e] for b, e in zip(starts, ends)]
+        s.k = [z["k"][b:e] for b, e in zip(starts, ends, strict=False)]
+        s.rho = [z["rho"][b:e] for b, e in zip(starts, ends, strict=False)]
         s.round = [int(r) for r in z["round"]]
         return s
 
@@ -391,7 +391,7 @@ class Cloner:
                 x, a, t, _y = self.data.batch(idx, k, temp)
                 bias = mask_bias(a)
                 pred = self.head(self.encoder(x, bias), t, bias).argmax(-1).numpy()
-                for i, p in zip(idx, pred):
+                for i, p in zip(idx, pred, strict=False):
                     if len(self.data.k[i]) <= 1:
                         continue  # outside hazard: nothing was simulated
                     hazard += 1

@@ -92,7 +92,7 @@ class ConfigEnsemble(ConfigPolicy):
         super().__init__(None, None, members[0].table[:k], members[0].nodes, margin, form)
         del self.encoder, self.head
         # an ensemble among the members gives its own members (each network one vote)
-        nets = [pair for m in members for pair in (zip(m.encoders, m.heads) if isinstance(m, ConfigEnsemble) else [(m.encoder, m.head)])]
+        nets = [pair for m in members for pair in (zip(m.encoders, m.heads, strict=False) if isinstance(m, ConfigEnsemble) else [(m.encoder, m.head)])]
         self.encoders = nn.ModuleList(e for e, _ in nets)
         self.heads = nn.ModuleList(h for _, h in nets)
         self.known = k  # configurations every member knows
@@ -100,7 +100,7 @@ class ConfigEnsemble(ConfigPolicy):
     def logits(self, features, adjacency, topology):
         bias = graph_of(adjacency, self.form)
         k, rows = self.known, node_rows(features, bias)
-        return torch.stack([F.log_softmax(h(e(rows, bias), topology, bias)[:, :k], dim=-1) for e, h in zip(self.encoders, self.heads)]).mean(0)
+        return torch.stack([F.log_softmax(h(e(rows, bias), topology, bias)[:, :k], dim=-1) for e, h in zip(self.encoders, self.heads, strict=False)]).mean(0)
 
 
 def load_policy(checkpoint):

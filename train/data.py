@@ -4,9 +4,8 @@ import json
 import os
 import pathlib
 
-import numpy as np
-
 import gridagent_py
+import numpy as np
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 SPLITS_FILE = pathlib.Path(__file__).with_name("splits.json")
@@ -22,7 +21,7 @@ def split_of(env_dir):
     try:
         return json.loads(gridagent_py.split(str(SPLITS_FILE), env_name(env_dir)))
     except ValueError as e:
-        raise SystemExit(str(e))
+        raise SystemExit(str(e)) from None
 
 
 def to_state(raw, n, f):

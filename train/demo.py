@@ -14,9 +14,8 @@ once. This one chooses a single goal before training starts:
 
 Only training windows are played; validation and test windows are never read here.
 """
-import numpy as np
-
 import gridagent_py
+import numpy as np
 
 
 def training_windows(split):

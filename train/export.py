@@ -16,10 +16,9 @@ import pathlib
 import shutil
 import tempfile
 
+import gridagent_py
 import numpy as np
 import torch
-
-import gridagent_py
 
 from .data import ROOT, split_of, to_state
 from .loop import git_commit
@@ -254,7 +253,7 @@ def export_ensemble(sources, margin, env_dir, out_dir):
         raise SystemExit(f"--ensemble: a source given twice ({', '.join(map(str, sources))}); each network votes once")
     loaded = [config_policy_of(s) for s in sources]
     meta, cfg = dict(loaded[0][1]), loaded[0][2]
-    for src, (_p, m, c, _o) in zip(sources[1:], loaded[1:]):
+    for src, (_p, m, c, _o) in zip(sources[1:], loaded[1:], strict=False):
         for key in ("grid", "features", "goal"):
             if m[key] != meta[key]:
                 raise SystemExit(f"{src}: model.json `{key}` differs from {sources[0]}'s; members must come from one run")

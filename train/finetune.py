@@ -145,7 +145,7 @@ class ConfigSAC:
         tau = cfg["tau"]
         with torch.no_grad():
             for tp, p in zip(list(self.target_q.parameters()) + list(self.target_encoder.parameters()),
-                             list(self.q.parameters()) + list(self.critic_encoder.parameters())):
+                             list(self.q.parameters()) + list(self.critic_encoder.parameters()), strict=False):
                 tp.mul_(1 - tau).add_(tau * p)
         return info
 

@@ -13,9 +13,8 @@ crate's feature extraction (the exact tensors the Rust SMAAC agent feeds its pol
 """
 import json
 
-import numpy as np
-
 import gridagent_py
+import numpy as np
 
 
 def observation_arrays(obs_json):

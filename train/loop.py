@@ -9,10 +9,9 @@ import random
 import subprocess
 import time
 
+import gridagent_py
 import numpy as np
 import torch
-
-import gridagent_py
 
 from .data import ROOT, References, env_name, fitted_meta, split_of, to_state
 from .priority import WindowPriority
@@ -311,8 +310,8 @@ class Trainer:
             slots = [Rollout(self, sim, self.sample_train_episode()) for sim in sims]
             while self.agent.updates < self.args.updates:
                 goals = [r.goal(False) for r in slots]
-                results = list(pool.map(lambda rg: rg[0].advance(rg[1]), zip(slots, goals)))
-                for k, (r, goal, res) in enumerate(zip(slots, goals, results)):
+                results = list(pool.map(lambda rg: rg[0].advance(rg[1]), zip(slots, goals, strict=False)))
+                for k, (r, goal, res) in enumerate(zip(slots, goals, results, strict=False)):
                     r.record(goal, res, learn=True)
                     if r.done:
                         self.finished(r.ep, r.sim.steps_played(), r.sim.max_steps())

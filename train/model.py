@@ -220,7 +220,7 @@ class PackedGraph:
     @classmethod
     def of_layout(cls, layout):
         """From the grid's layout (`gridagent_py.Env(env_dir).layout_json()`, parsed)."""
-        ends = list(zip(layout["line_or_pos_topo_vect"], layout["line_ex_pos_topo_vect"]))
+        ends = list(zip(layout["line_or_pos_topo_vect"], layout["line_ex_pos_topo_vect"], strict=False))
         return cls(layout["sub_info"], ends)
 
     def masks(self, adj):

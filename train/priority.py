@@ -32,7 +32,7 @@ class WindowPriority:
         return {"windows": self.windows, "priority": self.priority.tolist()}
 
     def load_state_dict(self, st):
-        for w, p in zip(st["windows"], st["priority"]):
+        for w, p in zip(st["windows"], st["priority"], strict=False):
             k = self.index.get((w[0], int(w[1])))
             if k is not None:
                 self.priority[k] = p

@@ -48,8 +48,8 @@ def parse(argv=None):
 
 def evaluate(args):
     """The report document (a dict), as `grid-eval --report` writes it."""
-    import ray
     import gridagent_py
+    import ray
     env_dir = os.path.abspath(args.env)
     cache_dir = os.path.abspath(args.cache_dir) if args.cache_dir else None
     model = os.path.abspath(args.model) if args.model else None
@@ -83,7 +83,7 @@ def evaluate(args):
 def main(argv=None):
     args = parse(argv)
     doc, nodes = evaluate(args)
-    reports = doc["agents"] if "agents" in doc else [doc]
+    reports = doc.get("agents", [doc])
     print(f"{'agent':<16} {'mean score':>10} {'survival %':>12} {'episodes':>9}   ({nodes} Ray node(s))")
     for r in reports:
         print(f"{r['agent']:<16} {r['mean_score']:>10.2f} {100 * r['mean_survival']:>12.1f} {len(r['episodes']):>9}")

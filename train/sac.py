@@ -146,9 +146,9 @@ class SMAAC:
             self.opt_actor.step()
             tau = cfg["tau"]
             with torch.no_grad():
-                for tp, p in zip(self.target_q.parameters(), self.q.parameters()):
+                for tp, p in zip(self.target_q.parameters(), self.q.parameters(), strict=False):
                     tp.mul_(1 - tau).add_(tau * p)
-                for tp, p in zip(self.target_encoder.parameters(), self.encoder.parameters()):
+                for tp, p in zip(self.target_encoder.parameters(), self.encoder.parameters(), strict=False):
                     tp.mul_(1 - tau).add_(tau * p)
             alpha_loss = self.log_alpha * (-logp.detach() - self.target_entropy).mean()
             self.opt_alpha.zero_grad()

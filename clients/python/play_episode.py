@@ -20,9 +20,8 @@ warnings.filterwarnings("ignore")
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 
 import grid2op  # noqa: E402
-from lightsim2grid import LightSimBackend  # noqa: E402
-
 from gridagent_client import GridAgentClient  # noqa: E402
+from lightsim2grid import LightSimBackend  # noqa: E402
 
 
 def main():

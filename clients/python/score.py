@@ -28,9 +28,8 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 
 import grid2op  # noqa: E402
 from grid2op.utils import ScoreL2RPN2020  # noqa: E402
-from lightsim2grid import LightSimBackend  # noqa: E402
-
 from gridagent_client import GridAgentClient  # noqa: E402
+from lightsim2grid import LightSimBackend  # noqa: E402
 
 
 def episode_order(entries):
@@ -96,7 +95,7 @@ def score_round(args, name, entries):
         agent.close()
         env.close()
         rows = []
-        for e, sc, played, t in zip(entries, scores, steps, total):
+        for e, sc, played, t in zip(entries, scores, steps, total, strict=False):
             print(f"episode {e['scenario']} (seed {e['seed']}): score {sc:.4f}, {played}/{t} steps", flush=True)
             rows.append({"scenario": e["scenario"], "seed": int(e["seed"]), "score": float(sc), "steps_played": int(played), "max_steps": int(t)})
         return rows

@@ -11,6 +11,7 @@ use crate::error::EnvError;
 
 /// The parameters the rules read. Field names are Grid2Op's.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+// the field names are Grid2Op's parameter names (NB_TIMESTEP_COOLDOWN_LINE, ...)
 #[allow(non_snake_case)]
 pub struct Parameters {
     pub NO_OVERFLOW_DISCONNECTION: bool,

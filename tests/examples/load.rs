@@ -128,6 +128,7 @@ struct Answer {
     latency_us: u64,
 }
 
+// one client's settings, read once from the command line
 #[allow(clippy::too_many_arguments)]
 async fn http_client(
     client: reqwest::Client,

@@ -12,10 +12,9 @@ import warnings
 warnings.filterwarnings("ignore")
 
 import grid2op  # noqa: E402
-from grid2op.Runner import Runner  # noqa: E402
-
 import gridagent_client  # noqa: E402
 import gridagent_py  # noqa: E402
+from grid2op.Runner import Runner  # noqa: E402
 from gridagent_client import GridAgentClient  # noqa: E402
 
 

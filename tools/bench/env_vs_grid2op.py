@@ -12,9 +12,8 @@ import sys
 import time
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "reference"))
-from _common import FIXTURES, ROOT, env_path, make_env  # noqa: E402
-
 import numpy as np  # noqa: E402
+from _common import FIXTURES, ROOT, env_path, make_env  # noqa: E402
 
 CASES = [  # env, scenario, maintenance schedule Grid2Op drew for seed 0 (if random)
     ("rte_case5_example", "13", None),

@@ -18,9 +18,8 @@ import tempfile
 import time
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "reference"))
-from _common import ENVS, ROOT, env_path, make_env  # noqa: E402
-
 import numpy as np  # noqa: E402
+from _common import ENVS, ROOT, env_path, make_env  # noqa: E402
 
 
 def ls_state(env, name):

@@ -9,9 +9,9 @@ import warnings
 warnings.filterwarnings("ignore")
 os.environ.setdefault("PYTHONWARNINGS", "ignore")
 
-import numpy as np  # noqa: E402
 import grid2op  # noqa: E402
 import lightsim2grid  # noqa: E402
+import numpy as np  # noqa: E402
 from lightsim2grid import LightSimBackend  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
@@ -70,5 +70,5 @@ def write_fixture(name, payload):
 def reconnect_first(env, obs):
     """The reconnecting agent of the fixtures (the Rust `reconnect` baseline's rule): set back
     the first line that is out, out of cooldown and not in maintenance; else do nothing."""
-    out = [l for l in range(env.n_line) if not obs.line_status[l] and obs.time_before_cooldown_line[l] == 0 and obs.time_next_maintenance[l] != 0]
+    out = [ln for ln in range(env.n_line) if not obs.line_status[ln] and obs.time_before_cooldown_line[ln] == 0 and obs.time_next_maintenance[ln] != 0]
     return env.action_space({"set_line_status": [(int(out[0]), 1)]}) if out else env.action_space({})

@@ -19,11 +19,12 @@ import json
 import os
 import sys
 import warnings
+from pathlib import Path
 
 warnings.filterwarnings("ignore")
 
-import numpy as np  # noqa: E402
 import grid2op  # noqa: E402
+import numpy as np  # noqa: E402
 from grid2op.Episode import EpisodeData  # noqa: E402
 from lightsim2grid import LightSimBackend  # noqa: E402
 
@@ -40,7 +41,7 @@ def same_values(a, b, rtol=1e-6):
     if isinstance(a, dict) and isinstance(b, dict):
         return a.keys() == b.keys() and all(same_values(a[k], b[k], rtol) for k in a)
     if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
-        return len(a) == len(b) and all(same_values(x, y, rtol) for x, y in zip(a, b))
+        return len(a) == len(b) and all(same_values(x, y, rtol) for x, y in zip(a, b, strict=False))
     if isinstance(a, bool) or isinstance(b, bool):
         return a == b
     if isinstance(a, (int, float)) and isinstance(b, (int, float)):
@@ -52,7 +53,7 @@ def check_spaces(env, logs):
     spaces = {"dict_observation_space.json": env.observation_space, "dict_action_space.json": env.action_space,
               "dict_env_modification_space.json": env._helper_action_env, "dict_attack_space.json": env._opponent_action_space}
     for file, space in spaces.items():
-        ours = json.load(open(os.path.join(logs, file)))
+        ours = json.loads(Path(logs, file).read_text())
         theirs = json.loads(json.dumps(space.cls_to_dict()))
         # Grid2Op's env_name carries its backend's class name ("...LightSimBackend")
         ours.pop("env_name"), theirs.pop("env_name")
@@ -99,7 +100,7 @@ def worst(a, b, names):
 
 def vect_names(obj):
     names = []
-    for attr, n in zip(obj.attr_list_vect, obj.shapes()):
+    for attr, n in zip(obj.attr_list_vect, obj.shapes(), strict=False):
         names += [f"{attr}[{j}]" for j in range(int(n))]
     return names
 
@@ -108,7 +109,7 @@ def main():
     env_dir, logs, name, trace_path = sys.argv[1:5]
     ep = EpisodeData.from_disk(logs, name)
     meta = ep.meta
-    trace = [json.loads(line) for line in open(trace_path)]
+    trace = [json.loads(line) for line in Path(trace_path).read_text().splitlines()]
     n_steps = int(meta["nb_timestep_played"])
     if len(ep.actions) != n_steps or len(ep.observations) != n_steps + 1 or len(trace) != n_steps:
         fail(f"{len(ep.actions)} actions and {len(ep.observations)} observations loaded, {n_steps} steps in the meta, {len(trace)} in the trace")
@@ -118,7 +119,7 @@ def main():
     check_arrays(env, logs, name, int(meta["chronics_max_timestep"]), n_steps)
     if len(ep.attacks) != int(meta["chronics_max_timestep"]):
         fail(f"{len(ep.attacks)} attacks loaded for an episode of {meta['chronics_max_timestep']} steps")
-    ours_params = json.load(open(os.path.join(logs, name, "_parameters.json")))
+    ours_params = json.loads(Path(logs, name, "_parameters.json").read_text())
     if not same_values(ours_params, json.loads(json.dumps(env.parameters.to_dict()))):
         fail(f"_parameters.json: {ours_params} differs from Grid2Op's {env.parameters.to_dict()}")
 

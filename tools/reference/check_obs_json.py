@@ -10,11 +10,12 @@ observation; exit code 1 on the first that Grid2Op refuses or reads differently.
 import json
 import sys
 import warnings
+from pathlib import Path
 
 warnings.filterwarnings("ignore")
 
-import numpy as np  # noqa: E402
 import grid2op  # noqa: E402
+import numpy as np  # noqa: E402
 from lightsim2grid import LightSimBackend  # noqa: E402
 
 
@@ -22,7 +23,7 @@ def main():
     env_dir, path = sys.argv[1], sys.argv[2]
     env = grid2op.make(env_dir, backend=LightSimBackend())
     obs = env.reset(seed=0)
-    docs = json.load(open(path))["observations"]
+    docs = json.loads(Path(path).read_text())["observations"]
     for i, d in enumerate(docs):
         o = obs.copy()
         try:

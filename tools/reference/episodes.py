@@ -20,10 +20,9 @@ import os
 import shutil
 import tempfile
 
-import numpy as np
-
-from _common import DATA, FIXTURES, make_env, num, ints, provenance, write_fixture
 import grid2op
+import numpy as np
+from _common import DATA, FIXTURES, ints, make_env, num, provenance, write_fixture
 from lightsim2grid import LightSimBackend
 
 EPISODE_ENVS = ["rte_case5_example", "l2rpn_case14_sandbox", "l2rpn_wcci_2020"]
@@ -164,8 +163,8 @@ def traces(name, chronic=0):
     obs0 = env.reset(seed=0)
     (sub_a, split_a), (sub_b, split_b) = safe_splits(env, obs0)
     # a line away from sub_a whose disconnection obs.simulate survives
-    line = next(l for l in range(n_line) if cls.line_or_to_subid[l] not in (sub_a, sub_b) and cls.line_ex_to_subid[l] not in (sub_a, sub_b)
-                and not obs0.simulate(env.action_space({"set_line_status": [(l, -1)]}))[2])
+    line = next(ln for ln in range(n_line) if cls.line_or_to_subid[ln] not in (sub_a, sub_b) and cls.line_ex_to_subid[ln] not in (sub_a, sub_b)
+                and not obs0.simulate(env.action_space({"set_line_status": [(ln, -1)]}))[2])
     lname = cls.name_line[line]
     load0 = 0
     load_sub = int(cls.load_to_subid[load0])
@@ -239,7 +238,7 @@ def simulate_fixture(name):
     obs = env.reset(seed=0)
     maint_file = export_maintenance(env, name, scenario_name(env))
     (sub_a, split_a), (sub_b, split_b) = safe_splits(env, obs)
-    line = next(l for l in range(cls.n_line) if not obs.simulate(env.action_space({"set_line_status": [(l, -1)]}))[2])
+    line = next(ln for ln in range(cls.n_line) if not obs.simulate(env.action_space({"set_line_status": [(ln, -1)]}))[2])
     actions = [
         {},
         {"set_bus": {"substations_id": [(sub_a, split_a)]}},
@@ -277,8 +276,8 @@ def simulate_fixture(name):
 
 
 def score_fixture():
+    from grid2op.Agent import DoNothingAgent, RecoPowerlineAgent
     from grid2op.utils import ScoreL2RPN2020
-    from grid2op.Agent import RecoPowerlineAgent, DoNothingAgent
     from grid2op.utils.underlying_statistics import EpisodeStatistics
     tmp = tempfile.mkdtemp()
     try:

@@ -19,7 +19,6 @@ import warnings
 warnings.filterwarnings("ignore")
 
 import numpy as np  # noqa: E402
-
 from _common import ROOT, make_env  # noqa: E402
 from generated import scenario_ids  # noqa: E402
 

@@ -11,7 +11,6 @@ the whole scenario, so later attacks are checked too.
     .venv/bin/python tools/reference/opponent.py     # writes grid/tests/fixtures/opponent.json.bz2
 """
 import numpy as np
-
 from _common import make_env, provenance, reconnect_first, write_fixture
 
 ENV = "l2rpn_neurips_2020_track1"

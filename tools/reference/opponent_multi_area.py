@@ -10,7 +10,6 @@ one scripted run where actions touch two substations of different areas (legal) 
     .venv/bin/python tools/reference/opponent_multi_area.py   # writes grid/tests/fixtures/opponent_multi_area.json.bz2
 """
 import numpy as np
-
 from _common import make_env, provenance, write_fixture
 
 ENV = "l2rpn_idf_2023"
@@ -38,11 +37,13 @@ def rules_trace(env):
     obs = env.reset(seed=0)
     areas = env._game_rules.legal_action.substations_id_by_area
     a0, a1 = list(areas[0]), list(areas[1])
-    keep = lambda s: (int(s), [1] * int(cls.sub_info[s]))   # every element on bus 1: affects the substation
+    def keep(s):  # every element on bus 1: affects the substation
+        return (int(s), [1] * int(cls.sub_info[s]))
+
     big0 = [s for s in a0 if cls.sub_info[s] >= 2][:2]
     big1 = [s for s in a1 if cls.sub_info[s] >= 2][:1]
-    lines0 = [l for l in range(cls.n_line) if cls.line_or_to_subid[l] in a0][:2]
-    lines1 = [l for l in range(cls.n_line) if cls.line_or_to_subid[l] in a1][:1]
+    lines0 = [ln for ln in range(cls.n_line) if cls.line_or_to_subid[ln] in a0][:2]
+    lines1 = [ln for ln in range(cls.n_line) if cls.line_or_to_subid[ln] in a1][:1]
     script = {
         1: {"set_bus": {"substations_id": [keep(big0[0]), keep(big1[0])]}},                  # two areas: legal
         5: {"set_bus": {"substations_id": [keep(big0[0]), keep(big0[1])]}},                  # one area: illegal

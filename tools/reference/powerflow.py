@@ -17,8 +17,7 @@ For every bundled env this writes grid/tests/fixtures/powerflow_<env>.json.bz2 w
 import argparse
 
 import numpy as np
-
-from _common import ENVS, make_env, num, ints, provenance, write_fixture
+from _common import ENVS, ints, make_env, num, provenance, write_fixture
 
 
 def structure(env):
@@ -156,7 +155,7 @@ def main():
                     break
         # bus splits, line disconnections and DC flows on states drawn from the chronics
         big_subs = [s for s in range(cls.n_sub) if cls.sub_info[s] >= 3]
-        for i in range(args.splits):
+        for _ in range(args.splits):
             label, bk = base_states[rng.integers(len(base_states))]
             sub = int(rng.choice(big_subs))
             buses = random_split(env, rng, sub)
@@ -175,7 +174,7 @@ def main():
                 continue
             act = env.action_space({"set_line_status": [(line, -1)]})
             cases.append(solve(env, bk, act, "line_out", f"{label} line {line} out"))
-        for i in range(3):
+        for _ in range(3):
             label, bk = base_states[rng.integers(len(base_states))]
             pair = rng.choice(cls.n_line, size=2, replace=False)
             act = env.action_space({"set_line_status": [(int(pair[0]), -1), (int(pair[1]), -1)]})

@@ -14,12 +14,10 @@ status, cooldowns and the step's cost (`L2RPNSandBoxScore`); at some steps also
     .venv/bin/python tools/reference/redispatch.py
 """
 import numpy as np
-
-from grid2op.Reward import L2RPNSandBoxScore
-
 from _common import make_env, num, provenance, write_fixture
 from episodes import export_maintenance, scenario_name
 from episodes import record as episodes_record
+from grid2op.Reward import L2RPNSandBoxScore
 
 ENVS = ["l2rpn_case14_sandbox", "l2rpn_wcci_2020"]
 STEPS = 40
@@ -63,7 +61,7 @@ def trace(name):
     na, nb, ns, nw = (str(cls.name_gen[g]) for g in (a, b, small, wind))
     sub = next(s for s in range(cls.n_sub) if cls.sub_info[s] >= 4)
     # a line whose disconnection the grid survives
-    line = next(int(l) for l in np.argsort(obs.rho) if not obs.simulate(env.action_space({"set_line_status": [(int(l), -1)]}))[2])
+    line = next(int(ln) for ln in np.argsort(obs.rho) if not obs.simulate(env.action_space({"set_line_status": [(int(ln), -1)]}))[2])
     refused_at = 34
     # enough +ramp steps on `small` to pass pmax - pmin at `refused_at`
     k = int(np.ceil((cls.gen_pmax[small] - cls.gen_pmin[small]) / cls.gen_max_ramp_up[small]))

@@ -11,11 +11,10 @@ import shutil
 import tempfile
 
 import grid2op
+from _common import DATA, provenance, write_fixture
 from grid2op.Agent import DoNothingAgent, RecoPowerlineAgent
 from grid2op.utils import ScoreL2RPN2020
 from lightsim2grid import LightSimBackend
-
-from _common import DATA, provenance, write_fixture
 
 SEEDS = [0, 6, 11]
 

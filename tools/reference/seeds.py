@@ -10,7 +10,6 @@ import bz2
 import json
 
 import numpy as np
-
 from _common import FIXTURES, make_env, provenance, reconnect_first
 from generated import scenario_ids
 
@@ -55,7 +54,7 @@ def main():
             env.set_id(ids.index(scenario))
             obs = env.reset(seed=seed)
             m = np.asarray(env.chronics_handler.real_data.data.maintenance, dtype=bool)
-            maint = {type(env).name_line[l]: runs(m[:, l]) for l in range(m.shape[1]) if m[:, l].any()}
+            maint = {type(env).name_line[ln]: runs(m[:, ln]) for ln in range(m.shape[1]) if m[:, ln].any()}
             entry = {"env": env_name, "scenario": scenario, "seed": seed, "maintenance": maint}
             if play:
                 entry["do_nothing_steps"] = play_out(env, obs, reconnect=False)

@@ -19,9 +19,8 @@ import warnings
 warnings.filterwarnings("ignore")
 
 import grid2op  # noqa: E402
-from lightsim2grid import LightSimBackend  # noqa: E402
-
 from _common import ROOT, provenance, write_fixture  # noqa: E402
+from lightsim2grid import LightSimBackend  # noqa: E402
 
 
 def grid2op_run(path):

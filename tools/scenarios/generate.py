@@ -201,12 +201,12 @@ def element_names(env: dict) -> dict:
         warnings.simplefilter("ignore")
         net = pp.from_json(str(base / "grid.json"))
     inter = {ld for ld, _ in FROM_OR + FROM_EX}
-    loads = [(n, o) for n, o in zip(net.load.name, net.load.old_name) if n not in inter]
+    loads = [(n, o) for n, o in zip(net.load.name, net.load.old_name, strict=False) if n not in inter]
     assert all(o.startswith("load_") for _, o in loads), "a non-interconnection load without a full-grid name"
     return {
         "load_names": list(net.load.name),
         "native_loads": loads,  # (env name, full-grid name)
-        "gens": list(zip(net.gen.name, net.gen.old_name)),
+        "gens": list(zip(net.gen.name, net.gen.old_name, strict=False)),
     }
 
 
@@ -265,7 +265,7 @@ def in_band(env: dict, mean: float, peak: float) -> bool:
     within the calibration's tolerance of the original's mean (scenarios of a month vary
     around the month's mean), its peak below the cap."""
     ref = env["reference_level_mw"]
-    band = env["calibration"] if "calibration" in env else env
+    band = env.get("calibration", env)
     lo, hi = band["load_band"]
     return lo * ref["mean"] <= mean <= hi * ref["mean"] and peak <= band["peak_cap"] * ref["max"]
 
@@ -311,7 +311,7 @@ def calibrated_scenarios(env: dict, scales: dict[str, float]) -> list[dict]:
     seed = env["seed_base"]
     for m in range(12):
         slots = [dt.date(env["year"], m + 1, 1 + 7 * k) for k in range(env["slots_per_month"])]
-        for start, role in zip(slots, slot_roles(env, m, slots)):
+        for start, role in zip(slots, slot_roles(env, m, slots), strict=False):
             for _ in range(env["train_seeds"] if role == "train" else 1):
                 out.append({"name": f"Scenario_{start.isoformat()}_s{seed}", "start_date": start.isoformat(), "seed": seed,
                             "role": role, "scale": scales[f"{m + 1:02d}"]})
@@ -404,7 +404,7 @@ def dispatch_shares(env: dict) -> dict:
     share the load about equally; the dispatched total is re-shared in the original's shares."""
     base = ROOT / env["base"]
     prods = pd.read_csv(base / "prods_charac.csv")
-    units = [n for n, t in zip(prods["name"], prods["type"]) if t in ("nuclear", "thermal", "hydro")]
+    units = [n for n, t in zip(prods["name"], prods["type"], strict=False) if t in ("nuclear", "thermal", "hydro")]
     ref = pd.concat([read_csv(d / "prod_p.csv.bz2") for d in sorted((base / "chronics").iterdir())])[units].sum()
     return {u: float(ref[u] / ref.sum()) for u in units}
 

@@ -67,7 +67,7 @@ class GeneratedSets(unittest.TestCase):
         import json
 
         splits = json.loads((generate.ROOT / "train" / "splits.json").read_text())
-        for name, env in self.each_env():
+        for _name, env in self.each_env():
             if "calibration" not in env:
                 continue
             split = splits[Path(env["out"]).name]

@@ -9,9 +9,9 @@ import types
 import unittest
 import warnings
 
+import gridagent_py
 import numpy as np
 
-import gridagent_py
 from train.data import ROOT, to_state
 from train.gym_env import GridEnv
 

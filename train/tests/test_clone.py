@@ -104,12 +104,12 @@ class TinyRun(unittest.TestCase):
             cloner = Cloner(args)
             best = cloner.run()
             # --safe-rho: where doing nothing's simulated max rho is below it, "keep" is the whole label
-            for k, rho in zip(cloner.data.k, cloner.data.rho):
+            for k, rho in zip(cloner.data.k, cloner.data.rho, strict=False):
                 if len(k) > 1:
                     self.assertGreaterEqual(float(rho[0]), 0.95, "a searched state is one where doing nothing is not safe")
                 else:
                     self.assertEqual(list(k), [0])
-            log = open(f"{d}/run/clone_log.csv").read()
+            log = pathlib.Path(f"{d}/run/clone_log.csv").read_text()
             self.assertIn("valid_score", log.splitlines()[0])
             policy, ck = load_policy(best)
             self.assertIn(ck["margin"], [0.0, 2.0])

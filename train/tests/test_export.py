@@ -10,14 +10,15 @@ import shutil
 import tempfile
 import unittest
 
+import gridagent_py
 import numpy as np
 import onnxruntime as ort
 import torch
+from onnxruntime.capi.onnxruntime_pybind11_state import Fail, InvalidArgument
 
 from train.clone import ConfigEnsemble, ConfigHead, ConfigPolicy
 from train.data import ROOT
-import gridagent_py
-from train.export import INPUTS, reexport, batch_inputs, export_ensemble, export_policy, parity_feeds, policy_from_folder
+from train.export import INPUTS, batch_inputs, export_ensemble, export_policy, parity_feeds, policy_from_folder, reexport
 from train.model import Actor, Encoder, GoalPolicy, PackedGraph
 
 CASE5 = ROOT / "data" / "rte_case5_example"
@@ -48,7 +49,7 @@ def small_goal_policy(n, goal_dim, gate="gru"):
 
 def run_onnx(path, x, a, t):
     sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
-    return sess.run(None, dict(zip(INPUTS, (x.numpy(), a.numpy(), t.numpy()))))[0]
+    return sess.run(None, dict(zip(INPUTS, (x.numpy(), a.numpy(), t.numpy()), strict=False)))[0]
 
 
 class DenseForm(unittest.TestCase):
@@ -90,11 +91,11 @@ def grid_graphs(layout, b, seed=0):
     for k in range(b):
         bus = rng.choice([-1, 1, 2], size=n, p=[0.1, 0.6, 0.3])
         adj[k][np.arange(n), np.arange(n)] = 1
-        for s0, m in zip(start, sizes):
+        for s0, m in zip(start, sizes, strict=False):
             r = np.arange(s0, s0 + m)
             same = (bus[r, None] == bus[None, r]) & (bus[r, None] > 0)
             adj[k][np.ix_(r, r)] = np.maximum(adj[k][np.ix_(r, r)], same)
-        for o, e in zip(layout["line_or_pos_topo_vect"], layout["line_ex_pos_topo_vect"]):
+        for o, e in zip(layout["line_or_pos_topo_vect"], layout["line_ex_pos_topo_vect"], strict=False):
             if rng.random() < 0.9:
                 adj[k, o, e] = adj[k, e, o] = 1
     g = torch.Generator().manual_seed(seed)
@@ -183,7 +184,7 @@ class BatchAxis(unittest.TestCase):
                               output_names=["goal"], opset_version=17, dynamo=False)
             batch = tuple(torch.from_numpy(v) for v in batch_inputs(parity).values())
             self.assertGreater(len(batch[0]), 4)
-            with self.assertRaises(Exception, msg="the old file takes one observation"):
+            with self.assertRaises((InvalidArgument, Fail), msg="the old file takes one observation"):
                 run_onnx(folder / "policy.onnx", *batch)
             worst = reexport(folder)
             self.assertLessEqual(worst, parity["tolerance"])

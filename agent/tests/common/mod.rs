@@ -1,3 +1,4 @@
+// each test binary uses only some of the helpers
 #![allow(dead_code)]
 use std::path::PathBuf;
 use std::sync::Arc;

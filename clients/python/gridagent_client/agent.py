@@ -2,6 +2,7 @@
 server and plays the action it answers (the server's dict goes through env.action_space).
 With forecast=True it also sends the horizon-1 forecast (obs.get_forecasted_inj()), which the
 server's search agents then simulate with, as Grid2Op's own obs.simulate does."""
+import contextlib
 import os
 
 from grid2op.Agent import BaseAgent
@@ -35,10 +36,8 @@ class GridAgentClient(BaseAgent):
 
     def _end_episode(self):
         if self.episode_id is not None:
-            try:
+            with contextlib.suppress(ServerError, OSError):  # expired or unreachable: nothing left to end
                 self.http.request("DELETE", f"/episodes/{self.episode_id}")
-            except (ServerError, OSError):
-                pass  # expired or unreachable: nothing left to end
             self.episode_id = None
 
     def reset(self, obs):

@@ -18,9 +18,8 @@ ROOT = pathlib.Path(__file__).resolve().parents[3]
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 warnings.filterwarnings("ignore")
 import grid2op  # noqa: E402
-from lightsim2grid import LightSimBackend  # noqa: E402
-
 from gridagent_client import Connection, GridAgentClient, ServerError  # noqa: E402
+from lightsim2grid import LightSimBackend  # noqa: E402
 
 CASE5 = ROOT / "data" / "rte_case5_example"
 MODEL = ROOT / "agent" / "tests" / "fixtures" / "test_policy_rte_case5_example"
@@ -34,11 +33,12 @@ class Server:
         if not os.path.exists(binary):
             raise RuntimeError(f"{binary}: build it first (cargo build -p server), or set GRIDAGENT_BIN")
         self.dir = tempfile.TemporaryDirectory()
-        out = open(os.path.join(self.dir.name, "out"), "w")
-        self.proc = subprocess.Popen([binary, "serve", "--model", str(MODEL), "--data-dir", str(ROOT / "data"), "--http", "127.0.0.1:0",
-                                      "--grpc", "127.0.0.1:0", *flags], stdout=out, stderr=subprocess.DEVNULL, cwd=ROOT)
+        out = os.path.join(self.dir.name, "out")
+        with open(out, "w") as stdout:
+            self.proc = subprocess.Popen([binary, "serve", "--model", str(MODEL), "--data-dir", str(ROOT / "data"), "--http",
+                                          "127.0.0.1:0", "--grpc", "127.0.0.1:0", *flags], stdout=stdout, stderr=subprocess.DEVNULL, cwd=ROOT)
         for _ in range(300):
-            text = pathlib.Path(out.name).read_text()
+            text = pathlib.Path(out).read_text()
             if "HTTP on" in text:
                 self.url = text.split("HTTP on ")[1].split(",")[0]
                 return
@@ -55,15 +55,15 @@ class Server:
 class AgainstARealServer(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
-        cls.key_file = tempfile.NamedTemporaryFile("w", suffix=".key", delete=False)
-        cls.key_file.write("client-test-key-0123\n")
-        cls.key_file.close()
-        cls.server = Server("--api-key-file", cls.key_file.name, "--header-timeout", "1s")
+        cls.key_dir = tempfile.TemporaryDirectory()
+        key_file = os.path.join(cls.key_dir.name, "api.key")
+        pathlib.Path(key_file).write_text("client-test-key-0123\n")
+        cls.server = Server("--api-key-file", key_file, "--header-timeout", "1s")
 
     @classmethod
     def tearDownClass(cls):
         cls.server.stop()
-        os.unlink(cls.key_file.name)
+        cls.key_dir.cleanup()
 
     def test_an_episode_goes_over_one_kept_alive_connection(self):
         env = grid2op.make(str(CASE5), backend=LightSimBackend())
@@ -137,7 +137,7 @@ class BackOff(unittest.TestCase):
         c = Connection(self.serve(2), retries=3, backoff=0.1)
         self.addCleanup(c.close)
         self.assertEqual(c.request("GET", "/x"), {"ok": True})
-        gaps = [b - a for a, b in zip(Draining.seen, Draining.seen[1:])]
+        gaps = [b - a for a, b in zip(Draining.seen, Draining.seen[1:], strict=False)]
         self.assertEqual(len(Draining.seen), 3)
         self.assertGreaterEqual(gaps[0], 0.09)
         self.assertGreaterEqual(gaps[1], 0.19, "the wait doubles")

@@ -553,6 +553,7 @@ fn read_storages(grid: &GridDoc) -> Result<Vec<Storage>, EnvError> {
 
 /// Series impedance and magnetising admittance of a two-winding transformer in per unit of the
 /// system base, pandapower 2's default "t" model turned into a pi model (`_wye_delta`).
+// the transformer's columns of pandapower's table, as its own formula names them
 #[allow(clippy::too_many_arguments)]
 fn trafo_rxy(
     sn_mva: f64,

@@ -215,6 +215,7 @@ mod tests {
         #[derive(serde::Deserialize)]
         struct Body {
             observation: super::ObservationWire,
+            // read only to check the document's shape
             #[allow(dead_code)]
             model: String,
         }

@@ -1,5 +1,6 @@
 //! Helpers for the tests that compare with fixtures written by real Grid2Op + LightSim2Grid
 //! (scripts under tools/reference/).
+// each test binary uses only some of the helpers
 #![allow(dead_code)]
 
 use std::io::Read;

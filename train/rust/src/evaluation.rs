@@ -17,6 +17,7 @@ use crate::{err, load_spec};
 /// `episodes`, `seed`, `start` and `max_steps` as grid-eval's flags of those names.
 #[pyfunction]
 #[pyo3(signature = (env_dir, split=None, splits_file="train/splits.json", scenarios=None, episodes=None, seed=0, start=0, max_steps=None))]
+// Python's keyword arguments, one Rust argument each
 #[allow(clippy::too_many_arguments)]
 pub fn eval_episodes(
     env_dir: &str,

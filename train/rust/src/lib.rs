@@ -46,6 +46,7 @@ fn scenario_of(spec: &EnvSpec, s: &str) -> PyResult<Scenario> {
         .ok_or_else(|| PyValueError::new_err(format!("unknown scenario `{s}` (known: {:?})", spec.scenarios)))
 }
 
+// the reset options of the Python Env.reset, passed through
 #[allow(clippy::too_many_arguments)]
 fn reset_options(
     spec: &EnvSpec,
@@ -305,6 +306,7 @@ impl SmaacSim {
     /// ends. Returns (next state or None, summed reward, done, died, steps, goal accepted).
     /// A goal is not accepted when another goal is still pending and this one changes
     /// nothing: the previous transition then goes on.
+    // the tuple Python receives, as the Python side unpacks it
     #[allow(clippy::type_complexity)]
     fn advance<'py>(&mut self, py: Python<'py>, goal: Vec<f32>) -> PyResult<(Option<State<'py>>, f64, bool, bool, usize, bool)> {
         if self.env.is_done() {
@@ -347,6 +349,7 @@ impl SmaacSim {
     /// (the relative cost is then over those steps). When no change does better: None, or
     /// with `keep` the goal of the current topology (relative cost 0).
     #[pyo3(signature = (safe_rho=0.9, cap=90, value=0.8, horizon=0, top=8, keep=false))]
+    // Python's keyword arguments, one Rust argument each
     #[allow(clippy::too_many_arguments)]
     fn demonstrator_goal(
         &mut self,
@@ -402,6 +405,7 @@ impl SmaacSim {
     /// (`agent::maintenance::maintenance_ahead`) and each max rho is the worse of the two: the
     /// expert prefers the splits that also hold once the line goes.
     #[pyo3(signature = (cap=24, value=0.8, lookahead=0))]
+    // the tuple Python receives, as the Python side unpacks it
     #[allow(clippy::type_complexity)]
     fn search_outcomes(&mut self, py: Python<'_>, cap: usize, value: f32, lookahead: i32) -> (f64, Vec<(Vec<f32>, f64)>) {
         let (env, core, slot) = (&self.env, &self.core, &mut self.searcher);
@@ -541,6 +545,7 @@ impl FeatureExtractor {
 /// `model.json` with SMAAC's defaults for this grid and normalisation (JSON text).
 #[pyfunction]
 #[pyo3(signature = (env_dir, p_mean, p_std, mask=5, maintenance_horizon=0, reconnection="outside_goal", recovery_rho=None))]
+// Python's keyword arguments, one Rust argument each
 #[allow(clippy::too_many_arguments)]
 fn default_meta(
     env_dir: &str,
@@ -578,6 +583,7 @@ fn split(splits_file: &str, env_name: &str) -> PyResult<String> {
 /// The L2RPN 2020 reference runs of an episode (cached in `cache_dir`), as JSON.
 #[pyfunction]
 #[pyo3(signature = (env_dir, scenario, seed=0, start=0, max_steps=None, stress=1.0, cache_dir=None, params=None))]
+// Python's keyword arguments, one Rust argument each
 #[allow(clippy::too_many_arguments)]
 fn score_reference(
     env_dir: &str,
