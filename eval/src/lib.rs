@@ -11,6 +11,7 @@ pub mod mine;
 pub mod plot;
 #[cfg(feature = "plot")]
 pub mod plot_grid;
+pub mod reading;
 #[cfg(feature = "remote")]
 pub mod remote;
 pub mod snapshot;
@@ -422,6 +423,7 @@ pub fn in_parallel<T: Sync, R: Send>(items: &[T], jobs: usize, work: impl Fn(usi
 
 /// Score `episodes` with drivers from `factory`, `jobs` at a time. Results are in episode
 /// order and do not depend on `jobs`.
+// the bindings' play_episode and the CLI both call it with their own pieces
 #[allow(clippy::too_many_arguments)]
 pub fn evaluate(
     spec: &Arc<EnvSpec>,

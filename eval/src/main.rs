@@ -75,6 +75,11 @@ enum Command {
         /// and recovers (absent: it searches at hazard).
         #[arg(long)]
         safe_rho: Option<f64>,
+        /// Written into the table's `settings`: the served agent prepares for a maintenance only
+        /// when doing nothing with its lines out would bring the simulated max rho to this
+        /// (absent: any hazard it brings).
+        #[arg(long)]
+        prepare_rho: Option<f64>,
     },
 }
 
@@ -235,6 +240,7 @@ fn run(cli: Cli) -> Result<()> {
             goal_space_splits,
             min_gain,
             safe_rho,
+            prepare_rho,
         }) => {
             let settings = agent::CompetitionConfig {
                 table_size: *table_size,
@@ -245,6 +251,7 @@ fn run(cli: Cli) -> Result<()> {
                 min_gain: *min_gain,
                 safe_rho: *safe_rho,
                 redispatch: false,
+                prepare_rho: *prepare_rho,
             };
             return mine_actions(&spec, &run, out.clone().unwrap_or(model_dir), *size, *cap, *expert_lookahead, settings);
         }
@@ -324,6 +331,10 @@ fn run(cli: Cli) -> Result<()> {
         println!("\n{:<16} {:>10} {:>12} {:>10}", "agent", "mean score", "survival %", "wall s");
         for r in &reports {
             println!("{:<16} {:>10.2} {:>12.1} {:>10.1}", r.agent, r.mean_score, 100.0 * r.mean_survival, r.wall_s);
+        }
+        println!();
+        for line in grid_eval::reading::plain_readings(&reports) {
+            println!("{line}");
         }
     }
     if let Some(path) = &run.report {
