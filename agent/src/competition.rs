@@ -74,6 +74,12 @@ pub struct CompetitionConfig {
     /// while doing nothing is safe the targets go back towards zero, by ramps.
     #[serde(default, skip_serializing_if = "is_false")]
     pub redispatch: bool,
+    /// A maintenance ahead is prepared for only when doing nothing with its lines out would
+    /// bring the simulated max rho to this or above (or end the game); a milder overload is
+    /// left to the search when it comes, since do-nothing often rides it out and every split
+    /// held until then costs losses. Absent: prepare for any hazard the maintenance brings.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub prepare_rho: Option<f64>,
 }
 
 fn is_false(b: &bool) -> bool {
@@ -140,6 +146,7 @@ impl Default for CompetitionConfig {
             min_gain: 0.0,
             safe_rho: None,
             redispatch: false,
+            prepare_rho: None,
         }
     }
 }
@@ -217,6 +224,7 @@ impl Competition {
             min_gain: 0.0,
             safe_rho: None,
             redispatch: false,
+            prepare_rho: None,
         };
         Competition::new(ctx, features, None, table, cfg)
     }
@@ -401,6 +409,12 @@ impl Competition {
         }
     }
 
+    /// Whether doing nothing's outcome with the maintenance's lines out is bad enough to
+    /// prepare for now (`prepare_rho`).
+    fn worth_preparing(&self, nothing_ahead: &Outcome) -> bool {
+        self.cfg.prepare_rho.is_none_or(|p| !nothing_ahead.max_rho.is_finite() || nothing_ahead.max_rho >= p)
+    }
+
     fn abandon(&mut self, proposal: &Decision) {
         if proposal.reason.kind == DecisionKind::GoalStep {
             if let Some(p) = self.policy.as_mut() {
@@ -438,7 +452,7 @@ impl Agent for Competition {
         let ahead = if hazard_now || nothing_trouble { None } else { lines_going };
         let (target, baseline) = match ahead {
             Some(o) => match self.evaluate(&o, &Action::do_nothing()) {
-                (b, true) => (o, b),
+                (b, true) if self.worth_preparing(&b) => (o, b),
                 _ => return Ok(self.checked(obs, Some(&o), proposal, nothing_trouble)),
             },
             None if hazard_now || nothing_trouble => (obs.clone(), nothing),

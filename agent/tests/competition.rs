@@ -54,6 +54,10 @@ fn state(in_steps: i32) -> (GridContext, Observation, usize, usize) {
 }
 
 fn agent(ctx: &GridContext, lookahead: i32) -> Competition {
+    preparing_from(ctx, lookahead, None)
+}
+
+fn preparing_from(ctx: &GridContext, lookahead: i32, prepare_rho: Option<f64>) -> Competition {
     let net: &Arc<Network> = &ctx.network;
     let table = every_split(net, 64);
     let cfg = CompetitionConfig {
@@ -65,6 +69,7 @@ fn agent(ctx: &GridContext, lookahead: i32) -> Competition {
         min_gain: 0.0,
         safe_rho: None,
         redispatch: false,
+        prepare_rho,
     };
     Competition::new(ctx.clone(), FeatureSpec::unnormalised(net), None, table, cfg)
 }
@@ -109,6 +114,42 @@ fn a_maintenance_within_the_lookahead_is_prepared_for_and_one_beyond_it_is_not()
 }
 
 #[test]
+fn prepare_rho_leaves_a_mild_overload_ahead_to_the_search_when_it_comes() {
+    let spec = spec("l2rpn_case14_sandbox");
+    let ctx = GridContext::of(&spec);
+    let (net, features) = (&ctx.network, FeatureSpec::unnormalised(&ctx.network));
+    let mut pf = PowerFlow::new(net.clone());
+    let mut env = Env::new(spec.clone());
+    env.reset(&grid::ResetOptions::default()).unwrap();
+    for _ in 0..60 {
+        let calm = env.step(&Action::do_nothing()).obs;
+        for line in 0..net.n_line() {
+            let mut obs = calm.clone();
+            obs.time_next_maintenance[line] = 6;
+            obs.duration_next_maintenance[line] = 12;
+            let ahead = agent::maintenance::maintenance_ahead(&obs, 12).unwrap();
+            let r = simulate(net, &ctx.params, &ahead, &Action::do_nothing(), &mut pf);
+            if features.hazard(&obs) || r.done || !features.hazard(&r.obs) {
+                continue; // not a mild overload that the maintenance alone brings
+            }
+            let rho = r.obs.max_rho();
+            let eager = preparing_from(&ctx, 12, None).act(&obs).unwrap();
+            if eager.reason.kind != DecisionKind::Prepare {
+                continue; // nothing beats doing nothing: no preparation to withhold
+            }
+            let mut mild = preparing_from(&ctx, 12, Some(rho + 0.01));
+            let d = mild.act(&obs).unwrap();
+            assert!(d.action.is_do_nothing(), "max rho {rho} ahead is below prepare_rho: {:?}", d.reason);
+            assert_eq!(mild.searches(), 0);
+            let d = preparing_from(&ctx, 12, Some(rho - 0.01)).act(&obs).unwrap();
+            assert_eq!(d, eager, "max rho {rho} ahead reaches prepare_rho: prepared as without it");
+            return;
+        }
+    }
+    panic!("no maintenance found that brings a mild overload on the first 60 steps");
+}
+
+#[test]
 fn the_same_state_gets_the_same_decision() {
     let (ctx, obs, _, _) = state(4);
     let (mut a, mut b) = (agent(&ctx, 12), agent(&ctx, 12));
@@ -137,6 +178,7 @@ fn with_settings(ctx: &GridContext, table_size: usize, cap: usize, min_gain: f64
         min_gain,
         safe_rho: None,
         redispatch: false,
+        prepare_rho: None,
     };
     (Competition::new(ctx.clone(), m.meta.features.clone(), Some(policy), table, cfg), m)
 }
@@ -239,6 +281,7 @@ fn with_the_line_about_to_go_the_game_over_baseline_is_searched_whatever_min_gai
         min_gain: 10.0,
         safe_rho: None,
         redispatch: false,
+        prepare_rho: None,
     };
     let d = Competition::new(ctx.clone(), FeatureSpec::unnormalised(&ctx.network), None, table, cfg).act(&obs).unwrap();
     assert_eq!(d.reason.kind, DecisionKind::Greedy, "{:?}", d.reason);
@@ -268,6 +311,7 @@ fn recovery_returns_a_split_unless_the_maintenance_ahead_takes_it_over_the_thres
             min_gain: 0.0,
             safe_rho: None,
             redispatch: false,
+            prepare_rho: None,
         };
         Competition::new(ctx.clone(), features.clone(), None, table, cfg)
     };
@@ -346,6 +390,7 @@ fn with_safe_rho(ctx: &GridContext, safe_rho: Option<f64>, lookahead: i32) -> Co
         min_gain: 0.0,
         safe_rho,
         redispatch: false,
+        prepare_rho: None,
     };
     Competition::new(ctx.clone(), m.meta.features.clone(), Some(policy), table, cfg)
 }
