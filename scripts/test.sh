@@ -8,10 +8,17 @@ cd "$(dirname "$0")/.."
 # every stage says when it starts (seconds since this script began), to see where CI's time goes
 stage() { echo "== $* (at ${SECONDS} s)"; }
 # lint first: it fails in minutes where the tests take half an hour
-stage "lint: cargo fmt --check, cargo clippy --workspace --all-targets -D warnings"
+stage "lint: cargo fmt --check, ruff check (ruff.toml), cargo clippy --workspace --all-targets -D warnings"
 # the default rustup profile has both; a minimal one gets them here
 rustup component add rustfmt clippy >/dev/null 2>&1 || true
 cargo fmt --all --check
+# ruff, pinned, in a venv of its own: the lint must not wait for the set-up's torch
+LINT=target/lint-venv
+[ -x "$LINT/bin/ruff" ] && [ "$("$LINT/bin/ruff" --version)" = "ruff 0.17.8" ] || {
+    "${PYTHON:-python3}" -m venv "$LINT"
+    "$LINT/bin/python" -m pip install -q --disable-pip-version-check ruff==0.17.8
+}
+"$LINT/bin/ruff" check .
 cargo clippy --workspace --all-targets --locked -- -D warnings
 
 # a plain assignment, so that a failed set-up (pipefail) stops the run; `export X=$(...)` would hide it
@@ -37,8 +44,17 @@ cargo test --workspace --locked
 stage "API fuzzing: schemathesis, every check, against the generated /openapi.json (bounded)"
 ./tools/api/fuzz.sh target/debug/grid-agent 150
 
+stage "the README and docs/: every link resolves, every command of the project's programs parses, and the first table is what eval.sh prints"
+# eval.sh's own run, on the debug build the tests made (GRID_EVAL): the numbers are the release build's
+GRID_EVAL=target/debug/grid-eval ./scripts/eval.sh > target/first-run.txt
+.venv/bin/python -m unittest tools/readme/test_check_docs.py
+.venv/bin/python tools/readme/check_docs.py --first-run target/first-run.txt
+
 stage "soak, short: polite HTTP and gRPC clients beside every fault, memory and descriptors sampled (30 s)"
 ./tools/soak/run.sh 30 target/debug/grid-agent
+
+stage "the Docker image without a daemon: stand-in base images, the Dockerfile's runtime stage around the debug binaries, then served and checked inside (tools/docker/check.sh)"
+./tools/docker/check.sh --prebuilt target/debug
 
 stage "generated scenario sets (data/*_generated) against their plan, and in real Grid2Op"
 .venv/bin/python -m unittest tools/scenarios/test_generated.py

@@ -151,12 +151,21 @@ impl ScoreReference {
             }
         }
         let r = ScoreReference::compute(spec, opts)?;
-        if std::fs::create_dir_all(cache_dir).is_ok() {
-            // write then rename: parallel evaluations never read half a file
-            let tmp = path.with_extension(format!("tmp{}", std::process::id()));
-            if std::fs::write(&tmp, serde_json::to_vec(&r).unwrap_or_default()).is_ok() {
-                let _ = std::fs::rename(&tmp, &path);
-            }
+        // write then rename: parallel evaluations never read half a file
+        let tmp = path.with_extension(format!("tmp{}", std::process::id()));
+        let written = std::fs::create_dir_all(cache_dir)
+            .and_then(|_| std::fs::write(&tmp, serde_json::to_vec(&r).unwrap_or_default()))
+            .and_then(|_| std::fs::rename(&tmp, &path));
+        if let Err(e) = written {
+            // not fatal (the reference is computed again next time), but never silent
+            static WARNED: std::sync::Once = std::sync::Once::new();
+            WARNED.call_once(|| {
+                eprintln!(
+                    "warning: {}: cannot write the score cache ({e}); set GRIDAGENT_CACHE to a writable folder, \
+                     or every run computes the do-nothing and reconnect references again",
+                    cache_dir.display()
+                )
+            });
         }
         Ok(r)
     }

@@ -89,6 +89,10 @@ struct ServeArgs {
     /// created it (another gets 404), quotas and metrics count by name.
     #[arg(long, env = "GRIDAGENT_API_KEYS_FILE")]
     api_keys: Option<PathBuf>,
+    /// Serve a non-loopback address without an API key (anyone who reaches it can drive the
+    /// agent); without this flag such a start is refused.
+    #[arg(long, env = "GRIDAGENT_ALLOW_OPEN")]
+    allow_open: bool,
     /// Without named keys, count a client by the last address of `X-Forwarded-For` (set it
     /// behind a proxy that appends it, never when clients reach the server directly).
     #[arg(long, env = "GRIDAGENT_TRUST_FORWARDED_FOR")]
@@ -223,7 +227,12 @@ async fn serve(args: ServeArgs) -> Result<()> {
     };
     for addr in [args.http, args.grpc] {
         if keys.is_open() && !addr.ip().is_loopback() {
-            tracing::warn!(%addr, "serving a non-loopback address without an API key: anyone who reaches it can drive the agent (--api-key-file)");
+            anyhow::ensure!(
+                args.allow_open,
+                "{addr}: a non-loopback address without an API key would let anyone who reaches it drive the agent; \
+                 give a key (--api-key-file, --api-keys or GRIDAGENT_API_KEY) or pass --allow-open"
+            );
+            tracing::warn!(%addr, "serving a non-loopback address without an API key (--allow-open): anyone who reaches it can drive the agent");
         }
     }
     let cfg = ServeConfig {

@@ -85,13 +85,38 @@ fn bad_arguments_give_one_line_and_exit_code_2() {
         (vec!["serve", "--tls-cert", "/nonexistent/cert.pem", "--tls-key", "/nonexistent/key.pem"], "/nonexistent/cert.pem"),
         // nothing listens on port 9 of loopback
         (vec!["healthcheck", "--http", "127.0.0.1:9"], "refused"),
+        // an address others can reach, and no key
+        (vec!["serve", "--http", "0.0.0.0:0", "--grpc", "127.0.0.1:0"], "--allow-open"),
     ] {
-        let out = Command::new(env!("CARGO_BIN_EXE_grid-agent")).args(&args).current_dir(root()).output().unwrap();
+        let out = Command::new(env!("CARGO_BIN_EXE_grid-agent"))
+            .args(&args)
+            .current_dir(root())
+            .env_remove("GRIDAGENT_API_KEY")
+            .output()
+            .unwrap();
         assert_eq!(out.status.code(), Some(2), "{args:?}");
         let err = String::from_utf8_lossy(&out.stderr);
         let last = err.lines().last().unwrap_or("");
         assert!(last.starts_with("error: ") && last.contains(needle), "{args:?}: {err}");
     }
+}
+
+#[test]
+fn an_open_address_others_can_reach_is_served_only_when_asked_for() {
+    let model = root().join("agent/tests/fixtures/test_policy_rte_case5_example");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_grid-agent"))
+        .args(["serve", "--model", &arg(model), "--data-dir", &arg(root().join("data")), "--http", "0.0.0.0:0", "--grpc", "127.0.0.1:0"])
+        .arg("--allow-open")
+        .env_remove("GRIDAGENT_API_KEY")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(line.contains("HTTP on http://0.0.0.0:"), "{line}");
 }
 
 #[test]
