@@ -27,7 +27,7 @@ if [ "${1:-}" = "--prebuilt" ]; then
     BIN=${2:-target/release}
 fi
 CACHE=target/docker
-IMAGE=localhost/gridagent:check
+IMAGE=${DOCKER_CHECK_IMAGE:-localhost/gridagent:check}
 B=(buildah --storage-driver vfs)
 mkdir -p "$CACHE"
 say() { echo "docker-check: $*"; }
