@@ -35,7 +35,8 @@ rm -rf "$PKG"
 "${PYTHON:-python3}" -m venv "$PKG"
 "$PKG/bin/python" -m pip install -q --disable-pip-version-check -c scripts/constraints.txt ./clients/python
 # the wheel `maturin build` made in the set-up above (abi3, so it serves this venv's Python too)
-"$PKG/bin/python" -m pip install -q --disable-pip-version-check target/wheels/gridagent_py-*.whl
+WHEEL=$(ls target/wheels/gridagent_py-*.whl)
+"$PKG/bin/python" -m pip install -q --disable-pip-version-check -c scripts/constraints.txt "$WHEEL[gym]"
 export GRIDAGENT_PKG_PYTHON="$PWD/$PKG/bin/python"
 
 stage "cargo test --workspace (every Rust test: the server on loopback, real Grid2Op through the client and the logs)"

@@ -1,7 +1,7 @@
 """The installed packages, as a user gets them in a clean venv (scripts/test.sh builds one):
 gridagent-client (`pip install ./clients/python`) plays an episode in Grid2Op's own Runner against
 a running grid-agent server, and gridagent-py (the wheel `maturin build` makes) plays do-nothing
-steps of the same env. Prints one JSON line; run by tests/tests/python_packages.rs.
+steps of the same env, and its gymnasium env (`gymnasium.make("gridagent/GridEnv-v0")`) too. Prints one JSON line; run by tests/tests/python_packages.rs.
 
     python tests/python/packages_check.py --url http://127.0.0.1:PORT --env data/rte_case5_example
 """
@@ -14,6 +14,7 @@ warnings.filterwarnings("ignore")
 import grid2op  # noqa: E402
 import gridagent_client  # noqa: E402
 import gridagent_py  # noqa: E402
+import gymnasium  # noqa: E402
 from grid2op.Runner import Runner  # noqa: E402
 from gridagent_client import GridAgentClient  # noqa: E402
 
@@ -39,6 +40,16 @@ def main():
         _r, _cost, done, _info = sim.step("{}")
         sim_steps += 1
 
+    # the wheel's gymnasium env, registered on import (installed with its [gym] extra)
+    gym_env = gymnasium.make("gridagent/GridEnv-v0", env_dir=args.env)
+    gym_env.reset(seed=0, options={"time serie id": 0})
+    gym_steps = 0
+    for _ in range(args.max_steps):
+        _obs, _r, terminated, truncated, _info = gym_env.step(0)
+        gym_steps += 1
+        if terminated or truncated:
+            break
+
     print(json.dumps({
         "client_module": gridagent_client.__file__,
         "bindings_module": gridagent_py.__file__,
@@ -46,6 +57,8 @@ def main():
         "runner_steps": int(steps),
         "runner_max_steps": int(max_steps),
         "bindings_steps": sim_steps,
+        "gym_module": gymnasium.__file__,
+        "gym_steps": gym_steps,
     }))
 
 

@@ -49,5 +49,6 @@ async fn installed_client_plays_in_grid2ops_runner_and_the_wheel_imports() {
     }
     assert!(r["runner_steps"].as_u64().unwrap() >= 50, "the Runner's episode ended early: {r}");
     assert_eq!(r["bindings_steps"].as_u64().unwrap(), 100, "{r}");
+    assert_eq!(r["gym_steps"].as_u64().unwrap(), 100, "gymnasium.make(\"gridagent/GridEnv-v0\") from the wheel: {r}");
     srv.shutdown().await.unwrap();
 }

@@ -5,6 +5,7 @@
 //! (`numpy.frombuffer(b, dtype=numpy.float32)`).
 
 mod evaluation;
+mod obs_vector;
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -149,6 +150,14 @@ impl Env {
         let spec = self.inner.spec();
         let obs = r.obs.to_grid2op_json(&spec.network, spec.obs_schema).to_string();
         Ok((obs, r.reward, r.score_cost, r.done, serde_json::to_string(&r.info).unwrap_or_default()))
+    }
+
+    /// The named attributes of the current observation (Grid2Op's names), concatenated as one
+    /// float32 vector (little-endian bytes, for `numpy.frombuffer`): what `gridagent_py.gym`
+    /// reads every step, without the whole observation's JSON.
+    fn observation_vector<'py>(&self, py: Python<'py>, names: Vec<String>) -> PyResult<Bound<'py, PyBytes>> {
+        let v = obs_vector::observation_vector(self.inner.spec(), self.inner.observation(), &names).map_err(err)?;
+        Ok(f32_bytes(py, &v))
     }
 
     /// The current observation as Grid2Op's `obs.to_json()` (JSON text).
@@ -610,7 +619,9 @@ fn l2rpn_score(reference_json: &str, costs_json: &str) -> PyResult<f64> {
     Ok(r.score(&c))
 }
 
+// gridagent_py._native: the package's __init__ re-exports it (python/gridagent_py)
 #[pymodule]
+#[pyo3(name = "_native")]
 fn gridagent_py(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Env>()?;
     m.add_class::<SmaacSim>()?;

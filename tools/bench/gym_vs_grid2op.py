@@ -1,0 +1,66 @@
+"""Environment steps per second: gridagent_py.gym.GridEnv against Grid2Op's gym_compat.GymEnv on
+LightSim2Grid, the same spaces (Box over rho, line_status, topo_vect; the same discrete action list)
+and the same random actions (do-nothing, 2 % a line's disconnection or reconnection), in one run.
+
+    .venv/bin/python tools/bench/gym_vs_grid2op.py [--steps 2000] [--envs rte_case5_example ...]
+
+Each env plays `--steps` steps (reset on a game over or the scenario's end, reset time included);
+prints one line per env and the ratio.
+"""
+
+import argparse
+import time
+import warnings
+
+import numpy as np
+
+warnings.filterwarnings("ignore")
+
+from gridagent_py.gym import GridEnv, default_actions  # noqa: E402
+
+ATTRS = ["rho", "line_status", "topo_vect"]
+
+
+def theirs(env_dir, actions):
+    import grid2op
+    from grid2op.gym_compat import BoxGymObsSpace, DiscreteActSpace, GymEnv
+    from lightsim2grid import LightSimBackend
+
+    g = grid2op.make(env_dir, backend=LightSimBackend())
+    env = GymEnv(g)
+    env.observation_space = BoxGymObsSpace(g.observation_space, attr_to_keep=ATTRS)
+    env.action_space = DiscreteActSpace(g.action_space, action_list=[g.action_space(a) for a in actions])
+    return env
+
+
+def steps_per_second(env, steps, seed):
+    rng = np.random.default_rng(seed)
+    n = env.action_space.n
+    env.reset(seed=seed, options={"time serie id": 0})
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        a = int(rng.integers(1, n)) if rng.random() < 0.02 else 0
+        _, _, terminated, truncated, _ = env.step(a)
+        if terminated or truncated:
+            env.reset()
+    return steps / (time.perf_counter() - t0)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, default=2000)
+    ap.add_argument("--envs", nargs="+", default=["rte_case5_example", "l2rpn_case14_sandbox", "l2rpn_wcci_2020"])
+    args = ap.parse_args()
+    print(f"{'env':<24} {'gridagent steps/s':>18} {'Grid2Op GymEnv steps/s':>23} {'ratio':>7}")
+    for name in args.envs:
+        env_dir = f"data/{name}"
+        ours = GridEnv(env_dir, obs_attr_to_keep=ATTRS)
+        actions = default_actions(len(ours.layout["line_or_pos_topo_vect"]))
+        g = theirs(env_dir, actions)
+        a = steps_per_second(ours, args.steps, 0)
+        b = steps_per_second(g, args.steps, 0)
+        print(f"{name:<24} {a:>18.0f} {b:>23.0f} {a / b:>7.1f}", flush=True)
+
+
+if __name__ == "__main__":
+    main()
