@@ -23,10 +23,16 @@ fn arg(p: PathBuf) -> String {
 /// `grid-agent serve` of the case5 test policy on free loopback ports, with `extra` flags;
 /// returns the process and its first stdout line (where it says its addresses).
 fn serve(extra: &[String]) -> (std::process::Child, String) {
+    serve_http_on("127.0.0.1:0", extra)
+}
+
+/// The same with HTTP on `http` (gRPC on loopback), without any API key from the environment.
+fn serve_http_on(http: &str, extra: &[String]) -> (std::process::Child, String) {
     let model = root().join("agent/tests/fixtures/test_policy_rte_case5_example");
     let mut child = Command::new(env!("CARGO_BIN_EXE_grid-agent"))
-        .args(["serve", "--model", &arg(model), "--data-dir", &arg(root().join("data")), "--http", "127.0.0.1:0", "--grpc", "127.0.0.1:0"])
+        .args(["serve", "--model", &arg(model), "--data-dir", &arg(root().join("data")), "--http", http, "--grpc", "127.0.0.1:0"])
         .args(extra)
+        .env_remove("GRIDAGENT_API_KEY")
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
         .spawn()
@@ -103,17 +109,7 @@ fn bad_arguments_give_one_line_and_exit_code_2() {
 
 #[test]
 fn an_open_address_others_can_reach_is_served_only_when_asked_for() {
-    let model = root().join("agent/tests/fixtures/test_policy_rte_case5_example");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_grid-agent"))
-        .args(["serve", "--model", &arg(model), "--data-dir", &arg(root().join("data")), "--http", "0.0.0.0:0", "--grpc", "127.0.0.1:0"])
-        .arg("--allow-open")
-        .env_remove("GRIDAGENT_API_KEY")
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let mut line = String::new();
-    BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
+    let (mut child, line) = serve_http_on("0.0.0.0:0", &["--allow-open".into()]);
     child.kill().unwrap();
     child.wait().unwrap();
     assert!(line.contains("HTTP on http://0.0.0.0:"), "{line}");
