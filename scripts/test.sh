@@ -6,7 +6,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 # every stage says when it starts (seconds since this script began), to see where CI's time goes
-stage() { echo "== $* (at ${SECONDS} s)"; }
+stage() { echo "== $* (at ${SECONDS} s, $(df -h --output=avail . | tail -n 1 | tr -d ' ') free on disk)"; }
 # lint first: it fails in minutes where the tests take half an hour
 stage "lint: cargo fmt --check, ruff check (ruff.toml), cargo clippy --workspace --all-targets -D warnings"
 # the default rustup profile has both; a minimal one gets them here
