@@ -6,12 +6,14 @@
 
 use std::io::Read;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use chrono::{Datelike, Duration, NaiveDate, NaiveDateTime, Timelike};
 
 use crate::error::EnvError;
 use crate::network::Network;
 use crate::numpy_random::{grid2op_maintenance_stream, RandomState};
+use crate::series_cache::SeriesCache;
 
 /// Scenarios of an environment: the sub-folders of `chronics/`, sorted by name as Grid2Op's
 /// `Multifolder` does.
@@ -102,15 +104,15 @@ pub struct Chronic {
     pub name: String,
     pub path: PathBuf,
     pub n_rows: usize,
-    pub load_p: Series,
-    pub load_q: Series,
-    pub prod_p: Series,
+    pub load_p: Arc<Series>,
+    pub load_q: Arc<Series>,
+    pub prod_p: Arc<Series>,
     /// Voltage set-points in kV (`None`: keep grid.json's).
-    pub prod_v: Option<Series>,
-    pub load_p_forecast: Option<Series>,
-    pub load_q_forecast: Option<Series>,
-    pub prod_p_forecast: Option<Series>,
-    pub prod_v_forecast: Option<Series>,
+    pub prod_v: Option<Arc<Series>>,
+    pub load_p_forecast: Option<Arc<Series>>,
+    pub load_q_forecast: Option<Arc<Series>>,
+    pub prod_p_forecast: Option<Arc<Series>>,
+    pub prod_v_forecast: Option<Arc<Series>>,
     /// Per row and line: in maintenance at that row.
     pub maintenance: Vec<bool>,
     /// Per row and line, as Grid2Op computes them (steps until the next maintenance, 0
@@ -125,21 +127,21 @@ pub struct Chronic {
 }
 
 impl Chronic {
-    /// Read scenario `name` of the env folder `env_dir` for grid `net`.
-    pub fn load(net: &Network, env_dir: &Path, name: &str, opts: &ChronicOptions) -> Result<Chronic, EnvError> {
+    /// Read scenario `name` of the env folder `env_dir` for grid `net`, its files through `cache`.
+    pub fn load(net: &Network, env_dir: &Path, name: &str, opts: &ChronicOptions, cache: &SeriesCache) -> Result<Chronic, EnvError> {
         let path = env_dir.join("chronics").join(name);
         if !path.is_dir() {
             return Err(EnvError::io(&path, std::io::Error::new(std::io::ErrorKind::NotFound, "no such scenario folder")));
         }
         let line_names: Vec<&str> = net.lines.iter().map(|l| l.name.as_str()).collect();
-        let mut series = ScenarioSeries::read(net, &path)?;
+        let mut series = ScenarioSeries::read(net, &path, cache)?;
         let n_rows = series.load_p.n_rows;
         series.stress(&path, opts.stress)?;
         let start = read_start(&path)?;
         let interval_minutes = read_interval(&path)?;
         let n_line = net.n_line();
-        let maintenance = read_maintenance(&path, opts, &line_names, n_rows, start, interval_minutes)?;
-        let hazards: Vec<bool> = match read_series(&path, "hazards", &line_names)? {
+        let maintenance = read_maintenance(&path, opts, &line_names, n_rows, start, interval_minutes, cache)?;
+        let hazards: Vec<bool> = match read_series(&path, "hazards", &line_names, cache)? {
             Some(s) => {
                 check_rows(&path, "hazards", &s, n_rows)?;
                 s.data.iter().map(|v| v.abs() >= 1e-7).collect()
@@ -236,24 +238,24 @@ impl Calendar {
 
 /// The per-element series of a scenario, in the grid's element order.
 struct ScenarioSeries {
-    load_p: Series,
-    load_q: Series,
-    prod_p: Series,
-    prod_v: Option<Series>,
-    load_p_forecast: Option<Series>,
-    load_q_forecast: Option<Series>,
-    prod_p_forecast: Option<Series>,
-    prod_v_forecast: Option<Series>,
+    load_p: Arc<Series>,
+    load_q: Arc<Series>,
+    prod_p: Arc<Series>,
+    prod_v: Option<Arc<Series>>,
+    load_p_forecast: Option<Arc<Series>>,
+    load_q_forecast: Option<Arc<Series>>,
+    prod_p_forecast: Option<Arc<Series>>,
+    prod_v_forecast: Option<Arc<Series>>,
 }
 
 impl ScenarioSeries {
     /// Every series of the folder `path` (load_p, load_q and prod_p are required), each
     /// forecast kept at horizon 1, all with load_p's rows (at least 2).
-    fn read(net: &Network, path: &Path) -> Result<ScenarioSeries, EnvError> {
+    fn read(net: &Network, path: &Path, cache: &SeriesCache) -> Result<ScenarioSeries, EnvError> {
         let load_names: Vec<&str> = net.loads.iter().map(|l| l.name.as_str()).collect();
         let gen_names: Vec<&str> = net.gens.iter().map(|g| g.name.as_str()).collect();
-        let req = |stem: &str, names: &[&str]| -> Result<Series, EnvError> {
-            read_series(path, stem, names)?.ok_or_else(|| {
+        let req = |stem: &str, names: &[&str]| -> Result<Arc<Series>, EnvError> {
+            read_series(path, stem, names, cache)?.ok_or_else(|| {
                 EnvError::io(path.join(format!("{stem}.csv.bz2")), std::io::Error::new(std::io::ErrorKind::NotFound, "missing"))
             })
         };
@@ -261,11 +263,11 @@ impl ScenarioSeries {
             load_p: req("load_p", &load_names)?,
             load_q: req("load_q", &load_names)?,
             prod_p: req("prod_p", &gen_names)?,
-            prod_v: read_series(path, "prod_v", &gen_names)?,
-            load_p_forecast: read_series(path, "load_p_forecasted", &load_names)?,
-            load_q_forecast: read_series(path, "load_q_forecasted", &load_names)?,
-            prod_p_forecast: read_series(path, "prod_p_forecasted", &gen_names)?,
-            prod_v_forecast: read_series(path, "prod_v_forecasted", &gen_names)?,
+            prod_v: read_series(path, "prod_v", &gen_names, cache)?,
+            load_p_forecast: read_series(path, "load_p_forecasted", &load_names, cache)?,
+            load_q_forecast: read_series(path, "load_q_forecasted", &load_names, cache)?,
+            prod_p_forecast: read_series(path, "prod_p_forecasted", &gen_names, cache)?,
+            prod_v_forecast: read_series(path, "prod_v_forecasted", &gen_names, cache)?,
         };
         series.keep_first_horizon();
         series.check_rows(path)?;
@@ -281,7 +283,8 @@ impl ScenarioSeries {
             .flatten()
         {
             if s.n_rows > n_rows && n_rows > 0 && s.n_rows % n_rows == 0 {
-                s.keep_every(s.n_rows / n_rows);
+                let k = s.n_rows / n_rows;
+                Arc::make_mut(s).keep_every(k);
             }
         }
     }
@@ -316,10 +319,10 @@ impl ScenarioSeries {
             }
             let f = factor as f32;
             for s in [&mut self.load_p, &mut self.load_q, &mut self.prod_p] {
-                s.scale(f);
+                Arc::make_mut(s).scale(f);
             }
             for s in [&mut self.load_p_forecast, &mut self.load_q_forecast, &mut self.prod_p_forecast].into_iter().flatten() {
-                s.scale(f);
+                Arc::make_mut(s).scale(f);
             }
         }
         Ok(())
@@ -335,13 +338,14 @@ fn read_maintenance(
     n_rows: usize,
     start: NaiveDateTime,
     interval_minutes: i64,
+    cache: &SeriesCache,
 ) -> Result<Vec<bool>, EnvError> {
     let n_line = line_names.len();
     Ok(match &opts.maintenance {
         MaintenanceSource::None => vec![false; n_rows * n_line],
         MaintenanceSource::File(file) => read_flags(file, line_names, n_rows)?,
         MaintenanceSource::FromScenario => {
-            if let Some(s) = read_series(path, "maintenance", line_names)? {
+            if let Some(s) = read_series(path, "maintenance", line_names, cache)? {
                 check_rows(path, "maintenance", &s, n_rows)?;
                 s.data.iter().map(|v| v.abs() >= 1e-7).collect()
             } else if path.join("maintenance_meta.json").exists() {
@@ -405,21 +409,29 @@ fn check_rows(path: &Path, stem: &str, s: &Series, n_rows: usize) -> Result<(), 
 
 /// `stem.csv.bz2` (or `stem.csv`) of `dir` with its columns put in `names` order; `None`
 /// when neither file exists.
-fn read_series(dir: &Path, stem: &str, names: &[&str]) -> Result<Option<Series>, EnvError> {
+fn read_series(dir: &Path, stem: &str, names: &[&str], cache: &SeriesCache) -> Result<Option<Arc<Series>>, EnvError> {
     let bz = dir.join(format!("{stem}.csv.bz2"));
     let plain = dir.join(format!("{stem}.csv"));
-    let (path, text) = if bz.exists() {
-        let file = std::fs::File::open(&bz).map_err(|e| EnvError::io(&bz, e))?;
-        let mut text = String::new();
-        bzip2::read::BzDecoder::new(file).read_to_string(&mut text).map_err(|e| EnvError::io(&bz, e))?;
-        (bz, text)
+    let path = if bz.exists() {
+        bz
     } else if plain.exists() {
-        let text = std::fs::read_to_string(&plain).map_err(|e| EnvError::io(&plain, e))?;
-        (plain, text)
+        plain
     } else {
         return Ok(None);
     };
-    parse_series(&path, &text, names).map(Some)
+    cache.get_or_read(&path, names, || parse_series(&path, &read_text(&path)?, names)).map(Some)
+}
+
+/// A file's text, decompressed when it ends in `.bz2`.
+fn read_text(path: &Path) -> Result<String, EnvError> {
+    if path.extension().is_some_and(|e| e == "bz2") {
+        let file = std::fs::File::open(path).map_err(|e| EnvError::io(path, e))?;
+        let mut text = String::new();
+        bzip2::read::BzDecoder::new(file).read_to_string(&mut text).map_err(|e| EnvError::io(path, e))?;
+        Ok(text)
+    } else {
+        std::fs::read_to_string(path).map_err(|e| EnvError::io(path, e))
+    }
 }
 
 fn parse_series(path: &Path, text: &str, names: &[&str]) -> Result<Series, EnvError> {
@@ -445,15 +457,7 @@ fn parse_series(path: &Path, text: &str, names: &[&str]) -> Result<Series, EnvEr
 }
 
 fn read_flags(path: &Path, names: &[&str], n_rows: usize) -> Result<Vec<bool>, EnvError> {
-    let text = if path.extension().is_some_and(|e| e == "bz2") {
-        let file = std::fs::File::open(path).map_err(|e| EnvError::io(path, e))?;
-        let mut text = String::new();
-        bzip2::read::BzDecoder::new(file).read_to_string(&mut text).map_err(|e| EnvError::io(path, e))?;
-        text
-    } else {
-        std::fs::read_to_string(path).map_err(|e| EnvError::io(path, e))?
-    };
-    let s = parse_series(path, &text, names)?;
+    let s = parse_series(path, &read_text(path)?, names)?;
     if s.n_rows != n_rows {
         return Err(EnvError::format(path, "(rows)", format!("{} rows, the scenario has {n_rows}", s.n_rows)));
     }

@@ -17,6 +17,7 @@ use crate::opponent::{Opponent, OpponentSpec};
 use crate::params::Parameters;
 use crate::powerflow::ElementFlows;
 use crate::powerflow::{Injections, PowerFlow};
+use crate::series_cache::SeriesCache;
 use crate::simulate::simulate;
 pub use crate::step::{GameOver, StepInfo, StepResult};
 use crate::transition::{line_status_of, Mode, Transition, TransitionInputs};
@@ -33,6 +34,8 @@ pub struct EnvSpec {
     pub opponent: Option<OpponentSpec>,
     /// The Grid2Op classes `config.py` names (what Grid2Op's episode logs describe).
     pub classes: ConfigClasses,
+    /// The scenarios' parsed files, shared by every `Env` of this spec and kept across resets.
+    pub series_cache: Arc<SeriesCache>,
 }
 
 impl EnvSpec {
@@ -67,7 +70,8 @@ impl EnvSpec {
             Err(_) => (ObsSchema::Complete, None, ConfigClasses::default()),
         };
         let scenarios = list_scenarios(&dir)?;
-        Ok(EnvSpec { dir, network, params, obs_schema, scenarios, opponent, classes })
+        let series_cache = Arc::new(SeriesCache::from_env()?);
+        Ok(EnvSpec { dir, network, params, obs_schema, scenarios, opponent, classes, series_cache })
     }
 
     /// Index of a scenario given by name or by index (as text).
@@ -258,7 +262,7 @@ impl Env {
             Some((k, c)) if *k == key => c.clone(),
             _ => {
                 let copts = ChronicOptions { seed: opts.seed, maintenance: opts.maintenance.clone(), stress: opts.stress };
-                Arc::new(Chronic::load(&self.spec.network, &self.spec.dir, &name, &copts)?)
+                Arc::new(Chronic::load(&self.spec.network, &self.spec.dir, &name, &copts, &self.spec.series_cache)?)
             }
         };
         if opts.start + 1 >= chronic.n_rows {

@@ -37,6 +37,7 @@ pub mod params;
 pub mod powerflow;
 pub mod rules;
 pub mod score;
+pub mod series_cache;
 pub mod simulate;
 pub mod step;
 mod transition;

@@ -162,7 +162,7 @@ mod tests {
         assert!(action_vect(&redispatch, net, s.action).unwrap_err().contains("_redispatch"));
         assert!(attack_vect(None, net, s.attack).unwrap().is_empty());
         // the env's own modification: prod_p first, voltage set-points NaN, curtailment -1
-        let chronic = Chronic::load(net, &spec.dir, &spec.scenarios[0], &Default::default()).unwrap();
+        let chronic = Chronic::load(net, &spec.dir, &spec.scenarios[0], &Default::default(), &spec.series_cache).unwrap();
         let m = env_modification_vect(&chronic, 0, net, s.env_modification).unwrap();
         let ng = net.n_gen();
         assert_eq!(&m[..ng], chronic.prod_p.row(0));
