@@ -80,6 +80,15 @@ pub struct CompetitionConfig {
     /// held until then costs losses. Absent: prepare for any hazard the maintenance brings.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub prepare_rho: Option<f64>,
+    /// A mild overload is waited out: while doing nothing keeps the simulated max rho below
+    /// this, every overloaded line can stay so one more step before the rules trip it
+    /// (`NB_TIMESTEP_OVERFLOW_ALLOWED`), and the maintenance ahead brings no hazard, the agent
+    /// acts as if doing nothing were safe; it searches on the last step the rules allow.
+    /// Overloads of a few percent often clear by themselves within those steps, and the split
+    /// that would have cleared them costs losses for as long as it is held. Absent: search at
+    /// the first overload.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub overflow_patience: Option<f64>,
 }
 
 fn is_false(b: &bool) -> bool {
@@ -147,6 +156,7 @@ impl Default for CompetitionConfig {
             safe_rho: None,
             redispatch: false,
             prepare_rho: None,
+            overflow_patience: None,
         }
     }
 }
@@ -225,6 +235,7 @@ impl Competition {
             safe_rho: None,
             redispatch: false,
             prepare_rho: None,
+            overflow_patience: None,
         };
         Competition::new(ctx, features, None, table, cfg)
     }
@@ -409,6 +420,29 @@ impl Competition {
         }
     }
 
+    /// Whether the overload doing nothing leads to can be waited out one more step
+    /// (`overflow_patience`).
+    fn can_wait(&mut self, obs: &Observation, nothing: &Outcome, ahead: Option<&Observation>) -> bool {
+        let Some(patience) = self.cfg.overflow_patience else { return false };
+        // a game over (infinite max rho) is never waited out
+        if !nothing.max_rho.is_finite() || nothing.max_rho >= patience {
+            return false;
+        }
+        let r = simulate(&self.ctx.network, &self.ctx.params, obs, &Action::do_nothing(), &mut self.pf);
+        if r.done || r.info.game_over.is_some() {
+            return false;
+        }
+        // the rules trip a line once its count of steps above the soft threshold passes the allowance
+        let (soft, allowed) = (self.ctx.params.SOFT_OVERFLOW_THRESHOLD, self.ctx.params.NB_TIMESTEP_OVERFLOW_ALLOWED);
+        let lasts = r.obs.rho.iter().zip(&obs.timestep_protection_engaged).all(|(rho, count)| *rho <= soft || *count < allowed);
+        let safe_ahead = match (ahead, self.cfg.safe_rho) {
+            (Some(a), Some(limit)) => self.evaluate(a, &Action::do_nothing()).0.max_rho < limit,
+            (Some(_), None) => false,
+            (None, _) => true,
+        };
+        lasts && safe_ahead
+    }
+
     /// Whether doing nothing's outcome with the maintenance's lines out is bad enough to
     /// prepare for now (`prepare_rho`).
     fn worth_preparing(&self, nothing_ahead: &Outcome) -> bool {
@@ -445,7 +479,7 @@ impl Agent for Competition {
         let hazard_now = self.features.hazard(obs);
         let (nothing, nothing_trouble) = self.evaluate(obs, &Action::do_nothing());
         let lines_going = maintenance_ahead(obs, self.cfg.maintenance_lookahead);
-        if self.nothing_is_safe(&nothing, lines_going.as_ref()) {
+        if self.nothing_is_safe(&nothing, lines_going.as_ref()) || self.can_wait(obs, &nothing, lines_going.as_ref()) {
             return Ok(self.while_safe(obs, lines_going.as_ref(), proposal));
         }
         // the state to search from: the next step, or the grid without the lines about to go

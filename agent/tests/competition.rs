@@ -58,6 +58,10 @@ fn agent(ctx: &GridContext, lookahead: i32) -> Competition {
 }
 
 fn preparing_from(ctx: &GridContext, lookahead: i32, prepare_rho: Option<f64>) -> Competition {
+    configured(ctx, lookahead, prepare_rho, None)
+}
+
+fn configured(ctx: &GridContext, lookahead: i32, prepare_rho: Option<f64>, overflow_patience: Option<f64>) -> Competition {
     let net: &Arc<Network> = &ctx.network;
     let table = every_split(net, 64);
     let cfg = CompetitionConfig {
@@ -70,6 +74,7 @@ fn preparing_from(ctx: &GridContext, lookahead: i32, prepare_rho: Option<f64>) -
         safe_rho: None,
         redispatch: false,
         prepare_rho,
+        overflow_patience,
     };
     Competition::new(ctx.clone(), FeatureSpec::unnormalised(net), None, table, cfg)
 }
@@ -150,6 +155,46 @@ fn prepare_rho_leaves_a_mild_overload_ahead_to_the_search_when_it_comes() {
 }
 
 #[test]
+fn overflow_patience_waits_out_a_mild_overload_until_the_last_step_the_rules_allow() {
+    let spec = spec("l2rpn_case14_sandbox");
+    let ctx = GridContext::of(&spec);
+    let mut env = Env::new(spec.clone());
+    env.reset(&grid::ResetOptions::default()).unwrap();
+    let calm = env.step(&Action::do_nothing()).obs;
+    // the most loaded line's limit lowered so that it runs at 102 % and stays so at the next step
+    let line = (0..ctx.network.n_line()).max_by(|a, b| calm.rho[*a].total_cmp(&calm.rho[*b])).unwrap();
+    let mut obs = calm.clone();
+    obs.thermal_limit[line] = obs.flows.a_or[line] / 1.02;
+    obs.rho[line] = 1.02;
+    obs.timestep_overflow[line] = 1;
+    obs.timestep_protection_engaged[line] = 1;
+    let allowed = ctx.params.NB_TIMESTEP_OVERFLOW_ALLOWED;
+    assert!(allowed >= 2, "the sandbox's rules let an overload last: {allowed}");
+
+    let mut eager = configured(&ctx, 12, None, None);
+    let d = eager.act(&obs).unwrap();
+    assert_eq!(eager.searches(), 1, "without patience the overload is searched at once: {:?}", d.reason);
+
+    let mut patient = configured(&ctx, 12, None, Some(1.05));
+    let d = patient.act(&obs).unwrap();
+    assert!(d.action.is_do_nothing(), "a 2 % overload the rules let last is waited out: {:?}", d.reason);
+    assert_eq!(patient.searches(), 0);
+
+    // on the last step before the rules trip it, the line is searched for
+    let mut last = obs.clone();
+    last.timestep_overflow[line] = allowed;
+    last.timestep_protection_engaged[line] = allowed;
+    let mut patient = configured(&ctx, 12, None, Some(1.05));
+    patient.act(&last).unwrap();
+    assert_eq!(patient.searches(), 1, "the next step would trip the line");
+
+    // an overload above the patience threshold is searched at once
+    let mut strict = configured(&ctx, 12, None, Some(1.01));
+    strict.act(&obs).unwrap();
+    assert_eq!(strict.searches(), 1, "102 % is above a patience of 101 %");
+}
+
+#[test]
 fn the_same_state_gets_the_same_decision() {
     let (ctx, obs, _, _) = state(4);
     let (mut a, mut b) = (agent(&ctx, 12), agent(&ctx, 12));
@@ -179,6 +224,7 @@ fn with_settings(ctx: &GridContext, table_size: usize, cap: usize, min_gain: f64
         safe_rho: None,
         redispatch: false,
         prepare_rho: None,
+        overflow_patience: None,
     };
     (Competition::new(ctx.clone(), m.meta.features.clone(), Some(policy), table, cfg), m)
 }
@@ -282,6 +328,7 @@ fn with_the_line_about_to_go_the_game_over_baseline_is_searched_whatever_min_gai
         safe_rho: None,
         redispatch: false,
         prepare_rho: None,
+        overflow_patience: None,
     };
     let d = Competition::new(ctx.clone(), FeatureSpec::unnormalised(&ctx.network), None, table, cfg).act(&obs).unwrap();
     assert_eq!(d.reason.kind, DecisionKind::Greedy, "{:?}", d.reason);
@@ -312,6 +359,7 @@ fn recovery_returns_a_split_unless_the_maintenance_ahead_takes_it_over_the_thres
             safe_rho: None,
             redispatch: false,
             prepare_rho: None,
+            overflow_patience: None,
         };
         Competition::new(ctx.clone(), features.clone(), None, table, cfg)
     };
@@ -391,6 +439,7 @@ fn with_safe_rho(ctx: &GridContext, safe_rho: Option<f64>, lookahead: i32) -> Co
         safe_rho,
         redispatch: false,
         prepare_rho: None,
+        overflow_patience: None,
     };
     Competition::new(ctx.clone(), m.meta.features.clone(), Some(policy), table, cfg)
 }

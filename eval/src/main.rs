@@ -80,6 +80,11 @@ enum Command {
         /// (absent: any hazard it brings).
         #[arg(long)]
         prepare_rho: Option<f64>,
+        /// Written into the table's `settings`: the served agent waits out an overload while
+        /// doing nothing keeps the simulated max rho below this and the rules let every
+        /// overloaded line last one more step (absent: it searches at the first overload).
+        #[arg(long)]
+        overflow_patience: Option<f64>,
     },
 }
 
@@ -241,6 +246,7 @@ fn run(cli: Cli) -> Result<()> {
             min_gain,
             safe_rho,
             prepare_rho,
+            overflow_patience,
         }) => {
             let settings = agent::CompetitionConfig {
                 table_size: *table_size,
@@ -252,6 +258,7 @@ fn run(cli: Cli) -> Result<()> {
                 safe_rho: *safe_rho,
                 redispatch: false,
                 prepare_rho: *prepare_rho,
+                overflow_patience: *overflow_patience,
             };
             return mine_actions(&spec, &run, out.clone().unwrap_or(model_dir), *size, *cap, *expert_lookahead, settings);
         }
