@@ -15,12 +15,12 @@ if ! .venv/bin/python -c "import onnxruntime, grid2op, lightsim2grid" 2>/dev/nul
     pip_install onnxruntime grid2op lightsim2grid numpy
 fi
 if [ "${1:-}" = "--train" ]; then
-    if ! .venv/bin/python -c "import torch, onnx, maturin, tqdm, matplotlib, ray, gymnasium, stable_baselines3" 2>/dev/null; then
-        echo "setup: installing torch, onnx, maturin, tqdm, matplotlib, ray, gymnasium, stable-baselines3 into .venv" >&2
+    if ! .venv/bin/python -c "import torch, onnx, maturin, tqdm, matplotlib, ray, tree, gymnasium, stable_baselines3" 2>/dev/null; then
+        echo "setup: installing torch, onnx, maturin, tqdm, matplotlib, ray[rllib], gymnasium, stable-baselines3 into .venv" >&2
         # onnx: torch.onnx.export (TorchScript exporter) imports it to write the file;
-        # ray: python -m train.ray_eval and python -m train --ray; gymnasium and
-        # stable-baselines3: gridagent_py.gym and its tests
-        pip_install torch onnx maturin tqdm matplotlib ray gymnasium stable-baselines3
+        # ray: python -m train.ray_eval and python -m train --ray, its rllib extra python -m train.rllib_ppo;
+        # gymnasium and stable-baselines3: gridagent_py.gym and its tests
+        pip_install torch onnx maturin tqdm matplotlib "ray[rllib]" gymnasium stable-baselines3
     fi
     # one wheel (abi3: any CPython >= 3.11), installed here and reused by scripts/test.sh's
     # clean-venv package check, so the bindings are compiled once

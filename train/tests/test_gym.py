@@ -1,6 +1,7 @@
 """gridagent_py.gym against gymnasium's checker, Grid2Op's own gym_compat.GymEnv (same seed, same
 actions: the same observations and the same last step), and Stable-Baselines3's PPO."""
 
+import json
 import os
 import tempfile
 import unittest
@@ -60,7 +61,6 @@ class Checker(unittest.TestCase):
 
 class ObservationVector(unittest.TestCase):
     def test_every_attribute_is_its_grid2op_json_value(self):
-        import json
 
         env = gridagent_py.Env(WCCI)
         env.reset(env.scenarios()[0], seed=0)
@@ -139,6 +139,27 @@ class Vector(unittest.TestCase):
             self.assertEqual(rewards.shape, (2,))
         finally:
             envs.close()
+
+
+class RLlib(unittest.TestCase):
+    def test_ppo_iterates_on_a_local_ray_cluster_and_its_checkpoint_acts(self):
+        import subprocess
+        import sys
+
+        with tempfile.TemporaryDirectory() as d:
+            report = os.path.join(d, "report.json")
+            run = subprocess.run([sys.executable, "-m", "train.rllib_ppo", "--env", str(CASE5), "--iterations", "2",
+                                  "--batch", "128", "--env-runners", "1", "--out", report],
+                                 cwd=ROOT, capture_output=True, text=True, timeout=1200)
+            self.assertEqual(run.returncode, 0, run.stderr[-3000:])
+            with open(report) as f:
+                doc = json.load(f)
+            self.assertTrue(os.path.isdir(doc["checkpoint"]))
+        self.assertEqual([it["env_steps_sampled"] for it in doc["iterations"]], [128, 256])
+        self.assertGreater(doc["iterations"][-1]["episodes"], 0)
+        n = GridEnv(CASE5).action_space.n
+        self.assertTrue(doc["restored_actions"], "the restored policy played")
+        self.assertTrue(all(0 <= a < n for a in doc["restored_actions"]))
 
 
 if __name__ == "__main__":
