@@ -23,50 +23,46 @@ impl Observation {
         ] {
             m.insert(k.into(), json!([v]));
         }
-        for (k, v) in [
-            ("gen_p", &self.flows.gen_p),
-            ("gen_q", &self.flows.gen_q),
-            ("gen_v", &self.flows.gen_v),
-            ("load_p", &self.flows.load_p),
-            ("load_q", &self.flows.load_q),
-            ("load_v", &self.flows.load_v),
-            ("p_or", &self.flows.p_or),
-            ("q_or", &self.flows.q_or),
-            ("v_or", &self.flows.v_or),
-            ("a_or", &self.flows.a_or),
-            ("p_ex", &self.flows.p_ex),
-            ("q_ex", &self.flows.q_ex),
-            ("v_ex", &self.flows.v_ex),
-            ("a_ex", &self.flows.a_ex),
-            ("rho", &self.rho),
-        ] {
-            m.insert(k.into(), json!(v));
-        }
-        m.insert("line_status".into(), json!(self.line_status));
-        for (k, v) in [
-            ("timestep_overflow", &self.timestep_overflow),
-            ("topo_vect", &self.topo_vect),
-            ("time_before_cooldown_line", &self.time_before_cooldown_line),
-            ("time_before_cooldown_sub", &self.time_before_cooldown_sub),
-            ("time_next_maintenance", &self.time_next_maintenance),
-            ("duration_next_maintenance", &self.duration_next_maintenance),
-        ] {
-            m.insert(k.into(), json!(v));
-        }
-        m.insert("target_dispatch".into(), json!(self.target_dispatch));
-        m.insert("actual_dispatch".into(), json!(self.actual_dispatch));
+        let put = |m: &mut Map<String, Value>, names: &[&str]| {
+            for name in names {
+                let a = self.attribute(name).expect("an attribute of the table");
+                m.insert((*name).into(), a.to_json());
+            }
+        };
+        put(
+            &mut m,
+            &[
+                "gen_p",
+                "gen_q",
+                "gen_v",
+                "load_p",
+                "load_q",
+                "load_v",
+                "p_or",
+                "q_or",
+                "v_or",
+                "a_or",
+                "p_ex",
+                "q_ex",
+                "v_ex",
+                "a_ex",
+                "rho",
+                "line_status",
+                "timestep_overflow",
+                "topo_vect",
+                "time_before_cooldown_line",
+                "time_before_cooldown_sub",
+                "time_next_maintenance",
+                "duration_next_maintenance",
+                "target_dispatch",
+                "actual_dispatch",
+            ],
+        );
         self.put_storage_and_curtailment(net, &mut m);
         if schema == ObsSchema::Complete {
             put_alarms(&mut m);
         }
-        for (k, v) in [
-            ("_shunt_p", json!(self.flows.shunt_p)),
-            ("_shunt_q", json!(self.flows.shunt_q)),
-            ("_shunt_v", json!(self.flows.shunt_v)),
-            ("_shunt_bus", json!(self.shunt_bus)),
-        ] {
-            m.insert(k.into(), v);
-        }
+        put(&mut m, &["_shunt_p", "_shunt_q", "_shunt_v", "_shunt_bus"]);
         m.insert("current_step".into(), json!([self.current_step]));
         m.insert("max_step".into(), json!([self.max_step]));
         m.insert("delta_time".into(), json!([self.delta_time]));
@@ -76,24 +72,16 @@ impl Observation {
         if schema == ObsSchema::Complete {
             self.put_alerts_and_protection(&mut m);
         }
-        m.insert("_thermal_limit".into(), json!(self.thermal_limit));
+        put(&mut m, &["_thermal_limit"]);
         m.insert("support_theta".into(), json!([true]));
-        for (k, v) in [
-            ("theta_or", &self.flows.theta_or),
-            ("theta_ex", &self.flows.theta_ex),
-            ("load_theta", &self.flows.load_theta),
-            ("gen_theta", &self.flows.gen_theta),
-            ("storage_theta", &self.storage_theta),
-        ] {
-            m.insert(k.into(), json!(v));
-        }
+        put(&mut m, &["theta_or", "theta_ex", "load_theta", "gen_theta", "storage_theta"]);
         Value::Object(m)
     }
 
     /// Storage (played at rest: no power asked, none delivered) and curtailment (none).
     fn put_storage_and_curtailment(&self, net: &Network, m: &mut Map<String, Value>) {
         let (ng, ns) = (net.n_gen(), net.n_storage());
-        m.insert("storage_charge".into(), json!(self.storage_charge));
+        m.insert("storage_charge".into(), self.attribute("storage_charge").expect("in the table").to_json());
         m.insert("storage_power_target".into(), json!(vec![0.0; ns]));
         m.insert("storage_power".into(), json!(vec![0.0; ns]));
         let before_curtail: Vec<f64> =
@@ -119,7 +107,8 @@ impl Observation {
         }
         let delta: Vec<f64> = self.flows.gen_p.iter().zip(&self.gen_p_target).map(|(p, t)| p - t).collect();
         m.insert("gen_p_delta".into(), json!(delta));
-        m.insert("timestep_protection_engaged".into(), json!(self.timestep_protection_engaged));
+        let counters = self.attribute("timestep_protection_engaged").expect("in the table");
+        m.insert("timestep_protection_engaged".into(), counters.to_json());
     }
 
     /// Read a Grid2Op `obs.to_json()` dict for grid `net`: sizes and values are checked

@@ -1,11 +1,13 @@
 //! Observations with Grid2Op's `CompleteObservation` fields; their JSON both ways
 //! ([`json`]) and the checks every observation from outside passes ([`validate`]).
 
+mod attributes;
 mod fields;
 mod json;
 mod validate;
 mod wire;
 
+pub use attributes::Attribute;
 pub use wire::ObservationWire;
 
 use crate::chronics::Calendar;

@@ -183,15 +183,20 @@ class GridEnv(gymnasium.Env):
         info["is_dispatching_illegal"] = bool(info.pop("failed_redispatching", False))
         # Grid2Op's info names a game over's cause under "exception"
         info["exception"] = [f"{game_over['kind']}: {game_over.get('detail', '')}".rstrip(": ")] if terminated else []
-        return self._observation(), self._reward(terminated, loss_reward, cost), terminated, truncated, info
+        flat = self._flat()
+        return self._observation(flat), self._reward(terminated, loss_reward, cost, flat), terminated, truncated, info
 
-    def _observation(self):
-        flat = np.frombuffer(self._env.observation_vector(self._names), dtype=np.float32)
+    def _flat(self):
+        return np.frombuffer(self._env.observation_vector(self._names), dtype=np.float32)
+
+    def _observation(self, flat=None):
+        if flat is None:
+            flat = self._flat()
         if self.obs_type == "box":
             return flat.copy()
         return {a: flat[self._slices[a]].copy() for a in self.obs_attr_to_keep}
 
-    def _reward(self, terminated, loss_reward, cost):
+    def _reward(self, terminated, loss_reward, cost, flat):
         if self.reward_kind == "smaac":
             return float(loss_reward)
         if self.reward_kind == "l2rpn2020":
@@ -199,5 +204,9 @@ class GridEnv(gymnasium.Env):
         # Grid2Op's L2RPNReward: the lines' spare capacity, sum(max(1 - rho^2, 0)); 0 on a game over
         if terminated:
             return 0.0
-        rho = np.frombuffer(self._env.observation_vector(["rho"]), dtype=np.float32).astype(np.float64)
+        # the observation's own rho when it keeps it, else read for the reward alone
+        if "rho" in self._slices:
+            rho = flat[self._slices["rho"]].astype(np.float64)
+        else:
+            rho = np.frombuffer(self._env.observation_vector(["rho"]), dtype=np.float32).astype(np.float64)
         return float(np.maximum(1.0 - rho**2, 0.0).sum())
