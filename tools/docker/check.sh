@@ -114,14 +114,17 @@ grep -q "allow-open" "$LOG" || fail "serve without an API key: $(tail -1 "$LOG")
 say "ok   serve on 0.0.0.0 without an API key is refused: $(grep -o 'a non-loopback address[^;]*' "$LOG" | head -1)"
 
 KEY=docker-check-key-0123456789
-HTTP=127.0.0.1:18080
-GRPC=127.0.0.1:15051
+# ports nobody holds: a server already on a fixed port would answer the checks in the image's place
+free_port() { python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])'; }
+HTTP=127.0.0.1:$(free_port)
+GRPC=127.0.0.1:$(free_port)
+[ "$HTTP" != "$GRPC" ] || GRPC=127.0.0.1:$(free_port)
 t0=$(date +%s.%N)
 "${B[@]}" run --isolation chroot --env GRIDAGENT_API_KEY=$KEY --env GRIDAGENT_HTTP=$HTTP --env GRIDAGENT_GRPC=$GRPC "$c" -- grid-agent serve >"$LOG" 2>&1 &
 SERVE=$!
 for _ in $(seq 600); do
-    [ "$(curl -s -o /dev/null -w '%{http_code}' "http://$HTTP/readyz")" = 200 ] && break
     kill -0 "$SERVE" 2>/dev/null || fail "serve ended: $(tail -3 "$LOG")"
+    [ "$(curl -s -o /dev/null -w '%{http_code}' "http://$HTTP/readyz")" = 200 ] && break
     sleep 0.1
 done
 ready=$(awk "BEGIN { printf \"%.1f\", $(date +%s.%N) - $t0 }")
