@@ -61,7 +61,6 @@ class Checker(unittest.TestCase):
 
 class ObservationVector(unittest.TestCase):
     def test_every_attribute_is_its_grid2op_json_value(self):
-
         env = gridagent_py.Env(WCCI)
         env.reset(env.scenarios()[0], seed=0)
         for _ in range(3):
@@ -74,6 +73,12 @@ class ObservationVector(unittest.TestCase):
             np.testing.assert_allclose(got, np.asarray(doc[name], dtype=np.float32).reshape(-1), rtol=1e-6, err_msg=name)
         with self.assertRaisesRegex(ValueError, "no attribute `nope`"):
             env.observation_vector(["rho", "nope"])
+        # Grid2Op's gym name for the limits, as BoxGymObsSpace takes it
+        limits = np.frombuffer(env.observation_vector(["thermal_limit"]), dtype=np.float32)
+        np.testing.assert_allclose(limits, np.asarray(doc["_thermal_limit"], dtype=np.float32))
+        gym_env = GridEnv(WCCI, obs_attr_to_keep=("rho", "thermal_limit"))
+        obs, _ = gym_env.reset(seed=0)
+        self.assertTrue(gym_env.observation_space.contains(obs))
 
 
 class SameAsGrid2Op(unittest.TestCase):

@@ -39,6 +39,7 @@ _BOUNDS = {
     "topo_vect": (-1.0, 2.0),
     "a_or": (0.0, 1e7),
     "a_ex": (0.0, 1e7),
+    "thermal_limit": (0.0, 1e7),
     "v_or": (0.0, 1e4),
     "v_ex": (0.0, 1e4),
     "load_v": (0.0, 1e4),
@@ -116,6 +117,8 @@ class GridEnv(gymnasium.Env):
         # the sizes of each attribute, read off a first observation
         self._env.reset(self.scenarios[0], seed=0)
         first = json.loads(self._env.observation_json())
+        # Grid2Op's gym spaces name the limits `thermal_limit`, a property over the JSON's `_thermal_limit`
+        first["thermal_limit"] = first["_thermal_limit"]
         unknown = [a for a in self.obs_attr_to_keep if a not in first]
         if unknown:
             raise ValueError(f"obs_attr_to_keep: unknown attributes {unknown} (Grid2Op's names: {sorted(first)})")
