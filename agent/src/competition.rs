@@ -20,7 +20,7 @@
 
 use std::sync::Arc;
 
-use grid::{simulate, Action, Network, Observation, Parameters, PowerFlow};
+use grid::{simulate, Action, Network, Observation, Parameters, PowerFlow, StepResult};
 
 use crate::baselines::plain_reason;
 use crate::candidates::{every_split, substation_splits, TableEntry};
@@ -266,9 +266,16 @@ impl Competition {
     /// The outcome of `action` from `obs`, and whether it is in trouble: the grid it leads to
     /// is in hazard, or the action ends the game (or is refused).
     fn evaluate(&mut self, obs: &Observation, action: &Action) -> (Outcome, bool) {
+        let (_, o, trouble) = self.simulated(obs, action);
+        (o, trouble)
+    }
+
+    /// [`Self::evaluate`] with the simulated step itself.
+    fn simulated(&mut self, obs: &Observation, action: &Action) -> (StepResult, Outcome, bool) {
         let r = simulate(&self.ctx.network, &self.ctx.params, obs, action, &mut self.pf);
         let o = Outcome::of(obs, &r);
-        (o, !o.max_rho.is_finite() || self.features.hazard(&r.obs))
+        let trouble = !o.max_rho.is_finite() || self.features.hazard(&r.obs);
+        (r, o, trouble)
     }
 
     /// The reconnection rule, when there is no policy: the first line that can come back.
@@ -420,21 +427,17 @@ impl Competition {
         }
     }
 
-    /// Whether the overload doing nothing leads to can be waited out one more step
-    /// (`overflow_patience`).
-    fn can_wait(&mut self, obs: &Observation, nothing: &Outcome, ahead: Option<&Observation>) -> bool {
+    /// Whether the overload doing nothing leads to (`after`, with outcome `nothing`) can be
+    /// waited out one more step (`overflow_patience`).
+    fn can_wait(&mut self, obs: &Observation, after: &Observation, nothing: &Outcome, ahead: Option<&Observation>) -> bool {
         let Some(patience) = self.cfg.overflow_patience else { return false };
         // a game over (infinite max rho) is never waited out
         if !nothing.max_rho.is_finite() || nothing.max_rho >= patience {
             return false;
         }
-        let r = simulate(&self.ctx.network, &self.ctx.params, obs, &Action::do_nothing(), &mut self.pf);
-        if r.done || r.info.game_over.is_some() {
-            return false;
-        }
         // the rules trip a line once its count of steps above the soft threshold passes the allowance
         let (soft, allowed) = (self.ctx.params.SOFT_OVERFLOW_THRESHOLD, self.ctx.params.NB_TIMESTEP_OVERFLOW_ALLOWED);
-        let lasts = r.obs.rho.iter().zip(&obs.timestep_protection_engaged).all(|(rho, count)| *rho <= soft || *count < allowed);
+        let lasts = after.rho.iter().zip(&obs.timestep_protection_engaged).all(|(rho, count)| *rho <= soft || *count < allowed);
         let safe_ahead = match (ahead, self.cfg.safe_rho) {
             (Some(a), Some(limit)) => self.evaluate(a, &Action::do_nothing()).0.max_rho < limit,
             (Some(_), None) => false,
@@ -477,9 +480,9 @@ impl Agent for Competition {
             None => self.rule(obs),
         };
         let hazard_now = self.features.hazard(obs);
-        let (nothing, nothing_trouble) = self.evaluate(obs, &Action::do_nothing());
+        let (nothing_step, nothing, nothing_trouble) = self.simulated(obs, &Action::do_nothing());
         let lines_going = maintenance_ahead(obs, self.cfg.maintenance_lookahead);
-        if self.nothing_is_safe(&nothing, lines_going.as_ref()) || self.can_wait(obs, &nothing, lines_going.as_ref()) {
+        if self.nothing_is_safe(&nothing, lines_going.as_ref()) || self.can_wait(obs, &nothing_step.obs, &nothing, lines_going.as_ref()) {
             return Ok(self.while_safe(obs, lines_going.as_ref(), proposal));
         }
         // the state to search from: the next step, or the grid without the lines about to go
