@@ -75,7 +75,8 @@ impl Observation {
             "actual_dispatch" => Floats(&self.actual_dispatch),
             "storage_charge" => Floats(&self.storage_charge),
             "storage_theta" => Floats(&self.storage_theta),
-            "_thermal_limit" => Floats(&self.thermal_limit),
+            // `obs.thermal_limit` is Grid2Op's property over `_thermal_limit`, the JSON's key
+            "_thermal_limit" | "thermal_limit" => Floats(&self.thermal_limit),
             _ => return None,
         })
     }

@@ -114,15 +114,17 @@ class GridEnv(gymnasium.Env):
         self.obs_type = obs_type
         # sorted, as BoxGymObsSpace concatenates them
         self.obs_attr_to_keep = tuple(sorted(obs_attr_to_keep))
-        # the sizes of each attribute, read off a first observation
+        # the sizes of each attribute, read off a first observation by the vector the env will read
         self._env.reset(self.scenarios[0], seed=0)
-        first = json.loads(self._env.observation_json())
-        # Grid2Op's gym spaces name the limits `thermal_limit`, a property over the JSON's `_thermal_limit`
-        first["thermal_limit"] = first["_thermal_limit"]
-        unknown = [a for a in self.obs_attr_to_keep if a not in first]
+        self._sizes, unknown = {}, []
+        for a in self.obs_attr_to_keep:
+            try:
+                self._sizes[a] = len(self._env.observation_vector([a])) // np.dtype(np.float32).itemsize
+            except ValueError:
+                unknown.append(a)
         if unknown:
-            raise ValueError(f"obs_attr_to_keep: unknown attributes {unknown} (Grid2Op's names: {sorted(first)})")
-        self._sizes = {a: np.size(first[a]) for a in self.obs_attr_to_keep}
+            names = sorted(json.loads(self._env.observation_json()))
+            raise ValueError(f"obs_attr_to_keep: unknown attributes {unknown} (Grid2Op's names: {names})")
         self._names = list(self.obs_attr_to_keep)
         ends = np.cumsum([self._sizes[a] for a in self._names])
         self._slices = {a: slice(int(e - self._sizes[a]), int(e)) for a, e in zip(self._names, ends, strict=True)}

@@ -19,13 +19,11 @@ pub fn observation_vector(spec: &EnvSpec, obs: &Observation, names: &[String]) -
     let mut json: Option<Value> = None;
     let mut out = Vec::new();
     for name in names {
-        // Grid2Op's `obs.thermal_limit` is a property over `_thermal_limit`, the JSON's key
-        let key = if name == "thermal_limit" { "_thermal_limit" } else { name.as_str() };
-        match obs.attribute(key) {
+        match obs.attribute(name) {
             Some(a) => a.extend_f32(&mut out),
             None => {
                 let doc = json.get_or_insert_with(|| obs.to_grid2op_json(&spec.network, spec.obs_schema));
-                out.extend(of_json(doc, key)?);
+                out.extend(of_json(doc, name)?);
             }
         }
     }
