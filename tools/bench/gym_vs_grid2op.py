@@ -40,14 +40,18 @@ def theirs(env_dir, actions):
     return env
 
 
+def random_action(rng, n):
+    """Do-nothing (index 0), 2 % of the time another entry of the list."""
+    return int(rng.integers(1, n)) if rng.random() < 0.02 else 0
+
+
 def steps_per_second(env, steps, seed):
     rng = np.random.default_rng(seed)
     n = env.action_space.n
     env.reset(seed=seed, options={"time serie id": 0})
     t0 = time.perf_counter()
     for _ in range(steps):
-        a = int(rng.integers(1, n)) if rng.random() < 0.02 else 0
-        _, _, terminated, truncated, _ = env.step(a)
+        _, _, terminated, truncated, _ = env.step(random_action(rng, n))
         if terminated or truncated:
             env.reset()
     return steps / (time.perf_counter() - t0)
@@ -64,7 +68,7 @@ def vector_steps_per_second(kind, make, copies, steps, seed):
         t0 = time.perf_counter()
         for _ in range(steps):
             # a finished copy resets on its next step (gymnasium's autoreset)
-            envs.step(np.array([int(rng.integers(1, n)) if rng.random() < 0.02 else 0 for _ in range(copies)]))
+            envs.step(np.array([random_action(rng, n) for _ in range(copies)]))
         return copies * steps / (time.perf_counter() - t0)
     finally:
         envs.close()
