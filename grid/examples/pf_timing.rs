@@ -38,7 +38,8 @@ fn main() {
     let base = ints(&states["topo_base"]);
     let split = ints(&states["topo_split"]);
     let mut pf = PowerFlow::new(net.clone());
-    let max_rho = pf.ac(&base, &inj).expect("base converges").rho(&net.thermal_limit_a).into_iter().fold(0.0, f64::max);
+    let first = pf.ac(&base, &inj).expect("base converges");
+    let max_rho = first.rho(&net.thermal_limit_a).into_iter().fold(0.0, f64::max);
     let mut same = Vec::with_capacity(repeats);
     for _ in 0..repeats {
         let t = Instant::now();
@@ -64,6 +65,6 @@ fn main() {
     println!(
         "{}",
         serde_json::json!({"same_topology_us": median(same), "after_topology_change_us": rebuild,
-                           "cached_topology_switch_us": cached, "max_rho": max_rho})
+                           "cached_topology_switch_us": cached, "max_rho": max_rho, "iterations": first.iterations})
     );
 }

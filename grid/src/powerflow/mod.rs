@@ -185,8 +185,10 @@ pub struct PowerFlow {
     pub options: PfOptions,
     /// Structures of recently seen topologies, most recent last.
     cache: Vec<Structure>,
-    /// Working memory.
+    /// Working memory: bus voltages, as complex numbers and in polar form.
     v: Vec<Complex64>,
+    vm: Vec<f64>,
+    va: Vec<f64>,
     sbus: Vec<Complex64>,
     rhs: Vec<f64>,
     symbolic_analyses: usize,
@@ -199,6 +201,8 @@ impl PowerFlow {
             options: PfOptions::default(),
             cache: Vec::new(),
             v: Vec::new(),
+            vm: Vec::new(),
+            va: Vec::new(),
             sbus: Vec::new(),
             rhs: Vec::new(),
             symbolic_analyses: 0,
@@ -292,11 +296,11 @@ impl PowerFlow {
             }
         }
         // voltage magnitudes: the last connected generator of a bus sets it (LightSim2Grid's order)
-        self.v.clear();
-        self.v.resize(nb, Complex64::new(1.0, 0.0));
+        reset(&mut self.vm, nb);
+        self.vm.fill(1.0);
         for (g, bus) in s.gen_bus.iter().enumerate() {
             if let Some(b) = *bus {
-                self.v[b] = Complex64::new(inj.gen_v_pu[g], 0.0);
+                self.vm[b] = inj.gen_v_pu[g];
             }
         }
         // DC angles: B' θ = P - P_shift - P_shunt, slack angle 0
@@ -309,29 +313,33 @@ impl PowerFlow {
             }
         }
         s.dc_lu.solve_in_place(&mut self.rhs).map_err(|e| PowerFlowError::Singular(format!("DC matrix: {e}")))?;
+        reset(&mut self.va, nb);
         for b in 0..nb {
             let r = s.nonslack_pos[b];
-            let va = if r == usize::MAX { 0.0 } else { self.rhs[r] };
-            self.v[b] = Complex64::from_polar(self.v[b].re, va);
+            if r != usize::MAX {
+                self.va[b] = self.rhs[r];
+            }
         }
+        self.v.clear();
+        self.v.extend(self.vm.iter().zip(&self.va).map(|(&m, &a)| Complex64::from_polar(m, a)));
         Ok(())
     }
 
-    /// Newton–Raphson from `self.v`; returns the number of iterations.
+    /// Newton–Raphson from `self.v` (and its polar form `self.vm`, `self.va`); returns the
+    /// number of iterations.
     fn newton(&mut self) -> Result<usize, PowerFlowError> {
         let opts = self.options;
         let s = self.cache.last_mut().expect("prepared");
         let n_pvpq = s.pvpq.len();
         let n = n_pvpq + s.pq.len();
-        let mut vm: Vec<f64> = self.v.iter().map(|v| magnitude(*v)).collect();
-        let mut va: Vec<f64> = self.v.iter().map(|v| v.arg()).collect();
+        let (vm, va) = (&mut self.vm, &mut self.va);
         let mut f = std::mem::take(&mut self.rhs);
         f.resize(n, 0.0);
         let mut norm = s.mismatch(&self.v, &self.sbus, &mut f);
         let mut iter = 0;
         while !(norm < opts.tol) && iter < opts.max_iter {
             iter += 1;
-            s.fill_jacobian(&self.v);
+            s.fill_jacobian(&self.v, vm);
             if s.jac_lu.factorize(&s.jac).is_err() || s.jac_lu.solve_in_place(&mut f).is_err() {
                 self.rhs = f;
                 return Err(PowerFlowError::Diverged { iterations: iter, mismatch: norm });

@@ -108,9 +108,12 @@ struct Factors {
     u_ptr: Vec<usize>,
     u_idx: Vec<usize>,
     u_val: Vec<f64>,
-    /// pivot step -> original row, and back
+    /// pivot step -> original row
     row_fwd: Vec<usize>,
-    row_inv: Vec<usize>,
+    /// The matrix' entries by pivot column: (pivot row, index in `values`), so that a
+    /// refactorisation scatters a column without looking up its permutations.
+    a_ptr: Vec<usize>,
+    a_src: Vec<(u32, u32)>,
 }
 
 /// Below this fraction of its column's largest entry a reused pivot is refused.
@@ -143,7 +146,7 @@ impl SparseLu {
             return Ok(());
         }
         self.factors = None;
-        let mat = SparseColMatRef::new(a.symbolic(), &a.values);
+        let mat = SparseColMatRef::new(a.symbolic(), &a.values[..a.nnz()]);
         let col_perm = PermRef::new_checked(&self.col_fwd, &self.col_inv, self.col_fwd.len());
         simplicial::factorize_simplicial_numeric_lu(
             &mut self.faer_row_fwd,
@@ -154,7 +157,7 @@ impl SparseLu {
             MemStack::new(&mut self.mem),
         )
         .map_err(|e| format!("{e:?}"))?;
-        self.factors = Some(self.extract());
+        self.factors = Some(self.extract(a));
         let f = self.factors.as_ref().unwrap();
         for j in 0..a.n {
             let d = f.u_val[f.u_ptr[j + 1] - 1];
@@ -167,7 +170,7 @@ impl SparseLu {
     }
 
     /// Copy faer's factors, sorting U's rows so a column can be computed in one sweep.
-    fn extract(&self) -> Factors {
+    fn extract(&self, a: &CscMatrix) -> Factors {
         let l = self.faer_lu.l_factor_unsorted();
         let u = self.faer_lu.u_factor_unsorted();
         let n = self.col_fwd.len();
@@ -193,11 +196,14 @@ impl SparseLu {
             u_ptr.push(u_idx.len());
         }
         let row_fwd = self.faer_row_fwd.clone();
-        let mut row_inv = vec![0usize; n];
-        for (k, &r) in row_fwd.iter().enumerate() {
-            row_inv[r] = k;
+        let row_inv = &self.faer_row_inv;
+        let mut a_ptr = vec![0usize];
+        let mut a_src = Vec::with_capacity(a.nnz());
+        for &c in &self.col_fwd {
+            a_src.extend((a.col_ptr[c]..a.col_ptr[c + 1]).map(|p| (row_inv[a.row_idx[p]] as u32, p as u32)));
+            a_ptr.push(a_src.len());
         }
-        Factors { l_ptr, l_idx, l_val, u_ptr, u_idx, u_val, row_fwd, row_inv }
+        Factors { l_ptr, l_idx, l_val, u_ptr, u_idx, u_val, row_fwd, a_ptr, a_src }
     }
 
     /// Left-looking LU with the stored pivots and patterns; false if a pivot is unusable.
@@ -206,11 +212,11 @@ impl SparseLu {
         let w = &mut self.work;
         let n = a.n;
         for j in 0..n {
-            let c = self.col_fwd[j];
             let mut col_max = 0.0f64;
-            for p in a.col_ptr[c]..a.col_ptr[c + 1] {
-                w[f.row_inv[a.row_idx[p]]] += a.values[p];
-                col_max = col_max.max(a.values[p].abs());
+            for &(r, p) in &f.a_src[f.a_ptr[j]..f.a_ptr[j + 1]] {
+                let v = a.values[p as usize];
+                w[r as usize] += v;
+                col_max = col_max.max(v.abs());
             }
             let (ub, ue) = (f.u_ptr[j], f.u_ptr[j + 1] - 1);
             for q in ub..ue {
@@ -234,9 +240,10 @@ impl SparseLu {
                 }
                 return false;
             }
+            let inv = 1.0 / pivot;
             for r in lb + 1..le {
                 let i = f.l_idx[r];
-                f.l_val[r] = w[i] / pivot;
+                f.l_val[r] = w[i] * inv;
                 w[i] = 0.0;
             }
         }

@@ -10,15 +10,6 @@ use crate::network::Network;
 
 const NONE: usize = usize::MAX;
 
-/// What a Jacobian entry reads from dS/dVa or dS/dVm.
-#[derive(Debug, Clone, Copy)]
-enum JacPart {
-    ReVa,
-    ReVm,
-    ImVa,
-    ImVm,
-}
-
 pub(super) struct Structure {
     /// The topology vector this structure was built for.
     pub topo: Vec<i32>,
@@ -42,13 +33,14 @@ pub(super) struct Structure {
     y_col_ptr: Vec<usize>,
     y_row_idx: Vec<usize>,
     y_val: Vec<Complex64>,
-    y_diag: Vec<usize>,
-    /// dS/dVa and dS/dVm on the Ybus pattern (working memory).
-    ds_dva: Vec<Complex64>,
-    ds_dvm: Vec<Complex64>,
     ibus: Vec<Complex64>,
+    /// The Jacobian; its `values` have one slot past the last entry, where the derivatives
+    /// that are not unknowns' (slack angle, PV magnitudes and rows) are written and ignored,
+    /// so that filling it needs no branch.
     pub jac: CscMatrix,
-    jac_src: Vec<(usize, JacPart)>,
+    /// Per Ybus slot (row i, column k): the Jacobian slots of dP_i/dVa_k, dQ_i/dVa_k,
+    /// dP_i/dVm_k and dQ_i/dVm_k.
+    jac_dst: Vec<[u32; 4]>,
     pub jac_lu: SparseLu,
     /// Row of each solver bus in the DC matrix (the slack bus has none); also the column
     /// of its angle in the Jacobian.
@@ -85,11 +77,10 @@ struct Numbering {
     pq_pos: Vec<usize>,
 }
 
-/// The bus admittance matrix: its pattern, values and the slot of each diagonal entry.
+/// The bus admittance matrix: its pattern and values.
 struct Ybus {
     pattern: CscMatrix,
     values: Vec<Complex64>,
-    diag: Vec<usize>,
 }
 
 /// The DC model: the matrix without the slack row and column, the fixed injections, and
@@ -108,12 +99,11 @@ impl Structure {
         let (global, energised) = connected_buses(net, topo)?;
         let num = Numbering::new(net, &global, &energised);
         let ybus = Ybus::build(net, &num);
-        let (jac, jac_src) = jacobian_pattern(&ybus.pattern, &num);
+        let (jac, jac_dst) = jacobian_pattern(&ybus.pattern, &num);
         let dc = DcModel::build(net, &num);
         let (dc_lu, jac_lu) = factorise_orders(&dc.matrix, &num)?;
 
         let nb = num.bus_global.len();
-        let nnz_y = ybus.pattern.nnz();
         Ok(Structure {
             topo: topo.to_vec(),
             nb,
@@ -130,12 +120,9 @@ impl Structure {
             y_col_ptr: ybus.pattern.col_ptr,
             y_row_idx: ybus.pattern.row_idx,
             y_val: ybus.values,
-            y_diag: ybus.diag,
-            ds_dva: vec![Complex64::new(0.0, 0.0); nnz_y],
-            ds_dvm: vec![Complex64::new(0.0, 0.0); nnz_y],
             ibus: vec![Complex64::new(0.0, 0.0); nb],
             jac,
-            jac_src,
+            jac_dst,
             jac_lu,
             nonslack_pos: num.nonslack_pos,
             dc_lu,
@@ -196,32 +183,29 @@ impl Structure {
         }
     }
 
-    /// Jacobian values at `v` (Ibus must be the one of `v`: `mismatch` computes it).
-    pub fn fill_jacobian(&mut self, v: &[Complex64]) {
-        let j = Complex64::i();
+    /// Jacobian values at `v`, whose magnitudes are `vm` (Ibus must be the one of `v`:
+    /// `mismatch` computes it), in one pass over the Ybus entries.
+    pub fn fill_jacobian(&mut self, v: &[Complex64], vm: &[f64]) {
+        let vals = &mut self.jac.values;
         for k in 0..self.nb {
-            let vk = v[k];
-            let vnorm_k = vk / super::magnitude(vk);
+            let (vk, vm_k) = (v[k], vm[k]);
+            let vnorm_k = vk / vm_k;
             for p in self.y_col_ptr[k]..self.y_col_ptr[k + 1] {
                 let i = self.y_row_idx[p];
-                let y = self.y_val[p];
-                self.ds_dvm[p] = v[i] * (y * vnorm_k).conj();
-                self.ds_dva[p] = -j * v[i] * (y * vk).conj();
+                // dS_i/dVm_k = V_i conj(Y_ik V_k/|V_k|); dS_i/dVa_k = -j |V_k| dS_i/dVm_k
+                let mut dvm = v[i] * (self.y_val[p] * vnorm_k).conj();
+                let mut dva = Complex64::new(vm_k * dvm.im, -vm_k * dvm.re);
+                if i == k {
+                    let ib = self.ibus[k].conj();
+                    dvm += ib * vnorm_k;
+                    dva += Complex64::i() * vk * ib;
+                }
+                let [p_va, q_va, p_vm, q_vm] = self.jac_dst[p];
+                vals[p_va as usize] = dva.re;
+                vals[q_va as usize] = dva.im;
+                vals[p_vm as usize] = dvm.re;
+                vals[q_vm as usize] = dvm.im;
             }
-        }
-        for b in 0..self.nb {
-            let p = self.y_diag[b];
-            let vnorm = v[b] / super::magnitude(v[b]);
-            self.ds_dvm[p] += self.ibus[b].conj() * vnorm;
-            self.ds_dva[p] += j * v[b] * self.ibus[b].conj();
-        }
-        for (q, &(p, part)) in self.jac_src.iter().enumerate() {
-            self.jac.values[q] = match part {
-                JacPart::ReVa => self.ds_dva[p].re,
-                JacPart::ReVm => self.ds_dvm[p].re,
-                JacPart::ImVa => self.ds_dva[p].im,
-                JacPart::ImVm => self.ds_dvm[p].im,
-            };
         }
     }
 }
@@ -406,37 +390,43 @@ impl Ybus {
                 values[diag[*b]] += Complex64::new(sh.p_mw, -sh.q_mvar) / net.sn_mva;
             }
         }
-        Ybus { pattern, values, diag }
+        Ybus { pattern, values }
     }
 }
 
 /// The Jacobian's pattern on the Ybus pattern (angle columns, then magnitude columns), and
-/// which Ybus slot and part of dS each of its entries reads.
-fn jacobian_pattern(ypat: &CscMatrix, num: &Numbering) -> (CscMatrix, Vec<(usize, JacPart)>) {
+/// where each Ybus slot's four derivatives go in it (the slot past its entries when the
+/// Jacobian has no such entry).
+fn jacobian_pattern(ypat: &CscMatrix, num: &Numbering) -> (CscMatrix, Vec<[u32; 4]>) {
     let n_pvpq = num.pvpq.len();
     let n = n_pvpq + num.pq.len();
-    let mut j_entries = Vec::new();
-    let mut j_src_unsorted = Vec::new();
-    let cols = num.pvpq.iter().map(|&b| (b, false)).chain(num.pq.iter().map(|&b| (b, true)));
-    for (jc, (bus_k, is_vm)) in cols.enumerate() {
-        for p in ypat.col_ptr[bus_k]..ypat.col_ptr[bus_k + 1] {
+    let p_row = |i: usize| (num.nonslack_pos[i] != NONE).then(|| num.nonslack_pos[i]);
+    let q_row = |i: usize| (num.pq_pos[i] != NONE).then(|| n_pvpq + num.pq_pos[i]);
+    let mut entries = Vec::new();
+    // (Ybus slot, part 0..4) of each entry
+    let mut sources = Vec::new();
+    for k in 0..ypat.n {
+        let cols = [p_row(k), q_row(k)];
+        for p in ypat.col_ptr[k]..ypat.col_ptr[k + 1] {
             let i = ypat.row_idx[p];
-            if num.nonslack_pos[i] != NONE {
-                j_entries.push((num.nonslack_pos[i], jc));
-                j_src_unsorted.push((p, if is_vm { JacPart::ReVm } else { JacPart::ReVa }));
-            }
-            if num.pq_pos[i] != NONE {
-                j_entries.push((n_pvpq + num.pq_pos[i], jc));
-                j_src_unsorted.push((p, if is_vm { JacPart::ImVm } else { JacPart::ImVa }));
+            for (part, (row, col)) in
+                [(p_row(i), cols[0]), (q_row(i), cols[0]), (p_row(i), cols[1]), (q_row(i), cols[1])].into_iter().enumerate()
+            {
+                if let (Some(r), Some(c)) = (row, col) {
+                    entries.push((r, c));
+                    sources.push((p, part));
+                }
             }
         }
     }
-    let (jac, jslots) = CscMatrix::from_pattern(n, &j_entries);
-    let mut jac_src = vec![(0usize, JacPart::ReVa); jac.nnz()];
-    for (e, &slot) in jslots.iter().enumerate() {
-        jac_src[slot] = j_src_unsorted[e];
+    let (mut jac, slots) = CscMatrix::from_pattern(n, &entries);
+    let unused = u32::try_from(jac.nnz()).expect("Jacobian entries fit in u32");
+    jac.values.push(0.0);
+    let mut dst = vec![[unused; 4]; ypat.nnz()];
+    for (e, &(p, part)) in sources.iter().enumerate() {
+        dst[p][part] = slots[e] as u32;
     }
-    (jac, jac_src)
+    (jac, dst)
 }
 
 impl DcModel {
