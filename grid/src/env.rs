@@ -135,11 +135,12 @@ pub struct Env {
 /// original stays where it is. The copy gets solvers of its own: their caches only save time.
 impl Clone for Env {
     fn clone(&self) -> Env {
-        let net = self.spec.network.clone();
+        let mut pf = step_solver(&self.spec);
+        pf.continue_from(&self.pf);
         Env {
             spec: self.spec.clone(),
-            pf: PowerFlow::new(net.clone()),
-            sim_pf: PowerFlow::new(net),
+            pf,
+            sim_pf: PowerFlow::new(self.spec.network.clone()),
             chronic: self.chronic.clone(),
             obs: self.obs.clone(),
             row: self.row,
@@ -176,10 +177,9 @@ pub enum ResetError {
 
 impl Env {
     pub fn new(spec: Arc<EnvSpec>) -> Env {
-        let net = spec.network.clone();
         Env {
-            pf: PowerFlow::new(net.clone()),
-            sim_pf: PowerFlow::new(net),
+            pf: step_solver(&spec),
+            sim_pf: PowerFlow::new(spec.network.clone()),
             spec,
             chronic: None,
             obs: None,
@@ -326,6 +326,15 @@ impl Env {
         let obs = self.obs.as_ref().expect("reset first");
         simulate(&self.spec.network, &self.spec.params, obs, action, &mut self.sim_pf)
     }
+}
+
+/// The steps' solver: each step's Newton starts from the step before's solution when the
+/// topology has not changed (two or three iterations instead of LightSim2Grid's four from
+/// the DC angles; the same flows to within its tolerance).
+fn step_solver(spec: &EnvSpec) -> PowerFlow {
+    let mut pf = PowerFlow::new(spec.network.clone());
+    pf.options.warm_start = true;
+    pf
 }
 
 /// Injections of row `r` (or its forecast), as Grid2Op passes them to the backend: the

@@ -220,3 +220,40 @@ fn bad_inputs_are_rejected() {
     bad.gen_p.pop();
     assert!(matches!(pf.ac(&net.initial_topo_vect(), &bad), Err(PowerFlowError::InvalidInput(_))));
 }
+
+/// A warm start converges to the cold (DC-started) solution in fewer iterations, on the
+/// same topology only: after a change the solve is the cold one exactly.
+#[test]
+fn warm_start_reaches_the_cold_solution_in_fewer_iterations() {
+    for name in ["l2rpn_case14_sandbox", "l2rpn_wcci_2020"] {
+        let net = load(name);
+        let base = net.initial_topo_vect();
+        let mut warm = PowerFlow::new(net.clone());
+        warm.options.warm_start = true;
+        let mut cold = PowerFlow::new(net.clone());
+        let mut inj = Injections::from_network(&net);
+        let first = warm.ac(&base, &inj).unwrap();
+        assert_eq!(first, cold.ac(&base, &inj).unwrap(), "{name}: no solution yet, so a cold start");
+        for step in 1..6 {
+            // the next step's loads, a little heavier
+            for p in inj.load_p.iter_mut().chain(inj.load_q.iter_mut()) {
+                *p *= 1.01;
+            }
+            let (w, c) = (warm.ac(&base, &inj).unwrap(), cold.ac(&base, &inj).unwrap());
+            assert!(w.iterations < c.iterations, "{name} step {step}: {} vs {} iterations", w.iterations, c.iterations);
+            for (a, b) in w.flows.a_or.iter().zip(&c.flows.a_or) {
+                assert!((a - b).abs() <= 1e-6 * b.abs().max(1.0), "{name} step {step}: {a} vs {b} A");
+            }
+            for (a, b) in w.bus_va_deg.iter().zip(&c.bus_va_deg) {
+                assert!((a - b).abs() < 1e-7, "{name} step {step}: {a} vs {b} degrees");
+            }
+        }
+        let mut line_out = base.clone();
+        line_out[net.layout.line_or_pos_topo_vect[3]] = -1;
+        line_out[net.layout.line_ex_pos_topo_vect[3]] = -1;
+        assert_eq!(warm.ac(&line_out, &inj).unwrap(), cold.ac(&line_out, &inj).unwrap(), "{name}: new topology, cold start");
+        warm.clear_cache();
+        let fresh = PowerFlow::new(net.clone()).ac(&base, &inj).unwrap();
+        assert_eq!(warm.ac(&base, &inj).unwrap(), fresh, "{name}: cache cleared, cold start");
+    }
+}

@@ -170,11 +170,15 @@ pub struct PfOptions {
     /// orderings): an agent that simulates a set of candidate actions every step meets the
     /// same topologies again and again. At least 1.
     pub cached_topologies: usize,
+    /// Start Newton from the last AC solution when it was on the same topology, instead of
+    /// from the DC angles (LightSimBackend's start), falling back to the DC start if that
+    /// fails: fewer iterations, and the result depends on the solve before (to rounding).
+    pub warm_start: bool,
 }
 
 impl Default for PfOptions {
     fn default() -> Self {
-        PfOptions { tol: 1e-8, max_iter: 10, cached_topologies: 32 }
+        PfOptions { tol: 1e-8, max_iter: 10, cached_topologies: 32, warm_start: false }
     }
 }
 
@@ -192,6 +196,8 @@ pub struct PowerFlow {
     sbus: Vec<Complex64>,
     rhs: Vec<f64>,
     symbolic_analyses: usize,
+    /// The last converged AC solve's topology, magnitudes and angles (for warm starts).
+    last_solution: Option<(Vec<i32>, Vec<f64>, Vec<f64>)>,
 }
 
 impl PowerFlow {
@@ -206,6 +212,7 @@ impl PowerFlow {
             sbus: Vec::new(),
             rhs: Vec::new(),
             symbolic_analyses: 0,
+            last_solution: None,
         }
     }
 
@@ -219,9 +226,16 @@ impl PowerFlow {
         self.symbolic_analyses
     }
 
-    /// Forget every cached structure.
+    /// Forget every cached structure and the last solution.
     pub fn clear_cache(&mut self) {
         self.cache.clear();
+        self.last_solution = None;
+    }
+
+    /// Start the next warm-started solve where `other`'s would (a copy of an episode then
+    /// computes what the original computes).
+    pub fn continue_from(&mut self, other: &PowerFlow) {
+        self.last_solution.clone_from(&other.last_solution);
     }
 
     /// Make the structure of `topo` the last one of the cache, building it if needed.
@@ -262,8 +276,22 @@ impl PowerFlow {
     pub fn ac_into(&mut self, topo: &[i32], inj: &Injections, out: &mut PfResults) -> Result<(), PowerFlowError> {
         inj.validate(&self.net)?;
         self.prepare(topo)?;
-        self.solve_dc_angles(inj)?;
-        let iterations = self.newton()?;
+        self.bus_injections(inj);
+        let warm = self.options.warm_start && self.warm_voltages(topo);
+        let iterations = match warm.then(|| self.newton()) {
+            Some(Ok(iterations)) => iterations,
+            _ => {
+                self.dc_start(inj)?;
+                self.newton()?
+            }
+        };
+        if self.options.warm_start {
+            let (t, vm, va) = self.last_solution.get_or_insert_with(Default::default);
+            t.clear();
+            t.extend_from_slice(topo);
+            vm.clone_from(&self.vm);
+            va.clone_from(&self.va);
+        }
         self.write_results(inj, false, iterations, out);
         Ok(())
     }
@@ -272,15 +300,16 @@ impl PowerFlow {
     pub fn dc_into(&mut self, topo: &[i32], inj: &Injections, out: &mut PfResults) -> Result<(), PowerFlowError> {
         inj.validate(&self.net)?;
         self.prepare(topo)?;
-        self.solve_dc_angles(inj)?;
+        self.bus_injections(inj);
+        self.dc_start(inj)?;
         self.write_results(inj, true, 1, out);
         Ok(())
     }
 
-    /// Fills `self.v` with |V| = set-point on PV / slack buses, 1 elsewhere, and the DC angles.
-    fn solve_dc_angles(&mut self, inj: &Injections) -> Result<(), PowerFlowError> {
-        let net = self.net.clone();
-        let s = self.cache.last_mut().expect("prepared");
+    /// The complex power injected at each bus, pu, into `self.sbus`.
+    fn bus_injections(&mut self, inj: &Injections) {
+        let net = &self.net;
+        let s = self.cache.last().expect("prepared");
         let nb = s.nb;
         // complex injections per bus, pu
         self.sbus.clear();
@@ -295,6 +324,26 @@ impl PowerFlow {
                 self.sbus[b] -= Complex64::new(inj.load_p[l], inj.load_q[l]) / net.sn_mva;
             }
         }
+    }
+
+    /// Loads the last solution into the voltages if it was on `topo`; false otherwise.
+    fn warm_voltages(&mut self, topo: &[i32]) -> bool {
+        let Some((t, vm, va)) = &self.last_solution else { return false };
+        if t != topo {
+            return false;
+        }
+        self.vm.clone_from(vm);
+        self.va.clone_from(va);
+        self.v.clear();
+        self.v.extend(vm.iter().zip(va).map(|(&m, &a)| Complex64::from_polar(m, a)));
+        true
+    }
+
+    /// Fills the voltages with |V| = set-point on PV / slack buses, 1 elsewhere, and the DC
+    /// angles (`self.sbus` must hold the injections).
+    fn dc_start(&mut self, inj: &Injections) -> Result<(), PowerFlowError> {
+        let s = self.cache.last_mut().expect("prepared");
+        let nb = s.nb;
         // voltage magnitudes: the last connected generator of a bus sets it (LightSim2Grid's order)
         reset(&mut self.vm, nb);
         self.vm.fill(1.0);
@@ -371,7 +420,7 @@ impl PowerFlow {
         let s = self.cache.last().expect("prepared");
         out.dc = dc;
         out.iterations = iterations;
-        let buses = SolvedBuses::new(&self.net, s, &self.v, dc);
+        let buses = SolvedBuses::new(&self.net, s, &self.v, &self.vm, &self.va, dc);
         buses.write_buses(out);
         let (bus_p, bus_q) = buses.power_balance(inj);
         buses.write_gens(inj, &bus_p, &bus_q, out);
@@ -389,8 +438,8 @@ fn reset(v: &mut Vec<f64>, n: usize) {
 }
 
 /// A solved power flow as every element's results read it: the voltage of each solver bus,
-/// its magnitude (pu) and angle (degrees) computed once (hypot and atan2 per element end
-/// were a fifth of a `simulate`).
+/// its magnitude (pu) and angle (degrees) once (hypot and atan2 per element end were a
+/// fifth of a `simulate`).
 struct SolvedBuses<'a> {
     net: &'a Network,
     s: &'a Structure,
@@ -402,9 +451,16 @@ struct SolvedBuses<'a> {
 }
 
 impl<'a> SolvedBuses<'a> {
-    fn new(net: &'a Network, s: &'a Structure, v: &'a [Complex64], dc: bool) -> SolvedBuses<'a> {
-        let vm_pu: Vec<f64> = v.iter().map(|v| magnitude(*v)).collect();
-        let va_deg: Vec<f64> = v.iter().map(|v| v.arg().to_degrees()).collect();
+    /// From the voltages `v` and the polar form the solver updated them from, `vm` and `va`
+    /// (read from `v` itself where they are not its magnitude and principal angle).
+    fn new(net: &'a Network, s: &'a Structure, v: &'a [Complex64], vm: &[f64], va: &[f64], dc: bool) -> SolvedBuses<'a> {
+        let (mut vm_pu, mut va_deg) = (Vec::with_capacity(v.len()), Vec::with_capacity(v.len()));
+        for ((&z, &m), &a) in v.iter().zip(vm).zip(va) {
+            let principal = m > 0.0 && a > -std::f64::consts::PI && a <= std::f64::consts::PI;
+            let (m, a) = if principal { (m, a) } else { (magnitude(z), z.arg()) };
+            vm_pu.push(m);
+            va_deg.push(a.to_degrees());
+        }
         SolvedBuses { net, s, v, vm_pu, va_deg, n_sub: net.n_sub(), dc }
     }
 
@@ -428,22 +484,17 @@ impl<'a> SolvedBuses<'a> {
     /// plus its loads (and, in DC, its shunts).
     fn power_balance(&self, inj: &Injections) -> (Vec<f64>, Vec<f64>) {
         let (net, s, sn) = (self.net, self.s, self.net.sn_mva);
-        let mut s_calc = vec![Complex64::new(0.0, 0.0); s.nb];
-        if self.dc {
-            for b in 0..s.nb {
-                // P of a bus in DC: B θ + fixed injections; only the slack bus needs it
-                if b == s.slack {
-                    s_calc[b] = Complex64::new(s.dc_bus_injection(b, self.v), 0.0);
-                }
-            }
-        } else {
-            s.power_injections(self.v, &mut s_calc);
-        }
         let mut bus_p = vec![0.0; s.nb];
         let mut bus_q = vec![0.0; s.nb];
-        for b in 0..s.nb {
-            bus_p[b] = s_calc[b].re * sn;
-            bus_q[b] = s_calc[b].im * sn;
+        if self.dc {
+            // P of a bus in DC: B θ + fixed injections; only the slack bus needs it
+            bus_p[s.slack] = s.dc_bus_injection(s.slack, self.v) * sn;
+        } else {
+            for b in 0..s.nb {
+                let injected = s.power_injection(b, self.v);
+                bus_p[b] = injected.re * sn;
+                bus_q[b] = injected.im * sn;
+            }
         }
         for (l, bus) in s.load_bus.iter().enumerate() {
             if let Some(b) = *bus {
@@ -481,14 +532,9 @@ impl<'a> SolvedBuses<'a> {
             out.flows.gen_p[net.slack_gen] = bus_p[b] - others;
         }
         if !self.dc {
-            for (b, gens) in s.gens_at_bus.iter().enumerate() {
-                if gens.is_empty() {
-                    continue;
-                }
-                let spans: Vec<f64> = gens.iter().map(|&g| reactive_span(&net.gens[g])).collect();
-                let shares = q_shares(&spans);
-                for (k, &g) in gens.iter().enumerate() {
-                    out.flows.gen_q[g] = bus_q[b] * shares[k];
+            for (g, bus) in s.gen_bus.iter().enumerate() {
+                if let Some(b) = *bus {
+                    out.flows.gen_q[g] = bus_q[b] * s.gen_q_share[g];
                 }
             }
         }
@@ -590,6 +636,19 @@ fn amps(s: Complex64, kv: f64, sn: f64) -> f64 {
     } else {
         0.0
     }
+}
+
+/// Each generator's share of its bus' reactive power ([`q_shares`] of the reactive ranges of
+/// the bus' generators), 0 when it is disconnected.
+fn gen_q_shares(net: &Network, gens_at_bus: &[Vec<usize>]) -> Vec<f64> {
+    let mut share = vec![0.0; net.n_gen()];
+    for gens in gens_at_bus {
+        let spans: Vec<f64> = gens.iter().map(|&g| reactive_span(&net.gens[g])).collect();
+        for (&g, s) in gens.iter().zip(q_shares(&spans)) {
+            share[g] = s;
+        }
+    }
+    share
 }
 
 /// Reactive range of a generator, infinite when grid.json gives no limit.

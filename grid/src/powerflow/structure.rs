@@ -29,6 +29,8 @@ pub(super) struct Structure {
     pub line_ends: Vec<Option<(usize, usize)>>,
     /// Connected generators of each solver bus, in generator order.
     pub gens_at_bus: Vec<Vec<usize>>,
+    /// Each generator's share of its bus' reactive power.
+    pub gen_q_share: Vec<f64>,
     /// Bus admittance matrix (CSC pattern, complex values).
     y_col_ptr: Vec<usize>,
     y_row_idx: Vec<usize>,
@@ -116,6 +118,7 @@ impl Structure {
             load_bus: num.load_bus,
             shunt_bus: num.shunt_bus,
             line_ends: num.line_ends,
+            gen_q_share: super::gen_q_shares(net, &num.gens_at_bus),
             gens_at_bus: num.gens_at_bus,
             y_col_ptr: ybus.pattern.col_ptr,
             y_row_idx: ybus.pattern.row_idx,
@@ -142,17 +145,10 @@ impl Structure {
         }
     }
 
-    /// S = V conj(Ybus V), pu, per solver bus.
-    pub fn power_injections(&self, v: &[Complex64], out: &mut [Complex64]) {
-        let mut ibus = vec![Complex64::new(0.0, 0.0); self.nb];
-        for k in 0..self.nb {
-            for p in self.y_col_ptr[k]..self.y_col_ptr[k + 1] {
-                ibus[self.y_row_idx[p]] += self.y_val[p] * v[k];
-            }
-        }
-        for b in 0..self.nb {
-            out[b] = v[b] * ibus[b].conj();
-        }
+    /// S_b = V_b conj((Ybus V)_b), pu, for voltages `v` whose Ybus V the last `mismatch`
+    /// computed.
+    pub fn power_injection(&self, b: usize, v: &[Complex64]) -> Complex64 {
+        v[b] * self.ibus[b].conj()
     }
 
     /// Active power leaving bus `b` in the DC model, pu.
