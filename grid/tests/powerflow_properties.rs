@@ -235,9 +235,12 @@ fn warm_start_reaches_the_cold_solution_in_fewer_iterations() {
         let first = warm.ac(&base, &inj).unwrap();
         assert_eq!(first, cold.ac(&base, &inj).unwrap(), "{name}: no solution yet, so a cold start");
         for step in 1..6 {
-            // the next step's loads, a little heavier
+            // the next step's loads a little heavier, and the voltage set-points moved
             for p in inj.load_p.iter_mut().chain(inj.load_q.iter_mut()) {
                 *p *= 1.01;
+            }
+            for v in inj.gen_v_pu.iter_mut() {
+                *v += 0.002;
             }
             let (w, c) = (warm.ac(&base, &inj).unwrap(), cold.ac(&base, &inj).unwrap());
             assert!(w.iterations < c.iterations, "{name} step {step}: {} vs {} iterations", w.iterations, c.iterations);
@@ -245,7 +248,11 @@ fn warm_start_reaches_the_cold_solution_in_fewer_iterations() {
                 assert!((a - b).abs() <= 1e-6 * b.abs().max(1.0), "{name} step {step}: {a} vs {b} A");
             }
             for (a, b) in w.bus_va_deg.iter().zip(&c.bus_va_deg) {
-                assert!((a - b).abs() < 1e-7, "{name} step {step}: {a} vs {b} degrees");
+                // Newton stops below 1e-8 pu of mismatch, from either start
+                assert!((a - b).abs() < 1e-6, "{name} step {step}: {a} vs {b} degrees");
+            }
+            for (a, b) in w.flows.gen_v.iter().zip(&c.flows.gen_v) {
+                assert!((a - b).abs() < 1e-9 * b, "{name} step {step}: generator at {a} vs {b} kV");
             }
         }
         let mut line_out = base.clone();

@@ -277,7 +277,7 @@ impl PowerFlow {
         inj.validate(&self.net)?;
         self.prepare(topo)?;
         self.bus_injections(inj);
-        let warm = self.options.warm_start && self.warm_voltages(topo);
+        let warm = self.options.warm_start && self.warm_voltages(topo, inj);
         let iterations = match warm.then(|| self.newton()) {
             Some(Ok(iterations)) => iterations,
             _ => {
@@ -326,16 +326,19 @@ impl PowerFlow {
         }
     }
 
-    /// Loads the last solution into the voltages if it was on `topo`; false otherwise.
-    fn warm_voltages(&mut self, topo: &[i32]) -> bool {
+    /// Loads the last solution into the voltages if it was on `topo` (false otherwise), with
+    /// the generators' buses at this solve's set-points: Newton does not move those.
+    fn warm_voltages(&mut self, topo: &[i32], inj: &Injections) -> bool {
         let Some((t, vm, va)) = &self.last_solution else { return false };
         if t != topo {
             return false;
         }
         self.vm.clone_from(vm);
         self.va.clone_from(va);
+        let s = self.cache.last().expect("prepared");
+        set_generator_magnitudes(&mut self.vm, &s.gen_bus, inj);
         self.v.clear();
-        self.v.extend(vm.iter().zip(va).map(|(&m, &a)| Complex64::from_polar(m, a)));
+        self.v.extend(self.vm.iter().zip(&self.va).map(|(&m, &a)| Complex64::from_polar(m, a)));
         true
     }
 
@@ -344,14 +347,9 @@ impl PowerFlow {
     fn dc_start(&mut self, inj: &Injections) -> Result<(), PowerFlowError> {
         let s = self.cache.last_mut().expect("prepared");
         let nb = s.nb;
-        // voltage magnitudes: the last connected generator of a bus sets it (LightSim2Grid's order)
         reset(&mut self.vm, nb);
         self.vm.fill(1.0);
-        for (g, bus) in s.gen_bus.iter().enumerate() {
-            if let Some(b) = *bus {
-                self.vm[b] = inj.gen_v_pu[g];
-            }
-        }
+        set_generator_magnitudes(&mut self.vm, &s.gen_bus, inj);
         // DC angles: B' θ = P - P_shift - P_shunt, slack angle 0
         self.rhs.clear();
         self.rhs.resize(s.pvpq.len(), 0.0);
@@ -427,6 +425,16 @@ impl PowerFlow {
         buses.write_loads(inj, out);
         buses.write_shunts(out);
         buses.write_lines(out);
+    }
+}
+
+/// The magnitude of every bus with a generator: its set-point, the last connected generator
+/// of a bus setting it (LightSim2Grid's order).
+fn set_generator_magnitudes(vm: &mut [f64], gen_bus: &[Option<usize>], inj: &Injections) {
+    for (g, bus) in gen_bus.iter().enumerate() {
+        if let Some(b) = *bus {
+            vm[b] = inj.gen_v_pu[g];
+        }
     }
 }
 
