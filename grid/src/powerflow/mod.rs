@@ -196,8 +196,18 @@ pub struct PowerFlow {
     sbus: Vec<Complex64>,
     rhs: Vec<f64>,
     symbolic_analyses: usize,
-    /// The last converged AC solve's topology, magnitudes and angles (for warm starts).
-    last_solution: Option<(Vec<i32>, Vec<f64>, Vec<f64>)>,
+    /// The last converged AC solve (for warm starts).
+    last_solution: Option<Solution>,
+}
+
+/// A converged AC solve: its topology, the active power injected at each bus, the
+/// magnitudes and angles it found.
+#[derive(Debug, Clone, Default)]
+struct Solution {
+    topo: Vec<i32>,
+    p: Vec<f64>,
+    vm: Vec<f64>,
+    va: Vec<f64>,
 }
 
 impl PowerFlow {
@@ -286,11 +296,13 @@ impl PowerFlow {
             }
         };
         if self.options.warm_start {
-            let (t, vm, va) = self.last_solution.get_or_insert_with(Default::default);
-            t.clear();
-            t.extend_from_slice(topo);
-            vm.clone_from(&self.vm);
-            va.clone_from(&self.va);
+            let last = self.last_solution.get_or_insert_with(Default::default);
+            last.topo.clear();
+            last.topo.extend_from_slice(topo);
+            last.p.clear();
+            last.p.extend(self.sbus.iter().map(|s| s.re));
+            last.vm.clone_from(&self.vm);
+            last.va.clone_from(&self.va);
         }
         self.write_results(inj, false, iterations, out);
         Ok(())
@@ -327,16 +339,27 @@ impl PowerFlow {
     }
 
     /// Loads the last solution into the voltages if it was on `topo` (false otherwise), with
-    /// the generators' buses at this solve's set-points: Newton does not move those.
+    /// the generators' buses at this solve's set-points (Newton does not move those), and
+    /// the angles moved by the DC model's response to the change of active injections.
     fn warm_voltages(&mut self, topo: &[i32], inj: &Injections) -> bool {
-        let Some((t, vm, va)) = &self.last_solution else { return false };
-        if t != topo {
+        let Some(last) = &self.last_solution else { return false };
+        if last.topo != topo {
             return false;
         }
-        self.vm.clone_from(vm);
-        self.va.clone_from(va);
-        let s = self.cache.last().expect("prepared");
+        self.vm.clone_from(&last.vm);
+        self.va.clone_from(&last.va);
+        let s = self.cache.last_mut().expect("prepared");
         set_generator_magnitudes(&mut self.vm, &s.gen_bus, inj);
+        // Δθ = B'⁻¹ ΔP: most of the angles' change from one state to the next
+        reset(&mut self.rhs, s.pvpq.len());
+        for (k, &b) in s.pvpq.iter().enumerate() {
+            self.rhs[k] = self.sbus[b].re - last.p[b];
+        }
+        if s.dc_lu.solve_in_place(&mut self.rhs).is_ok() {
+            for (k, &b) in s.pvpq.iter().enumerate() {
+                self.va[b] += self.rhs[k];
+            }
+        }
         self.v.clear();
         self.v.extend(self.vm.iter().zip(&self.va).map(|(&m, &a)| Complex64::from_polar(m, a)));
         true
