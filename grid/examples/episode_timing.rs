@@ -21,7 +21,9 @@ fn main() {
     let mut env = Env::new(spec);
     let mut times = Vec::new();
     let mut steps = 0;
+    let mut episode_medians = Vec::new();
     for _ in 0..repeats {
+        let first = times.len();
         env.reset(&opts).unwrap();
         steps = 0;
         loop {
@@ -33,8 +35,15 @@ fn main() {
                 break;
             }
         }
+        let mut t = times[first..].to_vec();
+        t.sort_by(f64::total_cmp);
+        episode_medians.push(t[t.len() / 2]);
     }
     let mean = times.iter().sum::<f64>() / times.len() as f64;
     times.sort_by(f64::total_cmp);
-    println!("{}", serde_json::json!({"steps_played": steps, "median_step_us": times[times.len() / 2], "mean_step_us": mean}));
+    println!(
+        "{}",
+        serde_json::json!({"steps_played": steps, "median_step_us": times[times.len() / 2], "mean_step_us": mean,
+                           "episode_medians_us": episode_medians})
+    );
 }
