@@ -19,6 +19,14 @@ fn main() {
     let repeats: usize = args.get(4).map(|s| s.parse().unwrap()).unwrap_or(3);
     let opts = ResetOptions { scenario: Scenario::Name(args[2].clone()), maintenance, ..ResetOptions::default() };
     let mut env = Env::new(spec);
+    // this shared machine runs slower for a while after it idled: warm up first
+    let warm = Instant::now();
+    env.reset(&opts).unwrap();
+    while warm.elapsed().as_secs_f64() < 0.3 {
+        if env.step(&Action::do_nothing()).done {
+            env.reset(&opts).unwrap();
+        }
+    }
     let mut times = Vec::new();
     let mut steps = 0;
     let mut episode_medians = Vec::new();

@@ -40,6 +40,11 @@ fn main() {
     let mut pf = PowerFlow::new(net.clone());
     let first = pf.ac(&base, &inj).expect("base converges");
     let max_rho = first.rho(&net.thermal_limit_a).into_iter().fold(0.0, f64::max);
+    // this shared machine runs slower for a while after it idled: warm up first
+    let warm = Instant::now();
+    while warm.elapsed().as_secs_f64() < 0.3 {
+        std::hint::black_box(pf.ac(&base, &inj).unwrap());
+    }
     let mut same = Vec::with_capacity(repeats);
     for _ in 0..repeats {
         let t = Instant::now();

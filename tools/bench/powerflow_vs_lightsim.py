@@ -5,9 +5,10 @@ LightSim2Grid's `LightSimBackend.runpf()` on the same states, in the same run.
 For every bundled env and the wheel's 118-bus rte_case118_example: the state of the first chronic's first step (seed 0), and that state
 with one substation split (the first substation of 4+ elements whose split converges: its
 second half on bus 2). "same topology" repeats the solve on the unchanged state;
-"after topology change" alternates between the two topologies before each solve.
+"after topology change" alternates between the two topologies before each solve. Ours starts
+from the DC angles every time, as LightSimBackend does (no warm start). The two alternate in rounds.
 
-    .venv/bin/python tools/bench/powerflow_vs_lightsim.py [--repeats 2000]
+    .venv/bin/python tools/bench/powerflow_vs_lightsim.py [--repeats 1000] [--rounds 5]
 """
 import argparse
 import json
@@ -80,7 +81,8 @@ def time_lightsim(env, act_split, repeats):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--repeats", type=int, default=2000)
+    ap.add_argument("--repeats", type=int, default=1000)
+    ap.add_argument("--rounds", type=int, default=5)
     args = ap.parse_args()
     subprocess.run(["cargo", "build", "--release", "-q", "-p", "grid", "--example", "pf_timing"], cwd=ROOT, check=True)
     exe = ROOT / "target" / "release" / "examples" / "pf_timing"
@@ -92,16 +94,22 @@ def main():
         state["topo_split"] = topo_split
         with tempfile.NamedTemporaryFile("w", suffix=".json", delete=False) as f:
             json.dump(state, f)
-        ours = json.loads(subprocess.run([str(exe), f.name, str(args.repeats)], capture_output=True, text=True, check=True).stdout)
-        ls_same, ls_change = time_lightsim(env, act_split, args.repeats)
-        rows.append((name, ours["same_topology_us"], ls_same, ours["after_topology_change_us"], ls_change,
-                     ours["cached_topology_switch_us"]))
+        # ours, then LightSim2Grid, in turn: both meet the same periods of this shared machine
+        rounds = []
+        for _ in range(args.rounds):
+            ours = json.loads(subprocess.run([str(exe), f.name, str(args.repeats)], capture_output=True, text=True, check=True).stdout)
+            ls_same, ls_change = time_lightsim(env, act_split, args.repeats)
+            rounds.append((ours["same_topology_us"], ls_same, ours["after_topology_change_us"], ls_change,
+                           ours["cached_topology_switch_us"]))
+        rows.append((name, *(float(np.median(col)) for col in zip(*rounds, strict=True)),
+                     [r[0] / r[1] for r in rounds]))
     print(f"{'env':<28} {'same topology: ours':>20} {'LightSim':>10} {'ratio':>7}   {'after change: ours':>19} {'LightSim':>10} {'ratio':>7}"
-          f"   {'cached switch: ours':>19} {'ratio':>7}")
-    for name, o1, l1, o2, l2, o3 in rows:
+          f"   {'cached switch: ours':>19} {'ratio':>7}   {'same, rounds':>12}")
+    for name, o1, l1, o2, l2, o3, same in rows:
         print(f"{name:<28} {o1:>17.1f} µs {l1:>7.1f} µs {o1 / l1:>7.2f}   {o2:>16.1f} µs {l2:>7.1f} µs {o2 / l2:>7.2f}"
-              f"   {o3:>16.1f} µs {o3 / l2:>7.2f}")
-    print("ratio = ours / LightSim2Grid (median of each); below 1.0 means ours is faster.")
+              f"   {o3:>16.1f} µs {o3 / l2:>7.2f}   {min(same):.2f}-{max(same):.2f}")
+    print("ratio = ours / LightSim2Grid (medians over the rounds of each one's median); below 1.0 means ours is faster;")
+    print("same, rounds: the lowest and highest same-topology ratio of one round.")
     print("after change: every solve follows a topology change (ours rebuilds the structure and its ordering);")
     print("cached switch: the same alternation with our structure cache on (LightSim2Grid has no such cache).")
 
