@@ -240,10 +240,12 @@ impl SparseLu {
                 }
                 return false;
             }
-            let inv = 1.0 / pivot;
+            // a division, as faer's factorisation does, not a product by the inverse (which moved
+            // the last digits): a served search, whose solver refactorises, and an in-process one
+            // on a fresh solver then simulate the same numbers (tests/tests/server_http.rs)
             for r in lb + 1..le {
                 let i = f.l_idx[r];
-                f.l_val[r] = w[i] * inv;
+                f.l_val[r] = w[i] / pivot;
                 w[i] = 0.0;
             }
         }
@@ -351,9 +353,7 @@ mod tests {
             fresh.factorize(&a).unwrap();
             let mut y = b;
             fresh.solve_in_place(&mut y).unwrap();
-            for (p, q) in x.iter().zip(&y) {
-                assert!((p - q).abs() < 1e-12, "t={t}: {x:?} vs {y:?}");
-            }
+            assert_eq!(x, y, "t={t}: the refactorisation rounds as a fresh factorisation on this matrix");
             // and A x = b
             let mut ax = [0.0; 4];
             for c in 0..4 {
