@@ -329,8 +329,8 @@ impl Env {
 }
 
 /// The steps' solver: each step's Newton starts from the step before's solution when the
-/// topology has not changed (two or three iterations instead of LightSim2Grid's four from
-/// the DC angles; the same flows to within its tolerance).
+/// topology has not changed (two iterations on most steps instead of LightSim2Grid's four
+/// from the DC angles; the same flows to within its tolerance).
 fn step_solver(spec: &EnvSpec) -> PowerFlow {
     let mut pf = PowerFlow::new(spec.network.clone());
     pf.options.warm_start = true;

@@ -360,8 +360,7 @@ impl PowerFlow {
                 self.va[b] += self.rhs[k];
             }
         }
-        self.v.clear();
-        self.v.extend(self.vm.iter().zip(&self.va).map(|(&m, &a)| Complex64::from_polar(m, a)));
+        set_voltages(&mut self.v, &self.vm, &self.va);
         true
     }
 
@@ -374,8 +373,7 @@ impl PowerFlow {
         self.vm.fill(1.0);
         set_generator_magnitudes(&mut self.vm, &s.gen_bus, inj);
         // DC angles: B' θ = P - P_shift - P_shunt, slack angle 0
-        self.rhs.clear();
-        self.rhs.resize(s.pvpq.len(), 0.0);
+        reset(&mut self.rhs, s.pvpq.len());
         for b in 0..nb {
             let r = s.nonslack_pos[b];
             if r != usize::MAX {
@@ -390,8 +388,7 @@ impl PowerFlow {
                 self.va[b] = self.rhs[r];
             }
         }
-        self.v.clear();
-        self.v.extend(self.vm.iter().zip(&self.va).map(|(&m, &a)| Complex64::from_polar(m, a)));
+        set_voltages(&mut self.v, &self.vm, &self.va);
         Ok(())
     }
 
@@ -420,9 +417,7 @@ impl PowerFlow {
             for (k, &b) in s.pq.iter().enumerate() {
                 vm[b] -= f[n_pvpq + k];
             }
-            for b in 0..s.nb {
-                self.v[b] = Complex64::from_polar(vm[b], va[b]);
-            }
+            set_voltages(&mut self.v, vm, va);
             norm = s.mismatch(&self.v, &self.sbus, &mut f);
             if !norm.is_finite() {
                 break;
@@ -459,6 +454,12 @@ fn set_generator_magnitudes(vm: &mut [f64], gen_bus: &[Option<usize>], inj: &Inj
             vm[b] = inj.gen_v_pu[g];
         }
     }
+}
+
+/// The complex voltages of the magnitudes `vm` and angles `va`, into `v` (its memory kept).
+fn set_voltages(v: &mut Vec<Complex64>, vm: &[f64], va: &[f64]) {
+    v.clear();
+    v.extend(vm.iter().zip(va).map(|(&m, &a)| Complex64::from_polar(m, a)));
 }
 
 /// `v` emptied and refilled with `n` zeros, keeping its memory.
