@@ -5,10 +5,13 @@
 //! server on loopback; raw sockets and a raw HTTP/2 client where a polite client would not do it.
 //! Every check also shows a normal client served meanwhile.
 
+mod common;
+
 use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 
 use bytes::Bytes;
+use common::*;
 use gridagent_e2e::*;
 use proto::v1::agent_service_client::AgentServiceClient;
 use proto::v1::{episode_message, ActRequest, EpisodeMessage};
@@ -19,15 +22,6 @@ use tokio_stream::wrappers::ReceiverStream;
 use tokio_stream::StreamExt;
 use tonic_health::pb::health_client::HealthClient;
 use tonic_health::pb::HealthCheckRequest;
-
-async fn channel(addr: SocketAddr) -> tonic::transport::Channel {
-    tonic::transport::Channel::from_shared(format!("http://{addr}"))
-        .unwrap()
-        .connect_timeout(Duration::from_secs(3))
-        .connect()
-        .await
-        .unwrap()
-}
 
 /// A health check on a fresh connection, within 3 s.
 async fn served(addr: SocketAddr) -> bool {
@@ -77,16 +71,7 @@ async fn a_half_tls_handshake_is_closed_at_the_header_deadline() {
         }
         held.push(s);
     }
-    let pem = std::fs::read(root().join("tests/fixtures/tls/ca.pem")).unwrap();
-    let tls =
-        tonic::transport::ClientTlsConfig::new().ca_certificate(tonic::transport::Certificate::from_pem(&pem)).domain_name("localhost");
-    let ch = tonic::transport::Channel::from_shared(format!("https://localhost:{}", srv.grpc_addr.port()))
-        .unwrap()
-        .tls_config(tls)
-        .unwrap()
-        .connect()
-        .await
-        .unwrap();
+    let ch = tls_channel(srv.grpc_addr.port()).await;
     let answer = AgentServiceClient::new(ch).act(act_request()).await.unwrap().into_inner();
     assert!(answer.action.is_some(), "a TLS client is served while half handshakes are open");
     for s in &mut held {
@@ -97,7 +82,7 @@ async fn a_half_tls_handshake_is_closed_at_the_header_deadline() {
 
 /// A RunEpisode stream kept open (a call in progress), and the sender that keeps it so.
 async fn open_stream(addr: SocketAddr) -> (mpsc::Sender<EpisodeMessage>, tonic::Streaming<proto::v1::ActResponse>) {
-    let mut c = AgentServiceClient::new(channel(addr).await);
+    let mut c = AgentServiceClient::new(channel(addr).await.unwrap());
     let (tx, rx) = mpsc::channel::<EpisodeMessage>(4);
     let replies = c.run_episode(ReceiverStream::new(rx)).await.unwrap().into_inner();
     (tx, replies)
@@ -110,7 +95,7 @@ async fn the_cap_closes_idle_connections_first_and_refuses_only_when_all_are_bus
     // three idle connections (one check each, then nothing): a fourth client gets in
     let mut idle = Vec::new();
     for _ in 0..3 {
-        let mut c = HealthClient::new(channel(addr).await);
+        let mut c = HealthClient::new(channel(addr).await.unwrap());
         c.check(HealthCheckRequest { service: String::new() }).await.unwrap();
         idle.push(c);
     }
@@ -141,7 +126,7 @@ async fn the_cap_closes_idle_connections_first_and_refuses_only_when_all_are_bus
 async fn idle_connections_time_out_and_streams_do_not() {
     let srv = start(Options { idle_timeout: Duration::from_secs(1), ..Options::default() }).await;
     let (tx, mut replies) = open_stream(srv.grpc_addr).await;
-    let mut idle = HealthClient::new(channel(srv.grpc_addr).await);
+    let mut idle = HealthClient::new(channel(srv.grpc_addr).await.unwrap());
     idle.check(HealthCheckRequest { service: String::new() }).await.unwrap();
     assert_eq!(srv.grpc_connections.open_count(), 2);
     tokio::time::sleep(Duration::from_secs(3)).await;
@@ -165,36 +150,9 @@ async fn a_peer_that_does_not_answer_pings_is_closed() {
     srv.shutdown().await.unwrap();
 }
 
-/// A raw HTTP/2 connection (h2), driven in the background.
-async fn h2_client(addr: SocketAddr) -> h2::client::SendRequest<Bytes> {
-    let tcp = TcpStream::connect(addr).await.unwrap();
-    let (send, conn) = h2::client::handshake(tcp).await.unwrap();
-    tokio::spawn(async move {
-        let _ = conn.await;
-    });
-    send.ready().await.unwrap()
-}
-
-fn act_call() -> http::Request<()> {
-    http::Request::post("http://localhost/gridagent.v1.AgentService/Act")
-        .header("content-type", "application/grpc")
-        .header("te", "trailers")
-        .body(())
-        .unwrap()
-}
-
-/// The grpc-status of a response (trailers-only or trailers).
-async fn grpc_status(resp: h2::client::ResponseFuture) -> Option<i32> {
-    let resp = tokio::time::timeout(Duration::from_secs(10), resp).await.ok()?.ok()?;
-    if let Some(s) = resp.headers().get("grpc-status") {
-        return s.to_str().ok()?.parse().ok();
-    }
-    let mut body = resp.into_body();
-    while let Some(chunk) = body.data().await {
-        let _ = chunk;
-    }
-    let trailers = body.trailers().await.ok()??;
-    trailers.get("grpc-status")?.to_str().ok()?.parse().ok()
+/// The grpc-status of a raw call's response, `None` when the transport failed.
+async fn grpc_status(resp: h2::client::ResponseFuture) -> Option<tonic::Code> {
+    grpc_end(resp).await.ok().map(|e| e.status)
 }
 
 /// Open a call and send `sent` bytes of a message announced as `announced` bytes long.
@@ -203,7 +161,7 @@ fn unfinished(
     announced: u32,
     sent: usize,
 ) -> (h2::client::ResponseFuture, h2::SendStream<Bytes>) {
-    let (resp, mut stream) = client.send_request(act_call(), false).unwrap();
+    let (resp, mut stream) = client.send_request(grpc_call("/gridagent.v1.AgentService/Act"), false).unwrap();
     let mut data = vec![0u8];
     data.extend_from_slice(&announced.to_be_bytes());
     data.resize(5 + sent, 0x0a);
@@ -245,18 +203,18 @@ async fn unfinished_messages_are_bounded_per_connection_and_in_total_and_time_ou
     }
     assert!(conns.unfinished_bytes() >= 700 * 1024, "the first message's bytes are held: {}", conns.unfinished_bytes());
     let (second, _keep2) = unfinished(&mut a, 3_900_000, 400 * 1024);
-    assert_eq!(grpc_status(second).await, Some(tonic::Code::ResourceExhausted as i32), "over the connection's bound");
+    assert_eq!(grpc_status(second).await, Some(tonic::Code::ResourceExhausted), "over the connection's bound");
     // connection B: within its own bound, but over the total one
     let mut b = h2_client(srv.grpc_addr).await;
     let (third, _keep3) = unfinished(&mut b, 3_900_000, 900 * 1024);
-    assert_eq!(grpc_status(third).await, Some(tonic::Code::ResourceExhausted as i32), "over the server's total");
+    assert_eq!(grpc_status(third).await, Some(tonic::Code::ResourceExhausted), "over the server's total");
     assert!(conns.unfinished_bytes() <= 3 * MB / 2, "never above the total: {}", conns.unfinished_bytes());
     // meanwhile a normal client is served
-    let answer = AgentServiceClient::new(channel(srv.grpc_addr).await).act(act_request()).await.unwrap().into_inner();
+    let answer = AgentServiceClient::new(channel(srv.grpc_addr).await.unwrap()).act(act_request()).await.unwrap().into_inner();
     assert!(answer.action.is_some());
     // the first message never completes: DEADLINE_EXCEEDED at the body deadline, and its bytes are given back
     let t = Instant::now();
-    assert_eq!(grpc_status(first).await, Some(tonic::Code::DeadlineExceeded as i32));
+    assert_eq!(grpc_status(first).await, Some(tonic::Code::DeadlineExceeded));
     eprintln!("an unfinished message ended {:?} after the test's last check (body deadline 1.5 s)", t.elapsed());
     let mut waited = 0;
     while conns.unfinished_bytes() > 0 && waited < 100 {
@@ -288,7 +246,7 @@ async fn many_streams_of_unfinished_messages_hold_no_more_than_the_bounds() {
     let mut exhausted = 0;
     for r in statuses {
         if let Ok(Some(code)) = tokio::time::timeout(Duration::from_millis(200), grpc_status(r)).await {
-            assert_eq!(code, tonic::Code::ResourceExhausted as i32);
+            assert_eq!(code, tonic::Code::ResourceExhausted);
             exhausted += 1;
         }
     }
@@ -305,7 +263,7 @@ async fn reflection_needs_the_key_and_health_does_not() {
     use tonic_reflection::pb::v1::{server_reflection_request::MessageRequest, ServerReflectionRequest};
     let srv = start(Options { api_key: Some("k3y".into()), ..Options::default() }).await;
     let list = || ServerReflectionRequest { host: String::new(), message_request: Some(MessageRequest::ListServices(String::new())) };
-    let mut c = ServerReflectionClient::new(channel(srv.grpc_addr).await);
+    let mut c = ServerReflectionClient::new(channel(srv.grpc_addr).await.unwrap());
     let err = c.server_reflection_info(tokio_stream::iter([list()])).await.expect_err("refused without the key");
     assert_eq!(err.code(), tonic::Code::Unauthenticated);
     let mut req = tonic::Request::new(tokio_stream::iter([list()]));

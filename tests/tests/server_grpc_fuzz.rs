@@ -6,14 +6,14 @@
 //! `GRIDAGENT_FUZZ_CASES` sets the number of cases of each kind (default 400);
 //! `GRIDAGENT_FUZZ_DEBUG` prints the message of every raw answer.
 
-use std::time::Duration;
+mod common;
 
 use bytes::Bytes;
+use common::*;
 use gridagent_e2e::*;
 use prost::Message;
 use proto::v1::agent_service_client::AgentServiceClient;
 use proto::v1::{episode_message, ActRequest, EpisodeMessage, EpisodeStart, Forecast, Observation};
-use tokio::net::TcpStream;
 use tokio_stream::StreamExt;
 
 /// xorshift64*: deterministic cases without a dependency.
@@ -203,35 +203,15 @@ async fn mutated_messages_never_get_a_server_error() {
     srv.shutdown().await.unwrap();
 }
 
-/// The grpc-status of a raw call (trailers-only or trailers), or how the transport failed.
+/// The grpc-status of a raw call, or how the transport failed.
 async fn raw_call(send: &mut h2::client::SendRequest<Bytes>, path: &str, body: Vec<u8>) -> Result<tonic::Code, String> {
-    let req = http::Request::post(format!("http://localhost{path}"))
-        .header("content-type", "application/grpc")
-        .header("te", "trailers")
-        .body(())
-        .unwrap();
-    let (resp, mut stream) = send.send_request(req, false).map_err(|e| e.to_string())?;
+    let (resp, mut stream) = send.send_request(grpc_call(path), false).map_err(|e| e.to_string())?;
     stream.send_data(Bytes::from(body), true).map_err(|e| e.to_string())?;
-    let resp = tokio::time::timeout(Duration::from_secs(10), resp)
-        .await
-        .map_err(|_| "no answer in 10 s".to_string())?
-        .map_err(|e| e.to_string())?;
-    let code = |v: &http::HeaderValue| tonic::Code::from_i32(v.to_str().ok().and_then(|s| s.parse().ok()).unwrap_or(2));
-    if let Some(s) = resp.headers().get("grpc-status") {
-        if std::env::var_os("GRIDAGENT_FUZZ_DEBUG").is_some() {
-            eprintln!("{:?}", resp.headers().get("grpc-message"));
-        }
-        return Ok(code(s));
-    }
-    let mut body = resp.into_body();
-    while let Some(chunk) = body.data().await {
-        let _ = chunk.map_err(|e| e.to_string())?;
-    }
-    let trailers = body.trailers().await.map_err(|e| e.to_string())?.ok_or("no trailers")?;
+    let end = grpc_end(resp).await?;
     if std::env::var_os("GRIDAGENT_FUZZ_DEBUG").is_some() {
-        eprintln!("{:?}", trailers.get("grpc-message"));
+        eprintln!("{:?}", end.message);
     }
-    Ok(trailers.get("grpc-status").map_or(tonic::Code::Unknown, code))
+    Ok(end.status)
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -247,11 +227,7 @@ async fn mutated_bytes_never_get_a_server_error() {
     }
     .encode_to_vec();
     let mut rng = Rng(0x0123_4567_89ab_cdef);
-    let tcp = TcpStream::connect(srv.grpc_addr).await.unwrap();
-    let (mut send, conn) = h2::client::handshake(tcp).await.unwrap();
-    tokio::spawn(async move {
-        let _ = conn.await;
-    });
+    let mut send = h2_client(srv.grpc_addr).await;
     let mut codes = std::collections::BTreeMap::<String, usize>::new();
     for i in 0..cases() {
         let (path, base) =

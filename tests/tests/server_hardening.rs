@@ -3,8 +3,11 @@
 //! that outlives the episode TTL. A real server on loopback, raw sockets where a polite client
 //! would not do it.
 
+mod common;
+
 use std::time::{Duration, Instant};
 
+use common::*;
 use gridagent_e2e::*;
 use proto::v1::agent_service_client::AgentServiceClient;
 use proto::v1::{episode_message, ActRequest, EpisodeMessage};
@@ -14,11 +17,6 @@ use tokio::net::TcpStream;
 use tokio::sync::mpsc;
 use tokio_stream::wrappers::ReceiverStream;
 use tokio_stream::StreamExt;
-
-/// A plain-text gRPC channel to `addr`.
-async fn grpc_channel(addr: std::net::SocketAddr) -> Result<tonic::transport::Channel, tonic::transport::Error> {
-    tonic::transport::Channel::from_shared(format!("http://{addr}")).unwrap().connect().await
-}
 
 fn obs_json() -> Value {
     let spec = grid::EnvSpec::from_dir(data("rte_case5_example")).unwrap();
@@ -123,7 +121,7 @@ async fn grpc_health_says_serving() {
     use tonic_health::pb::health_check_response::ServingStatus;
     use tonic_health::pb::{health_client::HealthClient, HealthCheckRequest};
     let srv = start(Options::default()).await;
-    let channel = grpc_channel(srv.grpc_addr).await.unwrap();
+    let channel = channel(srv.grpc_addr).await.unwrap();
     let mut health = HealthClient::new(channel);
     for service in ["", "gridagent.v1.AgentService"] {
         let r = health.check(HealthCheckRequest { service: service.into() }).await.unwrap().into_inner();
@@ -245,15 +243,7 @@ async fn tls_serves_http_and_grpc_and_refuses_plain_text() {
     // an untrusting client fails the handshake
     assert!(reqwest::Client::new().get(format!("{base}/healthz")).send().await.is_err());
 
-    let tls =
-        tonic::transport::ClientTlsConfig::new().ca_certificate(tonic::transport::Certificate::from_pem(&pem)).domain_name("localhost");
-    let channel = tonic::transport::Channel::from_shared(format!("https://localhost:{}", srv.grpc_addr.port()))
-        .unwrap()
-        .tls_config(tls)
-        .unwrap()
-        .connect()
-        .await
-        .unwrap();
+    let channel = tls_channel(srv.grpc_addr.port()).await;
     let mut client = AgentServiceClient::new(channel);
     let obs: grid::Observation = observations("rte_case5_example", 0, 0).remove(0);
     let answer =
@@ -275,7 +265,7 @@ async fn grpc_reflection_lists_the_services() {
         server_reflection_request::MessageRequest, server_reflection_response::MessageResponse, ServerReflectionRequest,
     };
     let srv = start(Options::default()).await;
-    let channel = grpc_channel(srv.grpc_addr).await.unwrap();
+    let channel = channel(srv.grpc_addr).await.unwrap();
     let mut c = ServerReflectionClient::new(channel);
     let req = ServerReflectionRequest { host: String::new(), message_request: Some(MessageRequest::ListServices(String::new())) };
     let mut answers = c.server_reflection_info(tokio_stream::iter([req])).await.unwrap().into_inner();
