@@ -26,7 +26,7 @@ use tonic_health::pb::HealthCheckRequest;
 /// A health check on a fresh connection, within 3 s.
 async fn served(addr: SocketAddr) -> bool {
     let check = async {
-        let ch = tonic::transport::Channel::from_shared(format!("http://{addr}")).unwrap().connect().await.ok()?;
+        let ch = channel(addr).await.ok()?;
         HealthClient::new(ch).check(HealthCheckRequest { service: String::new() }).await.ok()
     };
     tokio::time::timeout(Duration::from_secs(3), check).await.ok().flatten().is_some()
